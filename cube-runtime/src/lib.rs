@@ -1,0 +1,16 @@
+//! Model-agnostic runtime for CasADi-generated models.
+//!
+//! `cube-gen` turns a model's manifest into typed bindings whose
+//! [`FunctionSpec`]s and [`ModelInfo`] this crate consumes: it evaluates the
+//! generated functions with per-instance buffers, checks their derivatives,
+//! and drives the solvers. It knows nothing about any particular model.
+
+pub mod derivcheck;
+pub mod function;
+pub mod model;
+pub mod rng;
+pub mod sparsity;
+
+pub use function::{CEntryPoints, EvalError, Evaluator, FunctionKind, FunctionSpec, IoSpec, SpecMismatch, WorkSizes};
+pub use model::{Dimensions, Model, ModelInfo, ParamError, ParamSpec, UnknownFunction};
+pub use sparsity::Sparsity;

@@ -1,0 +1,157 @@
+//! What a generated model exposes to the runtime.
+//!
+//! The runtime drives any model through [`ModelInfo`]: its dimensions, names,
+//! physical parameters and generated functions, looked up by role
+//! (`"defect_sie"`, `"contact_jacobian"`, ...). Look-ups happen once, when a
+//! solver is set up, never inside a callback.
+
+use std::fmt;
+
+use crate::function::{Evaluator, FunctionSpec, SpecMismatch};
+
+/// A physical parameter: a runtime input of every generated function.
+#[derive(Clone, Copy, Debug)]
+pub struct ParamSpec {
+    pub name: &'static str,
+    pub default: f64,
+    pub doc: &'static str,
+    pub lower: f64,
+    pub lower_inclusive: bool,
+    /// `f64::INFINITY` when unbounded.
+    pub upper: f64,
+}
+
+impl ParamSpec {
+    pub fn allowed_range(&self) -> String {
+        let open = if self.lower_inclusive { '[' } else { '(' };
+        if self.upper.is_finite() {
+            format!("{open}{}, {}]", self.lower, self.upper)
+        } else {
+            format!("{open}{}, inf)", self.lower)
+        }
+    }
+
+    pub fn check(&self, value: f64) -> Result<(), ParamError> {
+        let above = if self.lower_inclusive { value >= self.lower } else { value > self.lower };
+        if value.is_finite() && above && value <= self.upper {
+            Ok(())
+        } else {
+            Err(ParamError::OutOfRange { name: self.name, value, allowed: self.allowed_range() })
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub enum ParamError {
+    OutOfRange { name: &'static str, value: f64, allowed: String },
+    Unknown { name: String, known: Vec<&'static str> },
+    Length { expected: usize, got: usize },
+}
+
+impl fmt::Display for ParamError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            ParamError::OutOfRange { name, value, allowed } => {
+                write!(f, "parameter {name} = {value} is outside the allowed range {allowed}")
+            }
+            ParamError::Unknown { name, known } => {
+                write!(f, "unknown parameter {name:?}; known: {}", known.join(", "))
+            }
+            ParamError::Length { expected, got } => {
+                write!(f, "parameter vector has {got} entries, expected {expected}")
+            }
+        }
+    }
+}
+
+impl std::error::Error for ParamError {}
+
+/// Sizes of a planar contact model.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Dimensions {
+    /// Generalized coordinates (= velocities).
+    pub nq: usize,
+    /// States, `2 nq`: coordinates then velocities.
+    pub nx: usize,
+    pub nu: usize,
+    pub n_contacts: usize,
+    /// Contact force components, `(tangential, normal)` per contact.
+    pub n_forces: usize,
+    /// Maximal-dissipation slacks `(lp, lm, gamma)` per contact.
+    pub n_slacks: usize,
+}
+
+/// Everything the runtime needs to know about a generated model.
+#[derive(Debug)]
+pub struct ModelInfo {
+    pub name: &'static str,
+    pub casadi_version: &'static str,
+    /// Hash of the generator sources the code was generated from.
+    pub source_hash: &'static str,
+    pub dims: Dimensions,
+    pub coordinate_names: &'static [&'static str],
+    pub state_names: &'static [&'static str],
+    pub input_names: &'static [&'static str],
+    pub contact_names: &'static [&'static str],
+    pub force_names: &'static [&'static str],
+    pub slack_names: &'static [&'static str],
+    pub params: &'static [ParamSpec],
+    pub functions: &'static [&'static FunctionSpec],
+}
+
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct UnknownFunction {
+    pub model: &'static str,
+    pub role: String,
+}
+
+impl fmt::Display for UnknownFunction {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "model {} has no generated function {:?}", self.model, self.role)
+    }
+}
+
+impl std::error::Error for UnknownFunction {}
+
+impl ModelInfo {
+    /// A generated function by role (`"defect_sie"`) or full C name.
+    pub fn function(&self, role: &str) -> Result<&'static FunctionSpec, UnknownFunction> {
+        self.functions
+            .iter()
+            .copied()
+            .find(|f| f.role == role || f.name == role)
+            .ok_or_else(|| UnknownFunction { model: self.name, role: role.to_string() })
+    }
+
+    pub fn evaluator(&self, role: &str) -> Result<Evaluator, UnknownFunction> {
+        self.function(role).map(Evaluator::new)
+    }
+
+    pub fn default_params(&self) -> Vec<f64> {
+        self.params.iter().map(|p| p.default).collect()
+    }
+
+    pub fn param_index(&self, name: &str) -> Result<usize, ParamError> {
+        self.params.iter().position(|p| p.name == name).ok_or_else(|| ParamError::Unknown {
+            name: name.to_string(),
+            known: self.params.iter().map(|p| p.name).collect(),
+        })
+    }
+
+    pub fn validate_params(&self, values: &[f64]) -> Result<(), ParamError> {
+        if values.len() != self.params.len() {
+            return Err(ParamError::Length { expected: self.params.len(), got: values.len() });
+        }
+        self.params.iter().zip(values).try_for_each(|(spec, &v)| spec.check(v))
+    }
+
+    /// Cross-check every function's C side against the manifest.
+    pub fn verify(&self) -> Result<(), SpecMismatch> {
+        self.functions.iter().try_for_each(|f| f.verify())
+    }
+}
+
+/// Implemented by the bindings `cube-gen` writes for each model.
+pub trait Model {
+    fn info() -> &'static ModelInfo;
+}
