@@ -60,6 +60,7 @@ pub fn random_inputs(spec: &FunctionSpec, rng: &mut SplitMix64, contact: Contact
         .map(|io| match io.name {
             "q" => q.clone(),
             "q_next" => q_next.clone(),
+            "q_ref" => random_q(rng, &p, Contact::Touching),
             "v" => v.clone(),
             "s" => [q.clone(), v.clone()].concat(),
             "s_next" => [q_next.clone(), v_next.clone()].concat(),

@@ -6,3 +6,4 @@ pub mod checks;
 pub mod model;
 
 pub use cube_runtime as runtime;
+pub mod trajopt;

@@ -7,7 +7,9 @@
 
 pub mod derivcheck;
 pub mod function;
+pub mod ipopt;
 pub mod model;
+pub mod nlp;
 pub mod rng;
 pub mod sparsity;
 

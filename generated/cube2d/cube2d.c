@@ -66,6 +66,9 @@ extern "C" {
 #define casadi_f4 CASADI_PREFIX(f4)
 #define casadi_f40 CASADI_PREFIX(f40)
 #define casadi_f41 CASADI_PREFIX(f41)
+#define casadi_f42 CASADI_PREFIX(f42)
+#define casadi_f43 CASADI_PREFIX(f43)
+#define casadi_f44 CASADI_PREFIX(f44)
 #define casadi_f5 CASADI_PREFIX(f5)
 #define casadi_f6 CASADI_PREFIX(f6)
 #define casadi_f7 CASADI_PREFIX(f7)
@@ -96,6 +99,8 @@ extern "C" {
 #define casadi_s28 CASADI_PREFIX(s28)
 #define casadi_s29 CASADI_PREFIX(s29)
 #define casadi_s3 CASADI_PREFIX(s3)
+#define casadi_s30 CASADI_PREFIX(s30)
+#define casadi_s31 CASADI_PREFIX(s31)
 #define casadi_s4 CASADI_PREFIX(s4)
 #define casadi_s5 CASADI_PREFIX(s5)
 #define casadi_s6 CASADI_PREFIX(s6)
@@ -154,16 +159,26 @@ static const casadi_int casadi_s6[23] =
   2, 4, 6, 1, 3, 5, 7, 0,
   1, 2, 3, 4, 5, 6, 7};
 static const casadi_int casadi_s7[8] = {4, 4, 0, 0, 0, 1, 1, 2};
-static const casadi_int casadi_s8[15] = 
+static const casadi_int casadi_s8[43] = 
+  {8, 8, 0, 4, 8, 16, 16, 20,
+  24, 32, 32, 0, 2, 4, 6, 1,
+  3, 5, 7, 0, 1, 2, 3, 4,
+  5, 6, 7, 0, 2, 4, 6, 1,
+  3, 5, 7, 0, 1, 2, 3, 4,
+  5, 6, 7};
+static const casadi_int casadi_s9[13] = 
+  {8, 8, 0, 0, 0, 1, 1, 1,
+  1, 2, 2, 2, 6};
+static const casadi_int casadi_s10[15] = 
   {4, 4, 0, 0, 4, 8, 8, 0,
   1, 2, 3, 0, 1, 2, 3};
-static const casadi_int casadi_s9[35] = 
+static const casadi_int casadi_s11[35] = 
   {8, 8, 0, 0, 0, 8, 8, 12,
   16, 24, 24, 0, 1, 2, 3, 4,
   5, 6, 7, 0, 2, 4, 6, 1,
   3, 5, 7, 0, 1, 2, 3, 4,
   5, 6, 7};
-static const casadi_int casadi_s10[52] = 
+static const casadi_int casadi_s12[52] = 
   {4, 17, 0, 0, 0, 2, 2, 2,
   2, 4, 6, 8, 11, 14, 17, 20,
   23, 26, 29, 32, 2, 3, 2, 3,
@@ -171,11 +186,11 @@ static const casadi_int casadi_s10[52] =
   2, 3, 0, 2, 3, 1, 2, 3,
   0, 2, 3, 1, 2, 3, 0, 2,
   3, 1, 2, 3};
-static const casadi_int casadi_s11[3] = {2, 1, 1};
-static const casadi_int casadi_s12[16] = 
+static const casadi_int casadi_s13[3] = {2, 1, 1};
+static const casadi_int casadi_s14[16] = 
   {2, 8, 0, 0, 1, 1, 1, 2,
   3, 4, 5, 1, 0, 0, 0, 0};
-static const casadi_int casadi_s13[56] = 
+static const casadi_int casadi_s15[56] = 
   {8, 17, 0, 0, 0, 2, 2, 3,
   4, 7, 10, 12, 15, 18, 21, 24,
   27, 30, 33, 36, 6, 7, 0, 1,
@@ -183,7 +198,7 @@ static const casadi_int casadi_s13[56] =
   4, 6, 7, 5, 6, 7, 4, 6,
   7, 5, 6, 7, 4, 6, 7, 5,
   6, 7, 4, 6, 7, 5, 6, 7};
-static const casadi_int casadi_s14[100] = 
+static const casadi_int casadi_s16[100] = 
   {8, 18, 0, 1, 2, 6, 7, 9,
   11, 15, 19, 23, 29, 35, 41, 47,
   53, 59, 65, 71, 79, 0, 1, 2,
@@ -197,7 +212,7 @@ static const casadi_int casadi_s14[100] =
   0, 2, 3, 4, 6, 7, 1, 2,
   3, 5, 6, 7, 0, 1, 2, 3,
   4, 5, 6, 7};
-static const casadi_int casadi_s15[116] = 
+static const casadi_int casadi_s17[116] = 
   {8, 26, 0, 1, 2, 6, 7, 9,
   11, 15, 19, 23, 29, 35, 41, 47,
   53, 59, 65, 71, 79, 80, 81, 82,
@@ -213,7 +228,7 @@ static const casadi_int casadi_s15[116] =
   3, 5, 6, 7, 0, 1, 2, 3,
   4, 5, 6, 7, 0, 1, 2, 3,
   4, 5, 6, 7};
-static const casadi_int casadi_s16[53] = 
+static const casadi_int casadi_s18[53] = 
   {26, 26, 0, 0, 0, 10, 10, 11,
   12, 13, 14, 15, 16, 17, 18, 19,
   20, 21, 22, 23, 24, 24, 24, 24,
@@ -221,7 +236,7 @@ static const casadi_int casadi_s16[53] =
   11, 12, 13, 14, 15, 16, 17, 17,
   17, 17, 17, 17, 17, 17, 17, 17,
   17, 17, 17, 17, 17};
-static const casadi_int casadi_s17[71] = 
+static const casadi_int casadi_s19[71] = 
   {8, 18, 0, 1, 2, 5, 6, 8,
   10, 13, 16, 18, 21, 24, 27, 30,
   33, 36, 39, 42, 50, 0, 1, 2,
@@ -231,7 +246,7 @@ static const casadi_int casadi_s17[71] =
   5, 6, 7, 4, 6, 7, 5, 6,
   7, 4, 6, 7, 5, 6, 7, 0,
   1, 2, 3, 4, 5, 6, 7};
-static const casadi_int casadi_s18[87] = 
+static const casadi_int casadi_s20[87] = 
   {8, 26, 0, 1, 2, 5, 6, 8,
   10, 13, 16, 18, 21, 24, 27, 30,
   33, 36, 39, 42, 50, 51, 52, 53,
@@ -243,7 +258,7 @@ static const casadi_int casadi_s18[87] =
   7, 4, 6, 7, 5, 6, 7, 0,
   1, 2, 3, 4, 5, 6, 7, 0,
   1, 2, 3, 4, 5, 6, 7};
-static const casadi_int casadi_s19[52] = 
+static const casadi_int casadi_s21[52] = 
   {26, 26, 0, 0, 0, 10, 10, 11,
   12, 13, 14, 15, 16, 17, 18, 19,
   20, 21, 22, 23, 23, 23, 23, 23,
@@ -251,27 +266,27 @@ static const casadi_int casadi_s19[52] =
   11, 12, 13, 14, 15, 16, 17, 17,
   17, 17, 17, 17, 17, 17, 17, 17,
   17, 17, 17, 17};
-static const casadi_int casadi_s20[35] = 
+static const casadi_int casadi_s22[35] = 
   {8, 12, 0, 0, 8, 16, 16, 16,
   17, 17, 18, 18, 19, 19, 20, 0,
   1, 2, 3, 4, 5, 6, 7, 0,
   1, 2, 3, 4, 5, 6, 7, 4,
   5, 6, 7};
-static const casadi_int casadi_s21[24] = 
+static const casadi_int casadi_s23[24] = 
   {12, 12, 0, 0, 4, 9, 9, 9,
   9, 9, 9, 9, 9, 9, 9, 5,
   7, 9, 11, 2, 5, 7, 9, 11};
-static const casadi_int casadi_s22[27] = 
+static const casadi_int casadi_s24[27] = 
   {8, 8, 0, 2, 4, 6, 8, 10,
   12, 14, 16, 0, 4, 0, 4, 1,
   5, 1, 5, 2, 6, 2, 6, 3,
   7, 3, 7};
-static const casadi_int casadi_s23[11] = 
+static const casadi_int casadi_s25[11] = 
   {8, 8, 0, 0, 0, 0, 0, 0,
   0, 0, 0};
-static const casadi_int casadi_s24[3] = {12, 1, 1};
-static const casadi_int casadi_s25[3] = {28, 1, 1};
-static const casadi_int casadi_s26[176] = 
+static const casadi_int casadi_s26[3] = {12, 1, 1};
+static const casadi_int casadi_s27[3] = {28, 1, 1};
+static const casadi_int casadi_s28[176] = 
   {28, 29, 0, 16, 16, 32, 32, 48,
   48, 64, 64, 65, 67, 68, 70, 71,
   73, 74, 76, 80, 84, 88, 92, 96,
@@ -294,7 +309,7 @@ static const casadi_int casadi_s26[176] =
   18, 22, 26, 7, 11, 19, 23, 27,
   4, 5, 6, 7, 8, 9, 10, 11,
   16, 17, 18, 19, 20, 21, 22, 23};
-static const casadi_int casadi_s27[91] = 
+static const casadi_int casadi_s29[91] = 
   {29, 29, 0, 9, 9, 19, 19, 28,
   28, 38, 38, 38, 39, 39, 40, 40,
   41, 41, 42, 44, 46, 48, 50, 52,
@@ -307,8 +322,8 @@ static const casadi_int casadi_s27[91] =
   26, 27, 24, 28, 25, 28, 26, 28,
   27, 28, 24, 28, 25, 28, 26, 28,
   27, 28, 28};
-static const casadi_int casadi_s28[3] = {1, 2, 1};
-static const casadi_int casadi_s29[7] = {2, 2, 0, 2, 2, 0, 1};
+static const casadi_int casadi_s30[3] = {1, 2, 1};
+static const casadi_int casadi_s31[7] = {2, 2, 0, 2, 2, 0, 1};
 
 /* cube2d_mass_matrix:(q[4],p[9])->(M[4x4,6nz]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
@@ -942,8 +957,434 @@ CASADI_SYMBOL_EXPORT int cube2d_contact_points_hess_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* cube2d_contact_gap:(q[4],p[9])->(phi[4]) */
+/* cube2d_contact_pin:(q[4],q_ref[4],p[9])->(pin[8]) */
 static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15;
+  a00=arg[0]? arg[0][0] : 0;
+  a01=arg[0]? arg[0][2] : 0;
+  a02=sin(a01);
+  a03=arg[2]? arg[2][7] : 0;
+  a04=2.;
+  a03=(a03/a04);
+  a02=(a02*a03);
+  a01=cos(a01);
+  a01=(a01*a03);
+  a04=(a02-a01);
+  a05=(a00+a04);
+  a06=arg[1]? arg[1][0] : 0;
+  a07=arg[1]? arg[1][2] : 0;
+  a08=sin(a07);
+  a08=(a08*a03);
+  a07=cos(a07);
+  a07=(a07*a03);
+  a03=(a08-a07);
+  a09=(a06+a03);
+  a05=(a05-a09);
+  if (res[0]!=0) res[0][0]=a05;
+  a05=arg[0]? arg[0][1] : 0;
+  a09=(a02+a01);
+  a10=(a05-a09);
+  a11=arg[1]? arg[1][1] : 0;
+  a12=(a08+a07);
+  a13=(a11-a12);
+  a10=(a10-a13);
+  if (res[0]!=0) res[0][1]=a10;
+  a10=(a01+a02);
+  a13=(a00+a10);
+  a14=(a07+a08);
+  a15=(a06+a14);
+  a13=(a13-a15);
+  if (res[0]!=0) res[0][2]=a13;
+  a04=(a05+a04);
+  a03=(a11+a03);
+  a04=(a04-a03);
+  if (res[0]!=0) res[0][3]=a04;
+  a01=(a01-a02);
+  a02=(a00+a01);
+  a07=(a07-a08);
+  a08=(a06+a07);
+  a02=(a02-a08);
+  if (res[0]!=0) res[0][4]=a02;
+  a09=(a05+a09);
+  a12=(a11+a12);
+  a09=(a09-a12);
+  if (res[0]!=0) res[0][5]=a09;
+  a00=(a00-a10);
+  a06=(a06-a14);
+  a00=(a00-a06);
+  if (res[0]!=0) res[0][6]=a00;
+  a05=(a05+a01);
+  a11=(a11+a07);
+  a05=(a05-a11);
+  if (res[0]!=0) res[0][7]=a05;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int cube2d_contact_pin(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f6(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int cube2d_contact_pin_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void cube2d_contact_pin_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void cube2d_contact_pin_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void cube2d_contact_pin_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int cube2d_contact_pin_n_in(void) { return 3;}
+
+CASADI_SYMBOL_EXPORT casadi_int cube2d_contact_pin_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real cube2d_contact_pin_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* cube2d_contact_pin_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    case 1: return "q_ref";
+    case 2: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* cube2d_contact_pin_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "pin";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* cube2d_contact_pin_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
+    case 2: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* cube2d_contact_pin_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int cube2d_contact_pin_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int cube2d_contact_pin_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* cube2d_contact_pin_jac:(q[4],q_ref[4],p[9])->(dpin[8x8,32nz]) */
+static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a0, a1, a2, a3, a4, a5;
+  a0=1.;
+  if (res[0]!=0) res[0][0]=a0;
+  if (res[0]!=0) res[0][1]=a0;
+  if (res[0]!=0) res[0][2]=a0;
+  if (res[0]!=0) res[0][3]=a0;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a0;
+  if (res[0]!=0) res[0][6]=a0;
+  if (res[0]!=0) res[0][7]=a0;
+  a0=arg[2]? arg[2][7] : 0;
+  a1=2.;
+  a0=(a0/a1);
+  a1=arg[0]? arg[0][2] : 0;
+  a2=cos(a1);
+  a2=(a0*a2);
+  a1=sin(a1);
+  a1=(a0*a1);
+  a3=(a2+a1);
+  if (res[0]!=0) res[0][8]=a3;
+  a4=(a2-a1);
+  a5=(-a4);
+  if (res[0]!=0) res[0][9]=a5;
+  if (res[0]!=0) res[0][10]=a4;
+  if (res[0]!=0) res[0][11]=a3;
+  a1=(a1+a2);
+  a1=(-a1);
+  if (res[0]!=0) res[0][12]=a1;
+  if (res[0]!=0) res[0][13]=a4;
+  if (res[0]!=0) res[0][14]=a5;
+  if (res[0]!=0) res[0][15]=a1;
+  a1=-1.;
+  if (res[0]!=0) res[0][16]=a1;
+  if (res[0]!=0) res[0][17]=a1;
+  if (res[0]!=0) res[0][18]=a1;
+  if (res[0]!=0) res[0][19]=a1;
+  if (res[0]!=0) res[0][20]=a1;
+  if (res[0]!=0) res[0][21]=a1;
+  if (res[0]!=0) res[0][22]=a1;
+  if (res[0]!=0) res[0][23]=a1;
+  a1=arg[1]? arg[1][2] : 0;
+  a5=cos(a1);
+  a5=(a0*a5);
+  a1=sin(a1);
+  a0=(a0*a1);
+  a1=(a5+a0);
+  a1=(-a1);
+  if (res[0]!=0) res[0][24]=a1;
+  a4=(a5-a0);
+  if (res[0]!=0) res[0][25]=a4;
+  a2=(-a4);
+  if (res[0]!=0) res[0][26]=a2;
+  if (res[0]!=0) res[0][27]=a1;
+  a0=(a0+a5);
+  if (res[0]!=0) res[0][28]=a0;
+  if (res[0]!=0) res[0][29]=a2;
+  if (res[0]!=0) res[0][30]=a4;
+  if (res[0]!=0) res[0][31]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int cube2d_contact_pin_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f7(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int cube2d_contact_pin_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void cube2d_contact_pin_jac_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void cube2d_contact_pin_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void cube2d_contact_pin_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int cube2d_contact_pin_jac_n_in(void) { return 3;}
+
+CASADI_SYMBOL_EXPORT casadi_int cube2d_contact_pin_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real cube2d_contact_pin_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* cube2d_contact_pin_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    case 1: return "q_ref";
+    case 2: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* cube2d_contact_pin_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dpin";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* cube2d_contact_pin_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
+    case 2: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* cube2d_contact_pin_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s8;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int cube2d_contact_pin_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int cube2d_contact_pin_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* cube2d_contact_pin_hess:(q[4],q_ref[4],p[9],weights[8])->(d2pin[8x8,2nz]) */
+static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13;
+  a00=arg[2]? arg[2][7] : 0;
+  a01=2.;
+  a00=(a00/a01);
+  a01=arg[3]? arg[3][5] : 0;
+  a01=(a00*a01);
+  a02=arg[3]? arg[3][7] : 0;
+  a02=(a00*a02);
+  a03=(a01-a02);
+  a04=arg[3]? arg[3][3] : 0;
+  a04=(a00*a04);
+  a03=(a03+a04);
+  a05=arg[3]? arg[3][1] : 0;
+  a05=(a00*a05);
+  a03=(a03-a05);
+  a06=arg[0]? arg[0][2] : 0;
+  a07=sin(a06);
+  a03=(a03*a07);
+  a08=(a02+a01);
+  a09=(a08-a04);
+  a09=(a09-a05);
+  a06=cos(a06);
+  a09=(a09*a06);
+  a03=(a03+a09);
+  a09=arg[3]? arg[3][4] : 0;
+  a09=(a00*a09);
+  a10=arg[3]? arg[3][6] : 0;
+  a10=(a00*a10);
+  a11=(a09-a10);
+  a12=arg[3]? arg[3][2] : 0;
+  a12=(a00*a12);
+  a11=(a11+a12);
+  a13=arg[3]? arg[3][0] : 0;
+  a00=(a00*a13);
+  a11=(a11-a00);
+  a11=(a11*a06);
+  a03=(a03+a11);
+  a11=(a10+a09);
+  a06=(a12-a11);
+  a06=(a06+a00);
+  a06=(a06*a07);
+  a03=(a03+a06);
+  a03=(-a03);
+  if (res[0]!=0) res[0][0]=a03;
+  a02=(a02-a01);
+  a02=(a02-a04);
+  a02=(a02+a05);
+  a01=arg[1]? arg[1][2] : 0;
+  a03=sin(a01);
+  a02=(a02*a03);
+  a04=(a04-a08);
+  a04=(a04+a05);
+  a01=cos(a01);
+  a04=(a04*a01);
+  a02=(a02+a04);
+  a10=(a10-a09);
+  a10=(a10-a12);
+  a10=(a10+a00);
+  a10=(a10*a01);
+  a02=(a02+a10);
+  a11=(a11-a12);
+  a11=(a11-a00);
+  a11=(a11*a03);
+  a02=(a02+a11);
+  a02=(-a02);
+  if (res[0]!=0) res[0][1]=a02;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int cube2d_contact_pin_hess(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f8(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int cube2d_contact_pin_hess_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void cube2d_contact_pin_hess_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void cube2d_contact_pin_hess_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void cube2d_contact_pin_hess_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int cube2d_contact_pin_hess_n_in(void) { return 4;}
+
+CASADI_SYMBOL_EXPORT casadi_int cube2d_contact_pin_hess_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real cube2d_contact_pin_hess_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* cube2d_contact_pin_hess_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    case 1: return "q_ref";
+    case 2: return "p";
+    case 3: return "weights";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* cube2d_contact_pin_hess_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "d2pin";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* cube2d_contact_pin_hess_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
+    case 2: return casadi_s1;
+    case 3: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* cube2d_contact_pin_hess_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s9;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int cube2d_contact_pin_hess_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int cube2d_contact_pin_hess_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* cube2d_contact_gap:(q[4],p[9])->(phi[4]) */
+static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4;
   a0=arg[0]? arg[0][1] : 0;
   a1=arg[0]? arg[0][2] : 0;
@@ -969,7 +1410,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_contact_gap(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f6(arg, res, iw, w, mem);
+  return casadi_f9(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_contact_gap_checkout(void) {
@@ -1042,7 +1483,7 @@ CASADI_SYMBOL_EXPORT int cube2d_contact_gap_work_bytes(casadi_int *sz_arg, casad
 }
 
 /* cube2d_contact_gap_jac:(q[4],p[9])->(dphi[4x4,8nz]) */
-static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3;
   a0=1.;
   if (res[0]!=0) res[0][0]=a0;
@@ -1070,7 +1511,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_contact_gap_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f7(arg, res, iw, w, mem);
+  return casadi_f10(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_contact_gap_jac_checkout(void) {
@@ -1121,7 +1562,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* cube2d_contact_gap_jac_sparsity_in(casadi
 
 CASADI_SYMBOL_EXPORT const casadi_int* cube2d_contact_gap_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s8;
+    case 0: return casadi_s10;
     default: return 0;
   }
 }
@@ -1143,7 +1584,7 @@ CASADI_SYMBOL_EXPORT int cube2d_contact_gap_jac_work_bytes(casadi_int *sz_arg, c
 }
 
 /* cube2d_contact_jacobian:(q[4],p[9])->(J[8x4,16nz]) */
-static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4;
   a0=1.;
   if (res[0]!=0) res[0][0]=a0;
@@ -1179,7 +1620,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_contact_jacobian(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f8(arg, res, iw, w, mem);
+  return casadi_f11(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_contact_jacobian_checkout(void) {
@@ -1252,7 +1693,7 @@ CASADI_SYMBOL_EXPORT int cube2d_contact_jacobian_work_bytes(casadi_int *sz_arg, 
 }
 
 /* cube2d_contact_velocities:(q[4],v[4],p[9])->(points_dot[8]) */
-static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7;
   a0=arg[1]? arg[1][0] : 0;
   a1=arg[2]? arg[2][7] : 0;
@@ -1291,7 +1732,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_contact_velocities(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f9(arg, res, iw, w, mem);
+  return casadi_f12(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_contact_velocities_checkout(void) {
@@ -1366,7 +1807,7 @@ CASADI_SYMBOL_EXPORT int cube2d_contact_velocities_work_bytes(casadi_int *sz_arg
 }
 
 /* cube2d_contact_velocities_jac:(q[4],v[4],p[9])->(dpoints_dot[8x8,24nz]) */
-static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5, a6;
   a0=arg[1]? arg[1][2] : 0;
   a1=arg[2]? arg[2][7] : 0;
@@ -1415,7 +1856,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_contact_velocities_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f10(arg, res, iw, w, mem);
+  return casadi_f13(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_contact_velocities_jac_checkout(void) {
@@ -1468,7 +1909,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* cube2d_contact_velocities_jac_sparsity_in
 
 CASADI_SYMBOL_EXPORT const casadi_int* cube2d_contact_velocities_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
+    case 0: return casadi_s11;
     default: return 0;
   }
 }
@@ -1490,7 +1931,7 @@ CASADI_SYMBOL_EXPORT int cube2d_contact_velocities_jac_work_bytes(casadi_int *sz
 }
 
 /* cube2d_forward_dynamics:(q[4],v[4],u,lam[8],p[9])->(vdot[4]) */
-static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14;
   a00=arg[4]? arg[4][0] : 0;
@@ -1599,7 +2040,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_forward_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f11(arg, res, iw, w, mem);
+  return casadi_f14(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_forward_dynamics_checkout(void) {
@@ -1678,7 +2119,7 @@ CASADI_SYMBOL_EXPORT int cube2d_forward_dynamics_work_bytes(casadi_int *sz_arg, 
 }
 
 /* cube2d_forward_dynamics_jac:(q[4],v[4],u,lam[8],p[9])->(dvdot[4x17,32nz]) */
-static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   a00=arg[0]? arg[0][2] : 0;
@@ -1871,7 +2312,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_forward_dynamics_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f12(arg, res, iw, w, mem);
+  return casadi_f15(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_forward_dynamics_jac_checkout(void) {
@@ -1928,7 +2369,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* cube2d_forward_dynamics_jac_sparsity_in(c
 
 CASADI_SYMBOL_EXPORT const casadi_int* cube2d_forward_dynamics_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
+    case 0: return casadi_s12;
     default: return 0;
   }
 }
@@ -1950,7 +2391,7 @@ CASADI_SYMBOL_EXPORT int cube2d_forward_dynamics_jac_work_bytes(casadi_int *sz_a
 }
 
 /* cube2d_energy:(q[4],v[4],p[9])->(energy[2]) */
-static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5;
   a0=5.0000000000000000e-01;
   a1=arg[2]? arg[2][0] : 0;
@@ -1986,7 +2427,7 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f13(arg, res, iw, w, mem);
+  return casadi_f16(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_energy_checkout(void) {
@@ -2039,7 +2480,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* cube2d_energy_sparsity_in(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* cube2d_energy_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s11;
+    case 0: return casadi_s13;
     default: return 0;
   }
 }
@@ -2061,7 +2502,7 @@ CASADI_SYMBOL_EXPORT int cube2d_energy_work_bytes(casadi_int *sz_arg, casadi_int
 }
 
 /* cube2d_energy_jac:(q[4],v[4],p[9])->(denergy[2x8,5nz]) */
-static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3;
   a0=arg[2]? arg[2][0] : 0;
   a1=arg[2]? arg[2][1] : 0;
@@ -2097,7 +2538,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_energy_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f14(arg, res, iw, w, mem);
+  return casadi_f17(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_energy_jac_checkout(void) {
@@ -2150,7 +2591,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* cube2d_energy_jac_sparsity_in(casadi_int 
 
 CASADI_SYMBOL_EXPORT const casadi_int* cube2d_energy_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s12;
+    case 0: return casadi_s14;
     default: return 0;
   }
 }
@@ -2172,7 +2613,7 @@ CASADI_SYMBOL_EXPORT int cube2d_energy_jac_work_bytes(casadi_int *sz_arg, casadi
 }
 
 /* cube2d_dynamics:(s[8],u,lam[8],p[9])->(sdot[8]) */
-static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16;
   a00=arg[0]? arg[0][4] : 0;
@@ -2287,7 +2728,7 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f15(arg, res, iw, w, mem);
+  return casadi_f18(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_dynamics_checkout(void) {
@@ -2364,7 +2805,7 @@ CASADI_SYMBOL_EXPORT int cube2d_dynamics_work_bytes(casadi_int *sz_arg, casadi_i
 }
 
 /* cube2d_dynamics_jac:(s[8],u,lam[8],p[9])->(dsdot[8x17,36nz]) */
-static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   a00=arg[0]? arg[0][2] : 0;
@@ -2562,7 +3003,7 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_dynamics_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f16(arg, res, iw, w, mem);
+  return casadi_f19(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_dynamics_jac_checkout(void) {
@@ -2617,7 +3058,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* cube2d_dynamics_jac_sparsity_in(casadi_in
 
 CASADI_SYMBOL_EXPORT const casadi_int* cube2d_dynamics_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s13;
+    case 0: return casadi_s15;
     default: return 0;
   }
 }
@@ -2639,7 +3080,7 @@ CASADI_SYMBOL_EXPORT int cube2d_dynamics_jac_work_bytes(casadi_int *sz_arg, casa
 }
 
 /* cube2d_step_sie:(s[8],u,lam[8],h,p[9])->(s_next[8]) */
-static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19;
   a00=arg[0]? arg[0][0] : 0;
@@ -2774,7 +3215,7 @@ static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_step_sie(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f17(arg, res, iw, w, mem);
+  return casadi_f20(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_step_sie_checkout(void) {
@@ -2853,7 +3294,7 @@ CASADI_SYMBOL_EXPORT int cube2d_step_sie_work_bytes(casadi_int *sz_arg, casadi_i
 }
 
 /* cube2d_step_sie_jac:(s[8],u,lam[8],h,p[9])->(ds_next[8x18,79nz]) */
-static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -3154,7 +3595,7 @@ static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_step_sie_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f18(arg, res, iw, w, mem);
+  return casadi_f21(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_step_sie_jac_checkout(void) {
@@ -3211,7 +3652,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* cube2d_step_sie_jac_sparsity_in(casadi_in
 
 CASADI_SYMBOL_EXPORT const casadi_int* cube2d_step_sie_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s14;
+    case 0: return casadi_s16;
     default: return 0;
   }
 }
@@ -3233,7 +3674,7 @@ CASADI_SYMBOL_EXPORT int cube2d_step_sie_jac_work_bytes(casadi_int *sz_arg, casa
 }
 
 /* cube2d_defect_sie:(s[8],u,lam[8],h,s_next[8],p[9])->(defect[8]) */
-static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20;
   a00=arg[4]? arg[4][0] : 0;
@@ -3384,7 +3825,7 @@ static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_defect_sie(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f19(arg, res, iw, w, mem);
+  return casadi_f22(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_defect_sie_checkout(void) {
@@ -3465,7 +3906,7 @@ CASADI_SYMBOL_EXPORT int cube2d_defect_sie_work_bytes(casadi_int *sz_arg, casadi
 }
 
 /* cube2d_defect_sie_jac:(s[8],u,lam[8],h,s_next[8],p[9])->(ddefect[8x26,87nz]) */
-static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -3806,7 +4247,7 @@ static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_defect_sie_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f20(arg, res, iw, w, mem);
+  return casadi_f23(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_defect_sie_jac_checkout(void) {
@@ -3865,7 +4306,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* cube2d_defect_sie_jac_sparsity_in(casadi_
 
 CASADI_SYMBOL_EXPORT const casadi_int* cube2d_defect_sie_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s15;
+    case 0: return casadi_s17;
     default: return 0;
   }
 }
@@ -3887,7 +4328,7 @@ CASADI_SYMBOL_EXPORT int cube2d_defect_sie_jac_work_bytes(casadi_int *sz_arg, ca
 }
 
 /* cube2d_defect_sie_hess:(s[8],u,lam[8],h,s_next[8],p[9],weights[8])->(d2defect[26x26,24nz]) */
-static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33;
@@ -4176,7 +4617,7 @@ static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_defect_sie_hess(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f21(arg, res, iw, w, mem);
+  return casadi_f24(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_defect_sie_hess_checkout(void) {
@@ -4237,7 +4678,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* cube2d_defect_sie_hess_sparsity_in(casadi
 
 CASADI_SYMBOL_EXPORT const casadi_int* cube2d_defect_sie_hess_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s16;
+    case 0: return casadi_s18;
     default: return 0;
   }
 }
@@ -4259,7 +4700,7 @@ CASADI_SYMBOL_EXPORT int cube2d_defect_sie_hess_work_bytes(casadi_int *sz_arg, c
 }
 
 /* cube2d_step_ee:(s[8],u,lam[8],h,p[9])->(s_next[8]) */
-static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17;
   a00=arg[0]? arg[0][0] : 0;
@@ -4394,7 +4835,7 @@ static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_step_ee(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f22(arg, res, iw, w, mem);
+  return casadi_f25(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_step_ee_checkout(void) {
@@ -4473,7 +4914,7 @@ CASADI_SYMBOL_EXPORT int cube2d_step_ee_work_bytes(casadi_int *sz_arg, casadi_in
 }
 
 /* cube2d_step_ee_jac:(s[8],u,lam[8],h,p[9])->(ds_next[8x18,50nz]) */
-static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31;
@@ -4712,7 +5153,7 @@ static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_step_ee_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f23(arg, res, iw, w, mem);
+  return casadi_f26(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_step_ee_jac_checkout(void) {
@@ -4769,7 +5210,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* cube2d_step_ee_jac_sparsity_in(casadi_int
 
 CASADI_SYMBOL_EXPORT const casadi_int* cube2d_step_ee_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s17;
+    case 0: return casadi_s19;
     default: return 0;
   }
 }
@@ -4791,7 +5232,7 @@ CASADI_SYMBOL_EXPORT int cube2d_step_ee_jac_work_bytes(casadi_int *sz_arg, casad
 }
 
 /* cube2d_defect_ee:(s[8],u,lam[8],h,s_next[8],p[9])->(defect[8]) */
-static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18;
   a00=arg[4]? arg[4][0] : 0;
@@ -4942,7 +5383,7 @@ static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_defect_ee(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f24(arg, res, iw, w, mem);
+  return casadi_f27(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_defect_ee_checkout(void) {
@@ -5023,7 +5464,7 @@ CASADI_SYMBOL_EXPORT int cube2d_defect_ee_work_bytes(casadi_int *sz_arg, casadi_
 }
 
 /* cube2d_defect_ee_jac:(s[8],u,lam[8],h,s_next[8],p[9])->(ddefect[8x26,58nz]) */
-static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f28(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32;
@@ -5291,7 +5732,7 @@ static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_defect_ee_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f25(arg, res, iw, w, mem);
+  return casadi_f28(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_defect_ee_jac_checkout(void) {
@@ -5350,7 +5791,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* cube2d_defect_ee_jac_sparsity_in(casadi_i
 
 CASADI_SYMBOL_EXPORT const casadi_int* cube2d_defect_ee_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s18;
+    case 0: return casadi_s20;
     default: return 0;
   }
 }
@@ -5372,7 +5813,7 @@ CASADI_SYMBOL_EXPORT int cube2d_defect_ee_jac_work_bytes(casadi_int *sz_arg, cas
 }
 
 /* cube2d_defect_ee_hess:(s[8],u,lam[8],h,s_next[8],p[9],weights[8])->(d2defect[26x26,23nz]) */
-static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f29(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26;
@@ -5586,7 +6027,7 @@ static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_defect_ee_hess(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f26(arg, res, iw, w, mem);
+  return casadi_f29(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_defect_ee_hess_checkout(void) {
@@ -5647,7 +6088,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* cube2d_defect_ee_hess_sparsity_in(casadi_
 
 CASADI_SYMBOL_EXPORT const casadi_int* cube2d_defect_ee_hess_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s19;
+    case 0: return casadi_s21;
     default: return 0;
   }
 }
@@ -5669,7 +6110,7 @@ CASADI_SYMBOL_EXPORT int cube2d_defect_ee_hess_work_bytes(casadi_int *sz_arg, ca
 }
 
 /* cube2d_contact_normal:(q_next[4],lam[8],p[9])->(normal[8]) */
-static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5;
   a0=arg[0]? arg[0][1] : 0;
   a1=arg[0]? arg[0][2] : 0;
@@ -5707,7 +6148,7 @@ static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_contact_normal(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f27(arg, res, iw, w, mem);
+  return casadi_f30(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_contact_normal_checkout(void) {
@@ -5782,7 +6223,7 @@ CASADI_SYMBOL_EXPORT int cube2d_contact_normal_work_bytes(casadi_int *sz_arg, ca
 }
 
 /* cube2d_contact_normal_jac:(q_next[4],lam[8],p[9])->(dnormal[8x12,20nz]) */
-static int casadi_f28(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10;
   a00=1.;
   if (res[0]!=0) res[0][0]=a00;
@@ -5842,7 +6283,7 @@ static int casadi_f28(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_contact_normal_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f28(arg, res, iw, w, mem);
+  return casadi_f31(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_contact_normal_jac_checkout(void) {
@@ -5895,7 +6336,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* cube2d_contact_normal_jac_sparsity_in(cas
 
 CASADI_SYMBOL_EXPORT const casadi_int* cube2d_contact_normal_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s20;
+    case 0: return casadi_s22;
     default: return 0;
   }
 }
@@ -5917,7 +6358,7 @@ CASADI_SYMBOL_EXPORT int cube2d_contact_normal_jac_work_bytes(casadi_int *sz_arg
 }
 
 /* cube2d_contact_normal_hess:(q_next[4],lam[8],p[9],weights[8])->(d2normal[12x12,9nz]) */
-static int casadi_f29(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   a00=arg[3]? arg[3][4] : 0;
   if (res[0]!=0) res[0][0]=a00;
@@ -5983,7 +6424,7 @@ static int casadi_f29(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_contact_normal_hess(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f29(arg, res, iw, w, mem);
+  return casadi_f32(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_contact_normal_hess_checkout(void) {
@@ -6038,7 +6479,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* cube2d_contact_normal_hess_sparsity_in(ca
 
 CASADI_SYMBOL_EXPORT const casadi_int* cube2d_contact_normal_hess_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s21;
+    case 0: return casadi_s23;
     default: return 0;
   }
 }
@@ -6060,7 +6501,7 @@ CASADI_SYMBOL_EXPORT int cube2d_contact_normal_hess_work_bytes(casadi_int *sz_ar
 }
 
 /* cube2d_friction_cone:(lam[8],p[9])->(cone[8]) */
-static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f33(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8;
   a0=arg[1]? arg[1][8] : 0;
   a1=arg[0]? arg[0][1] : 0;
@@ -6095,7 +6536,7 @@ static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_friction_cone(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f30(arg, res, iw, w, mem);
+  return casadi_f33(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_friction_cone_checkout(void) {
@@ -6168,7 +6609,7 @@ CASADI_SYMBOL_EXPORT int cube2d_friction_cone_work_bytes(casadi_int *sz_arg, cas
 }
 
 /* cube2d_friction_cone_jac:(lam[8],p[9])->(dcone[8x8,16nz]) */
-static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2;
   a0=-1.;
   if (res[0]!=0) res[0][0]=a0;
@@ -6193,7 +6634,7 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_friction_cone_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f31(arg, res, iw, w, mem);
+  return casadi_f34(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_friction_cone_jac_checkout(void) {
@@ -6244,7 +6685,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* cube2d_friction_cone_jac_sparsity_in(casa
 
 CASADI_SYMBOL_EXPORT const casadi_int* cube2d_friction_cone_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s22;
+    case 0: return casadi_s24;
     default: return 0;
   }
 }
@@ -6266,12 +6707,12 @@ CASADI_SYMBOL_EXPORT int cube2d_friction_cone_jac_work_bytes(casadi_int *sz_arg,
 }
 
 /* cube2d_friction_cone_hess:(lam[8],p[9],weights[8])->(d2cone[8x8,0nz]) */
-static int casadi_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f35(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_friction_cone_hess(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f32(arg, res, iw, w, mem);
+  return casadi_f35(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_friction_cone_hess_checkout(void) {
@@ -6324,7 +6765,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* cube2d_friction_cone_hess_sparsity_in(cas
 
 CASADI_SYMBOL_EXPORT const casadi_int* cube2d_friction_cone_hess_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s23;
+    case 0: return casadi_s25;
     default: return 0;
   }
 }
@@ -6346,7 +6787,7 @@ CASADI_SYMBOL_EXPORT int cube2d_friction_cone_hess_work_bytes(casadi_int *sz_arg
 }
 
 /* cube2d_coulomb:(q[4],q_next[4],lam[8],slack[12],h,p[9])->(coulomb[28]) */
-static int casadi_f33(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f36(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24;
@@ -6481,7 +6922,7 @@ static int casadi_f33(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_coulomb(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f33(arg, res, iw, w, mem);
+  return casadi_f36(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_coulomb_checkout(void) {
@@ -6531,7 +6972,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* cube2d_coulomb_sparsity_in(casadi_int i) 
     case 0: return casadi_s0;
     case 1: return casadi_s0;
     case 2: return casadi_s5;
-    case 3: return casadi_s24;
+    case 3: return casadi_s26;
     case 4: return casadi_s3;
     case 5: return casadi_s1;
     default: return 0;
@@ -6540,7 +6981,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* cube2d_coulomb_sparsity_in(casadi_int i) 
 
 CASADI_SYMBOL_EXPORT const casadi_int* cube2d_coulomb_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s25;
+    case 0: return casadi_s27;
     default: return 0;
   }
 }
@@ -6562,7 +7003,7 @@ CASADI_SYMBOL_EXPORT int cube2d_coulomb_work_bytes(casadi_int *sz_arg, casadi_in
 }
 
 /* cube2d_coulomb_jac:(q[4],q_next[4],lam[8],slack[12],h,p[9])->(dcoulomb[28x29,144nz]) */
-static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f37(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27;
@@ -6883,7 +7324,7 @@ static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_coulomb_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f34(arg, res, iw, w, mem);
+  return casadi_f37(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_coulomb_jac_checkout(void) {
@@ -6933,7 +7374,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* cube2d_coulomb_jac_sparsity_in(casadi_int
     case 0: return casadi_s0;
     case 1: return casadi_s0;
     case 2: return casadi_s5;
-    case 3: return casadi_s24;
+    case 3: return casadi_s26;
     case 4: return casadi_s3;
     case 5: return casadi_s1;
     default: return 0;
@@ -6942,7 +7383,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* cube2d_coulomb_jac_sparsity_in(casadi_int
 
 CASADI_SYMBOL_EXPORT const casadi_int* cube2d_coulomb_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s26;
+    case 0: return casadi_s28;
     default: return 0;
   }
 }
@@ -6964,7 +7405,7 @@ CASADI_SYMBOL_EXPORT int cube2d_coulomb_jac_work_bytes(casadi_int *sz_arg, casad
 }
 
 /* cube2d_coulomb_hess:(q[4],q_next[4],lam[8],slack[12],h,p[9],weights[28])->(d2coulomb[29x29,59nz]) */
-static int casadi_f35(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f38(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34;
@@ -7284,7 +7725,7 @@ static int casadi_f35(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_coulomb_hess(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f35(arg, res, iw, w, mem);
+  return casadi_f38(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_coulomb_hess_checkout(void) {
@@ -7335,17 +7776,17 @@ CASADI_SYMBOL_EXPORT const casadi_int* cube2d_coulomb_hess_sparsity_in(casadi_in
     case 0: return casadi_s0;
     case 1: return casadi_s0;
     case 2: return casadi_s5;
-    case 3: return casadi_s24;
+    case 3: return casadi_s26;
     case 4: return casadi_s3;
     case 5: return casadi_s1;
-    case 6: return casadi_s25;
+    case 6: return casadi_s27;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* cube2d_coulomb_hess_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s27;
+    case 0: return casadi_s29;
     default: return 0;
   }
 }
@@ -7367,7 +7808,7 @@ CASADI_SYMBOL_EXPORT int cube2d_coulomb_hess_work_bytes(casadi_int *sz_arg, casa
 }
 
 /* cube2d_effort:(u,h)->(effort) */
-static int casadi_f36(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f39(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1;
   a0=arg[1]? arg[1][0] : 0;
   a1=arg[0]? arg[0][0] : 0;
@@ -7378,7 +7819,7 @@ static int casadi_f36(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_effort(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f36(arg, res, iw, w, mem);
+  return casadi_f39(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_effort_checkout(void) {
@@ -7451,7 +7892,7 @@ CASADI_SYMBOL_EXPORT int cube2d_effort_work_bytes(casadi_int *sz_arg, casadi_int
 }
 
 /* cube2d_effort_jac:(u,h)->(deffort[1x2]) */
-static int casadi_f37(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f40(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2;
   a0=arg[1]? arg[1][0] : 0;
   a1=arg[0]? arg[0][0] : 0;
@@ -7464,7 +7905,7 @@ static int casadi_f37(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_effort_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f37(arg, res, iw, w, mem);
+  return casadi_f40(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_effort_jac_checkout(void) {
@@ -7515,7 +7956,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* cube2d_effort_jac_sparsity_in(casadi_int 
 
 CASADI_SYMBOL_EXPORT const casadi_int* cube2d_effort_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s28;
+    case 0: return casadi_s30;
     default: return 0;
   }
 }
@@ -7537,7 +7978,7 @@ CASADI_SYMBOL_EXPORT int cube2d_effort_jac_work_bytes(casadi_int *sz_arg, casadi
 }
 
 /* cube2d_effort_hess:(u,h,weights)->(d2effort[2x2,2nz]) */
-static int casadi_f38(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f41(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1;
   a0=arg[1]? arg[1][0] : 0;
   a1=arg[2]? arg[2][0] : 0;
@@ -7552,7 +7993,7 @@ static int casadi_f38(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_effort_hess(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f38(arg, res, iw, w, mem);
+  return casadi_f41(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_effort_hess_checkout(void) {
@@ -7605,7 +8046,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* cube2d_effort_hess_sparsity_in(casadi_int
 
 CASADI_SYMBOL_EXPORT const casadi_int* cube2d_effort_hess_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s29;
+    case 0: return casadi_s31;
     default: return 0;
   }
 }
@@ -7627,7 +8068,7 @@ CASADI_SYMBOL_EXPORT int cube2d_effort_hess_work_bytes(casadi_int *sz_arg, casad
 }
 
 /* cube2d_inverse_duration:(h,n_intervals)->(inverse_duration) */
-static int casadi_f39(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f42(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1;
   a0=arg[1]? arg[1][0] : 0;
   a1=arg[0]? arg[0][0] : 0;
@@ -7638,7 +8079,7 @@ static int casadi_f39(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_inverse_duration(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f39(arg, res, iw, w, mem);
+  return casadi_f42(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_inverse_duration_checkout(void) {
@@ -7711,7 +8152,7 @@ CASADI_SYMBOL_EXPORT int cube2d_inverse_duration_work_bytes(casadi_int *sz_arg, 
 }
 
 /* cube2d_inverse_duration_jac:(h,n_intervals)->(dinverse_duration) */
-static int casadi_f40(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f43(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2;
   a0=arg[1]? arg[1][0] : 0;
   a1=arg[0]? arg[0][0] : 0;
@@ -7725,7 +8166,7 @@ static int casadi_f40(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_inverse_duration_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f40(arg, res, iw, w, mem);
+  return casadi_f43(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_inverse_duration_jac_checkout(void) {
@@ -7798,7 +8239,7 @@ CASADI_SYMBOL_EXPORT int cube2d_inverse_duration_jac_work_bytes(casadi_int *sz_a
 }
 
 /* cube2d_inverse_duration_hess:(h,n_intervals,weights)->(d2inverse_duration) */
-static int casadi_f41(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f44(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3;
   a0=arg[1]? arg[1][0] : 0;
   a1=arg[2]? arg[2][0] : 0;
@@ -7817,7 +8258,7 @@ static int casadi_f41(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_inverse_duration_hess(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f41(arg, res, iw, w, mem);
+  return casadi_f44(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_inverse_duration_hess_checkout(void) {

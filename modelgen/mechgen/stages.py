@@ -51,6 +51,11 @@ def add_stage_functions(fs: FunctionSet, system):
     fs.add("contact_points", [("q", q), ("p", p)], ("points", positions(q, v, zero_u, zero_lam, p)),
            wrt=["q"], hessian=True,
            doc="World positions (x_i, y_i) of the contact points, stacked.")
+    q_ref = sym("q_ref", nq)
+    fs.add("contact_pin", [("q", q), ("q_ref", q_ref), ("p", p)],
+           ("pin", positions(q, v, zero_u, zero_lam, p) - positions(q_ref, v, zero_u, zero_lam, p)),
+           wrt=["q", "q_ref"], hessian=True,
+           doc="contact_points(q) - contact_points(q_ref): a corner held where it was at q_ref.")
     fs.add("contact_gap", [("q", q), ("p", p)], ("phi", gaps(q, v, zero_u, zero_lam, p)),
            wrt=["q"], doc="Signed height of every contact point above the ground.")
     fs.add("contact_jacobian", [("q", q), ("p", p)], ("J", jac(q, v, zero_u, zero_lam, p)),

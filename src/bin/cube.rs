@@ -2,7 +2,10 @@
 
 use std::process::ExitCode;
 
-use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+
+use clap::{Args, Parser, Subcommand};
+use inertia_cube::trajopt::{self, config::FeasibilityStop, output, Friction, Integrator, Objective, Preset, ProblemKind, RawConfig};
 use inertia_cube::checks::check_all_derivatives;
 use inertia_cube::model::{self, MODEL_INFO};
 use inertia_cube::runtime::derivcheck::CheckSettings;
@@ -21,6 +24,168 @@ enum Command {
         #[command(subcommand)]
         action: ModelAction,
     },
+    /// Contact-implicit trajectory optimization (swing-up, roll).
+    Trajopt(TrajoptArgs),
+}
+
+#[derive(Args)]
+struct TrajoptArgs {
+    /// Which problem (overrides the file's `problem`).
+    problem: Option<ProblemKind>,
+    /// A TOML problem file; flags override its fields.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    #[arg(long)]
+    preset: Option<Preset>,
+    /// Number of intervals N.
+    #[arg(long)]
+    knots: Option<usize>,
+    #[arg(long)]
+    objective: Option<Objective>,
+    #[arg(long)]
+    friction: Option<Friction>,
+    #[arg(long)]
+    integrator: Option<Integrator>,
+    #[arg(long)]
+    t_min: Option<f64>,
+    #[arg(long)]
+    t_max: Option<f64>,
+    /// Initial guess of the total time N h.
+    #[arg(long)]
+    t_guess: Option<f64>,
+    #[arg(long)]
+    u_max: Option<f64>,
+    #[arg(long)]
+    f_max: Option<f64>,
+    #[arg(long)]
+    pen_max: Option<f64>,
+    #[arg(long)]
+    defect_tol: Option<f64>,
+    /// Final complementarity relaxation.
+    #[arg(long)]
+    eps: Option<f64>,
+    /// First relaxation of the continuation.
+    #[arg(long)]
+    eps_start: Option<f64>,
+    #[arg(long)]
+    eps_factor: Option<f64>,
+    #[arg(long)]
+    feasibility_stop: Option<FeasibilityStop>,
+    /// A previous trajectory.csv as initial guess (resampled to N).
+    #[arg(long)]
+    guess: Option<PathBuf>,
+    /// Perturb the naive guess with this seed.
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Model parameter override, NAME=VALUE (repeatable), e.g. --param mu=0.2.
+    #[arg(long = "param", value_parser = parse_param)]
+    params: Vec<(String, f64)>,
+    #[arg(long)]
+    max_iter: Option<usize>,
+    /// Ipopt's own log (print_level 5).
+    #[arg(long)]
+    verbose: bool,
+    /// Print nothing but errors.
+    #[arg(long)]
+    quiet: bool,
+    /// Output folder.
+    #[arg(long, default_value = "out/trajopt")]
+    out: PathBuf,
+}
+
+fn parse_param(s: &str) -> Result<(String, f64), String> {
+    let (name, value) = s.split_once('=').ok_or_else(|| format!("expected NAME=VALUE, got {s:?}"))?;
+    let v: f64 = value.trim().parse().map_err(|_| format!("parameter {name}: {value:?} is not a number"))?;
+    Ok((name.trim().to_string(), v))
+}
+
+fn run_trajopt(a: TrajoptArgs) -> Result<bool, String> {
+    let mut raw = match &a.config {
+        Some(path) => {
+            let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+            RawConfig::from_toml(&text).map_err(|e| format!("{}: {e}", path.display()))?
+        }
+        None => RawConfig::default(),
+    };
+    let mut flags = RawConfig {
+        problem: a.problem,
+        preset: a.preset,
+        knots: a.knots,
+        objective: a.objective,
+        friction: a.friction,
+        integrator: a.integrator,
+        t_min: a.t_min,
+        t_max: a.t_max,
+        t_guess: a.t_guess,
+        u_max: a.u_max,
+        f_max: a.f_max,
+        pen_max: a.pen_max,
+        defect_tol: a.defect_tol,
+        eps: a.eps,
+        eps_start: a.eps_start,
+        eps_factor: a.eps_factor,
+        feasibility_stop: a.feasibility_stop,
+        guess: a.guess.clone(),
+        perturbation_seed: a.seed,
+        ..RawConfig::default()
+    };
+    flags.params = a.params.into_iter().collect();
+    flags.ipopt.max_iter = a.max_iter;
+    if a.verbose {
+        flags.ipopt.print_level = Some(5);
+    }
+    raw = raw.merged_with(flags);
+    let cfg = raw.resolve().map_err(|e| e.to_string())?;
+    let mut t = trajopt::Transcription::build(&cfg).map_err(|e| e.to_string())?;
+    let p = cfg.model_params().map_err(|e| e.to_string())?;
+    let mut guess = match &cfg.guess {
+        Some(path) => {
+            let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+            let g = output::parse_trajectory_csv(&text).map_err(|e| format!("{}: {e}", path.display()))?;
+            output::resample(&g, cfg.knots)
+        }
+        None => trajopt::naive_guess(&cfg, &p),
+    };
+    if let Some(seed) = cfg.perturbation_seed {
+        guess = trajopt::perturb(&guess, seed, cfg.perturbation_scale);
+    }
+    if cfg.friction == Friction::Coulomb && guess.slacks.is_empty() {
+        guess.slacks = vec![[0.0; inertia_cube::model::N_SLACKS]; cfg.knots];
+    }
+    t.set_guess(&guess);
+    let quiet = a.quiet;
+    let progress: Option<trajopt::ProgressFn> = if quiet {
+        None
+    } else {
+        Some(std::sync::Arc::new(|pr: &trajopt::Progress| {
+            eprint!("\rstage {}/{} eps {:.0e}  iter {:4}  obj {:+.4e}  inf_pr {:.1e}   ", pr.stage + 1, pr.stages, pr.eps, pr.iteration, pr.objective, pr.inf_pr);
+        }))
+    };
+    let outcome = trajopt::solve(&mut t, None, progress);
+    if !quiet {
+        eprintln!();
+    }
+    let dir = output::write_run(&a.out, &cfg, &outcome)?;
+    let r = &outcome.residuals;
+    if !quiet {
+        println!(
+            "{:?} {:?} N={} {:?}/{:?}: {} ({}), {} iterations, {:.2} s (ipopt {:.2} s, evaluation {:.2} s)",
+            cfg.problem, cfg.preset, cfg.knots, cfg.friction, cfg.objective,
+            if outcome.success { "success" } else { "FAILED" }, outcome.status, outcome.iterations,
+            outcome.solve_seconds, outcome.ipopt_seconds, outcome.eval_seconds
+        );
+        println!(
+            "  T = {:.4} s, h = {:.5}, effort = {:.4}, peak |u| = {:.3}",
+            outcome.trajectory.duration(), outcome.trajectory.h, trajopt::effort(&outcome.trajectory),
+            outcome.trajectory.inputs.iter().fold(0.0f64, |m, u| m.max(u.abs()))
+        );
+        println!(
+            "  residuals: defect {:.1e}, complementarity {:.1e}, friction {:.1e}, penetration {:.1e}, bounds {:.1e}, pin {:.1e}, periodicity {:.1e}",
+            r.defect, r.complementarity, r.friction, r.penetration, r.bounds, r.pin, r.periodicity
+        );
+        println!("  wrote {}", dir.display());
+    }
+    Ok(outcome.success)
 }
 
 #[derive(Subcommand)]
@@ -39,6 +204,14 @@ enum ModelAction {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
+        Command::Trajopt(args) => match run_trajopt(args) {
+            Ok(true) => ExitCode::SUCCESS,
+            Ok(false) => ExitCode::from(2),
+            Err(e) => {
+                eprintln!("error: {e}");
+                ExitCode::FAILURE
+            }
+        },
         Command::Model { action: ModelAction::Info } => {
             let m = &MODEL_INFO;
             println!("model {} (CasADi {}, sources {})", m.name, m.casadi_version, m.source_hash);

@@ -1,0 +1,727 @@
+//! The solver object: validation, the locked Ipopt create/solve/free
+//! sequence, and the result.
+
+use std::cmp::Ordering;
+use std::fmt;
+use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::ptr;
+use std::slice;
+use std::sync::atomic::AtomicBool;
+use std::sync::{Arc, Mutex, PoisonError};
+use std::time::{Duration, Instant};
+
+use ipopt_sys as ffi;
+
+use super::callbacks::{self, discard_payload, panic_message, Session};
+use super::settings::{COption, CValue};
+use super::status::{ApplicationStatus, IterationInfo};
+use super::{BoundKind, IpoptError, IpoptSettings, NlpProblem};
+
+/// Serializes every Ipopt solve in the process: MUMPS keeps global state and
+/// is not thread-safe.
+static IPOPT_LOCK: Mutex<()> = Mutex::new(());
+
+/// The per-iteration callback: return `false` to stop the solve
+/// (status [`ApplicationStatus::UserRequestedStop`]).
+pub type IntermediateCallback = Box<dyn FnMut(&IterationInfo) -> bool + Send>;
+
+/// A starting point, optionally with multipliers from an earlier solve.
+///
+/// With any multiplier present, the solve sets `warm_start_init_point = yes`
+/// so that Ipopt uses them; missing ones are passed as zeros (bound
+/// multipliers are then lifted to `warm_start_mult_bound_push`). The
+/// `warm_start_*` settings control how far Ipopt moves the point inside its
+/// bounds; see [`IpoptSettings::tight_warm_start`].
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct WarmStart {
+    /// Primal starting point (length `n`).
+    pub x: Vec<f64>,
+    /// Constraint multipliers (length `m`), Ipopt's sign convention (as
+    /// returned in [`SolveResult::mult_g`]).
+    pub mult_g: Option<Vec<f64>>,
+    /// Lower-bound multipliers (length `n`, non-negative).
+    pub mult_x_l: Option<Vec<f64>>,
+    /// Upper-bound multipliers (length `n`, non-negative).
+    pub mult_x_u: Option<Vec<f64>>,
+}
+
+impl WarmStart {
+    /// A primal-only start: replaces [`NlpProblem::initial_point`], and Ipopt
+    /// initializes the multipliers itself.
+    pub fn primal(x: Vec<f64>) -> Self {
+        Self {
+            x,
+            ..Self::default()
+        }
+    }
+
+    /// Whether any multipliers are given (and so `warm_start_init_point` is set).
+    pub fn has_duals(&self) -> bool {
+        self.mult_g.is_some() || self.mult_x_l.is_some() || self.mult_x_u.is_some()
+    }
+}
+
+/// How often each callback ran during a solve (value evaluations only, not
+/// sparsity-structure queries).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct EvalCounts {
+    /// [`NlpProblem::objective`] calls.
+    pub objective: usize,
+    /// [`NlpProblem::gradient`] calls.
+    pub gradient: usize,
+    /// [`NlpProblem::constraints`] calls.
+    pub constraints: usize,
+    /// [`NlpProblem::jacobian_values`] calls.
+    pub jacobian: usize,
+    /// [`NlpProblem::hessian_values`] calls.
+    pub hessian: usize,
+    /// Intermediate (per-iteration) callbacks.
+    pub intermediate: usize,
+}
+
+/// What a solve that Ipopt ran to the end — successfully or not — produced.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SolveResult {
+    /// How the solve ended.
+    pub status: ApplicationStatus,
+    /// Number of the last iteration Ipopt reported (0 if none).
+    pub iterations: usize,
+    /// Objective at `x` (NaN unless `values_reported`).
+    pub objective: f64,
+    /// The last iterate, also when the solve failed; the starting point if
+    /// Ipopt stopped before reporting one (see `point_reported`).
+    pub x: Vec<f64>,
+    /// Constraint values as Ipopt computed them for `x` (NaN unless
+    /// `values_reported`). Ipopt evaluates them before moving `x` back into
+    /// the original bounds (`honor_original_bounds`, which undoes the
+    /// `bound_relax_factor` relaxation), so they can differ from `g(x)` by
+    /// about `bound_relax_factor` (1e-8) times the constraint's sensitivity.
+    pub g: Vec<f64>,
+    /// Constraint multipliers at `x` (the starting ones unless `values_reported`).
+    pub mult_g: Vec<f64>,
+    /// Lower-bound multipliers at `x` (the starting ones unless `values_reported`).
+    pub mult_x_l: Vec<f64>,
+    /// Upper-bound multipliers at `x` (the starting ones unless `values_reported`).
+    pub mult_x_u: Vec<f64>,
+    /// Primal infeasibility of the last reported iteration (NaN if none).
+    pub inf_pr: f64,
+    /// Dual infeasibility of the last reported iteration (NaN if none).
+    pub inf_du: f64,
+    /// Everything Ipopt reported for the last iteration.
+    pub last_iteration: Option<IterationInfo>,
+    /// Whether Ipopt handed back a final point. When `false` (it stopped
+    /// before or during initialization, e.g. an unavailable linear solver),
+    /// `x` is the starting point.
+    pub point_reported: bool,
+    /// Whether `objective`, `g` and the multipliers are Ipopt's values at `x`.
+    /// For some statuses (`Invalid_Number_Detected`, `Maximum_CpuTime_Exceeded`,
+    /// exceptions, ...) Ipopt hands back only `x`, with placeholder zeros for
+    /// the rest; those are replaced by NaN (`objective`, `g`) and the starting
+    /// multipliers.
+    pub values_reported: bool,
+    /// Whether the cancellation token stopped the solve.
+    pub cancelled: bool,
+    /// First failure of a callback, as `"<method>: <message>"` (panics as
+    /// `"<method>: panicked: <message>"`).
+    pub eval_error: Option<String>,
+    /// How many callback failures there were in total.
+    pub eval_error_count: usize,
+    /// Callback counts.
+    pub counts: EvalCounts,
+    /// Wall time from problem creation to the end of Ipopt's solve.
+    pub solve_seconds: f64,
+    /// Wall time spent inside our callbacks (problem evaluations and the
+    /// intermediate callback), within `solve_seconds`.
+    pub eval_seconds: f64,
+    /// `solve_seconds - eval_seconds`: Ipopt's own time.
+    pub ipopt_seconds: f64,
+    /// Time spent waiting for other solves in the process (not included in
+    /// `solve_seconds`).
+    pub lock_wait_seconds: f64,
+}
+
+impl SolveResult {
+    /// Shorthand for `self.status.is_success()`.
+    pub fn is_success(&self) -> bool {
+        self.status.is_success()
+    }
+
+    /// A warm start from this result: point and multipliers, or only the
+    /// point when Ipopt reported no multipliers.
+    pub fn warm_start(&self) -> WarmStart {
+        if self.values_reported {
+            WarmStart {
+                x: self.x.clone(),
+                mult_g: Some(self.mult_g.clone()),
+                mult_x_l: Some(self.mult_x_l.clone()),
+                mult_x_u: Some(self.mult_x_u.clone()),
+            }
+        } else {
+            WarmStart::primal(self.x.clone())
+        }
+    }
+}
+
+/// An Ipopt solver: settings, an optional per-iteration callback and a
+/// cancellation token, reusable for any number of solves.
+///
+/// Solves in one process are serialized by a global lock, because MUMPS is not
+/// thread-safe: running solvers on several threads is safe, but they take
+/// turns ([`SolveResult::lock_wait_seconds`] shows the wait).
+///
+/// The cancellation token is checked at every iteration; once it is `true`
+/// the running solve stops with [`ApplicationStatus::UserRequestedStop`] at
+/// the next iteration boundary, and so does every later solve until someone
+/// stores `false` again. A long evaluation is not interrupted.
+pub struct IpoptSolver {
+    settings: IpoptSettings,
+    on_iteration: Option<IntermediateCallback>,
+    cancel: Arc<AtomicBool>,
+}
+
+impl Default for IpoptSolver {
+    fn default() -> Self {
+        Self::new(IpoptSettings::default())
+    }
+}
+
+impl fmt::Debug for IpoptSolver {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("IpoptSolver")
+            .field("settings", &self.settings)
+            .field("intermediate_callback", &self.on_iteration.is_some())
+            .field("cancel", &self.cancel)
+            .finish()
+    }
+}
+
+impl IpoptSolver {
+    /// A solver with `settings`, no intermediate callback and a fresh
+    /// (unset) cancellation token.
+    pub fn new(settings: IpoptSettings) -> Self {
+        Self {
+            settings,
+            on_iteration: None,
+            cancel: Arc::new(AtomicBool::new(false)),
+        }
+    }
+
+    /// The settings used by the next solve.
+    pub fn settings(&self) -> &IpoptSettings {
+        &self.settings
+    }
+
+    /// Change the settings for the next solve.
+    pub fn settings_mut(&mut self) -> &mut IpoptSettings {
+        &mut self.settings
+    }
+
+    /// Builder form of [`set_intermediate_callback`](Self::set_intermediate_callback).
+    pub fn with_intermediate_callback(
+        mut self,
+        callback: impl FnMut(&IterationInfo) -> bool + Send + 'static,
+    ) -> Self {
+        self.set_intermediate_callback(callback);
+        self
+    }
+
+    /// Call `callback` once per iteration; returning `false` stops the solve.
+    /// A panic in it is contained and also stops the solve.
+    pub fn set_intermediate_callback(
+        &mut self,
+        callback: impl FnMut(&IterationInfo) -> bool + Send + 'static,
+    ) {
+        self.on_iteration = Some(Box::new(callback));
+    }
+
+    /// Remove the intermediate callback.
+    pub fn clear_intermediate_callback(&mut self) {
+        self.on_iteration = None;
+    }
+
+    /// The cancellation token: store `true` (from any thread, e.g. a Ctrl-C
+    /// handler) to stop the running and all later solves.
+    pub fn cancel_token(&self) -> Arc<AtomicBool> {
+        Arc::clone(&self.cancel)
+    }
+
+    /// Builder form of [`set_cancel_token`](Self::set_cancel_token).
+    pub fn with_cancel_token(mut self, token: Arc<AtomicBool>) -> Self {
+        self.cancel = token;
+        self
+    }
+
+    /// Use `token` instead of the solver's own, e.g. one token shared by
+    /// several solvers.
+    pub fn set_cancel_token(&mut self, token: Arc<AtomicBool>) {
+        self.cancel = token;
+    }
+
+    /// Solve `problem`, starting from `warm` if given, else from
+    /// [`NlpProblem::initial_point`].
+    ///
+    /// Returns `Err` only when the solve cannot start (see [`IpoptError`]);
+    /// any outcome of Ipopt itself is an `Ok` whose `status` says how it ended.
+    pub fn solve<P: NlpProblem + ?Sized>(
+        &mut self,
+        problem: &mut P,
+        warm: Option<&WarmStart>,
+    ) -> Result<SolveResult, IpoptError> {
+        let setup = Setup::read(problem, warm)?;
+        let options = self
+            .settings
+            .to_c_options(warm.is_some_and(WarmStart::has_duals))?;
+
+        let mut session = Session {
+            problem,
+            n: setup.n,
+            m: setup.m,
+            nnz_jac: setup.nnz_jac,
+            nnz_hess: setup.nnz_hess,
+            x_l: setup.x_l,
+            x_u: setup.x_u,
+            g_l: setup.g_l,
+            g_u: setup.g_u,
+            x0: setup.x0,
+            z_l0: setup.z_l0,
+            z_u0: setup.z_u0,
+            lambda0: setup.lambda0,
+            jac_rows: setup.jac_rows,
+            jac_cols: setup.jac_cols,
+            hess_rows: setup.hess_rows,
+            hess_cols: setup.hess_cols,
+            on_iteration: self
+                .on_iteration
+                .as_deref_mut()
+                .map(|f| f as callbacks::IterationFn<'_>),
+            cancel: &self.cancel,
+            counts: EvalCounts::default(),
+            callback_time: Duration::ZERO,
+            error: None,
+            error_count: 0,
+            poisoned: false,
+            cancelled: false,
+            last_iteration: None,
+        };
+
+        let wait_start = Instant::now();
+        // A poisoned lock only means another solve panicked outside Ipopt;
+        // the lock protects no data of ours, so carry on.
+        let lock = IPOPT_LOCK.lock().unwrap_or_else(PoisonError::into_inner);
+        let lock_wait = wait_start.elapsed();
+        let solve_start = Instant::now();
+        let raw = run_ipopt(&mut session, &options);
+        let solve_time = solve_start.elapsed();
+        drop(lock);
+        let raw = raw?;
+
+        let last = session.last_iteration;
+        let eval_time = session.callback_time.min(solve_time);
+        let point_reported = raw.point.is_some();
+        let values_reported = point_reported && reports_values(raw.status);
+        let (x, mult_x_l, mult_x_u, mult_g, g, objective) = match raw.point {
+            Some(p) if values_reported => (p.x, p.mult_x_l, p.mult_x_u, p.mult_g, p.g, p.objective),
+            point => (
+                point.map_or(session.x0, |p| p.x),
+                session.z_l0,
+                session.z_u0,
+                session.lambda0,
+                vec![f64::NAN; session.m],
+                f64::NAN,
+            ),
+        };
+        Ok(SolveResult {
+            status: raw.status,
+            iterations: last.map_or(0, |i| i.iter),
+            objective,
+            x,
+            g,
+            mult_g,
+            mult_x_l,
+            mult_x_u,
+            inf_pr: last.map_or(f64::NAN, |i| i.inf_pr),
+            inf_du: last.map_or(f64::NAN, |i| i.inf_du),
+            last_iteration: last,
+            point_reported,
+            values_reported,
+            cancelled: session.cancelled,
+            eval_error: session.error,
+            eval_error_count: session.error_count,
+            counts: session.counts,
+            solve_seconds: solve_time.as_secs_f64(),
+            eval_seconds: eval_time.as_secs_f64(),
+            ipopt_seconds: (solve_time - eval_time).as_secs_f64(),
+            lock_wait_seconds: lock_wait.as_secs_f64(),
+        })
+    }
+}
+
+/// Everything read from the problem (and warm start) before Ipopt starts.
+struct Setup {
+    n: usize,
+    m: usize,
+    nnz_jac: usize,
+    nnz_hess: usize,
+    x_l: Vec<f64>,
+    x_u: Vec<f64>,
+    g_l: Vec<f64>,
+    g_u: Vec<f64>,
+    x0: Vec<f64>,
+    z_l0: Vec<f64>,
+    z_u0: Vec<f64>,
+    lambda0: Vec<f64>,
+    jac_rows: Vec<i32>,
+    jac_cols: Vec<i32>,
+    hess_rows: Vec<i32>,
+    hess_cols: Vec<i32>,
+}
+
+/// Call a problem method during setup, turning a panic into an error.
+fn guarded<T>(method: &'static str, f: impl FnOnce() -> T) -> Result<T, IpoptError> {
+    catch_unwind(AssertUnwindSafe(f)).map_err(|payload| {
+        let message = panic_message(&*payload);
+        discard_payload(payload);
+        IpoptError::ProblemPanicked { method, message }
+    })
+}
+
+/// A count Ipopt will see as a 32-bit index.
+fn ipopt_size(what: &'static str, value: usize, allow_zero: bool) -> Result<usize, IpoptError> {
+    if (value == 0 && !allow_zero) || i32::try_from(value).is_err() {
+        Err(IpoptError::InvalidDimension { what, value })
+    } else {
+        Ok(value)
+    }
+}
+
+fn check_len(what: &'static str, v: &[f64], expected: usize) -> Result<(), IpoptError> {
+    if v.len() == expected {
+        Ok(())
+    } else {
+        Err(IpoptError::DimensionMismatch {
+            what,
+            expected,
+            actual: v.len(),
+        })
+    }
+}
+
+fn check_bounds(kind: BoundKind, lower: &[f64], upper: &[f64]) -> Result<(), IpoptError> {
+    for (index, (&lo, &hi)) in lower.iter().zip(upper).enumerate() {
+        // NaN compares as unordered, so it fails too.
+        let ordered = matches!(lo.partial_cmp(&hi), Some(Ordering::Less | Ordering::Equal));
+        if !ordered {
+            return Err(IpoptError::InvalidBounds {
+                kind,
+                index,
+                lower: lo,
+                upper: hi,
+            });
+        }
+    }
+    Ok(())
+}
+
+fn check_structure(
+    matrix: &'static str,
+    rows: &[i32],
+    cols: &[i32],
+    valid: impl Fn(usize, usize) -> bool,
+) -> Result<(), IpoptError> {
+    for (entry, (&row, &col)) in rows.iter().zip(cols).enumerate() {
+        let ok = match (usize::try_from(row), usize::try_from(col)) {
+            (Ok(r), Ok(c)) => valid(r, c),
+            _ => false,
+        };
+        if !ok {
+            return Err(IpoptError::InvalidStructure {
+                matrix,
+                entry,
+                row,
+                col,
+            });
+        }
+    }
+    Ok(())
+}
+
+impl Setup {
+    fn read<P: NlpProblem + ?Sized>(
+        problem: &P,
+        warm: Option<&WarmStart>,
+    ) -> Result<Self, IpoptError> {
+        let n = guarded("num_variables", || problem.num_variables())?;
+        let n = ipopt_size("num_variables", n, false)?;
+        let m = guarded("num_constraints", || problem.num_constraints())?;
+        let m = ipopt_size("num_constraints", m, true)?;
+        let nnz_jac = guarded("jacobian_nnz", || problem.jacobian_nnz())?;
+        let nnz_jac = ipopt_size("jacobian_nnz", nnz_jac, true)?;
+        let nnz_hess = guarded("hessian_nnz", || problem.hessian_nnz())?;
+        let nnz_hess = ipopt_size("hessian_nnz", nnz_hess, true)?;
+
+        let mut x_l = vec![f64::NAN; n];
+        let mut x_u = vec![f64::NAN; n];
+        let mut g_l = vec![f64::NAN; m];
+        let mut g_u = vec![f64::NAN; m];
+        guarded("bounds", || {
+            problem.bounds(&mut x_l, &mut x_u, &mut g_l, &mut g_u)
+        })?;
+        check_bounds(BoundKind::Variable, &x_l, &x_u)?;
+        check_bounds(BoundKind::Constraint, &g_l, &g_u)?;
+
+        let mut jac_rows = vec![-1; nnz_jac];
+        let mut jac_cols = vec![-1; nnz_jac];
+        guarded("jacobian_structure", || {
+            problem.jacobian_structure(&mut jac_rows, &mut jac_cols)
+        })?;
+        check_structure("jacobian", &jac_rows, &jac_cols, |r, c| r < m && c < n)?;
+
+        let mut hess_rows = vec![-1; nnz_hess];
+        let mut hess_cols = vec![-1; nnz_hess];
+        guarded("hessian_structure", || {
+            problem.hessian_structure(&mut hess_rows, &mut hess_cols)
+        })?;
+        check_structure("hessian", &hess_rows, &hess_cols, |r, c| r < n && c <= r)?;
+
+        let (x0, z_l0, z_u0, lambda0) = match warm {
+            Some(w) => {
+                check_len("warm_start.x", &w.x, n)?;
+                let take = |what, v: &Option<Vec<f64>>, len| match v {
+                    Some(v) => check_len(what, v, len).map(|()| v.clone()),
+                    None => Ok(vec![0.0; len]),
+                };
+                let lambda0 = take("warm_start.mult_g", &w.mult_g, m)?;
+                let z_l0 = take("warm_start.mult_x_l", &w.mult_x_l, n)?;
+                let z_u0 = take("warm_start.mult_x_u", &w.mult_x_u, n)?;
+                (w.x.clone(), z_l0, z_u0, lambda0)
+            }
+            None => {
+                let mut x0 = vec![0.0; n];
+                guarded("initial_point", || problem.initial_point(&mut x0))?;
+                (x0, vec![0.0; n], vec![0.0; n], vec![0.0; m])
+            }
+        };
+
+        Ok(Self {
+            n,
+            m,
+            nnz_jac,
+            nnz_hess,
+            x_l,
+            x_u,
+            g_l,
+            g_u,
+            x0,
+            z_l0,
+            z_u0,
+            lambda0,
+            jac_rows,
+            jac_cols,
+            hess_rows,
+            hess_cols,
+        })
+    }
+}
+
+/// Owns a CNLP problem so that it is freed on every path, including early
+/// returns for rejected options.
+struct ProblemHandle(ffi::CNLP_ProblemPtr);
+
+impl Drop for ProblemHandle {
+    fn drop(&mut self) {
+        // SAFETY: the pointer came from a successful cnlp_create_problem and
+        // is freed exactly once, here.
+        unsafe { ffi::cnlp_free_problem(self.0) };
+    }
+}
+
+/// What came back from Ipopt, copied out of the CNLP problem before it is freed.
+struct RawOutcome {
+    status: ApplicationStatus,
+    /// `None` when Ipopt never called finalize_solution.
+    point: Option<RawPoint>,
+}
+
+struct RawPoint {
+    objective: f64,
+    x: Vec<f64>,
+    g: Vec<f64>,
+    mult_g: Vec<f64>,
+    mult_x_l: Vec<f64>,
+    mult_x_u: Vec<f64>,
+}
+
+/// Whether Ipopt's finalize_solution passes real objective, constraint and
+/// multiplier values with this status, rather than zeros next to the current
+/// `x` (IpoptApplication::call_optimize).
+fn reports_values(status: ApplicationStatus) -> bool {
+    use ApplicationStatus as S;
+    matches!(
+        status,
+        S::SolveSucceeded
+            | S::MaximumIterationsExceeded
+            | S::SearchDirectionBecomesTooSmall
+            | S::SolvedToAcceptableLevel
+            | S::InfeasibleProblemDetected
+            | S::UserRequestedStop
+            | S::FeasiblePointFound
+            | S::DivergingIterates
+            | S::RestorationFailed
+            | S::ErrorInStepComputation
+    )
+}
+
+fn create_status_message(status: ffi::CNLP_CreateProblemStatus) -> String {
+    let text = match status {
+        ffi::CNLP_CreateProblemStatus_CNLP_MISSING_SIZES => "missing sizes callback",
+        ffi::CNLP_CreateProblemStatus_CNLP_MISSING_INITIAL_GUESS => {
+            "missing initial-point callback"
+        }
+        ffi::CNLP_CreateProblemStatus_CNLP_MISSING_BOUNDS => "missing bounds callback",
+        ffi::CNLP_CreateProblemStatus_CNLP_MISSING_EVAL_F => "missing objective callback",
+        ffi::CNLP_CreateProblemStatus_CNLP_MISSING_EVAL_GRAD_F => "missing gradient callback",
+        ffi::CNLP_CreateProblemStatus_CNLP_INVALID_PROBLEM_DEFINITION_ON_CREATE => {
+            "invalid problem definition"
+        }
+        ffi::CNLP_CreateProblemStatus_CNLP_UNRECOVERABLE_EXCEPTION_ON_CREATE => {
+            "unrecoverable Ipopt exception"
+        }
+        _ => "unknown status",
+    };
+    format!("{text} (CNLP status {status})")
+}
+
+fn set_option(problem: ffi::CNLP_ProblemPtr, option: &COption) -> Result<(), IpoptError> {
+    // SAFETY: `problem` is live; the strings are NUL-terminated CStrings that
+    // outlive the call (Ipopt copies them).
+    let accepted = unsafe {
+        match &option.value {
+            CValue::Str(value) => {
+                ffi::cnlp_add_str_option(problem, option.c_name.as_ptr(), value.as_ptr())
+            }
+            CValue::Int(value) => ffi::cnlp_add_int_option(problem, option.c_name.as_ptr(), *value),
+            CValue::Num(value) => ffi::cnlp_add_num_option(problem, option.c_name.as_ptr(), *value),
+        }
+    };
+    if accepted != 0 {
+        Ok(())
+    } else {
+        Err(IpoptError::InvalidOption {
+            name: option.name.clone(),
+            value: option.shown.clone(),
+            reason: "rejected by Ipopt (unknown option, wrong value type, or value out of range)",
+        })
+    }
+}
+
+/// Copy `len` values Ipopt owns; `None` when it handed back no buffer.
+///
+/// # Safety
+/// A non-null `ptr` must point to at least `len` readable values.
+unsafe fn copy_out(ptr: *const f64, len: usize) -> Option<Vec<f64>> {
+    if len == 0 {
+        Some(Vec::new())
+    } else if ptr.is_null() {
+        None
+    } else {
+        // SAFETY: non-null, and the caller vouches for `len` values.
+        Some(unsafe { slice::from_raw_parts(ptr, len) }.to_vec())
+    }
+}
+
+/// Create, configure, run and free one CNLP problem. Must be called with
+/// `IPOPT_LOCK` held.
+fn run_ipopt<P: NlpProblem + ?Sized>(
+    session: &mut Session<'_, P>,
+    options: &[COption],
+) -> Result<RawOutcome, IpoptError> {
+    let (n, m) = (session.n, session.m);
+
+    let mut raw: ffi::CNLP_ProblemPtr = ptr::null_mut();
+    // SAFETY: `raw` is a valid out-pointer; the callbacks are monomorphized
+    // for `P`, matching the session passed as user data below.
+    let created = unsafe {
+        ffi::cnlp_create_problem(
+            &mut raw,
+            0,
+            Some(callbacks::sizes::<P>),
+            Some(callbacks::init::<P>),
+            Some(callbacks::bounds::<P>),
+            Some(callbacks::eval_f::<P>),
+            Some(callbacks::eval_g::<P>),
+            Some(callbacks::eval_grad_f::<P>),
+            Some(callbacks::eval_jac_g::<P>),
+            Some(callbacks::eval_h::<P>),
+            None,
+        )
+    };
+    if raw.is_null() {
+        return Err(IpoptError::CreateFailed(create_status_message(created)));
+    }
+    let handle = ProblemHandle(raw);
+    if created != ffi::CNLP_CreateProblemStatus_CNLP_SUCCESS {
+        return Err(IpoptError::CreateFailed(create_status_message(created)));
+    }
+
+    for option in options {
+        set_option(handle.0, option)?;
+    }
+    // Always installed: it also carries cancellation and the final inf_pr/inf_du.
+    // SAFETY: `handle.0` is live.
+    unsafe { ffi::cnlp_set_intermediate_callback(handle.0, Some(callbacks::intermediate::<P>)) };
+
+    // Makes the shim size its solution buffers and fill them with the
+    // starting values before the solve, so that reading them afterwards is
+    // sound even if Ipopt stops before reporting a point.
+    let user_data = ptr::from_mut(session).cast::<std::ffi::c_void>();
+    // SAFETY: `user_data` is the live session the callbacks expect.
+    if unsafe { ffi::cnlp_init_solution(handle.0, user_data) } == 0 {
+        return Err(IpoptError::CreateFailed(
+            "the shim could not initialize its solution buffers".into(),
+        ));
+    }
+    // NaN in x marks "no final point": the shim overwrites x only when Ipopt
+    // calls finalize_solution.
+    // SAFETY: the buffers were just sized to n by cnlp_init_solution.
+    unsafe {
+        let data = ffi::cnlp_get_solver_data(handle.0);
+        if !data.x.is_null() {
+            slice::from_raw_parts_mut(data.x, n).fill(f64::NAN);
+        }
+    }
+
+    // SAFETY: as for cnlp_init_solution; the session is not touched from
+    // here until cnlp_solve returns.
+    let solution = unsafe { ffi::cnlp_solve(handle.0, user_data) };
+
+    // SAFETY: the shim's buffers hold n (x, bound multipliers) and m (g,
+    // constraint multipliers) values and live until `handle` drops.
+    let (x, g, mult_g, mult_x_l, mult_x_u) = unsafe {
+        (
+            copy_out(solution.data.x, n),
+            copy_out(solution.g, m),
+            copy_out(solution.data.mult_g, m),
+            copy_out(solution.data.mult_x_L, n),
+            copy_out(solution.data.mult_x_U, n),
+        )
+    };
+    drop(handle);
+
+    let status = ApplicationStatus::from_code(solution.status);
+    let point = match (x, g, mult_g, mult_x_l, mult_x_u) {
+        (Some(x), Some(g), Some(mult_g), Some(mult_x_l), Some(mult_x_u))
+            if !x.iter().all(|v| v.is_nan()) =>
+        {
+            Some(RawPoint {
+                objective: solution.obj_val,
+                x,
+                g,
+                mult_g,
+                mult_x_l,
+                mult_x_u,
+            })
+        }
+        _ => None,
+    };
+    Ok(RawOutcome { status, point })
+}

@@ -1,0 +1,264 @@
+//! Ipopt's return codes and per-iteration report, as Rust types.
+
+use std::fmt;
+
+use ipopt_sys as ffi;
+
+/// How an Ipopt solve ended: one variant per `CNLP_ApplicationReturnStatus`.
+///
+/// `Display` prints Ipopt's own name (e.g. `Solve_Succeeded`), which is what
+/// Ipopt's documentation and mailing lists use.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum ApplicationStatus {
+    /// Converged to the requested tolerances.
+    SolveSucceeded,
+    /// Converged to the "acceptable" tolerances only.
+    SolvedToAcceptableLevel,
+    /// Converged to a point of local infeasibility.
+    InfeasibleProblemDetected,
+    /// The search direction became too small to make progress.
+    SearchDirectionBecomesTooSmall,
+    /// The iterates diverge; the problem may be unbounded.
+    DivergingIterates,
+    /// The intermediate callback (or the cancellation token) stopped the solve.
+    UserRequestedStop,
+    /// A feasible point was found for a square problem (no degrees of freedom).
+    FeasiblePointFound,
+    /// `max_iter` was reached.
+    MaximumIterationsExceeded,
+    /// The feasibility restoration phase failed.
+    RestorationFailed,
+    /// The step computation failed (e.g. regularization became too large).
+    ErrorInStepComputation,
+    /// `max_cpu_time` was reached.
+    MaximumCpuTimeExceeded,
+    /// More equality constraints than free variables.
+    NotEnoughDegreesOfFreedom,
+    /// Ipopt found the problem definition invalid.
+    InvalidProblemDefinition,
+    /// An option value was rejected when the solve started.
+    InvalidOption,
+    /// A NaN or infinity came out of an evaluation, or an evaluation failed
+    /// where Ipopt cannot recover.
+    InvalidNumberDetected,
+    /// Ipopt raised an internal exception.
+    UnrecoverableException,
+    /// A non-Ipopt C++ exception was thrown.
+    NonIpoptExceptionThrown,
+    /// Ipopt ran out of memory.
+    InsufficientMemory,
+    /// Ipopt reported an internal error (also used for codes this layer does
+    /// not know, which the C shim already maps here).
+    InternalError,
+}
+
+impl ApplicationStatus {
+    /// Every status, in the order of Ipopt's header.
+    pub const ALL: [ApplicationStatus; 19] = [
+        ApplicationStatus::SolveSucceeded,
+        ApplicationStatus::SolvedToAcceptableLevel,
+        ApplicationStatus::InfeasibleProblemDetected,
+        ApplicationStatus::SearchDirectionBecomesTooSmall,
+        ApplicationStatus::DivergingIterates,
+        ApplicationStatus::UserRequestedStop,
+        ApplicationStatus::FeasiblePointFound,
+        ApplicationStatus::MaximumIterationsExceeded,
+        ApplicationStatus::RestorationFailed,
+        ApplicationStatus::ErrorInStepComputation,
+        ApplicationStatus::MaximumCpuTimeExceeded,
+        ApplicationStatus::NotEnoughDegreesOfFreedom,
+        ApplicationStatus::InvalidProblemDefinition,
+        ApplicationStatus::InvalidOption,
+        ApplicationStatus::InvalidNumberDetected,
+        ApplicationStatus::UnrecoverableException,
+        ApplicationStatus::NonIpoptExceptionThrown,
+        ApplicationStatus::InsufficientMemory,
+        ApplicationStatus::InternalError,
+    ];
+
+    /// The status for a raw `CNLP_ApplicationReturnStatus` code; unknown codes
+    /// become [`InternalError`](Self::InternalError).
+    pub fn from_code(code: i32) -> Self {
+        use ApplicationStatus as S;
+        match code {
+            ffi::CNLP_ApplicationReturnStatus_CNLP_SOLVE_SUCCEEDED => S::SolveSucceeded,
+            ffi::CNLP_ApplicationReturnStatus_CNLP_SOLVED_TO_ACCEPTABLE_LEVEL => {
+                S::SolvedToAcceptableLevel
+            }
+            ffi::CNLP_ApplicationReturnStatus_CNLP_INFEASIBLE_PROBLEM_DETECTED => {
+                S::InfeasibleProblemDetected
+            }
+            ffi::CNLP_ApplicationReturnStatus_CNLP_SEARCH_DIRECTION_BECOMES_TOO_SMALL => {
+                S::SearchDirectionBecomesTooSmall
+            }
+            ffi::CNLP_ApplicationReturnStatus_CNLP_DIVERGING_ITERATES => S::DivergingIterates,
+            ffi::CNLP_ApplicationReturnStatus_CNLP_USER_REQUESTED_STOP => S::UserRequestedStop,
+            ffi::CNLP_ApplicationReturnStatus_CNLP_FEASIBLE_POINT_FOUND => S::FeasiblePointFound,
+            ffi::CNLP_ApplicationReturnStatus_CNLP_MAXIMUM_ITERATIONS_EXCEEDED => {
+                S::MaximumIterationsExceeded
+            }
+            ffi::CNLP_ApplicationReturnStatus_CNLP_RESTORATION_FAILED => S::RestorationFailed,
+            ffi::CNLP_ApplicationReturnStatus_CNLP_ERROR_IN_STEP_COMPUTATION => {
+                S::ErrorInStepComputation
+            }
+            ffi::CNLP_ApplicationReturnStatus_CNLP_MAXIMUM_CPUTIME_EXCEEDED => {
+                S::MaximumCpuTimeExceeded
+            }
+            ffi::CNLP_ApplicationReturnStatus_CNLP_NOT_ENOUGH_DEGREES_OF_FREEDOM => {
+                S::NotEnoughDegreesOfFreedom
+            }
+            ffi::CNLP_ApplicationReturnStatus_CNLP_INVALID_PROBLEM_DEFINITION => {
+                S::InvalidProblemDefinition
+            }
+            ffi::CNLP_ApplicationReturnStatus_CNLP_INVALID_OPTION => S::InvalidOption,
+            ffi::CNLP_ApplicationReturnStatus_CNLP_INVALID_NUMBER_DETECTED => {
+                S::InvalidNumberDetected
+            }
+            ffi::CNLP_ApplicationReturnStatus_CNLP_UNRECOVERABLE_EXCEPTION => {
+                S::UnrecoverableException
+            }
+            ffi::CNLP_ApplicationReturnStatus_CNLP_NONIPOPT_EXCEPTION_THROWN => {
+                S::NonIpoptExceptionThrown
+            }
+            ffi::CNLP_ApplicationReturnStatus_CNLP_INSUFFICIENT_MEMORY => S::InsufficientMemory,
+            _ => S::InternalError,
+        }
+    }
+
+    /// The raw `CNLP_ApplicationReturnStatus` code.
+    pub fn code(self) -> i32 {
+        use ApplicationStatus as S;
+        match self {
+            S::SolveSucceeded => ffi::CNLP_ApplicationReturnStatus_CNLP_SOLVE_SUCCEEDED,
+            S::SolvedToAcceptableLevel => {
+                ffi::CNLP_ApplicationReturnStatus_CNLP_SOLVED_TO_ACCEPTABLE_LEVEL
+            }
+            S::InfeasibleProblemDetected => {
+                ffi::CNLP_ApplicationReturnStatus_CNLP_INFEASIBLE_PROBLEM_DETECTED
+            }
+            S::SearchDirectionBecomesTooSmall => {
+                ffi::CNLP_ApplicationReturnStatus_CNLP_SEARCH_DIRECTION_BECOMES_TOO_SMALL
+            }
+            S::DivergingIterates => ffi::CNLP_ApplicationReturnStatus_CNLP_DIVERGING_ITERATES,
+            S::UserRequestedStop => ffi::CNLP_ApplicationReturnStatus_CNLP_USER_REQUESTED_STOP,
+            S::FeasiblePointFound => ffi::CNLP_ApplicationReturnStatus_CNLP_FEASIBLE_POINT_FOUND,
+            S::MaximumIterationsExceeded => {
+                ffi::CNLP_ApplicationReturnStatus_CNLP_MAXIMUM_ITERATIONS_EXCEEDED
+            }
+            S::RestorationFailed => ffi::CNLP_ApplicationReturnStatus_CNLP_RESTORATION_FAILED,
+            S::ErrorInStepComputation => {
+                ffi::CNLP_ApplicationReturnStatus_CNLP_ERROR_IN_STEP_COMPUTATION
+            }
+            S::MaximumCpuTimeExceeded => {
+                ffi::CNLP_ApplicationReturnStatus_CNLP_MAXIMUM_CPUTIME_EXCEEDED
+            }
+            S::NotEnoughDegreesOfFreedom => {
+                ffi::CNLP_ApplicationReturnStatus_CNLP_NOT_ENOUGH_DEGREES_OF_FREEDOM
+            }
+            S::InvalidProblemDefinition => {
+                ffi::CNLP_ApplicationReturnStatus_CNLP_INVALID_PROBLEM_DEFINITION
+            }
+            S::InvalidOption => ffi::CNLP_ApplicationReturnStatus_CNLP_INVALID_OPTION,
+            S::InvalidNumberDetected => {
+                ffi::CNLP_ApplicationReturnStatus_CNLP_INVALID_NUMBER_DETECTED
+            }
+            S::UnrecoverableException => {
+                ffi::CNLP_ApplicationReturnStatus_CNLP_UNRECOVERABLE_EXCEPTION
+            }
+            S::NonIpoptExceptionThrown => {
+                ffi::CNLP_ApplicationReturnStatus_CNLP_NONIPOPT_EXCEPTION_THROWN
+            }
+            S::InsufficientMemory => ffi::CNLP_ApplicationReturnStatus_CNLP_INSUFFICIENT_MEMORY,
+            S::InternalError => ffi::CNLP_ApplicationReturnStatus_CNLP_INTERNAL_ERROR,
+        }
+    }
+
+    /// Whether the returned point can be used as a solution:
+    /// `Solve_Succeeded`, `Solved_To_Acceptable_Level` or `Feasible_Point_Found`.
+    pub fn is_success(self) -> bool {
+        matches!(
+            self,
+            ApplicationStatus::SolveSucceeded
+                | ApplicationStatus::SolvedToAcceptableLevel
+                | ApplicationStatus::FeasiblePointFound
+        )
+    }
+
+    /// Ipopt's name of the status, e.g. `"Solve_Succeeded"`.
+    pub fn name(self) -> &'static str {
+        use ApplicationStatus as S;
+        match self {
+            S::SolveSucceeded => "Solve_Succeeded",
+            S::SolvedToAcceptableLevel => "Solved_To_Acceptable_Level",
+            S::InfeasibleProblemDetected => "Infeasible_Problem_Detected",
+            S::SearchDirectionBecomesTooSmall => "Search_Direction_Becomes_Too_Small",
+            S::DivergingIterates => "Diverging_Iterates",
+            S::UserRequestedStop => "User_Requested_Stop",
+            S::FeasiblePointFound => "Feasible_Point_Found",
+            S::MaximumIterationsExceeded => "Maximum_Iterations_Exceeded",
+            S::RestorationFailed => "Restoration_Failed",
+            S::ErrorInStepComputation => "Error_In_Step_Computation",
+            S::MaximumCpuTimeExceeded => "Maximum_CpuTime_Exceeded",
+            S::NotEnoughDegreesOfFreedom => "Not_Enough_Degrees_Of_Freedom",
+            S::InvalidProblemDefinition => "Invalid_Problem_Definition",
+            S::InvalidOption => "Invalid_Option",
+            S::InvalidNumberDetected => "Invalid_Number_Detected",
+            S::UnrecoverableException => "Unrecoverable_Exception",
+            S::NonIpoptExceptionThrown => "NonIpopt_Exception_Thrown",
+            S::InsufficientMemory => "Insufficient_Memory",
+            S::InternalError => "Internal_Error",
+        }
+    }
+}
+
+impl fmt::Display for ApplicationStatus {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// Which phase of the algorithm an iteration belongs to.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum AlgorithmMode {
+    /// The regular interior-point iterations.
+    Regular,
+    /// The feasibility restoration phase (Ipopt's log marks these with `r`).
+    Restoration,
+}
+
+impl AlgorithmMode {
+    pub(crate) fn from_raw(mode: ffi::CNLP_AlgorithmMode) -> Self {
+        if mode == ffi::CNLP_AlgorithmMode_CNLP_RESTORATION_PHASE_MODE {
+            AlgorithmMode::Restoration
+        } else {
+            AlgorithmMode::Regular
+        }
+    }
+}
+
+/// What Ipopt reports once per iteration (the columns of its log).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct IterationInfo {
+    /// Iteration number; 0 is the starting point.
+    pub iter: usize,
+    /// Regular or restoration phase.
+    pub mode: AlgorithmMode,
+    /// Objective at the current iterate (unscaled).
+    pub objective: f64,
+    /// Primal infeasibility (max-norm of the constraint violation).
+    pub inf_pr: f64,
+    /// Dual infeasibility (max-norm, scaled).
+    pub inf_du: f64,
+    /// Barrier parameter.
+    pub mu: f64,
+    /// Max-norm of the primal step.
+    pub d_norm: f64,
+    /// Hessian regularization used for the step (0 when none was needed).
+    pub regularization: f64,
+    /// Dual step size.
+    pub alpha_du: f64,
+    /// Primal step size.
+    pub alpha_pr: f64,
+    /// Number of backtracking line-search trials.
+    pub ls_trials: usize,
+}

@@ -1,0 +1,991 @@
+//! Tests of the Ipopt layer against known problems (HS071 and friends).
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{mpsc, Arc};
+use std::thread;
+use std::time::{Duration, Instant};
+
+use cube_runtime::ipopt::{
+    AlgorithmMode, ApplicationStatus, BoundKind, EvalError, IpoptError, IpoptSettings, IpoptSolver,
+    MuStrategy, NlpProblem, SolveResult, WarmStart,
+};
+
+// ---------------------------------------------------------------------------
+// Problems
+// ---------------------------------------------------------------------------
+
+/// HS071: min x1 x4 (x1 + x2 + x3) + x3
+/// s.t. x1 x2 x3 x4 >= 25, x1² + x2² + x3² + x4² = 40, 1 <= x <= 5.
+/// Fault injection counts calls so a test can break a specific one.
+#[derive(Default)]
+struct Hs071 {
+    /// Panic in the n-th (1-based) `constraints` call.
+    panic_in_constraints_call: Option<usize>,
+    /// Return `Err` from every `gradient` call from the n-th (1-based) on.
+    gradient_error_from_call: Option<usize>,
+    /// Bounds vector of the wrong length, copied with `copy_from_slice`.
+    bad_bounds_length: bool,
+    constraints_calls: usize,
+    gradient_calls: usize,
+}
+
+const HS071_START: [f64; 4] = [1.0, 5.0, 5.0, 1.0];
+
+fn hs071_g(x: &[f64]) -> [f64; 2] {
+    [
+        x[0] * x[1] * x[2] * x[3],
+        x[0] * x[0] + x[1] * x[1] + x[2] * x[2] + x[3] * x[3],
+    ]
+}
+
+impl NlpProblem for Hs071 {
+    fn num_variables(&self) -> usize {
+        4
+    }
+    fn num_constraints(&self) -> usize {
+        2
+    }
+    fn bounds(&self, x_l: &mut [f64], x_u: &mut [f64], g_l: &mut [f64], g_u: &mut [f64]) {
+        let lower: &[f64] = if self.bad_bounds_length {
+            &[1.0; 3]
+        } else {
+            &[1.0; 4]
+        };
+        x_l.copy_from_slice(lower);
+        x_u.fill(5.0);
+        g_l.copy_from_slice(&[25.0, 40.0]);
+        g_u.copy_from_slice(&[f64::INFINITY, 40.0]);
+    }
+    fn initial_point(&self, x: &mut [f64]) {
+        x.copy_from_slice(&HS071_START);
+    }
+    fn jacobian_nnz(&self) -> usize {
+        8
+    }
+    fn jacobian_structure(&self, rows: &mut [i32], cols: &mut [i32]) {
+        for k in 0..8 {
+            rows[k] = (k / 4) as i32;
+            cols[k] = (k % 4) as i32;
+        }
+    }
+    fn hessian_nnz(&self) -> usize {
+        10
+    }
+    fn hessian_structure(&self, rows: &mut [i32], cols: &mut [i32]) {
+        let mut k = 0;
+        for r in 0..4 {
+            for c in 0..=r {
+                rows[k] = r;
+                cols[k] = c;
+                k += 1;
+            }
+        }
+    }
+    fn objective(&mut self, x: &[f64], _new_x: bool) -> Result<f64, EvalError> {
+        Ok(x[0] * x[3] * (x[0] + x[1] + x[2]) + x[2])
+    }
+    fn gradient(&mut self, x: &[f64], _new_x: bool, grad: &mut [f64]) -> Result<(), EvalError> {
+        self.gradient_calls += 1;
+        if self
+            .gradient_error_from_call
+            .is_some_and(|k| self.gradient_calls >= k)
+        {
+            return Err(EvalError::new("gradient deliberately unavailable"));
+        }
+        grad[0] = x[0] * x[3] + x[3] * (x[0] + x[1] + x[2]);
+        grad[1] = x[0] * x[3];
+        grad[2] = x[0] * x[3] + 1.0;
+        grad[3] = x[0] * (x[0] + x[1] + x[2]);
+        Ok(())
+    }
+    fn constraints(&mut self, x: &[f64], _new_x: bool, g: &mut [f64]) -> Result<(), EvalError> {
+        self.constraints_calls += 1;
+        if self.panic_in_constraints_call == Some(self.constraints_calls) {
+            panic!("constraints exploded on call {}", self.constraints_calls);
+        }
+        g.copy_from_slice(&hs071_g(x));
+        Ok(())
+    }
+    fn jacobian_values(
+        &mut self,
+        x: &[f64],
+        _new_x: bool,
+        values: &mut [f64],
+    ) -> Result<(), EvalError> {
+        values.copy_from_slice(&[
+            x[1] * x[2] * x[3],
+            x[0] * x[2] * x[3],
+            x[0] * x[1] * x[3],
+            x[0] * x[1] * x[2],
+            2.0 * x[0],
+            2.0 * x[1],
+            2.0 * x[2],
+            2.0 * x[3],
+        ]);
+        Ok(())
+    }
+    fn hessian_values(
+        &mut self,
+        x: &[f64],
+        _new_x: bool,
+        obj_factor: f64,
+        lambda: &[f64],
+        _new_lambda: bool,
+        v: &mut [f64],
+    ) -> Result<(), EvalError> {
+        let (s, l0, l1) = (obj_factor, lambda[0], lambda[1]);
+        v[0] = s * 2.0 * x[3] + l1 * 2.0; // (0,0)
+        v[1] = s * x[3] + l0 * x[2] * x[3]; // (1,0)
+        v[2] = l1 * 2.0; // (1,1)
+        v[3] = s * x[3] + l0 * x[1] * x[3]; // (2,0)
+        v[4] = l0 * x[0] * x[3]; // (2,1)
+        v[5] = l1 * 2.0; // (2,2)
+        v[6] = s * (2.0 * x[0] + x[1] + x[2]) + l0 * x[1] * x[2]; // (3,0)
+        v[7] = s * x[0] + l0 * x[0] * x[2]; // (3,1)
+        v[8] = s * x[0] + l0 * x[0] * x[1]; // (3,2)
+        v[9] = l1 * 2.0; // (3,3)
+        Ok(())
+    }
+}
+
+/// Rosenbrock inside a disk: min (1 - x)² + 100 (y - x²)² s.t. x² + y² <= 1.5,
+/// the constraint active at the solution.
+struct RosenbrockDisk;
+
+impl NlpProblem for RosenbrockDisk {
+    fn num_variables(&self) -> usize {
+        2
+    }
+    fn num_constraints(&self) -> usize {
+        1
+    }
+    fn bounds(&self, x_l: &mut [f64], x_u: &mut [f64], g_l: &mut [f64], g_u: &mut [f64]) {
+        x_l.fill(f64::NEG_INFINITY);
+        x_u.fill(f64::INFINITY);
+        g_l[0] = f64::NEG_INFINITY;
+        g_u[0] = 1.5;
+    }
+    fn initial_point(&self, x: &mut [f64]) {
+        x.copy_from_slice(&[-1.2, 1.0]);
+    }
+    fn jacobian_nnz(&self) -> usize {
+        2
+    }
+    fn jacobian_structure(&self, rows: &mut [i32], cols: &mut [i32]) {
+        rows.copy_from_slice(&[0, 0]);
+        cols.copy_from_slice(&[0, 1]);
+    }
+    fn hessian_nnz(&self) -> usize {
+        3
+    }
+    fn hessian_structure(&self, rows: &mut [i32], cols: &mut [i32]) {
+        rows.copy_from_slice(&[0, 1, 1]);
+        cols.copy_from_slice(&[0, 0, 1]);
+    }
+    fn objective(&mut self, x: &[f64], _: bool) -> Result<f64, EvalError> {
+        Ok((1.0 - x[0]).powi(2) + 100.0 * (x[1] - x[0] * x[0]).powi(2))
+    }
+    fn gradient(&mut self, x: &[f64], _: bool, g: &mut [f64]) -> Result<(), EvalError> {
+        let r = x[1] - x[0] * x[0];
+        g[0] = -2.0 * (1.0 - x[0]) - 400.0 * x[0] * r;
+        g[1] = 200.0 * r;
+        Ok(())
+    }
+    fn constraints(&mut self, x: &[f64], _: bool, g: &mut [f64]) -> Result<(), EvalError> {
+        g[0] = x[0] * x[0] + x[1] * x[1];
+        Ok(())
+    }
+    fn jacobian_values(&mut self, x: &[f64], _: bool, v: &mut [f64]) -> Result<(), EvalError> {
+        v[0] = 2.0 * x[0];
+        v[1] = 2.0 * x[1];
+        Ok(())
+    }
+    fn hessian_values(
+        &mut self,
+        x: &[f64],
+        _: bool,
+        s: f64,
+        lambda: &[f64],
+        _: bool,
+        v: &mut [f64],
+    ) -> Result<(), EvalError> {
+        v[0] = s * (2.0 - 400.0 * (x[1] - 3.0 * x[0] * x[0])) + 2.0 * lambda[0];
+        v[1] = s * (-400.0 * x[0]);
+        v[2] = s * 200.0 + 2.0 * lambda[0];
+        Ok(())
+    }
+}
+
+/// x in [0, 1] but the constraint wants x >= 2: infeasible.
+struct Infeasible;
+
+impl NlpProblem for Infeasible {
+    fn num_variables(&self) -> usize {
+        1
+    }
+    fn num_constraints(&self) -> usize {
+        1
+    }
+    fn bounds(&self, x_l: &mut [f64], x_u: &mut [f64], g_l: &mut [f64], g_u: &mut [f64]) {
+        x_l[0] = 0.0;
+        x_u[0] = 1.0;
+        g_l[0] = 2.0;
+        g_u[0] = f64::INFINITY;
+    }
+    fn initial_point(&self, x: &mut [f64]) {
+        x[0] = 0.5;
+    }
+    fn jacobian_nnz(&self) -> usize {
+        1
+    }
+    fn jacobian_structure(&self, rows: &mut [i32], cols: &mut [i32]) {
+        rows[0] = 0;
+        cols[0] = 0;
+    }
+    fn hessian_nnz(&self) -> usize {
+        1
+    }
+    fn hessian_structure(&self, rows: &mut [i32], cols: &mut [i32]) {
+        rows[0] = 0;
+        cols[0] = 0;
+    }
+    fn objective(&mut self, x: &[f64], _: bool) -> Result<f64, EvalError> {
+        Ok(x[0] * x[0])
+    }
+    fn gradient(&mut self, x: &[f64], _: bool, g: &mut [f64]) -> Result<(), EvalError> {
+        g[0] = 2.0 * x[0];
+        Ok(())
+    }
+    fn constraints(&mut self, x: &[f64], _: bool, g: &mut [f64]) -> Result<(), EvalError> {
+        g[0] = x[0];
+        Ok(())
+    }
+    fn jacobian_values(&mut self, _: &[f64], _: bool, v: &mut [f64]) -> Result<(), EvalError> {
+        v[0] = 1.0;
+        Ok(())
+    }
+    fn hessian_values(
+        &mut self,
+        _: &[f64],
+        _: bool,
+        s: f64,
+        _: &[f64],
+        _: bool,
+        v: &mut [f64],
+    ) -> Result<(), EvalError> {
+        v[0] = 2.0 * s;
+        Ok(())
+    }
+}
+
+/// Wraps HS071 but reports a broken setup, one defect at a time.
+struct BrokenSetup {
+    crossed_bound_at: Option<usize>,
+    hessian_above_diagonal: bool,
+}
+
+impl NlpProblem for BrokenSetup {
+    fn num_variables(&self) -> usize {
+        4
+    }
+    fn num_constraints(&self) -> usize {
+        2
+    }
+    fn bounds(&self, x_l: &mut [f64], x_u: &mut [f64], g_l: &mut [f64], g_u: &mut [f64]) {
+        Hs071::default().bounds(x_l, x_u, g_l, g_u);
+        if let Some(i) = self.crossed_bound_at {
+            x_l[i] = 6.0;
+        }
+    }
+    fn initial_point(&self, x: &mut [f64]) {
+        x.copy_from_slice(&HS071_START);
+    }
+    fn jacobian_nnz(&self) -> usize {
+        8
+    }
+    fn jacobian_structure(&self, rows: &mut [i32], cols: &mut [i32]) {
+        Hs071::default().jacobian_structure(rows, cols);
+    }
+    fn hessian_nnz(&self) -> usize {
+        10
+    }
+    fn hessian_structure(&self, rows: &mut [i32], cols: &mut [i32]) {
+        Hs071::default().hessian_structure(rows, cols);
+        if self.hessian_above_diagonal {
+            rows[4] = 1;
+            cols[4] = 2;
+        }
+    }
+    fn objective(&mut self, x: &[f64], new_x: bool) -> Result<f64, EvalError> {
+        Hs071::default().objective(x, new_x)
+    }
+    fn gradient(&mut self, x: &[f64], new_x: bool, g: &mut [f64]) -> Result<(), EvalError> {
+        Hs071::default().gradient(x, new_x, g)
+    }
+    fn constraints(&mut self, x: &[f64], new_x: bool, g: &mut [f64]) -> Result<(), EvalError> {
+        Hs071::default().constraints(x, new_x, g)
+    }
+    fn jacobian_values(&mut self, x: &[f64], new_x: bool, v: &mut [f64]) -> Result<(), EvalError> {
+        Hs071::default().jacobian_values(x, new_x, v)
+    }
+    fn hessian_values(
+        &mut self,
+        x: &[f64],
+        new_x: bool,
+        s: f64,
+        l: &[f64],
+        new_l: bool,
+        v: &mut [f64],
+    ) -> Result<(), EvalError> {
+        Hs071::default().hessian_values(x, new_x, s, l, new_l, v)
+    }
+}
+
+/// Delegates to `inner`, remembering when the first and last evaluation of
+/// the solve happened, to check that solves never overlap.
+struct Traced<P> {
+    inner: P,
+    span: Option<(Instant, Instant)>,
+}
+
+impl<P> Traced<P> {
+    fn new(inner: P) -> Self {
+        Self { inner, span: None }
+    }
+    fn stamp(&mut self) {
+        let now = Instant::now();
+        self.span = Some(self.span.map_or((now, now), |(first, _)| (first, now)));
+    }
+}
+
+impl<P: NlpProblem> NlpProblem for Traced<P> {
+    fn num_variables(&self) -> usize {
+        self.inner.num_variables()
+    }
+    fn num_constraints(&self) -> usize {
+        self.inner.num_constraints()
+    }
+    fn bounds(&self, x_l: &mut [f64], x_u: &mut [f64], g_l: &mut [f64], g_u: &mut [f64]) {
+        self.inner.bounds(x_l, x_u, g_l, g_u)
+    }
+    fn initial_point(&self, x: &mut [f64]) {
+        self.inner.initial_point(x)
+    }
+    fn jacobian_nnz(&self) -> usize {
+        self.inner.jacobian_nnz()
+    }
+    fn jacobian_structure(&self, rows: &mut [i32], cols: &mut [i32]) {
+        self.inner.jacobian_structure(rows, cols)
+    }
+    fn hessian_nnz(&self) -> usize {
+        self.inner.hessian_nnz()
+    }
+    fn hessian_structure(&self, rows: &mut [i32], cols: &mut [i32]) {
+        self.inner.hessian_structure(rows, cols)
+    }
+    fn objective(&mut self, x: &[f64], new_x: bool) -> Result<f64, EvalError> {
+        self.stamp();
+        self.inner.objective(x, new_x)
+    }
+    fn gradient(&mut self, x: &[f64], new_x: bool, g: &mut [f64]) -> Result<(), EvalError> {
+        self.stamp();
+        self.inner.gradient(x, new_x, g)
+    }
+    fn constraints(&mut self, x: &[f64], new_x: bool, g: &mut [f64]) -> Result<(), EvalError> {
+        self.stamp();
+        self.inner.constraints(x, new_x, g)
+    }
+    fn jacobian_values(&mut self, x: &[f64], new_x: bool, v: &mut [f64]) -> Result<(), EvalError> {
+        self.stamp();
+        self.inner.jacobian_values(x, new_x, v)
+    }
+    fn hessian_values(
+        &mut self,
+        x: &[f64],
+        new_x: bool,
+        s: f64,
+        l: &[f64],
+        new_l: bool,
+        v: &mut [f64],
+    ) -> Result<(), EvalError> {
+        self.stamp();
+        self.inner.hessian_values(x, new_x, s, l, new_l, v)
+    }
+}
+
+// ---------------------------------------------------------------------------
+// Helpers
+// ---------------------------------------------------------------------------
+
+fn solve_hs071(settings: IpoptSettings) -> SolveResult {
+    IpoptSolver::new(settings)
+        .solve(&mut Hs071::default(), None)
+        .expect("HS071 is a valid problem")
+}
+
+fn assert_close(actual: f64, expected: f64, tol: f64, what: &str) {
+    assert!(
+        (actual - expected).abs() <= tol,
+        "{what}: {actual} differs from {expected} by more than {tol}"
+    );
+}
+
+/// Every number of a result that must be reproducible, as bits.
+fn fingerprint(r: &SolveResult) -> (ApplicationStatus, usize, Vec<u64>) {
+    let bits = std::iter::once(r.objective)
+        .chain(r.x.iter().copied())
+        .chain(r.g.iter().copied())
+        .chain(r.mult_g.iter().copied())
+        .chain(r.mult_x_l.iter().copied())
+        .chain(r.mult_x_u.iter().copied())
+        .chain([r.inf_pr, r.inf_du])
+        .map(f64::to_bits)
+        .collect();
+    (r.status, r.iterations, bits)
+}
+
+// ---------------------------------------------------------------------------
+// Tests
+// ---------------------------------------------------------------------------
+
+#[test]
+fn hs071_converges_to_the_known_solution() {
+    let r = solve_hs071(IpoptSettings::default().tol(1e-8));
+
+    assert_eq!(r.status, ApplicationStatus::SolveSucceeded, "{r:?}");
+    assert!(r.is_success());
+    assert!(r.point_reported);
+    assert_close(r.objective, 17.014_017_3, 1e-6, "objective");
+    for (i, expected) in [1.0, 4.743, 3.821_15, 1.379_41].into_iter().enumerate() {
+        assert_close(r.x[i], expected, 1e-5, &format!("x[{i}]"));
+    }
+
+    // Constraints recomputed from x, not just Ipopt's word for it.
+    let g = hs071_g(&r.x);
+    assert!(g[0] >= 25.0 - 1e-7, "product constraint violated: {}", g[0]);
+    assert_close(g[1], 40.0, 1e-7, "sum of squares");
+    for (i, &xi) in r.x.iter().enumerate() {
+        assert!(
+            (1.0 - 1e-7..=5.0 + 1e-7).contains(&xi),
+            "x[{i}] = {xi} outside [1, 5]"
+        );
+    }
+    // Ipopt computes g before projecting x back into the original bounds
+    // (bound_relax_factor = 1e-8), hence the looser match.
+    assert!(r.values_reported);
+    for (i, (&reported, &recomputed)) in r.g.iter().zip(&g).enumerate() {
+        assert_close(reported, recomputed, 1e-6, &format!("g[{i}]"));
+    }
+
+    // Multipliers (values from Ipopt's own HS071 example).
+    assert_eq!(
+        (r.mult_g.len(), r.mult_x_l.len(), r.mult_x_u.len()),
+        (2, 4, 4)
+    );
+    assert_close(r.mult_g[0], -0.552_293_6, 1e-5, "mult_g[0]");
+    assert_close(r.mult_g[1], 0.161_468_5, 1e-5, "mult_g[1]");
+    assert_close(r.mult_x_l[0], 1.087_872, 1e-5, "mult_x_l[0]");
+    for i in 1..4 {
+        assert!(r.mult_x_l[i].abs() < 1e-6, "inactive bound multiplier {i}");
+    }
+    assert!(r.mult_x_u.iter().all(|z| z.abs() < 1e-6));
+
+    // Iteration report and bookkeeping.
+    assert!(r.iterations > 0);
+    assert!(
+        r.inf_pr <= 1e-8 && r.inf_du <= 1e-8,
+        "{} {}",
+        r.inf_pr,
+        r.inf_du
+    );
+    let last = r.last_iteration.expect("iterations were reported");
+    assert_eq!(last.iter, r.iterations);
+    assert_eq!(last.mode, AlgorithmMode::Regular);
+    assert_eq!(r.counts.intermediate, r.iterations + 1);
+    assert!(r.counts.objective > 0 && r.counts.gradient > 0 && r.counts.constraints > 0);
+    assert!(r.counts.jacobian > 0 && r.counts.hessian > 0);
+    assert_eq!(r.eval_error, None);
+    assert_eq!(r.eval_error_count, 0);
+    assert!(!r.cancelled);
+
+    assert!(r.solve_seconds > 0.0);
+    assert!(r.eval_seconds >= 0.0 && r.ipopt_seconds >= 0.0 && r.lock_wait_seconds >= 0.0);
+    assert!(r.eval_seconds <= r.solve_seconds);
+    assert_close(
+        r.ipopt_seconds + r.eval_seconds,
+        r.solve_seconds,
+        1e-9,
+        "time split",
+    );
+}
+
+#[test]
+fn adaptive_mu_and_pass_through_options_work() {
+    // Limited-memory Hessian through the pass-through: no Hessian evaluations.
+    let r = solve_hs071(
+        IpoptSettings::default()
+            .mu_strategy(MuStrategy::Adaptive)
+            .linear_solver("mumps")
+            .option("hessian_approximation", "limited-memory")
+            .option("limited_memory_max_history", 6),
+    );
+    assert!(r.is_success(), "{r:?}");
+    assert_close(r.objective, 17.014_017_3, 1e-6, "objective");
+    assert_eq!(r.counts.hessian, 0);
+}
+
+#[test]
+fn panic_in_a_callback_is_contained() {
+    let mut problem = Hs071 {
+        panic_in_constraints_call: Some(3),
+        ..Hs071::default()
+    };
+    let r = IpoptSolver::default()
+        .solve(&mut problem, None)
+        .expect("the solve itself starts fine");
+
+    assert!(!r.is_success(), "status {}", r.status);
+    // What Ipopt 3.11 makes of evaluations failing for good.
+    assert_eq!(r.status, ApplicationStatus::InvalidNumberDetected);
+    let message = r.eval_error.as_deref().expect("the panic is reported");
+    assert!(message.contains("constraints"), "{message}");
+    assert!(message.contains("panicked"), "{message}");
+    assert!(
+        message.contains("constraints exploded on call 3"),
+        "{message}"
+    );
+    // Once it panicked the problem is never called again.
+    assert_eq!(problem.constraints_calls, 3);
+    // Ipopt hands back x but only placeholders for the rest.
+    assert!(r.point_reported && !r.values_reported);
+    assert_eq!(r.x.len(), 4);
+    assert!(r.x.iter().all(|v| v.is_finite()));
+    assert!(r.objective.is_nan() && r.g.iter().all(|v| v.is_nan()));
+
+    // The process (and Ipopt) are still usable.
+    let again = solve_hs071(IpoptSettings::default());
+    assert_eq!(again.status, ApplicationStatus::SolveSucceeded);
+}
+
+#[test]
+fn panic_in_the_intermediate_callback_is_contained() {
+    let mut solver = IpoptSolver::default().with_intermediate_callback(|info| {
+        if info.iter == 2 {
+            panic!("observer broke");
+        }
+        true
+    });
+    let r = solver.solve(&mut Hs071::default(), None).unwrap();
+    assert_eq!(r.status, ApplicationStatus::UserRequestedStop);
+    assert_eq!(r.iterations, 2);
+    let message = r.eval_error.unwrap();
+    assert!(message.contains("observer broke"), "{message}");
+}
+
+#[test]
+fn gradient_error_becomes_a_failure_status_with_message() {
+    let mut problem = Hs071 {
+        gradient_error_from_call: Some(2),
+        ..Hs071::default()
+    };
+    let r = IpoptSolver::default().solve(&mut problem, None).unwrap();
+
+    assert!(!r.is_success(), "status {}", r.status);
+    assert_eq!(r.status, ApplicationStatus::InvalidNumberDetected);
+    assert_eq!(
+        r.eval_error.as_deref(),
+        Some("gradient: gradient deliberately unavailable")
+    );
+    assert!(r.eval_error_count >= 1);
+}
+
+#[test]
+fn max_iter_returns_the_last_iterate() {
+    let r = solve_hs071(IpoptSettings::default().max_iter(3));
+
+    assert_eq!(r.status, ApplicationStatus::MaximumIterationsExceeded);
+    assert!(!r.is_success());
+    assert_eq!(r.iterations, 3);
+    assert!(r.point_reported);
+    assert_eq!(r.x.len(), 4);
+    assert_ne!(r.x, HS071_START.to_vec());
+    assert!(r.x.iter().all(|v| v.is_finite()));
+    // The reported g belongs to the reported x.
+    let g = hs071_g(&r.x);
+    assert_close(r.g[0], g[0], 1e-9, "g[0]");
+    assert_close(r.g[1], g[1], 1e-9, "g[1]");
+    // Not converged yet.
+    assert!((r.objective - 17.014_017_3).abs() > 1e-6 || r.inf_pr > 1e-8);
+}
+
+#[test]
+fn intermediate_callback_can_stop_the_solve() {
+    let mut seen = Vec::new();
+    let (tx, rx) = mpsc::channel();
+    let mut solver = IpoptSolver::default().with_intermediate_callback(move |info| {
+        tx.send(info.iter).unwrap();
+        info.iter < 2
+    });
+    let r = solver.solve(&mut Hs071::default(), None).unwrap();
+    seen.extend(rx.try_iter());
+
+    assert_eq!(r.status, ApplicationStatus::UserRequestedStop);
+    assert_eq!(seen, vec![0, 1, 2]);
+    assert_eq!(r.iterations, 2);
+    assert!(!r.cancelled);
+    assert!(r.point_reported && r.values_reported);
+    assert_ne!(r.x, HS071_START.to_vec());
+    assert!(r.inf_pr.is_finite() && r.inf_du.is_finite());
+    let g = hs071_g(&r.x);
+    assert_close(r.g[0], g[0], 1e-6, "g[0]");
+    assert_close(r.g[1], g[1], 1e-6, "g[1]");
+    assert!(r.mult_g.iter().all(|v| v.is_finite() && *v != 0.0));
+}
+
+#[test]
+fn cancellation_token_set_before_the_solve_stops_it_at_once() {
+    let token = Arc::new(AtomicBool::new(true));
+    let mut solver = IpoptSolver::default().with_cancel_token(Arc::clone(&token));
+    let r = solver.solve(&mut Hs071::default(), None).unwrap();
+    assert_eq!(r.status, ApplicationStatus::UserRequestedStop);
+    assert!(r.cancelled);
+    assert_eq!(r.iterations, 0);
+
+    // Clearing the token re-arms the solver.
+    token.store(false, Ordering::SeqCst);
+    let r = solver.solve(&mut Hs071::default(), None).unwrap();
+    assert_eq!(r.status, ApplicationStatus::SolveSucceeded);
+    assert!(!r.cancelled);
+}
+
+#[test]
+fn cancellation_token_set_from_another_thread_stops_the_solve() {
+    let mut solver = IpoptSolver::default();
+    let token = solver.cancel_token();
+    let observed = solver.cancel_token();
+    let (reached_iteration_1, wait) = mpsc::channel();
+    solver.set_intermediate_callback(move |info| {
+        if info.iter == 1 {
+            reached_iteration_1.send(()).unwrap();
+            // Hold the iteration until the other thread has acted, so the
+            // test does not depend on scheduling.
+            let start = Instant::now();
+            while !observed.load(Ordering::SeqCst) && start.elapsed() < Duration::from_secs(10) {
+                thread::sleep(Duration::from_millis(1));
+            }
+        }
+        true
+    });
+    let canceller = thread::spawn(move || {
+        wait.recv().unwrap();
+        token.store(true, Ordering::SeqCst);
+    });
+
+    let r = solver.solve(&mut Hs071::default(), None).unwrap();
+    canceller.join().unwrap();
+
+    assert_eq!(r.status, ApplicationStatus::UserRequestedStop);
+    assert!(r.cancelled);
+    assert_eq!(r.iterations, 1);
+}
+
+#[test]
+fn unavailable_linear_solver_returns_the_starting_point() {
+    // Accepted as an option value, but there is no custom solver to load, so
+    // Ipopt stops before its first iterate.
+    let r = solve_hs071(IpoptSettings::default().linear_solver("custom"));
+    assert_eq!(r.status, ApplicationStatus::InvalidOption);
+    assert!(!r.point_reported && !r.values_reported);
+    assert_eq!(r.x, HS071_START.to_vec());
+    assert!(r.objective.is_nan() && r.g.iter().all(|v| v.is_nan()));
+    assert_eq!(r.mult_g, vec![0.0; 2]);
+    assert_eq!(r.iterations, 0);
+    assert_eq!(r.last_iteration, None);
+    assert!(r.inf_pr.is_nan());
+    // A warm start from it carries no multipliers.
+    assert!(!r.warm_start().has_duals());
+}
+
+#[test]
+fn cpu_time_limit_reports_the_point_without_values() {
+    let r = solve_hs071(IpoptSettings::default().max_cpu_time(1e-9));
+    assert_eq!(r.status, ApplicationStatus::MaximumCpuTimeExceeded);
+    assert!(r.point_reported && !r.values_reported);
+    assert_eq!(r.x.len(), 4);
+    assert!(r.objective.is_nan());
+}
+
+#[test]
+fn infeasible_problem_is_detected() {
+    let r = IpoptSolver::default().solve(&mut Infeasible, None).unwrap();
+    assert!(!r.is_success(), "status {}", r.status);
+    assert_eq!(r.status, ApplicationStatus::InfeasibleProblemDetected);
+    // The returned point is as close to feasible as the bounds allow.
+    assert_close(r.x[0], 1.0, 1e-6, "x");
+    assert_close(r.g[0], 1.0, 1e-6, "g");
+    assert!(r.inf_pr > 0.5);
+}
+
+#[test]
+fn unknown_option_is_an_error_naming_it() {
+    let err = IpoptSolver::new(IpoptSettings::default().option("no_such_option", 1.0))
+        .solve(&mut Hs071::default(), None)
+        .unwrap_err();
+    match &err {
+        IpoptError::InvalidOption { name, .. } => assert_eq!(name, "no_such_option"),
+        other => panic!("unexpected error {other:?}"),
+    }
+    assert!(err.to_string().contains("no_such_option"));
+}
+
+#[test]
+fn mistyped_or_out_of_range_options_are_errors() {
+    // `tol` is numeric: an integer is rejected by Ipopt.
+    let err = IpoptSolver::new(IpoptSettings::default().option("tol", 1))
+        .solve(&mut Hs071::default(), None)
+        .unwrap_err();
+    assert!(
+        matches!(&err, IpoptError::InvalidOption { name, .. } if name == "tol"),
+        "{err:?}"
+    );
+
+    // A negative tolerance is out of range.
+    let err = IpoptSolver::new(IpoptSettings::default().tol(-1.0))
+        .solve(&mut Hs071::default(), None)
+        .unwrap_err();
+    assert!(
+        matches!(&err, IpoptError::InvalidOption { name, .. } if name == "tol"),
+        "{err:?}"
+    );
+
+    // An invalid string setting.
+    let err = IpoptSolver::new(IpoptSettings::default().linear_solver("no-such-solver"))
+        .solve(&mut Hs071::default(), None)
+        .unwrap_err();
+    assert!(
+        matches!(&err, IpoptError::InvalidOption { name, value, .. }
+            if name == "linear_solver" && value == "no-such-solver"),
+        "{err:?}"
+    );
+
+    // Ipopt 3.11 has no wall-clock limit.
+    let err = IpoptSolver::new(IpoptSettings::default().option("max_wall_time", 1.0))
+        .solve(&mut Hs071::default(), None)
+        .unwrap_err();
+    assert!(matches!(&err, IpoptError::InvalidOption { name, .. } if name == "max_wall_time"));
+
+    // Too large for Ipopt's int, caught before Ipopt sees it.
+    let err = IpoptSolver::new(IpoptSettings::default().max_iter(usize::MAX))
+        .solve(&mut Hs071::default(), None)
+        .unwrap_err();
+    assert!(matches!(&err, IpoptError::InvalidOption { name, .. } if name == "max_iter"));
+}
+
+#[test]
+fn bad_bounds_length_is_an_error() {
+    let mut problem = Hs071 {
+        bad_bounds_length: true,
+        ..Hs071::default()
+    };
+    let err = IpoptSolver::default()
+        .solve(&mut problem, None)
+        .unwrap_err();
+    match &err {
+        IpoptError::ProblemPanicked { method, message } => {
+            assert_eq!(*method, "bounds");
+            assert!(message.contains("length"), "{message}");
+        }
+        other => panic!("unexpected error {other:?}"),
+    }
+}
+
+#[test]
+fn crossed_bounds_are_an_error_naming_the_index() {
+    let mut problem = BrokenSetup {
+        crossed_bound_at: Some(2),
+        hessian_above_diagonal: false,
+    };
+    let err = IpoptSolver::default()
+        .solve(&mut problem, None)
+        .unwrap_err();
+    assert_eq!(
+        err,
+        IpoptError::InvalidBounds {
+            kind: BoundKind::Variable,
+            index: 2,
+            lower: 6.0,
+            upper: 5.0
+        }
+    );
+    assert!(err.to_string().contains("index 2"), "{err}");
+}
+
+#[test]
+fn hessian_entry_above_the_diagonal_is_an_error() {
+    let mut problem = BrokenSetup {
+        crossed_bound_at: None,
+        hessian_above_diagonal: true,
+    };
+    let err = IpoptSolver::default()
+        .solve(&mut problem, None)
+        .unwrap_err();
+    assert_eq!(
+        err,
+        IpoptError::InvalidStructure {
+            matrix: "hessian",
+            entry: 4,
+            row: 1,
+            col: 2
+        }
+    );
+}
+
+#[test]
+fn warm_start_of_the_wrong_length_is_an_error() {
+    let warm = WarmStart {
+        x: HS071_START.to_vec(),
+        mult_g: Some(vec![0.0; 3]),
+        ..WarmStart::default()
+    };
+    let err = IpoptSolver::default()
+        .solve(&mut Hs071::default(), Some(&warm))
+        .unwrap_err();
+    assert_eq!(
+        err,
+        IpoptError::DimensionMismatch {
+            what: "warm_start.mult_g",
+            expected: 2,
+            actual: 3
+        }
+    );
+}
+
+#[test]
+fn concurrent_solves_are_serialized_and_reproducible() {
+    let solo_hs071 = fingerprint(&solve_hs071(IpoptSettings::default()));
+    let solo_rosenbrock = fingerprint(
+        &IpoptSolver::default()
+            .solve(&mut RosenbrockDisk, None)
+            .unwrap(),
+    );
+    assert_eq!(solo_hs071.0, ApplicationStatus::SolveSucceeded);
+    assert_eq!(solo_rosenbrock.0, ApplicationStatus::SolveSucceeded);
+
+    let start = Arc::new(std::sync::Barrier::new(4));
+    let workers: Vec<_> = (0..4)
+        .map(|_| {
+            let start = Arc::clone(&start);
+            thread::spawn(move || {
+                let mut solver = IpoptSolver::default();
+                let mut out = Vec::new();
+                let mut spans = Vec::new();
+                start.wait();
+                for _ in 0..5 {
+                    let mut hs071 = Traced::new(Hs071::default());
+                    let a = solver.solve(&mut hs071, None).unwrap();
+                    let mut rosenbrock = Traced::new(RosenbrockDisk);
+                    let b = solver.solve(&mut rosenbrock, None).unwrap();
+                    out.push((fingerprint(&a), fingerprint(&b)));
+                    spans.extend([hs071.span.unwrap(), rosenbrock.span.unwrap()]);
+                }
+                (out, spans)
+            })
+        })
+        .collect();
+    let mut spans = Vec::new();
+    for worker in workers {
+        let (results, worker_spans) = worker.join().expect("worker thread survived");
+        assert_eq!(results.len(), 5);
+        for (a, b) in results {
+            assert_eq!(a, solo_hs071);
+            assert_eq!(b, solo_rosenbrock);
+        }
+        spans.extend(worker_spans);
+    }
+    // The global lock serialized the 40 solves: their evaluations never interleave.
+    assert_eq!(spans.len(), 40);
+    spans.sort();
+    for pair in spans.windows(2) {
+        assert!(pair[1].0 >= pair[0].1, "two solves overlapped");
+    }
+}
+
+#[test]
+fn warm_start_from_the_solution_needs_fewer_iterations() {
+    let settings = IpoptSettings::default().tol(1e-8);
+    let cold = solve_hs071(settings.clone());
+    assert_eq!(cold.status, ApplicationStatus::SolveSucceeded);
+
+    let warm_settings = settings.tight_warm_start(1e-9).mu_init(1e-9);
+    let warm = IpoptSolver::new(warm_settings)
+        .solve(&mut Hs071::default(), Some(&cold.warm_start()))
+        .unwrap();
+
+    assert_eq!(warm.status, ApplicationStatus::SolveSucceeded);
+    assert!(
+        warm.iterations < cold.iterations,
+        "warm {} vs cold {} iterations",
+        warm.iterations,
+        cold.iterations
+    );
+    assert_close(warm.objective, 17.014_017_3, 1e-6, "objective");
+    for i in 0..4 {
+        assert_close(warm.x[i], cold.x[i], 1e-6, &format!("x[{i}]"));
+    }
+}
+
+#[test]
+fn primal_only_warm_start_replaces_the_initial_point() {
+    let start = vec![1.0, 4.7, 3.8, 1.4];
+    let mut solver = IpoptSolver::new(IpoptSettings::default().max_iter(0));
+    let r = solver
+        .solve(
+            &mut Hs071::default(),
+            Some(&WarmStart::primal(start.clone())),
+        )
+        .unwrap();
+    assert_eq!(r.status, ApplicationStatus::MaximumIterationsExceeded);
+    assert_eq!(r.iterations, 0);
+    // Ipopt only pushes the point off its bounds slightly (bound_push 1e-2).
+    for (i, (&xi, &si)) in r.x.iter().zip(&start).enumerate() {
+        assert_close(xi, si, 2e-2, &format!("x[{i}]"));
+    }
+}
+
+#[test]
+fn solver_and_results_can_move_between_threads() {
+    fn assert_send<T: Send>() {}
+    assert_send::<IpoptSolver>();
+    assert_send::<SolveResult>();
+    assert_send::<IpoptError>();
+}
+
+#[test]
+fn status_codes_round_trip_and_classify() {
+    for status in ApplicationStatus::ALL {
+        assert_eq!(ApplicationStatus::from_code(status.code()), status);
+    }
+    let successes: Vec<_> = ApplicationStatus::ALL
+        .into_iter()
+        .filter(|s| s.is_success())
+        .collect();
+    assert_eq!(
+        successes,
+        vec![
+            ApplicationStatus::SolveSucceeded,
+            ApplicationStatus::SolvedToAcceptableLevel,
+            ApplicationStatus::FeasiblePointFound
+        ]
+    );
+    assert_eq!(ApplicationStatus::SolveSucceeded.code(), 0);
+    assert_eq!(ApplicationStatus::MaximumIterationsExceeded.code(), -1);
+    assert_eq!(ApplicationStatus::InternalError.code(), -199);
+    assert_eq!(
+        ApplicationStatus::from_code(12345),
+        ApplicationStatus::InternalError
+    );
+    assert_eq!(
+        ApplicationStatus::MaximumCpuTimeExceeded.to_string(),
+        "Maximum_CpuTime_Exceeded"
+    );
+}
