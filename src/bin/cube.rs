@@ -26,6 +26,79 @@ enum Command {
     },
     /// Contact-implicit trajectory optimization (swing-up, roll).
     Trajopt(TrajoptArgs),
+    /// The convergence grid: naive guess + seeded perturbations per configuration.
+    TrajoptGrid(GridArgs),
+    /// Scaling benchmark: solve time, iterations, time per iteration, evaluation share vs N.
+    TrajoptBench(BenchArgs),
+}
+
+#[derive(Args)]
+struct GridArgs {
+    #[arg(long, value_delimiter = ',', default_values = ["swing-up", "roll"])]
+    problems: Vec<ProblemKind>,
+    #[arg(long, value_delimiter = ',', default_values_t = [50usize, 100, 200])]
+    knots: Vec<usize>,
+    #[arg(long, value_delimiter = ',', default_values = ["cone", "coulomb"])]
+    frictions: Vec<Friction>,
+    /// Guesses per configuration: the naive one and (count - 1) perturbations.
+    #[arg(long, default_value_t = 10)]
+    count: u64,
+    #[arg(long, default_value = "strict")]
+    preset: Preset,
+    /// Where to write the per-solve CSV.
+    #[arg(long, default_value = "out/trajopt-grid.csv")]
+    out: PathBuf,
+}
+
+#[derive(Args)]
+struct BenchArgs {
+    #[arg(long, value_delimiter = ',', default_values = ["swing-up", "roll"])]
+    problems: Vec<ProblemKind>,
+    #[arg(long, value_delimiter = ',', default_values_t = [50usize, 100, 200, 400])]
+    knots: Vec<usize>,
+}
+
+fn run_grid(a: GridArgs) -> Result<bool, String> {
+    use inertia_cube::trajopt::grid;
+    let mut results = vec![];
+    for &p in &a.problems {
+        for &f in &a.frictions {
+            for &n in &a.knots {
+                for k in 0..a.count {
+                    let seed = if k == 0 { None } else { Some(k) };
+                    let r = grid::run_case(p, a.preset, n, f, seed);
+                    eprintln!("{:?} {:?} N={} guess {}: {} ({}, {} it, {:.2} s)", p, f, n, seed.map_or("naive".into(), |s| format!("seed {s}")),
+                        if r.success { "ok" } else { "FAILED" }, r.status, r.iterations, r.solve_seconds);
+                    results.push(r);
+                }
+            }
+        }
+    }
+    print!("{}", grid::table(&results));
+    if let Some(parent) = a.out.parent() {
+        std::fs::create_dir_all(parent).map_err(|e| e.to_string())?;
+    }
+    std::fs::write(&a.out, grid::csv(&results)).map_err(|e| format!("cannot write {}: {e}", a.out.display()))?;
+    eprintln!("wrote {}", a.out.display());
+    Ok(results.iter().all(|r| r.success))
+}
+
+fn run_bench(a: BenchArgs) -> Result<bool, String> {
+    use inertia_cube::trajopt::grid;
+    println!("| problem | N | success | solve s | iterations | ms / iteration | evaluation share |");
+    println!("|---|---|---|---|---|---|---|");
+    for &p in &a.problems {
+        for &n in &a.knots {
+            let r = grid::run_case(p, Preset::Strict, n, Friction::Cone, None);
+            println!(
+                "| {:?} | {} | {} | {:.2} | {} | {:.2} | {:.1} % |",
+                p, n, r.success, r.solve_seconds, r.iterations,
+                1e3 * r.solve_seconds / r.iterations.max(1) as f64,
+                100.0 * r.eval_seconds / r.solve_seconds
+            );
+        }
+    }
+    Ok(true)
 }
 
 #[derive(Args)]
@@ -204,6 +277,21 @@ enum ModelAction {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
+        Command::TrajoptGrid(args) => match run_grid(args) {
+            Ok(true) => ExitCode::SUCCESS,
+            Ok(false) => ExitCode::from(2),
+            Err(e) => {
+                eprintln!("error: {e}");
+                ExitCode::FAILURE
+            }
+        },
+        Command::TrajoptBench(args) => match run_bench(args) {
+            Ok(_) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("error: {e}");
+                ExitCode::FAILURE
+            }
+        },
         Command::Trajopt(args) => match run_trajopt(args) {
             Ok(true) => ExitCode::SUCCESS,
             Ok(false) => ExitCode::from(2),

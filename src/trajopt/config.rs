@@ -222,7 +222,7 @@ impl RawConfig {
             integrator: self.integrator.unwrap_or(Integrator::SemiImplicitEuler),
             t_min,
             t_max,
-            t_guess: self.t_guess.unwrap_or(default_guess.clamp(t_min, t_max)),
+            t_guess: self.t_guess.unwrap_or(default_guess.max(t_min).min(t_max)),
             u_max: self.u_max.unwrap_or(1000.0),
             f_max: self.f_max.unwrap_or(100.0),
             pen_max: self.pen_max.unwrap_or(pen_max),

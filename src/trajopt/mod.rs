@@ -3,6 +3,7 @@
 //! problems, the eps continuation, and residuals recomputed from the model.
 
 pub mod config;
+pub mod grid;
 pub mod output;
 
 use std::f64::consts::{FRAC_PI_2, FRAC_PI_4, SQRT_2};

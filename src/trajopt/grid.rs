@@ -1,0 +1,103 @@
+//! The convergence grid and the scaling benchmark: many solves from the
+//! naive guess and seeded perturbations of it, judged on recomputed residuals.
+
+use std::fmt::Write as _;
+
+use serde::Serialize;
+
+use super::{naive_guess, perturb, solve, Friction, Preset, ProblemKind, RawConfig, Transcription};
+
+/// One solve of the grid.
+#[derive(Clone, Debug, Serialize)]
+pub struct CaseResult {
+    pub problem: ProblemKind,
+    pub knots: usize,
+    pub friction: Friction,
+    /// `None`: the naive guess itself.
+    pub seed: Option<u64>,
+    pub success: bool,
+    pub status: String,
+    pub iterations: usize,
+    pub solve_seconds: f64,
+    pub eval_seconds: f64,
+    pub objective: f64,
+    pub duration: f64,
+    pub max_defect: f64,
+    pub max_complementarity: f64,
+}
+
+pub fn run_case(problem: ProblemKind, preset: Preset, knots: usize, friction: Friction, seed: Option<u64>) -> CaseResult {
+    let cfg = RawConfig { problem: Some(problem), preset: Some(preset), knots: Some(knots), friction: Some(friction), ..RawConfig::default() }
+        .resolve()
+        .expect("grid settings are valid");
+    let mut t = Transcription::build(&cfg).expect("transcription builds");
+    let mut guess = naive_guess(&cfg, &t.params);
+    if let Some(s) = seed {
+        guess = perturb(&guess, s, 1.0);
+    }
+    t.set_guess(&guess);
+    let out = solve(&mut t, None, None);
+    CaseResult {
+        problem,
+        knots,
+        friction,
+        seed,
+        success: out.success,
+        status: out.status.to_string(),
+        iterations: out.iterations,
+        solve_seconds: out.solve_seconds,
+        eval_seconds: out.eval_seconds,
+        objective: out.objective,
+        duration: out.trajectory.duration(),
+        max_defect: out.residuals.defect,
+        max_complementarity: out.residuals.complementarity,
+    }
+}
+
+/// Success count and medians per configuration, as a Markdown table.
+pub fn table(results: &[CaseResult]) -> String {
+    let mut keys: Vec<(ProblemKind, Friction, usize)> = results.iter().map(|r| (r.problem, r.friction, r.knots)).collect();
+    keys.dedup();
+    let mut out = String::from("| problem | friction | N | success | median s | median iterations | median objective |\n|---|---|---|---|---|---|---|\n");
+    for (p, f, n) in keys {
+        let rs: Vec<&CaseResult> = results.iter().filter(|r| r.problem == p && r.friction == f && r.knots == n).collect();
+        let median = |mut v: Vec<f64>| {
+            v.sort_by(f64::total_cmp);
+            v[v.len() / 2]
+        };
+        let ok = rs.iter().filter(|r| r.success).count();
+        let _ = writeln!(
+            out,
+            "| {p:?} | {f:?} | {n} | {ok}/{} | {:.2} | {:.0} | {:.3} |",
+            rs.len(),
+            median(rs.iter().map(|r| r.solve_seconds).collect()),
+            median(rs.iter().map(|r| r.iterations as f64).collect()),
+            median(rs.iter().map(|r| r.objective).collect()),
+        );
+    }
+    out
+}
+
+pub fn csv(results: &[CaseResult]) -> String {
+    let mut out = String::from("problem,knots,friction,seed,success,status,iterations,solve_seconds,eval_seconds,objective,duration,max_defect,max_complementarity\n");
+    for r in results {
+        let _ = writeln!(
+            out,
+            "{:?},{},{:?},{},{},{},{},{:.4},{:.4},{:.6},{:.4},{:.3e},{:.3e}",
+            r.problem,
+            r.knots,
+            r.friction,
+            r.seed.map_or("naive".to_string(), |s| s.to_string()),
+            r.success,
+            r.status,
+            r.iterations,
+            r.solve_seconds,
+            r.eval_seconds,
+            r.objective,
+            r.duration,
+            r.max_defect,
+            r.max_complementarity
+        );
+    }
+    out
+}

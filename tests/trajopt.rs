@@ -1,0 +1,122 @@
+//! Trajectory optimization: a representative subset of the convergence grid
+//! (the full grid is `cube trajopt-grid`), judged on residuals recomputed
+//! from the model, plus configuration errors and trajectory files.
+
+use inertia_cube::trajopt::{self, output, Friction, Objective, Preset, ProblemKind, RawConfig, Residuals, TrajoptConfig};
+
+fn config(problem: ProblemKind, preset: Preset, knots: usize, friction: Friction) -> TrajoptConfig {
+    RawConfig { problem: Some(problem), preset: Some(preset), knots: Some(knots), friction: Some(friction), ..RawConfig::default() }
+        .resolve()
+        .unwrap()
+}
+
+fn solve(cfg: &TrajoptConfig, seed: Option<u64>) -> (trajopt::Transcription, trajopt::SolveOutcome) {
+    let mut t = trajopt::Transcription::build(cfg).unwrap();
+    let mut guess = trajopt::naive_guess(cfg, &t.params);
+    if let Some(s) = seed {
+        guess = trajopt::perturb(&guess, s, 1.0);
+    }
+    t.set_guess(&guess);
+    let out = trajopt::solve(&mut t, None, None);
+    (t, out)
+}
+
+fn assert_strict_solution(t: &trajopt::Transcription, out: &trajopt::SolveOutcome) {
+    // Recompute independently of the solver's own bookkeeping.
+    let r = Residuals::compute(t, &out.trajectory);
+    assert_eq!(r, out.residuals);
+    assert!(r.defect <= 1e-6, "defect {r:?}");
+    assert!(r.complementarity <= 1e-6, "complementarity {r:?}");
+    assert!(r.penetration <= 1e-6, "penetration {r:?}");
+    assert!(r.friction <= 1e-6, "friction {r:?}");
+    assert!(r.bounds <= 1e-6 && r.pin <= 1e-6 && r.periodicity <= 1e-6, "{r:?}");
+    assert!(out.success, "status {} stages {:?}", out.status, out.stages);
+    let (t_min, t_max) = (t.config.t_min, t.config.t_max);
+    let dur = out.trajectory.duration();
+    assert!(dur >= t_min - 1e-9 && dur <= t_max + 1e-9);
+    assert!(out.trajectory.inputs.iter().all(|u| u.abs() <= t.config.u_max + 1e-9));
+}
+
+#[test]
+fn swing_up_strict_cone_converges_from_naive_and_perturbed_guesses() {
+    let cfg = config(ProblemKind::SwingUp, Preset::Strict, 50, Friction::Cone);
+    for seed in [None, Some(1)] {
+        let (t, out) = solve(&cfg, seed);
+        assert_strict_solution(&t, &out);
+        let last = out.trajectory.states.last().unwrap();
+        assert!((last[2] - std::f64::consts::FRAC_PI_4).abs() < 1e-9, "ends upright");
+        assert_eq!(out.stopping_rule, "primal feasibility (no objective)");
+    }
+}
+
+#[test]
+fn roll_strict_effort_converges_and_is_periodic() {
+    let cfg = config(ProblemKind::Roll, Preset::Strict, 50, Friction::Cone);
+    assert_eq!(cfg.objective, Objective::Effort);
+    let (t, out) = solve(&cfg, None);
+    assert_strict_solution(&t, &out);
+    let traj = &out.trajectory;
+    assert!((traj.states[traj.knots()][2] - std::f64::consts::FRAC_PI_2).abs() < 1e-9);
+    assert!((out.objective - trajopt::effort(traj)).abs() < 1e-9);
+}
+
+#[test]
+fn paper_preset_converges_within_its_slack() {
+    let cfg = config(ProblemKind::SwingUp, Preset::Paper, 50, Friction::Cone);
+    let (_, out) = solve(&cfg, None);
+    assert!(out.success, "{:?}", out.stages);
+    assert!(out.residuals.defect <= 0.01 + 1e-6 && out.residuals.penetration <= 0.1 + 1e-6);
+}
+
+#[test]
+fn invalid_settings_name_the_field() {
+    let base = || RawConfig { problem: Some(ProblemKind::SwingUp), ..RawConfig::default() };
+    let cases: Vec<(RawConfig, &str)> = vec![
+        (RawConfig { knots: Some(0), ..base() }, "knots"),
+        (RawConfig { t_min: Some(5.0), t_max: Some(1.0), ..base() }, "t_min"),
+        (RawConfig { u_max: Some(f64::NAN), ..base() }, "u_max"),
+        (RawConfig { params: [("m_c".to_string(), -1.0)].into(), ..base() }, "params.m_c"),
+        (RawConfig { params: [("mu".to_string(), -0.1)].into(), ..base() }, "params.mu"),
+        (RawConfig { objective: Some(Objective::Speed), ..base() }, "objective"),
+        (RawConfig { problem: None, ..base() }, "problem"),
+    ];
+    for (raw, field) in cases {
+        let e = raw.resolve().unwrap_err();
+        assert_eq!(e.field, field, "{e}");
+        assert!(e.to_string().contains(field));
+    }
+    let e = RawConfig::from_toml("problem = \"swing-up\"\nknots = \"many\"").unwrap_err();
+    assert!(e.to_string().contains("knots"), "{e}");
+    let e = RawConfig::from_toml("problem = \"swing-up\"\nknotz = 3").unwrap_err();
+    assert!(e.to_string().contains("knotz"), "{e}");
+}
+
+#[test]
+fn toml_round_trips_and_flags_override() {
+    let raw = RawConfig::from_toml("problem = \"roll\"\nknots = 40\nfriction = \"coulomb\"\n[params]\nmu = 0.2\n[ipopt]\nmax_iter = 500\n").unwrap();
+    let cfg = raw.clone().merged_with(RawConfig { knots: Some(60), ..RawConfig::default() }).resolve().unwrap();
+    assert_eq!((cfg.knots, cfg.friction, cfg.ipopt.max_iter), (60, Friction::Coulomb, Some(500)));
+    assert_eq!(cfg.model_params().unwrap().mu, 0.2);
+    let back: TrajoptConfig = toml::from_str(&cfg.to_toml()).unwrap();
+    assert_eq!(back, cfg);
+}
+
+#[test]
+fn trajectory_csv_round_trips_and_rejects_bad_lines() {
+    let cfg = config(ProblemKind::Roll, Preset::Strict, 10, Friction::Coulomb);
+    let p = cfg.model_params().unwrap();
+    let traj = trajopt::naive_guess(&cfg, &p);
+    let csv = output::trajectory_csv(&traj);
+    assert!(csv.starts_with("t,x,y,theta,alpha,xd,yd,thetad,alphad,u,lt_A,ln_A,lt_B,ln_B,lt_C,ln_C,lt_D,ln_D,lp_A"));
+    let back = output::parse_trajectory_csv(&csv).unwrap();
+    assert_eq!(back.states, traj.states);
+    assert_eq!(back.forces, traj.forces);
+    assert!((back.h - traj.h).abs() < 1e-15);
+    let bad = csv.replacen("0.00000000000000000e0", "abc", 1);
+    assert!(output::parse_trajectory_csv(&bad).unwrap_err().starts_with("line 2"));
+    let short: String = csv.lines().take(3).map(|l| l.to_string() + "\n").collect::<String>() + "1,2\n";
+    assert!(output::parse_trajectory_csv(&short).unwrap_err().contains("line 4"));
+    let resampled = output::resample(&traj, 20);
+    assert_eq!(resampled.knots(), 20);
+    assert!((resampled.duration() - traj.duration()).abs() < 1e-12);
+}
