@@ -463,6 +463,8 @@ pub struct StageReport {
     pub seconds: f64,
     /// Stopped on primal feasibility (a problem without objective).
     pub stopped_on_feasibility: bool,
+    /// A second attempt after a failure of this stage.
+    pub retry: bool,
 }
 
 /// Progress of a running solve, for a display.
@@ -511,82 +513,98 @@ pub fn solve(t: &mut Transcription, cancel: Option<Arc<AtomicBool>>, progress: O
     let started = Instant::now();
     let (mut ipopt_s, mut eval_s, mut iters) = (0.0, 0.0, 0);
     let mut last = None;
-    for (stage, &eps) in schedule.iter().enumerate() {
+    'stages: for (stage, &eps) in schedule.iter().enumerate() {
         t.set_eps(eps);
-        let mut settings = IpoptSettings::default()
-            .tol(cfg.ipopt.tol.unwrap_or(1e-8))
-            .constr_viol_tol(viol_tol)
-            .acceptable_tol(1e-5)
-            .acceptable_iter(15)
-            .max_iter(cfg.ipopt.max_iter.unwrap_or(3000))
-            .print_level(cfg.ipopt.print_level.unwrap_or(0))
-            .option("acceptable_constr_viol_tol", viol_tol);
-        settings = match cfg.ipopt.mu_strategy.as_deref() {
-            Some("monotone") => settings.mu_strategy(MuStrategy::Monotone),
-            _ => settings.mu_strategy(MuStrategy::Adaptive),
-        };
-        if let Some(ls) = &cfg.ipopt.linear_solver {
-            settings = settings.linear_solver(ls.clone());
-        }
-        if warm.is_some() {
-            settings = settings.tight_warm_start(1e-6).mu_init(1e-6);
-        }
-        let mut solver = IpoptSolver::new(settings);
-        if let Some(c) = &cancel {
-            solver.set_cancel_token(c.clone());
-        }
-        let stages_n = schedule.len();
-        let stopped_flag = Arc::new(AtomicBool::new(false));
-        let stopped_in_cb = stopped_flag.clone();
-        let progress_cb = progress.clone();
-        solver.set_intermediate_callback(Box::new(move |info: &IterationInfo| {
-            if let Some(p) = &progress_cb {
-                p(&Progress { stage, stages: stages_n, eps, iteration: info.iter, objective: info.objective, inf_pr: info.inf_pr });
+        // A stage that fails (typically Restoration_Failed on a degenerate
+        // complementarity point) is retried once from its own last iterate,
+        // primal only, with the monotone barrier strategy: measured on the
+        // grid, this rescues most such failures.
+        for attempt in 0..2 {
+            let retry = attempt == 1;
+            let mut settings = IpoptSettings::default()
+                .tol(cfg.ipopt.tol.unwrap_or(1e-8))
+                .constr_viol_tol(viol_tol)
+                .acceptable_tol(1e-5)
+                .acceptable_iter(15)
+                .max_iter(cfg.ipopt.max_iter.unwrap_or(3000))
+                .print_level(cfg.ipopt.print_level.unwrap_or(0))
+                .option("acceptable_constr_viol_tol", viol_tol);
+            settings = match (retry, cfg.ipopt.mu_strategy.as_deref()) {
+                (true, _) | (false, Some("monotone")) => settings.mu_strategy(MuStrategy::Monotone),
+                _ => settings.mu_strategy(MuStrategy::Adaptive),
+            };
+            if let Some(ls) = &cfg.ipopt.linear_solver {
+                settings = settings.linear_solver(ls.clone());
             }
-            // FORMULATION.md section 2: without an objective the multipliers
-            // of degenerate complementarity rows may grow without bound, so
-            // dual convergence is not required; primal feasibility is.
-            if feasibility && info.iter > 0 && info.inf_pr <= viol_tol {
-                stopped_in_cb.store(true, Ordering::Relaxed);
-                return false;
+            if retry {
+                settings = settings.mu_init(1e-2);
+            } else if warm.is_some() {
+                settings = settings.tight_warm_start(1e-6).mu_init(1e-6);
             }
-            true
-        }));
-        let stage_start = Instant::now();
-        let result = solver.solve(&mut t.nlp, warm.as_ref());
-        let result = match result {
-            Ok(r) => r,
-            Err(e) => {
-                stages.push(StageReport { eps, status: format!("error: {e}"), iterations: 0, objective: f64::NAN, inf_pr: f64::NAN, seconds: 0.0, stopped_on_feasibility: false });
-                break;
+            let mut solver = IpoptSolver::new(settings);
+            if let Some(c) = &cancel {
+                solver.set_cancel_token(c.clone());
             }
-        };
-        drop(solver);
-        let stopped = stopped_flag.load(Ordering::Relaxed);
-        ipopt_s += result.ipopt_seconds;
-        eval_s += result.eval_seconds;
-        iters += result.iterations;
-        stages.push(StageReport {
-            eps,
-            status: result.status.to_string(),
-            iterations: result.iterations,
-            objective: result.objective,
-            inf_pr: result.inf_pr,
-            seconds: stage_start.elapsed().as_secs_f64(),
-            stopped_on_feasibility: stopped,
-        });
-        let ok = result.is_success() || (stopped && result.status == ApplicationStatus::UserRequestedStop);
-        warm = Some(result.warm_start());
-        let cancelled = result.cancelled;
-        last = Some((result, stopped));
-        if !ok || cancelled {
-            break;
+            let stages_n = schedule.len();
+            let stopped_flag = Arc::new(AtomicBool::new(false));
+            let stopped_in_cb = stopped_flag.clone();
+            let progress_cb = progress.clone();
+            solver.set_intermediate_callback(Box::new(move |info: &IterationInfo| {
+                if let Some(p) = &progress_cb {
+                    p(&Progress { stage, stages: stages_n, eps, iteration: info.iter, objective: info.objective, inf_pr: info.inf_pr });
+                }
+                // FORMULATION.md section 2: without an objective the multipliers
+                // of degenerate complementarity rows may grow without bound, so
+                // dual convergence is not required; primal feasibility is.
+                if feasibility && info.iter > 0 && info.inf_pr <= viol_tol {
+                    stopped_in_cb.store(true, Ordering::Relaxed);
+                    return false;
+                }
+                true
+            }));
+            let stage_start = Instant::now();
+            let result = match solver.solve(&mut t.nlp, warm.as_ref()) {
+                Ok(r) => r,
+                Err(e) => {
+                    stages.push(StageReport { eps, status: format!("error: {e}"), iterations: 0, objective: f64::NAN, inf_pr: f64::NAN, seconds: 0.0, stopped_on_feasibility: false, retry });
+                    break 'stages;
+                }
+            };
+            drop(solver);
+            let stopped = stopped_flag.load(Ordering::Relaxed);
+            ipopt_s += result.ipopt_seconds;
+            eval_s += result.eval_seconds;
+            iters += result.iterations;
+            stages.push(StageReport {
+                eps,
+                status: result.status.to_string(),
+                iterations: result.iterations,
+                objective: result.objective,
+                inf_pr: result.inf_pr,
+                seconds: stage_start.elapsed().as_secs_f64(),
+                stopped_on_feasibility: stopped,
+                retry,
+            });
+            let ok = result.is_success() || (stopped && result.status == ApplicationStatus::UserRequestedStop);
+            let cancelled = result.cancelled;
+            if ok {
+                warm = Some(result.warm_start());
+            } else if !retry {
+                warm = Some(WarmStart::primal(result.x.clone()));
+            }
+            last = Some((result, stopped));
+            if cancelled || (!ok && retry) {
+                break 'stages;
+            }
+            if ok {
+                continue 'stages;
+            }
         }
     }
     let (result, stopped) = last.expect("at least one stage ran");
     let trajectory = t.trajectory(&result.x);
     let residuals = Residuals::compute(t, &trajectory);
-    let converged_stages = stages.len() == schedule.len();
+    let converged_stages = stages.iter().filter(|s| !s.retry).count() == schedule.len();
     let status_ok = result.is_success() || (stopped && result.status == ApplicationStatus::UserRequestedStop);
     SolveOutcome {
         success: converged_stages && status_ok && residuals.accept(&cfg, ACCEPT_TOL),
