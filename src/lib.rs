@@ -7,3 +7,4 @@ pub mod model;
 
 pub use cube_runtime as runtime;
 pub mod trajopt;
+pub mod control;

@@ -5,12 +5,16 @@
 //! generated functions with per-instance buffers, checks their derivatives,
 //! and drives the solvers. It knows nothing about any particular model.
 
+pub mod dense;
 pub mod derivcheck;
 pub mod function;
+pub mod linearize;
 pub mod ipopt;
 pub mod model;
+pub mod mpc;
 pub mod nlp;
 pub mod rng;
+pub mod sim;
 pub mod sparsity;
 
 pub use function::{CEntryPoints, EvalError, Evaluator, FunctionKind, FunctionSpec, IoSpec, SpecMismatch, WorkSizes};

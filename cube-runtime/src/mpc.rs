@@ -1,0 +1,343 @@
+//! Linear MPC with Clarabel, condensed.
+//!
+//! Stage models `x_{k+1} = A_k x_k + B_k u_k + c_k` with stage constraints
+//! `G_x,k x_k + G_u,k u_k <= g_k` and input bounds, cost
+//! `sum_{k<H} x_k'Q x_k + u_k'R u_k + x_H' P x_H` (x_0's term is constant).
+//! The states are eliminated (condensing): the QP has only the `H nu`
+//! inputs as variables, a dense Hessian and dense constraint rows. For the
+//! few states of a reduced model that is far smaller than the sparse
+//! formulation, and Clarabel solves it in a fraction of a millisecond.
+//!
+//! The solver is set up once with the full dense pattern (structural zeros
+//! kept, presolve off), so every later change is a data update: for fixed
+//! stage models a step only recomputes `q` and `b` from the measured state,
+//! with matrices precomputed at set-up and no allocation.
+
+use std::fmt;
+use std::time::Instant;
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
+
+use crate::dense::Mat;
+
+/// One stage: dynamics and constraints.
+#[derive(Clone, Debug)]
+pub struct StageModel {
+    pub a: Mat,
+    pub b: Mat,
+    pub c: Vec<f64>,
+    pub gx: Mat,
+    pub gu: Mat,
+    pub g: Vec<f64>,
+}
+
+#[derive(Clone, Debug)]
+pub struct MpcCost {
+    pub q: Mat,
+    pub r: Mat,
+    /// Terminal weight (e.g. from [`crate::dense::dare`]).
+    pub p: Mat,
+}
+
+#[derive(Clone, Debug)]
+pub struct MpcSettings {
+    pub horizon: usize,
+    pub max_iter: u32,
+    /// Seconds; a solve that runs out is reported, not used.
+    pub time_limit: f64,
+    /// Clarabel's gap and feasibility tolerances. Torque commands need far
+    /// less than Clarabel's 1e-8 defaults.
+    pub tol: f64,
+}
+
+impl Default for MpcSettings {
+    fn default() -> Self {
+        MpcSettings { horizon: 30, max_iter: 100, time_limit: 0.05, tol: 1e-6 }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub enum MpcError {
+    Dimensions(String),
+    Setup(String),
+    Update(String),
+}
+
+impl fmt::Display for MpcError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            MpcError::Dimensions(s) => write!(f, "MPC dimensions: {s}"),
+            MpcError::Setup(s) => write!(f, "MPC set-up: {s}"),
+            MpcError::Update(s) => write!(f, "MPC data update: {s}"),
+        }
+    }
+}
+
+impl std::error::Error for MpcError {}
+
+/// The result of one control step.
+#[derive(Clone, Copy, Debug)]
+pub struct MpcStep {
+    /// Whether Clarabel solved (or almost solved) the QP in time.
+    pub solved: bool,
+    pub status: SolverStatus,
+    pub iterations: u32,
+    /// Wall time of the whole step (data update + solve).
+    pub seconds: f64,
+}
+
+pub struct CondensedMpc {
+    nx: usize,
+    nu: usize,
+    ng: usize,
+    horizon: usize,
+    /// q = fq * x0 + qc ; b = bc - fb * x0 (column-major buffers).
+    fq: Vec<f64>,
+    qc: Vec<f64>,
+    fb: Vec<f64>,
+    bc: Vec<f64>,
+    q: Vec<f64>,
+    b: Vec<f64>,
+    solver: DefaultSolver<f64>,
+    u0: Vec<f64>,
+}
+
+/// Condensed QP data for given stages (allocates; set-up time only).
+struct Condensed {
+    p_upper: Vec<f64>,
+    a_dense: Vec<f64>,
+    fq: Vec<f64>,
+    qc: Vec<f64>,
+    fb: Vec<f64>,
+    bc: Vec<f64>,
+}
+
+fn condense(stages: &[StageModel], cost: &MpcCost, u_min: &[f64], u_max: &[f64]) -> Condensed {
+    let h = stages.len();
+    let nx = stages[0].a.rows;
+    let nu = stages[0].b.cols;
+    let ng = stages[0].g.len();
+    let n = h * nu;
+    // x_k = phi_k x0 + gam_k U + psi_k, k = 0..=H.
+    let mut phi = vec![Mat::identity(nx)];
+    let mut gam = vec![Mat::zeros(nx, n)];
+    let mut psi = vec![vec![0.0; nx]];
+    for (k, st) in stages.iter().enumerate() {
+        let next_phi = &st.a * &phi[k];
+        let mut next_gam = &st.a * &gam[k];
+        for i in 0..nx {
+            for j in 0..nu {
+                next_gam[(i, k * nu + j)] += st.b[(i, j)];
+            }
+        }
+        let ap = st.a.mul_vec(&psi[k]);
+        let next_psi: Vec<f64> = ap.iter().zip(&st.c).map(|(x, c)| x + c).collect();
+        phi.push(next_phi);
+        gam.push(next_gam);
+        psi.push(next_psi);
+    }
+    // Hessian H = sum_k gam_k' W_k gam_k + Rbar, gradient map.
+    let mut hess = Mat::zeros(n, n);
+    let mut fq = Mat::zeros(n, nx);
+    let mut qc = vec![0.0; n];
+    for k in 1..=h {
+        let w = if k == h { &cost.p } else { &cost.q };
+        let gtw = &gam[k].transpose() * w;
+        hess = &hess + &(&gtw * &gam[k]);
+        fq = &fq + &(&gtw * &phi[k]);
+        let v = gtw.mul_vec(&psi[k]);
+        for i in 0..n {
+            qc[i] += v[i];
+        }
+    }
+    for k in 0..h {
+        for i in 0..nu {
+            for j in 0..nu {
+                hess[(k * nu + i, k * nu + j)] += cost.r[(i, j)];
+            }
+        }
+    }
+    // Clarabel's cost is 1/2 U'PU + q'U: P = 2H, q = 2 (fq x0 + qc).
+    let mut p_upper = Vec::with_capacity(n * (n + 1) / 2);
+    for j in 0..n {
+        for i in 0..=j {
+            p_upper.push(hess[(i, j)] + hess[(j, i)]);
+        }
+    }
+    let fq_cm: Vec<f64> = (0..nx).flat_map(|j| (0..n).map(move |i| (i, j))).map(|(i, j)| 2.0 * fq[(i, j)]).collect();
+    let qc: Vec<f64> = qc.iter().map(|v| 2.0 * v).collect();
+    // Rows: stage constraints, then u <= u_max, then -u <= -u_min.
+    let m = h * ng + 2 * n;
+    let mut a = Mat::zeros(m, n);
+    let mut fb = Mat::zeros(m, nx);
+    let mut bc = vec![0.0; m];
+    for (k, st) in stages.iter().enumerate() {
+        let rows = &st.gx * &gam[k];
+        let fx = &st.gx * &phi[k];
+        let off = st.gx.mul_vec(&psi[k]);
+        for r in 0..ng {
+            let row = k * ng + r;
+            for j in 0..n {
+                a[(row, j)] = rows[(r, j)];
+            }
+            for j in 0..nu {
+                a[(row, k * nu + j)] += st.gu[(r, j)];
+            }
+            for j in 0..nx {
+                fb[(row, j)] = fx[(r, j)];
+            }
+            bc[row] = st.g[r] - off[r];
+        }
+    }
+    for k in 0..h {
+        for j in 0..nu {
+            let col = k * nu + j;
+            // Bounds are per input, or per stage and input.
+            let at = if u_max.len() == n { col } else { j };
+            a[(h * ng + col, col)] = 1.0;
+            bc[h * ng + col] = u_max[at];
+            a[(h * ng + n + col, col)] = -1.0;
+            bc[h * ng + n + col] = -u_min[at];
+        }
+    }
+    let a_dense: Vec<f64> = (0..n).flat_map(|j| (0..m).map(move |i| (i, j))).map(|(i, j)| a[(i, j)]).collect();
+    let fb_cm: Vec<f64> = (0..nx).flat_map(|j| (0..m).map(move |i| (i, j))).map(|(i, j)| fb[(i, j)]).collect();
+    Condensed { p_upper, a_dense, fq: fq_cm, qc, fb: fb_cm, bc }
+}
+
+fn check_bounds(u_min: &[f64], u_max: &[f64], nu: usize, h: usize) -> Result<(), MpcError> {
+    let len_ok = u_min.len() == u_max.len() && (u_min.len() == nu || u_min.len() == nu * h);
+    if !len_ok || u_min.iter().zip(u_max).any(|(l, u)| !(l <= u)) {
+        return Err(MpcError::Dimensions("input bounds: need u_min <= u_max, one per input or per stage and input".into()));
+    }
+    Ok(())
+}
+
+fn dense_upper_pattern(n: usize, values: Vec<f64>) -> CscMatrix<f64> {
+    let mut colptr = vec![0];
+    let mut rowval = vec![];
+    for j in 0..n {
+        rowval.extend(0..=j);
+        colptr.push(rowval.len());
+    }
+    CscMatrix::new(n, n, colptr, rowval, values)
+}
+
+fn dense_pattern(m: usize, n: usize, values: Vec<f64>) -> CscMatrix<f64> {
+    let colptr = (0..=n).map(|j| j * m).collect();
+    let rowval = (0..n).flat_map(|_| 0..m).collect();
+    CscMatrix::new(m, n, colptr, rowval, values)
+}
+
+impl CondensedMpc {
+    pub fn new(stages: Vec<StageModel>, cost: MpcCost, u_min: Vec<f64>, u_max: Vec<f64>, settings: &MpcSettings) -> Result<Self, MpcError> {
+        let h = stages.len();
+        if h == 0 || h != settings.horizon {
+            return Err(MpcError::Dimensions(format!("{h} stages for horizon {}", settings.horizon)));
+        }
+        let nx = stages[0].a.rows;
+        let nu = stages[0].b.cols;
+        let ng = stages[0].g.len();
+        for (k, s) in stages.iter().enumerate() {
+            let ok = s.a.rows == nx && s.a.cols == nx && s.b.rows == nx && s.b.cols == nu && s.c.len() == nx
+                && s.gx.rows == ng && s.gx.cols == nx && s.gu.rows == ng && s.gu.cols == nu && s.g.len() == ng;
+            if !ok {
+                return Err(MpcError::Dimensions(format!("stage {k} has inconsistent matrix sizes")));
+            }
+        }
+        check_bounds(&u_min, &u_max, nu, h)?;
+        let cd = condense(&stages, &cost, &u_min, &u_max);
+        let n = h * nu;
+        let m = cd.bc.len();
+        let p = dense_upper_pattern(n, cd.p_upper);
+        let a = dense_pattern(m, n, cd.a_dense);
+        let settings_cl: DefaultSettings<f64> = DefaultSettingsBuilder::default()
+            .verbose(false)
+            .presolve_enable(false)
+            .input_sparse_dropzeros(false)
+            .max_iter(settings.max_iter)
+            .time_limit(settings.time_limit)
+            .tol_gap_abs(settings.tol)
+            .tol_gap_rel(settings.tol)
+            .tol_feas(settings.tol)
+            .build()
+            .map_err(|e| MpcError::Setup(format!("{e:?}")))?;
+        let cones = [SupportedConeT::NonnegativeConeT(m)];
+        let solver = DefaultSolver::new(&p, &cd.qc, &a, &cd.bc, &cones, settings_cl).map_err(|e| MpcError::Setup(format!("{e:?}")))?;
+        Ok(CondensedMpc {
+            nx,
+            nu,
+            ng,
+            horizon: h,
+            fq: cd.fq,
+            qc: cd.qc.clone(),
+            fb: cd.fb,
+            bc: cd.bc.clone(),
+            q: cd.qc,
+            b: cd.bc,
+            solver,
+            u0: vec![0.0; nu],
+        })
+    }
+
+    pub fn horizon(&self) -> usize {
+        self.horizon
+    }
+
+    /// Replace the stage models (time-varying MPC): recondenses and updates
+    /// Clarabel's P and A in place (same dense pattern). Allocates.
+    pub fn update_stages(&mut self, stages: &[StageModel], cost: &MpcCost, u_min: &[f64], u_max: &[f64]) -> Result<(), MpcError> {
+        if stages.len() != self.horizon || stages.iter().any(|s| s.a.rows != self.nx || s.b.cols != self.nu || s.g.len() != self.ng) {
+            return Err(MpcError::Dimensions("stages do not match the set-up".into()));
+        }
+        check_bounds(u_min, u_max, self.nu, self.horizon)?;
+        let cd = condense(stages, cost, u_min, u_max);
+        self.solver.update_P(&cd.p_upper).map_err(|e| MpcError::Update(format!("{e:?}")))?;
+        self.solver.update_A(&cd.a_dense).map_err(|e| MpcError::Update(format!("{e:?}")))?;
+        self.fq = cd.fq;
+        self.qc = cd.qc;
+        self.fb = cd.fb;
+        self.bc = cd.bc;
+        Ok(())
+    }
+
+    /// Solve for the measured state `x0`; the first input is in [`Self::input`].
+    pub fn step(&mut self, x0: &[f64]) -> Result<MpcStep, MpcError> {
+        let start = Instant::now();
+        if x0.len() != self.nx || x0.iter().any(|v| !v.is_finite()) {
+            return Err(MpcError::Dimensions(format!("state must have {} finite entries", self.nx)));
+        }
+        let n = self.q.len();
+        let m = self.b.len();
+        self.q.copy_from_slice(&self.qc);
+        self.b.copy_from_slice(&self.bc);
+        for (j, &x) in x0.iter().enumerate() {
+            for i in 0..n {
+                self.q[i] += self.fq[j * n + i] * x;
+            }
+            for i in 0..m {
+                self.b[i] -= self.fb[j * m + i] * x;
+            }
+        }
+        self.solver.update_q(&self.q).map_err(|e| MpcError::Update(format!("{e:?}")))?;
+        self.solver.update_b(&self.b).map_err(|e| MpcError::Update(format!("{e:?}")))?;
+        self.solver.solve();
+        let sol = &self.solver.solution;
+        let solved = matches!(sol.status, SolverStatus::Solved | SolverStatus::AlmostSolved) && sol.x.iter().all(|v| v.is_finite());
+        if solved {
+            self.u0.copy_from_slice(&sol.x[..self.nu]);
+        }
+        Ok(MpcStep { solved, status: sol.status, iterations: sol.iterations, seconds: start.elapsed().as_secs_f64() })
+    }
+
+    /// The first input of the last solved plan.
+    pub fn input(&self) -> &[f64] {
+        &self.u0
+    }
+
+    /// The whole planned input sequence of the last solve.
+    pub fn plan(&self) -> &[f64] {
+        &self.solver.solution.x
+    }
+}

@@ -1,0 +1,1260 @@
+//! A time-stepping simulator with exact contact complementarity.
+//!
+//! The plant for closed-loop experiments: the controller chooses the inputs
+//! `u`, never the contact forces. The simulator is model-agnostic; it needs
+//! four generated functions of a planar point-contact model, found by role:
+//!
+//! | role | inputs -> output |
+//! |---|---|
+//! | `mass_matrix` | `q, p -> M` (`nq x nq`, symmetric positive definite) |
+//! | `tau` | `q, v, u, p -> tau` (generalized force without contact) |
+//! | `contact_gap` | `q, p -> phi` (one gap per contact) |
+//! | `contact_jacobian` | `q, p -> J` (`2 n_contacts x nq`, rows: tangential then normal of each contact) |
+//!
+//! and the parameter named `mu` (the friction coefficient).
+//!
+//! # Time stepping
+//!
+//! Semi-implicit (symplectic) Euler at the fixed step `dt`, with contact
+//! impulses `P` (not forces):
+//!
+//! ```text
+//! v+ = v + M(q)^-1 (dt tau(q, v, u) + J(q)^T P),      q+ = q + dt v+
+//! ```
+//!
+//! `P` is found in every step from the Stewart-Trinkle linear complementarity
+//! problem (Stewart & Trinkle 1996; Anitescu & Potra 1997). Per contact the
+//! unknowns are the normal impulse `pn`, the impulses along the two friction
+//! directions `beta+` (along +t) and `beta-` (along -t), and the sliding-speed
+//! multiplier `gamma`, all `>= 0`, complementary to
+//!
+//! ```text
+//! phi*/dt + Jn v+      >= 0     (linearized gap at the end of the step)
+//! gamma + Jt v+        >= 0     (maximal dissipation: beta+ > 0 only when
+//! gamma - Jt v+        >= 0      sliding along -t, beta- > 0 only along +t)
+//! mu pn - beta+ - beta- >= 0    (Coulomb cone; gamma > 0 only when sliding)
+//! ```
+//!
+//! with `phi* = phi` when `phi >= 0` and `phi* = r phi` when the contact
+//! penetrates (`r` = [`SimSettings::penetration_recovery`]: the fraction of a
+//! penetration undone per step, a Baumgarte-like stabilization that keeps a
+//! deep initial overlap from launching the body). Eliminating `v+` gives an
+//! LCP `w = A z + b, z >= 0, w >= 0, z'w = 0` of size `4 k` for `k` contacts,
+//! solved by Lemke's complementary pivoting ([`Lemke`]) with a lexicographic
+//! ratio test (no cycling on degenerate problems) in a tableau allocated
+//! once. For this LCP Lemke's method terminates with a solution in exact
+//! arithmetic (the matrix is copositive and the problem feasible), so a
+//! failure is numerical.
+//!
+//! Contacts whose gap, also predicted one step ahead from the contact-free
+//! velocity, is above [`SimSettings::contact_margin`] are left out of the
+//! LCP. After the solve every left-out contact is checked at `v+`; if one
+//! would penetrate it is added and the LCP solved again, so the impulses
+//! always solve the LCP of all contacts (a left-out contact has `pn = beta =
+//! 0`, `gamma = |Jt v+|`). The margin only changes speed.
+//!
+//! # Known artifacts
+//!
+//! - **Linearized gap.** Non-penetration is imposed on `phi(q) + dt Jn v+`,
+//!   the gap linearized over one step. A corner of a rotating body moves on
+//!   an arc, the step on its chord: a contact point pivoting at angular rate
+//!   `w` lifts by about `dt^2 w^2 r / 2` per step (for a point below the
+//!   body's centre the gap is convex in the angle, so the linearization errs
+//!   towards lift, not penetration) and is pulled back by the `phi/dt` term
+//!   of the next step. Sticking contacts therefore move by `O(dt^2)` per step.
+//! - **Impulses, not forces.** The LCP is posed on impulses over a step;
+//!   [`Simulator::contact_forces`] reports `P / dt`, the mean force over the
+//!   step. Impacts are perfectly inelastic in the normal direction and take
+//!   one step; the reported force of an impact step is its impulse over `dt`.
+//! - **Non-unique impulses.** With several contacts on one face the split of
+//!   the normal and friction impulses between them can be non-unique (the
+//!   velocities are unique); Lemke returns one of the solutions.
+//! - **Degenerate LCPs.** Lemke can fail numerically (a secondary ray from
+//!   round-off, the pivot limit, or a returned point whose complementarity
+//!   residual is above [`SimSettings::lcp_tolerance`]). The step is then
+//!   retried once with `A + eps I`, `eps =`
+//!   [`SimSettings::lcp_regularization`]` * max(1, max diag A)` (a slightly
+//!   compliant contact; [`StepInfo::regularized`] says so). If that fails
+//!   too, [`Simulator::step`] returns [`SimError::Lcp`] and the state is left
+//!   as it was before the step.
+//!
+//! # Guarantees
+//!
+//! Inputs, states, impulses and parameters are checked (length, finiteness,
+//! parameter ranges); a non-finite result of a step is an error and is never
+//! committed. Buffers are sized at construction: [`Simulator::step`]
+//! allocates nothing.
+
+use std::fmt;
+
+use crate::function::{EvalError, Evaluator, FunctionSpec};
+use crate::model::{ModelInfo, ParamError, UnknownFunction};
+use crate::rng::SplitMix64;
+use crate::sparsity::Sparsity;
+
+/// Contacts a model may have: [`StepInfo`] carries its forces inline.
+pub const MAX_CONTACTS: usize = 32;
+
+/// Simulator settings (Clarabel style: `SimSettings::default().dt(5e-4)`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct SimSettings {
+    /// Time step [s]. Default 1e-3.
+    pub dt: f64,
+    /// Contacts whose gap, now and predicted one step ahead without contact,
+    /// is above this [m] are left out of the LCP (they are still checked
+    /// after the solve). `f64::INFINITY` puts every contact in every LCP.
+    /// Default 1e-2.
+    pub contact_margin: f64,
+    /// Fraction of a penetration removed per step, in (0, 1]. Default 0.2.
+    pub penetration_recovery: f64,
+    /// Pivot limit of one Lemke solve. Default 1000.
+    pub max_pivots: usize,
+    /// Accepted LCP residual `max(-w, min(z, w))`, relative to
+    /// `1 + max |b|`. Default 1e-9.
+    pub lcp_tolerance: f64,
+    /// Diagonal added to the LCP matrix (relative to its largest diagonal)
+    /// when the first solve fails. Default 1e-10.
+    pub lcp_regularization: f64,
+}
+
+impl Default for SimSettings {
+    fn default() -> Self {
+        SimSettings {
+            dt: 1e-3,
+            contact_margin: 1e-2,
+            penetration_recovery: 0.2,
+            max_pivots: 1000,
+            lcp_tolerance: 1e-9,
+            lcp_regularization: 1e-10,
+        }
+    }
+}
+
+impl SimSettings {
+    pub fn dt(mut self, dt: f64) -> Self {
+        self.dt = dt;
+        self
+    }
+
+    pub fn contact_margin(mut self, margin: f64) -> Self {
+        self.contact_margin = margin;
+        self
+    }
+
+    pub fn penetration_recovery(mut self, fraction: f64) -> Self {
+        self.penetration_recovery = fraction;
+        self
+    }
+
+    pub fn max_pivots(mut self, pivots: usize) -> Self {
+        self.max_pivots = pivots;
+        self
+    }
+
+    pub fn lcp_tolerance(mut self, tol: f64) -> Self {
+        self.lcp_tolerance = tol;
+        self
+    }
+
+    pub fn lcp_regularization(mut self, eps: f64) -> Self {
+        self.lcp_regularization = eps;
+        self
+    }
+
+    /// Every field in its allowed range.
+    pub fn validate(&self) -> Result<(), SimError> {
+        let bad = |name: &'static str, value: f64, allowed: &'static str| Err(SimError::Settings { name, value, allowed });
+        if !(self.dt.is_finite() && self.dt > 0.0) {
+            return bad("dt", self.dt, "(0, inf)");
+        }
+        if self.contact_margin.is_nan() || self.contact_margin < 0.0 {
+            return bad("contact_margin", self.contact_margin, "[0, inf]");
+        }
+        if !(self.penetration_recovery > 0.0 && self.penetration_recovery <= 1.0) {
+            return bad("penetration_recovery", self.penetration_recovery, "(0, 1]");
+        }
+        if self.max_pivots == 0 {
+            return bad("max_pivots", 0.0, "[1, inf)");
+        }
+        if !(self.lcp_tolerance.is_finite() && self.lcp_tolerance > 0.0) {
+            return bad("lcp_tolerance", self.lcp_tolerance, "(0, inf)");
+        }
+        if !(self.lcp_regularization.is_finite() && self.lcp_regularization > 0.0) {
+            return bad("lcp_regularization", self.lcp_regularization, "(0, inf)");
+        }
+        Ok(())
+    }
+}
+
+/// Why Lemke's method stopped without a solution.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum LcpFailure {
+    /// No pivot row for the entering variable (secondary ray).
+    Ray,
+    /// The pivot limit was reached.
+    PivotLimit { limit: usize },
+    /// The returned point violates the LCP by more than the tolerance.
+    Inaccurate { residual: f64 },
+    /// The data or the tableau is not finite.
+    NonFinite,
+    /// The problem is larger than the solver was sized for, or inconsistent.
+    Dimension { n: usize, capacity: usize },
+}
+
+impl fmt::Display for LcpFailure {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            LcpFailure::Ray => write!(f, "ray termination (no pivot row)"),
+            LcpFailure::PivotLimit { limit } => write!(f, "pivot limit {limit} reached"),
+            LcpFailure::Inaccurate { residual } => write!(f, "returned point has residual {residual:.3e}"),
+            LcpFailure::NonFinite => write!(f, "non-finite data or tableau"),
+            LcpFailure::Dimension { n, capacity } => write!(f, "LCP of size {n} for a solver of capacity {capacity}"),
+        }
+    }
+}
+
+/// Everything that can go wrong in the simulator.
+#[derive(Clone, Debug, PartialEq)]
+pub enum SimError {
+    Settings { name: &'static str, value: f64, allowed: &'static str },
+    Params(ParamError),
+    UnknownFunction(UnknownFunction),
+    /// A generated function does not have the inputs or outputs the simulator needs.
+    ModelShape { function: &'static str, what: String },
+    TooManyContacts { n_contacts: usize, max: usize },
+    Length { what: &'static str, expected: usize, got: usize },
+    NonFinite { what: &'static str, index: usize, value: f64 },
+    Eval(EvalError),
+    MassMatrixNotPositiveDefinite { time: f64 },
+    Lcp { time: f64, failure: LcpFailure, pivots: usize, size: usize },
+    /// The step produced a non-finite value; nothing was committed.
+    NonFiniteResult { time: f64, what: &'static str },
+}
+
+impl fmt::Display for SimError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            SimError::Settings { name, value, allowed } => {
+                write!(f, "simulator setting {name} = {value} is outside {allowed}")
+            }
+            SimError::Params(e) => write!(f, "{e}"),
+            SimError::UnknownFunction(e) => write!(f, "{e} (the simulator needs it)"),
+            SimError::ModelShape { function, what } => write!(f, "{function}: {what}"),
+            SimError::TooManyContacts { n_contacts, max } => {
+                write!(f, "model has {n_contacts} contacts, the simulator supports at most {max}")
+            }
+            SimError::Length { what, expected, got } => write!(f, "{what} has {got} entries, expected {expected}"),
+            SimError::NonFinite { what, index, value } => write!(f, "{what}[{index}] = {value} is not finite"),
+            SimError::Eval(e) => write!(f, "{e}"),
+            SimError::MassMatrixNotPositiveDefinite { time } => {
+                write!(f, "mass matrix is not positive definite at t = {time}")
+            }
+            SimError::Lcp { time, failure, pivots, size } => write!(
+                f,
+                "contact LCP (size {size}) failed at t = {time} after {pivots} pivots, also regularized: {failure}"
+            ),
+            SimError::NonFiniteResult { time, what } => {
+                write!(f, "step at t = {time} produced a non-finite {what}; state left unchanged")
+            }
+        }
+    }
+}
+
+impl std::error::Error for SimError {}
+
+impl From<EvalError> for SimError {
+    fn from(e: EvalError) -> Self {
+        SimError::Eval(e)
+    }
+}
+
+impl From<ParamError> for SimError {
+    fn from(e: ParamError) -> Self {
+        SimError::Params(e)
+    }
+}
+
+impl From<UnknownFunction> for SimError {
+    fn from(e: UnknownFunction) -> Self {
+        SimError::UnknownFunction(e)
+    }
+}
+
+fn check_slice(what: &'static str, x: &[f64], expected: usize) -> Result<(), SimError> {
+    if x.len() != expected {
+        return Err(SimError::Length { what, expected, got: x.len() });
+    }
+    match x.iter().position(|v| !v.is_finite()) {
+        Some(index) => Err(SimError::NonFinite { what, index, value: x[index] }),
+        None => Ok(()),
+    }
+}
+
+// ---------------------------------------------------------------------------
+// Lemke's algorithm
+// ---------------------------------------------------------------------------
+
+/// Pivot candidates smaller than this times the column's largest entry are
+/// treated as zero.
+const PIVOT_TOL: f64 = 1e-11;
+/// Ratios (and lexicographic keys) within this relative distance are ties.
+const TIE_TOL: f64 = 1e-12;
+
+/// Result of a successful [`Lemke::solve`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LcpStats {
+    pub pivots: usize,
+    /// `max_i max(-w_i, min(z_i, w_i))` at the returned point.
+    pub residual: f64,
+}
+
+/// Lemke's complementary pivoting method for `w = A z + b, z >= 0, w >= 0,
+/// z'w = 0`, with covering vector `e = 1` and a lexicographic ratio test.
+///
+/// The dense tableau `[I, -A, -e, b]` is allocated once for the largest size;
+/// [`Lemke::solve`] does not allocate.
+#[derive(Clone, Debug)]
+pub struct Lemke {
+    capacity: usize,
+    tab: Vec<f64>,
+    basis: Vec<usize>,
+    cand: Vec<usize>,
+}
+
+impl Lemke {
+    /// A solver for LCPs of size up to `capacity`.
+    pub fn new(capacity: usize) -> Self {
+        Lemke {
+            capacity,
+            tab: vec![0.0; capacity * (2 * capacity + 2)],
+            basis: vec![0; capacity],
+            cand: Vec::with_capacity(capacity),
+        }
+    }
+
+    pub fn capacity(&self) -> usize {
+        self.capacity
+    }
+
+    /// Solve the LCP with `a` (`n x n`, row-major) and `b`; `z` receives the
+    /// solution. `tol` bounds the residual relative to `1 + max |b|`.
+    pub fn solve(&mut self, a: &[f64], b: &[f64], z: &mut [f64], max_pivots: usize, tol: f64) -> Result<LcpStats, LcpFailure> {
+        let n = b.len();
+        if n > self.capacity || a.len() != n * n || z.len() != n {
+            return Err(LcpFailure::Dimension { n, capacity: self.capacity });
+        }
+        z.fill(0.0);
+        if n == 0 {
+            return Ok(LcpStats { pivots: 0, residual: 0.0 });
+        }
+        if a.iter().chain(b).any(|x| !x.is_finite()) {
+            return Err(LcpFailure::NonFinite);
+        }
+        // z = 0 solves it when b >= 0. Otherwise the most negative b_i leaves
+        // first; among ties the largest index keeps the tableau
+        // lexicographically positive.
+        let mut r = 0;
+        for i in 1..n {
+            if b[i] <= b[r] {
+                r = i;
+            }
+        }
+        if b[r] >= 0.0 {
+            return Ok(LcpStats { pivots: 0, residual: 0.0 });
+        }
+        let s = 2 * n + 2;
+        let (z0, rhs) = (2 * n, 2 * n + 1);
+        for (i, row) in self.tab[..n * s].chunks_exact_mut(s).enumerate() {
+            row.fill(0.0);
+            row[i] = 1.0;
+            for (t, &aij) in row[n..2 * n].iter_mut().zip(&a[i * n..(i + 1) * n]) {
+                *t = -aij;
+            }
+            row[z0] = -1.0;
+            row[rhs] = b[i];
+            self.basis[i] = i;
+        }
+        self.pivot(n, r, z0);
+        let mut leaving = self.basis[r];
+        self.basis[r] = z0;
+        let mut entering = leaving + n;
+        let mut pivots = 1;
+        loop {
+            if pivots >= max_pivots {
+                return Err(LcpFailure::PivotLimit { limit: max_pivots });
+            }
+            let row = self.ratio_test(n, entering)?;
+            self.pivot(n, row, entering);
+            pivots += 1;
+            leaving = self.basis[row];
+            self.basis[row] = entering;
+            if leaving == z0 {
+                break;
+            }
+            entering = if leaving < n { leaving + n } else { leaving - n };
+        }
+        for i in 0..n {
+            let var = self.basis[i];
+            if (n..2 * n).contains(&var) {
+                z[var - n] = self.tab[i * s + rhs].max(0.0);
+            }
+        }
+        let residual = lcp_residual(a, b, z);
+        let scale = 1.0 + b.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        if !(residual <= tol * scale) {
+            return Err(if residual.is_finite() { LcpFailure::Inaccurate { residual } } else { LcpFailure::NonFinite });
+        }
+        Ok(LcpStats { pivots, residual })
+    }
+
+    /// Row of the entering column `col` that leaves: minimum ratio, ties
+    /// resolved in favour of `z0`, then lexicographically on `B^-1`, then
+    /// by the largest pivot.
+    fn ratio_test(&mut self, n: usize, col: usize) -> Result<usize, LcpFailure> {
+        let s = 2 * n + 2;
+        let (z0, rhs) = (2 * n, 2 * n + 1);
+        let tab = &self.tab[..n * s];
+        let colmax = tab.chunks_exact(s).fold(0.0f64, |m, row| m.max(row[col].abs()));
+        if !colmax.is_finite() {
+            return Err(LcpFailure::NonFinite);
+        }
+        if colmax == 0.0 {
+            return Err(LcpFailure::Ray);
+        }
+        let ptol = PIVOT_TOL * colmax;
+        let mut rmin = f64::INFINITY;
+        for row in tab.chunks_exact(s) {
+            if row[col] > ptol {
+                rmin = rmin.min(row[rhs].max(0.0) / row[col]);
+            }
+        }
+        if !rmin.is_finite() {
+            return Err(LcpFailure::Ray);
+        }
+        let rtol = TIE_TOL * (1.0 + rmin);
+        self.cand.clear();
+        for (i, row) in tab.chunks_exact(s).enumerate() {
+            if row[col] > ptol && row[rhs].max(0.0) / row[col] <= rmin + rtol {
+                self.cand.push(i);
+            }
+        }
+        if self.cand.len() > 1 {
+            if let Some(&i) = self.cand.iter().find(|&&i| self.basis[i] == z0) {
+                return Ok(i);
+            }
+            for j in 0..n {
+                let key = |i: usize| tab[i * s + j] / tab[i * s + col];
+                let best = self.cand.iter().fold(f64::INFINITY, |m, &i| m.min(key(i)));
+                let ktol = TIE_TOL * (1.0 + best.abs());
+                self.cand.retain(|&i| key(i) <= best + ktol);
+                if self.cand.len() == 1 {
+                    break;
+                }
+            }
+        }
+        let best = self
+            .cand
+            .iter()
+            .copied()
+            .max_by(|&i, &k| tab[i * s + col].total_cmp(&tab[k * s + col]))
+            .ok_or(LcpFailure::Ray)?;
+        Ok(best)
+    }
+
+    fn pivot(&mut self, n: usize, r: usize, c: usize) {
+        let s = 2 * n + 2;
+        let tab = &mut self.tab[..n * s];
+        let (before, rest) = tab.split_at_mut(r * s);
+        let (prow, after) = rest.split_at_mut(s);
+        let inv = 1.0 / prow[c];
+        prow.iter_mut().for_each(|x| *x *= inv);
+        prow[c] = 1.0;
+        for row in before.chunks_exact_mut(s).chain(after.chunks_exact_mut(s)) {
+            let f = row[c];
+            if f != 0.0 {
+                row.iter_mut().zip(prow.iter()).for_each(|(x, &p)| *x -= f * p);
+                row[c] = 0.0;
+            }
+        }
+    }
+}
+
+/// `max_i max(-w_i, -z_i, min(z_i, w_i))` with `w = A z + b`.
+pub fn lcp_residual(a: &[f64], b: &[f64], z: &[f64]) -> f64 {
+    let n = b.len();
+    let mut res = 0.0f64;
+    for i in 0..n {
+        let w = b[i] + a[i * n..(i + 1) * n].iter().zip(z).map(|(x, y)| x * y).sum::<f64>();
+        let r = (-w).max(-z[i]).max(z[i].min(w));
+        if r.is_nan() {
+            return f64::NAN;
+        }
+        res = res.max(r);
+    }
+    res
+}
+
+// ---------------------------------------------------------------------------
+// Dense helpers (column-major, tiny sizes)
+// ---------------------------------------------------------------------------
+
+/// In-place Cholesky `A = L L'` of a column-major `n x n` matrix (lower
+/// triangle used and overwritten). False when not positive definite.
+fn cholesky(a: &mut [f64], n: usize) -> bool {
+    for j in 0..n {
+        let mut d = a[j + j * n];
+        for k in 0..j {
+            d -= a[j + k * n] * a[j + k * n];
+        }
+        if !(d > 0.0 && d.is_finite()) {
+            return false;
+        }
+        let d = d.sqrt();
+        a[j + j * n] = d;
+        for i in j + 1..n {
+            let mut x = a[i + j * n];
+            for k in 0..j {
+                x -= a[i + k * n] * a[j + k * n];
+            }
+            a[i + j * n] = x / d;
+        }
+    }
+    true
+}
+
+/// Solve `L L' x = b` in place.
+fn cholesky_solve(l: &[f64], n: usize, b: &mut [f64]) {
+    for i in 0..n {
+        let mut x = b[i];
+        for k in 0..i {
+            x -= l[i + k * n] * b[k];
+        }
+        b[i] = x / l[i + i * n];
+    }
+    for i in (0..n).rev() {
+        let mut x = b[i];
+        for k in i + 1..n {
+            x -= l[k + i * n] * b[k];
+        }
+        b[i] = x / l[i + i * n];
+    }
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+// ---------------------------------------------------------------------------
+// Simulator
+// ---------------------------------------------------------------------------
+
+/// What happened in one step.
+#[derive(Clone, Copy, Debug)]
+pub struct StepInfo {
+    /// Time at the end of the step.
+    pub time: f64,
+    /// Lemke pivots over all solves of the step.
+    pub lcp_pivots: usize,
+    /// Size of the last LCP (`4 x` contacts in it).
+    pub lcp_size: usize,
+    /// LCP solves (more than one when a left-out contact had to be added).
+    pub lcp_solves: usize,
+    /// The LCP was solved only after regularization (see the module docs).
+    pub regularized: bool,
+    /// Bit `i`: contact `i` took part in the LCP.
+    pub active: u64,
+    /// Bit `i`: contact `i` carries a positive normal impulse.
+    pub loaded: u64,
+    n_forces: usize,
+    forces: [f64; 2 * MAX_CONTACTS],
+}
+
+impl StepInfo {
+    fn empty(n_contacts: usize) -> Self {
+        StepInfo {
+            time: 0.0,
+            lcp_pivots: 0,
+            lcp_size: 0,
+            lcp_solves: 0,
+            regularized: false,
+            active: 0,
+            loaded: 0,
+            n_forces: 2 * n_contacts,
+            forces: [0.0; 2 * MAX_CONTACTS],
+        }
+    }
+
+    /// Mean contact forces over the step (impulse / dt), `(lt, ln)` per contact.
+    pub fn contact_forces(&self) -> &[f64] {
+        &self.forces[..self.n_forces]
+    }
+
+    pub fn is_active(&self, contact: usize) -> bool {
+        contact < 64 && self.active & (1 << contact) != 0
+    }
+
+    pub fn is_loaded(&self, contact: usize) -> bool {
+        contact < 64 && self.loaded & (1 << contact) != 0
+    }
+
+    pub fn n_active(&self) -> usize {
+        self.active.count_ones() as usize
+    }
+}
+
+/// Time-stepping simulator with Stewart-Trinkle contact (see the module docs).
+///
+/// ```ignore
+/// use cube_runtime::sim::{SimSettings, Simulator};
+/// let p = model.default_params();
+/// let mut sim = Simulator::new(&MODEL_INFO, &p, SimSettings::default())?;
+/// sim.reset(&[0.0, 0.5, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])?;
+/// for _ in 0..1000 {
+///     let info = sim.step(&[0.0])?;
+///     let forces = info.contact_forces();   // (lt, ln) per contact
+/// }
+/// println!("t = {}, state = {:?}", sim.time(), sim.state());
+/// ```
+pub struct Simulator {
+    model: &'static ModelInfo,
+    settings: SimSettings,
+    params: Vec<f64>,
+    mu_index: usize,
+    nq: usize,
+    nu: usize,
+    nc: usize,
+
+    mass: Evaluator,
+    tau: Evaluator,
+    gap: Evaluator,
+    jac: Evaluator,
+    mass_sp: Sparsity,
+    tau_sp: Sparsity,
+    gap_sp: Sparsity,
+    jac_sp: Sparsity,
+
+    state: Vec<f64>,
+    steps: u64,
+    forces: Vec<f64>,
+
+    // scratch, sized at construction
+    m_nz: Vec<f64>,
+    chol: Vec<f64>,
+    tau_nz: Vec<f64>,
+    tau_v: Vec<f64>,
+    phi_nz: Vec<f64>,
+    phi: Vec<f64>,
+    j_nz: Vec<f64>,
+    /// Column-major `2 nc x nq`.
+    j: Vec<f64>,
+    /// Row-major copy: row `r` is `j_rows[r * nq..(r + 1) * nq]`.
+    j_rows: Vec<f64>,
+    v_free: Vec<f64>,
+    v_next: Vec<f64>,
+    q_next: Vec<f64>,
+    /// `M^-1 Jn_a'` then `M^-1 Jt_a'` for the active contacts, `nq` each.
+    x_cols: Vec<f64>,
+    active: Vec<bool>,
+    act: Vec<usize>,
+    lcp_a: Vec<f64>,
+    lcp_b: Vec<f64>,
+    lcp_z: Vec<f64>,
+    impulse: Vec<f64>,
+    lemke: Lemke,
+}
+
+fn check_function(
+    model: &'static ModelInfo,
+    role: &str,
+    inputs: &[(&str, usize)],
+    output: (usize, usize),
+) -> Result<&'static FunctionSpec, SimError> {
+    let spec = model.function(role)?;
+    let shape = |what: String| SimError::ModelShape { function: spec.name, what };
+    if spec.inputs.len() != inputs.len() {
+        return Err(shape(format!("has {} inputs, expected {}", spec.inputs.len(), inputs.len())));
+    }
+    for (io, &(name, len)) in spec.inputs.iter().zip(inputs) {
+        if io.name != name || !io.sparsity.is_dense() || io.sparsity.numel() != len {
+            return Err(shape(format!(
+                "input {} ({}x{}, {} nonzeros) should be the dense {name} of length {len}",
+                io.name,
+                io.sparsity.nrow,
+                io.sparsity.ncol,
+                io.sparsity.nnz()
+            )));
+        }
+    }
+    let out = spec.outputs.first().ok_or_else(|| shape("has no outputs".into()))?;
+    if (out.sparsity.nrow, out.sparsity.ncol) != output {
+        return Err(shape(format!(
+            "output {} is {}x{}, expected {}x{}",
+            out.name, out.sparsity.nrow, out.sparsity.ncol, output.0, output.1
+        )));
+    }
+    Ok(spec)
+}
+
+/// Evaluate a function with one output into `out` (its nonzeros).
+fn eval1(ev: &mut Evaluator, inputs: &[&[f64]], out: &mut [f64]) -> Result<(), EvalError> {
+    ev.eval(inputs, &mut [out])
+}
+
+impl Simulator {
+    /// A simulator of `model` with parameters `params` (validated). The
+    /// state starts at zero: call [`Simulator::reset`].
+    pub fn new(model: &'static ModelInfo, params: &[f64], settings: SimSettings) -> Result<Self, SimError> {
+        settings.validate()?;
+        model.validate_params(params)?;
+        let mu_index = model.param_index("mu")?;
+        let d = model.dims;
+        let (nq, nu, nc, np) = (d.nq, d.nu, d.n_contacts, model.params.len());
+        if nc > MAX_CONTACTS {
+            return Err(SimError::TooManyContacts { n_contacts: nc, max: MAX_CONTACTS });
+        }
+        if d.nx != 2 * nq || d.n_forces != 2 * nc {
+            return Err(SimError::ModelShape {
+                function: model.name,
+                what: format!("dimensions {d:?}: need nx = 2 nq and n_forces = 2 n_contacts"),
+            });
+        }
+        let mass = check_function(model, "mass_matrix", &[("q", nq), ("p", np)], (nq, nq))?;
+        let tau = check_function(model, "tau", &[("q", nq), ("v", nq), ("u", nu), ("p", np)], (nq, 1))?;
+        let gap = check_function(model, "contact_gap", &[("q", nq), ("p", np)], (nc, 1))?;
+        let jac = check_function(model, "contact_jacobian", &[("q", nq), ("p", np)], (2 * nc, nq))?;
+        let n_max = 4 * nc;
+        Ok(Simulator {
+            model,
+            settings,
+            params: params.to_vec(),
+            mu_index,
+            nq,
+            nu,
+            nc,
+            mass: Evaluator::new(mass),
+            tau: Evaluator::new(tau),
+            gap: Evaluator::new(gap),
+            jac: Evaluator::new(jac),
+            mass_sp: mass.outputs[0].sparsity,
+            tau_sp: tau.outputs[0].sparsity,
+            gap_sp: gap.outputs[0].sparsity,
+            jac_sp: jac.outputs[0].sparsity,
+            state: vec![0.0; 2 * nq],
+            steps: 0,
+            forces: vec![0.0; 2 * nc],
+            m_nz: vec![0.0; mass.outputs[0].len()],
+            chol: vec![0.0; nq * nq],
+            tau_nz: vec![0.0; tau.outputs[0].len()],
+            tau_v: vec![0.0; nq],
+            phi_nz: vec![0.0; gap.outputs[0].len()],
+            phi: vec![0.0; nc],
+            j_nz: vec![0.0; jac.outputs[0].len()],
+            j: vec![0.0; 2 * nc * nq],
+            j_rows: vec![0.0; 2 * nc * nq],
+            v_free: vec![0.0; nq],
+            v_next: vec![0.0; nq],
+            q_next: vec![0.0; nq],
+            x_cols: vec![0.0; 2 * nc * nq],
+            active: vec![false; nc],
+            act: Vec::with_capacity(nc),
+            lcp_a: vec![0.0; n_max * n_max],
+            lcp_b: vec![0.0; n_max],
+            lcp_z: vec![0.0; n_max],
+            impulse: vec![0.0; nq],
+            lemke: Lemke::new(n_max),
+        })
+    }
+
+    pub fn model(&self) -> &'static ModelInfo {
+        self.model
+    }
+
+    pub fn settings(&self) -> &SimSettings {
+        &self.settings
+    }
+
+    pub fn dt(&self) -> f64 {
+        self.settings.dt
+    }
+
+    pub fn params(&self) -> &[f64] {
+        &self.params
+    }
+
+    /// Replace the parameters (validated; the state is kept).
+    pub fn set_params(&mut self, params: &[f64]) -> Result<(), SimError> {
+        self.model.validate_params(params)?;
+        self.params.copy_from_slice(params);
+        Ok(())
+    }
+
+    /// Set the state `(q, v)` and the time to zero.
+    pub fn reset(&mut self, state: &[f64]) -> Result<(), SimError> {
+        check_slice("state", state, 2 * self.nq)?;
+        self.state.copy_from_slice(state);
+        self.steps = 0;
+        self.forces.fill(0.0);
+        Ok(())
+    }
+
+    /// The state `(q, v)`.
+    pub fn state(&self) -> &[f64] {
+        &self.state
+    }
+
+    /// Steps taken since the last reset.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    /// Time since the last reset (`steps * dt`, no accumulated round-off).
+    pub fn time(&self) -> f64 {
+        self.steps as f64 * self.settings.dt
+    }
+
+    /// Mean contact forces of the last step (impulse / dt), `(lt, ln)` per contact.
+    pub fn contact_forces(&self) -> &[f64] {
+        &self.forces
+    }
+
+    /// Add `M(q)^-1 impulse` to the velocities (an instantaneous push given
+    /// as a generalized impulse, length `nq`). Contacts act from the next
+    /// step on.
+    pub fn apply_impulse(&mut self, generalized_impulse: &[f64]) -> Result<(), SimError> {
+        check_slice("impulse", generalized_impulse, self.nq)?;
+        self.factor_mass()?;
+        let nq = self.nq;
+        self.impulse.copy_from_slice(generalized_impulse);
+        cholesky_solve(&self.chol, nq, &mut self.impulse);
+        for (k, &dv) in self.impulse.iter().enumerate() {
+            self.v_next[k] = self.state[nq + k] + dv;
+        }
+        if self.v_next.iter().any(|x| !x.is_finite()) {
+            return Err(SimError::NonFiniteResult { time: self.time(), what: "velocity" });
+        }
+        self.state[nq..].copy_from_slice(&self.v_next);
+        Ok(())
+    }
+
+    /// Evaluate and factor `M(q)` into `self.chol`.
+    fn factor_mass(&mut self) -> Result<(), SimError> {
+        let nq = self.nq;
+        eval1(&mut self.mass, &[&self.state[..nq], &self.params], &mut self.m_nz)?;
+        self.mass_sp.to_dense_column_major(&self.m_nz, &mut self.chol);
+        if !cholesky(&mut self.chol, nq) {
+            return Err(SimError::MassMatrixNotPositiveDefinite { time: self.time() });
+        }
+        Ok(())
+    }
+
+    /// One step of `dt` with input `u`.
+    pub fn step(&mut self, u: &[f64]) -> Result<StepInfo, SimError> {
+        check_slice("u", u, self.nu)?;
+        let (nq, nc) = (self.nq, self.nc);
+        let dt = self.settings.dt;
+        let time = self.time();
+
+        // Model evaluation at (q, v).
+        self.factor_mass()?;
+        {
+            let (q, v) = self.state.split_at(nq);
+            eval1(&mut self.tau, &[q, v, u, &self.params], &mut self.tau_nz)?;
+            eval1(&mut self.gap, &[q, &self.params], &mut self.phi_nz)?;
+            eval1(&mut self.jac, &[q, &self.params], &mut self.j_nz)?;
+        }
+        self.tau_sp.to_dense_column_major(&self.tau_nz, &mut self.tau_v);
+        self.gap_sp.to_dense_column_major(&self.phi_nz, &mut self.phi);
+        self.jac_sp.to_dense_column_major(&self.j_nz, &mut self.j);
+        if self.tau_v.iter().chain(&self.phi).chain(&self.j).any(|x| !x.is_finite()) {
+            return Err(SimError::NonFiniteResult { time, what: "model evaluation (tau, gap or contact Jacobian)" });
+        }
+        let nr = 2 * nc;
+        for r in 0..nr {
+            for c in 0..nq {
+                self.j_rows[r * nq + c] = self.j[r + c * nr];
+            }
+        }
+
+        // Contact-free velocity.
+        self.v_free.copy_from_slice(&self.tau_v);
+        cholesky_solve(&self.chol, nq, &mut self.v_free);
+        for (vf, &v) in self.v_free.iter_mut().zip(&self.state[nq..]) {
+            *vf = v + dt * *vf;
+        }
+
+        // Initial active set.
+        let margin = self.settings.contact_margin;
+        for c in 0..nc {
+            let jn = &self.j_rows[(2 * c + 1) * nq..(2 * c + 2) * nq];
+            let predicted = self.phi[c] + dt * dot(jn, &self.v_free);
+            self.active[c] = self.phi[c].min(predicted) <= margin;
+        }
+
+        let mut info = StepInfo::empty(nc);
+        loop {
+            let k = self.solve_contacts(time, &mut info)?;
+            info.lcp_solves += 1;
+            info.lcp_size = 4 * k;
+            // Left-out contacts must not penetrate at v+.
+            let mut added = false;
+            for c in 0..nc {
+                if !self.active[c] {
+                    let jn = &self.j_rows[(2 * c + 1) * nq..(2 * c + 2) * nq];
+                    if self.phi[c] + dt * dot(jn, &self.v_next) < 0.0 {
+                        self.active[c] = true;
+                        added = true;
+                    }
+                }
+            }
+            if !added {
+                break;
+            }
+        }
+
+        for (qn, (&q, &v)) in self.q_next.iter_mut().zip(self.state[..nq].iter().zip(&self.v_next)) {
+            *qn = q + dt * v;
+        }
+        if self.q_next.iter().chain(&self.v_next).any(|x| !x.is_finite()) {
+            return Err(SimError::NonFiniteResult { time, what: "state" });
+        }
+        if info.forces[..2 * nc].iter().any(|x| !x.is_finite()) {
+            return Err(SimError::NonFiniteResult { time, what: "contact force" });
+        }
+        self.state[..nq].copy_from_slice(&self.q_next);
+        self.state[nq..].copy_from_slice(&self.v_next);
+        self.forces.copy_from_slice(&info.forces[..2 * nc]);
+        self.steps += 1;
+        info.time = self.time();
+        Ok(info)
+    }
+
+    /// Build and solve the LCP of the active contacts; fills `v_next` and the
+    /// forces in `info`. Returns the number of contacts in the LCP.
+    fn solve_contacts(&mut self, time: f64, info: &mut StepInfo) -> Result<usize, SimError> {
+        let (nq, nc) = (self.nq, self.nc);
+        let dt = self.settings.dt;
+        let mu = self.params[self.mu_index];
+        self.act.clear();
+        for c in 0..nc {
+            if self.active[c] {
+                self.act.push(c);
+            }
+        }
+        let k = self.act.len();
+        let n = 4 * k;
+        info.active = self.act.iter().fold(0u64, |m, &c| m | (1 << c));
+        info.loaded = 0;
+        info.forces.fill(0.0);
+        self.v_next.copy_from_slice(&self.v_free);
+        if k == 0 {
+            return Ok(0);
+        }
+
+        // x_cols: M^-1 Jn_a' (a < k) then M^-1 Jt_a' (k + a).
+        for (a, &c) in self.act.iter().enumerate() {
+            for (slot, row) in [(a, 2 * c + 1), (k + a, 2 * c)] {
+                let x = &mut self.x_cols[slot * nq..(slot + 1) * nq];
+                x.copy_from_slice(&self.j_rows[row * nq..(row + 1) * nq]);
+                cholesky_solve(&self.chol, nq, x);
+            }
+        }
+        let jn = |c: usize| 2 * c + 1;
+        let jt = |c: usize| 2 * c;
+        let a_m = &mut self.lcp_a[..n * n];
+        a_m.fill(0.0);
+        for (a, &ca) in self.act.iter().enumerate() {
+            let jn_a = &self.j_rows[jn(ca) * nq..(jn(ca) + 1) * nq];
+            let jt_a = &self.j_rows[jt(ca) * nq..(jt(ca) + 1) * nq];
+            for b in 0..k {
+                let xn_b = &self.x_cols[b * nq..(b + 1) * nq];
+                let xt_b = &self.x_cols[(k + b) * nq..(k + b + 1) * nq];
+                let nn = dot(jn_a, xn_b);
+                let nt = dot(jn_a, xt_b);
+                let tn = dot(jt_a, xn_b);
+                let tt = dot(jt_a, xt_b);
+                // Row pn_a.
+                a_m[a * n + b] = nn;
+                a_m[a * n + k + b] = nt;
+                a_m[a * n + 2 * k + b] = -nt;
+                // Row beta+_a.
+                a_m[(k + a) * n + b] = tn;
+                a_m[(k + a) * n + k + b] = tt;
+                a_m[(k + a) * n + 2 * k + b] = -tt;
+                // Row beta-_a.
+                a_m[(2 * k + a) * n + b] = -tn;
+                a_m[(2 * k + a) * n + k + b] = -tt;
+                a_m[(2 * k + a) * n + 2 * k + b] = tt;
+            }
+            a_m[(k + a) * n + 3 * k + a] = 1.0;
+            a_m[(2 * k + a) * n + 3 * k + a] = 1.0;
+            a_m[(3 * k + a) * n + a] = mu;
+            a_m[(3 * k + a) * n + k + a] = -1.0;
+            a_m[(3 * k + a) * n + 2 * k + a] = -1.0;
+
+            let phi = self.phi[ca];
+            let phi_eff = if phi >= 0.0 { phi } else { self.settings.penetration_recovery * phi };
+            let vt = dot(jt_a, &self.v_free);
+            self.lcp_b[a] = dot(jn_a, &self.v_free) + phi_eff / dt;
+            self.lcp_b[k + a] = vt;
+            self.lcp_b[2 * k + a] = -vt;
+            self.lcp_b[3 * k + a] = 0.0;
+        }
+
+        let (max_pivots, tol) = (self.settings.max_pivots, self.settings.lcp_tolerance);
+        let first = self.lemke.solve(&self.lcp_a[..n * n], &self.lcp_b[..n], &mut self.lcp_z[..n], max_pivots, tol);
+        match first {
+            Ok(stats) => info.lcp_pivots += stats.pivots,
+            Err(_) => {
+                let a_m = &mut self.lcp_a[..n * n];
+                let dmax = (0..n).fold(1.0f64, |m, i| m.max(a_m[i * n + i].abs()));
+                let eps = self.settings.lcp_regularization * dmax;
+                for i in 0..n {
+                    a_m[i * n + i] += eps;
+                }
+                info.regularized = true;
+                match self.lemke.solve(&self.lcp_a[..n * n], &self.lcp_b[..n], &mut self.lcp_z[..n], max_pivots, tol) {
+                    Ok(stats) => info.lcp_pivots += stats.pivots,
+                    Err(failure) => {
+                        if std::env::var_os("SIM_DEBUG").is_some() {
+                            eprintln!("LCP n={n} first={first:?} second={failure:?}\nA={:?}\nb={:?}\nact={:?} phi={:?}", &self.lcp_a[..n*n], &self.lcp_b[..n], self.act, self.phi);
+                        }
+                        let pivots = match failure {
+                            LcpFailure::PivotLimit { limit } => limit,
+                            _ => info.lcp_pivots,
+                        };
+                        return Err(SimError::Lcp { time, failure, pivots, size: n });
+                    }
+                }
+            }
+        }
+
+        let z = &self.lcp_z[..n];
+        for (a, &c) in self.act.iter().enumerate() {
+            let pn = z[a];
+            let lt = z[k + a] - z[2 * k + a];
+            let xn = &self.x_cols[a * nq..(a + 1) * nq];
+            let xt = &self.x_cols[(k + a) * nq..(k + a + 1) * nq];
+            for ((v, &n_), &t_) in self.v_next.iter_mut().zip(xn).zip(xt) {
+                *v += n_ * pn + t_ * lt;
+            }
+            info.forces[2 * c] = lt / dt;
+            info.forces[2 * c + 1] = pn / dt;
+            if pn > 0.0 {
+                info.loaded |= 1 << c;
+            }
+        }
+        Ok(k)
+    }
+
+    /// One step with disturbances: the pushes due by the start of the step
+    /// (`push.time < t + dt/2`) are applied first, then the step runs with
+    /// `u` plus Gaussian noise of the configured standard deviation (drawn
+    /// anew every step, on every input).
+    pub fn step_with(&mut self, u: &[f64], disturbances: &mut DisturbanceState) -> Result<StepInfo, SimError> {
+        check_slice("u", u, self.nu)?;
+        if disturbances.nq != self.nq || disturbances.u.len() != self.nu {
+            return Err(SimError::Length { what: "disturbance state (nq)", expected: self.nq, got: disturbances.nq });
+        }
+        let due = self.time() + 0.5 * self.settings.dt;
+        while let Some(push) = disturbances.pushes.get(disturbances.next) {
+            if push.time >= due {
+                break;
+            }
+            self.apply_impulse(&push.impulse)?;
+            disturbances.next += 1;
+        }
+        let std = disturbances.torque_noise_std;
+        for (un, &u0) in disturbances.u.iter_mut().zip(u) {
+            *un = if std > 0.0 { u0 + std * disturbances.rng.normal() } else { u0 };
+        }
+        self.step(&disturbances.u)
+    }
+}
+
+/// An instantaneous push: a generalized impulse (length `nq`) at `time`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Push {
+    pub time: f64,
+    pub impulse: Vec<f64>,
+}
+
+/// Disturbances of a run: pushes, input noise and its seed.
+#[derive(Clone, Debug, PartialEq, Default)]
+pub struct Disturbances {
+    pub pushes: Vec<Push>,
+    /// Standard deviation of white Gaussian noise added to every input in
+    /// every step.
+    pub torque_noise_std: f64,
+    pub seed: u64,
+}
+
+/// The progress of a [`Disturbances`] schedule, for [`Simulator::step_with`].
+/// Deterministic for a seed.
+#[derive(Clone, Debug)]
+pub struct DisturbanceState {
+    pushes: Vec<Push>,
+    next: usize,
+    torque_noise_std: f64,
+    rng: SplitMix64,
+    u: Vec<f64>,
+    nq: usize,
+}
+
+impl DisturbanceState {
+    /// Validated against `model` (impulse lengths, finiteness); pushes are
+    /// sorted by time.
+    pub fn new(model: &ModelInfo, disturbances: Disturbances) -> Result<Self, SimError> {
+        let Disturbances { mut pushes, torque_noise_std, seed } = disturbances;
+        for push in &pushes {
+            if !push.time.is_finite() {
+                return Err(SimError::NonFinite { what: "push time", index: 0, value: push.time });
+            }
+            check_slice("push impulse", &push.impulse, model.dims.nq)?;
+        }
+        if !(torque_noise_std.is_finite() && torque_noise_std >= 0.0) {
+            return Err(SimError::Settings { name: "torque_noise_std", value: torque_noise_std, allowed: "[0, inf)" });
+        }
+        pushes.sort_by(|a, b| a.time.total_cmp(&b.time));
+        Ok(DisturbanceState {
+            pushes,
+            next: 0,
+            torque_noise_std,
+            rng: SplitMix64::new(seed),
+            u: vec![0.0; model.dims.nu],
+            nq: model.dims.nq,
+        })
+    }
+
+    /// Pushes applied so far.
+    pub fn pushes_applied(&self) -> usize {
+        self.next
+    }
+
+    /// The input of the last step, noise included.
+    pub fn last_input(&self) -> &[f64] {
+        &self.u
+    }
+}
+
+/// `state` plus independent Gaussian noise: `std[i]` for entry `i` (one
+/// entry applies to all; entries beyond `std` get none).
+pub fn noisy_measurement(state: &[f64], std: &[f64], rng: &mut SplitMix64) -> Vec<f64> {
+    let mut out = vec![0.0; state.len()];
+    noisy_measurement_into(state, std, rng, &mut out);
+    out
+}
+
+/// [`noisy_measurement`] into a buffer of the state's length (extra entries
+/// of `out` are left alone).
+pub fn noisy_measurement_into(state: &[f64], std: &[f64], rng: &mut SplitMix64, out: &mut [f64]) {
+    for (i, (o, &x)) in out.iter_mut().zip(state).enumerate() {
+        let s = if std.len() == 1 { std[0] } else { std.get(i).copied().unwrap_or(0.0) };
+        *o = if s > 0.0 { x + s * rng.normal() } else { x };
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn check_solution(a: &[f64], b: &[f64], z: &[f64]) -> f64 {
+        lcp_residual(a, b, z)
+    }
+
+    #[test]
+    fn lemke_solves_random_positive_definite_lcps() {
+        let mut rng = SplitMix64::new(7);
+        let mut lemke = Lemke::new(12);
+        for trial in 0..200 {
+            let n = 1 + trial % 12;
+            // A = R R' + 0.1 I (a P-matrix: unique solution).
+            let r: Vec<f64> = (0..n * n).map(|_| rng.uniform(-1.0, 1.0)).collect();
+            let mut a = vec![0.0; n * n];
+            for i in 0..n {
+                for j in 0..n {
+                    a[i * n + j] = (0..n).map(|k| r[i * n + k] * r[j * n + k]).sum::<f64>() + if i == j { 0.1 } else { 0.0 };
+                }
+            }
+            let b: Vec<f64> = (0..n).map(|_| rng.uniform(-1.0, 1.0)).collect();
+            let mut z = vec![0.0; n];
+            let stats = lemke.solve(&a, &b, &mut z, 1000, 1e-9).unwrap();
+            assert!(check_solution(&a, &b, &z) < 1e-12, "trial {trial}: residual {}", stats.residual);
+        }
+    }
+
+    #[test]
+    fn lemke_handles_degenerate_and_reports_rays() {
+        let mut lemke = Lemke::new(4);
+        // Degenerate: two identical rows, zero entries in b.
+        let a = [1.0, 1.0, 0.0, 1.0, 1.0, 0.0, 0.0, 0.0, 1.0];
+        let b = [-1.0, -1.0, 0.0];
+        let mut z = [0.0; 3];
+        lemke.solve(&a, &b, &mut z, 100, 1e-9).unwrap();
+        assert!(lcp_residual(&a, &b, &z) < 1e-14);
+        assert!((z[0] + z[1] - 1.0).abs() < 1e-14);
+        // b >= 0: zero pivots.
+        assert_eq!(lemke.solve(&a, &[1.0, 0.0, 2.0], &mut z, 100, 1e-9).unwrap().pivots, 0);
+        // Infeasible: w = -z - 1 >= 0 has no solution.
+        assert_eq!(lemke.solve(&[-1.0], &[-1.0], &mut z[..1], 100, 1e-9), Err(LcpFailure::Ray));
+        // Too large.
+        assert!(matches!(lemke.solve(&[0.0; 25], &[0.0; 5], &mut [0.0; 5], 100, 1e-9), Err(LcpFailure::Dimension { .. })));
+        assert_eq!(lemke.solve(&[f64::NAN], &[-1.0], &mut z[..1], 100, 1e-9), Err(LcpFailure::NonFinite));
+    }
+
+    #[test]
+    fn lemke_solves_a_stewart_trinkle_block() {
+        // One contact, unit mass point, sliding at vt = 1 while pressed down:
+        // pn = 1 (from vn = -1), friction saturates at mu pn against the slide.
+        let mu = 0.3;
+        // z = (pn, b+, b-, gamma); A = [[1,0,0,0],[0,1,-1,1],[0,-1,1,1],[mu,-1,-1,0]].
+        let a = [1.0, 0.0, 0.0, 0.0, 0.0, 1.0, -1.0, 1.0, 0.0, -1.0, 1.0, 1.0, mu, -1.0, -1.0, 0.0];
+        let b = [-1.0, 1.0, -1.0, 0.0];
+        let mut lemke = Lemke::new(4);
+        let mut z = [0.0; 4];
+        lemke.solve(&a, &b, &mut z, 100, 1e-12).unwrap();
+        assert!((z[0] - 1.0).abs() < 1e-14);
+        assert!(z[1].abs() < 1e-14 && (z[2] - mu).abs() < 1e-14);
+        assert!((z[3] - (1.0 - mu)).abs() < 1e-14, "gamma = remaining slide speed {}", z[3]);
+        // Pressed harder: sticks (b- - b+ = 1 cancels vt, below mu pn = 1.5).
+        let b = [-5.0, 1.0, -1.0, 0.0];
+        lemke.solve(&a, &b, &mut z, 100, 1e-12).unwrap();
+        assert!((z[2] - z[1] - 1.0).abs() < 1e-14 && z[3].abs() < 1e-14);
+    }
+
+    #[test]
+    fn cholesky_solves() {
+        let a = [4.0, 1.0, 0.5, 1.0, 3.0, 0.2, 0.5, 0.2, 2.0];
+        let mut l = a;
+        assert!(cholesky(&mut l, 3));
+        let mut x = [1.0, 2.0, 3.0];
+        cholesky_solve(&l, 3, &mut x);
+        for i in 0..3 {
+            let ax: f64 = (0..3).map(|j| a[i + 3 * j] * x[j]).sum();
+            assert!((ax - [1.0, 2.0, 3.0][i]).abs() < 1e-14);
+        }
+        let mut bad = [1.0, 2.0, 2.0, 1.0];
+        assert!(!cholesky(&mut bad, 2));
+    }
+
+    #[test]
+    fn settings_are_validated() {
+        assert!(SimSettings::default().validate().is_ok());
+        assert!(SimSettings::default().dt(0.0).validate().is_err());
+        assert!(SimSettings::default().dt(f64::NAN).validate().is_err());
+        assert!(SimSettings::default().penetration_recovery(1.5).validate().is_err());
+        assert!(SimSettings::default().contact_margin(f64::INFINITY).validate().is_ok());
+        assert!(SimSettings::default().max_pivots(0).validate().is_err());
+    }
+
+    #[test]
+    fn noise_is_deterministic() {
+        let s = [1.0, 2.0, 3.0];
+        let a = noisy_measurement(&s, &[0.1], &mut SplitMix64::new(3));
+        let b = noisy_measurement(&s, &[0.1], &mut SplitMix64::new(3));
+        assert_eq!(a, b);
+        assert!(a.iter().zip(&s).all(|(x, y)| (x - y).abs() < 1.0 && x != y));
+        let c = noisy_measurement(&s, &[0.0, 0.1], &mut SplitMix64::new(3));
+        assert_eq!(c[0], 1.0);
+        assert_eq!(c[2], 3.0);
+    }
+}
