@@ -56,6 +56,13 @@ struct BenchArgs {
     problems: Vec<ProblemKind>,
     #[arg(long, value_delimiter = ',', default_values_t = [50usize, 100, 200, 400])]
     knots: Vec<usize>,
+    /// Also solve each problem with the CasADi-Python reference (bench/casadi_reference.py)
+    /// and print the ratios.
+    #[arg(long)]
+    reference: bool,
+    /// Python with casadi==3.8.2 (default: modelgen/.venv/bin/python, made by modelgen/regenerate.sh).
+    #[arg(long, default_value = "modelgen/.venv/bin/python")]
+    python: PathBuf,
 }
 
 fn run_grid(a: GridArgs) -> Result<bool, String> {
@@ -85,17 +92,34 @@ fn run_grid(a: GridArgs) -> Result<bool, String> {
 
 fn run_bench(a: BenchArgs) -> Result<bool, String> {
     use inertia_cube::trajopt::grid;
-    println!("| problem | N | success | solve s | iterations | ms / iteration | evaluation share |");
-    println!("|---|---|---|---|---|---|---|");
+    use inertia_cube::trajopt::reference;
+    if a.reference {
+        println!("| problem | N | success | solve s | iterations | ms / iteration | evaluation share | reference success | reference s | reference iterations | time ratio (ours/ref) | iteration ratio |");
+        println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
+    } else {
+        println!("| problem | N | success | solve s | iterations | ms / iteration | evaluation share |");
+        println!("|---|---|---|---|---|---|---|");
+    }
     for &p in &a.problems {
         for &n in &a.knots {
             let r = grid::run_case(p, Preset::Strict, n, Friction::Cone, None);
-            println!(
+            let mut line = format!(
                 "| {:?} | {} | {} | {:.2} | {} | {:.2} | {:.1} % |",
                 p, n, r.success, r.solve_seconds, r.iterations,
                 1e3 * r.solve_seconds / r.iterations.max(1) as f64,
                 100.0 * r.eval_seconds / r.solve_seconds
             );
+            if a.reference {
+                match reference::run_reference(&a.python, &reference::default_script(), p, n) {
+                    Ok(rr) => line += &format!(
+                        " {} | {:.2} | {} | {:.2} | {:.2} |",
+                        rr.success, rr.solve_seconds, rr.iterations,
+                        r.solve_seconds / rr.solve_seconds, r.iterations as f64 / rr.iterations.max(1) as f64
+                    ),
+                    Err(e) => line += &format!(" error: {e} | | | | |"),
+                }
+            }
+            println!("{line}");
         }
     }
     Ok(true)
@@ -155,6 +179,9 @@ struct TrajoptArgs {
     params: Vec<(String, f64)>,
     #[arg(long)]
     max_iter: Option<usize>,
+    /// Any Ipopt option, NAME=VALUE (repeatable; integers, floats, else strings).
+    #[arg(long = "ipopt", value_parser = parse_ipopt_option)]
+    ipopt_options: Vec<(String, toml::Value)>,
     /// Ipopt's own log (print_level 5).
     #[arg(long)]
     verbose: bool,
@@ -164,6 +191,19 @@ struct TrajoptArgs {
     /// Output folder.
     #[arg(long, default_value = "out/trajopt")]
     out: PathBuf,
+}
+
+fn parse_ipopt_option(s: &str) -> Result<(String, toml::Value), String> {
+    let (name, value) = s.split_once('=').ok_or_else(|| format!("expected NAME=VALUE, got {s:?}"))?;
+    let v = value.trim();
+    let parsed = if let Ok(i) = v.parse::<i64>() {
+        toml::Value::Integer(i)
+    } else if let Ok(f) = v.parse::<f64>() {
+        toml::Value::Float(f)
+    } else {
+        toml::Value::String(v.to_string())
+    };
+    Ok((name.trim().to_string(), parsed))
 }
 
 fn parse_param(s: &str) -> Result<(String, f64), String> {
@@ -204,6 +244,7 @@ fn run_trajopt(a: TrajoptArgs) -> Result<bool, String> {
     };
     flags.params = a.params.into_iter().collect();
     flags.ipopt.max_iter = a.max_iter;
+    flags.ipopt.options = a.ipopt_options.into_iter().collect();
     if a.verbose {
         flags.ipopt.print_level = Some(5);
     }

@@ -127,17 +127,20 @@ impl BalanceModel {
     }
 
     /// Reduced (angle, rate, wheel rate) of a full state.
+    ///
+    /// Taken from the cube's and the wheel's angles and rates only, so the
+    /// controller does not care where on the ground corner A sits: a
+    /// pinned motion is `dq = Z z`, so `(dtheta, dalpha) = Z[2..4, :] z`.
     pub fn reduce(&self, state: &[f64; NX]) -> [f64; 3] {
-        let r = self.lin.basis.cols;
-        let mut full = vec![0.0; 2 * r];
-        // The wheel angle is irrelevant: measure it relative to itself.
-        let mut s = *state;
-        s[3] = self.lin.q0[3];
-        self.lin.reduce(&s, &mut full);
         let z = &self.lin.basis;
+        let zz = Mat::from_rows(&[&[z[(2, 0)], z[(2, 1)]], &[z[(3, 0)], z[(3, 1)]]]);
+        let inv = zz.inverse().expect("angles parametrize the pinned motion");
+        let dq = [state[2] - self.lin.q0[2], 0.0];
+        let dv = [state[6], state[7]];
+        let zq = inv.mul_vec(&dq);
+        let zv = inv.mul_vec(&dv);
         let angle = if z[(2, 0)].abs() > z[(2, 1)].abs() { 0 } else { 1 };
-        let wheel = 1 - angle;
-        [full[angle], full[r + angle], full[r + wheel]]
+        [zq[angle], zv[angle], zv[1 - angle]]
     }
 }
 

@@ -78,6 +78,10 @@ pub struct IpoptConfig {
     pub print_level: Option<i32>,
     pub mu_strategy: Option<String>,
     pub linear_solver: Option<String>,
+    /// Any other Ipopt option, passed through as it is typed (integer,
+    /// float or string), e.g. `mumps_pivot_order = 5`.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub options: BTreeMap<String, toml::Value>,
 }
 
 /// A problem as a user writes it: anything left out comes from the preset.
@@ -191,6 +195,7 @@ impl RawConfig {
             ($($f:ident),*) => { $( if b.$f.is_some() { a.$f = b.$f; } )* };
         }
         take_ipopt!(tol, constr_viol_tol, max_iter, print_level, mu_strategy, linear_solver);
+        a.options.extend(b.options);
         self
     }
 
@@ -273,6 +278,11 @@ impl TrajoptConfig {
         }
         if let Some(tol) = self.ipopt.constr_viol_tol {
             check_range("ipopt.constr_viol_tol", tol, 0.0, 1.0, false)?;
+        }
+        for (name, value) in &self.ipopt.options {
+            if !matches!(value, toml::Value::Integer(_) | toml::Value::Float(_) | toml::Value::String(_)) {
+                return Err(err(&format!("ipopt.options.{name}"), "must be an integer, a float or a string"));
+            }
         }
         if self.ipopt.max_iter == Some(0) {
             return Err(err("ipopt.max_iter", "0 is outside the allowed range [1, inf)"));

@@ -5,6 +5,7 @@
 pub mod config;
 pub mod grid;
 pub mod output;
+pub mod reference;
 
 use std::f64::consts::{FRAC_PI_2, FRAC_PI_4, SQRT_2};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -535,6 +536,14 @@ pub fn solve(t: &mut Transcription, cancel: Option<Arc<AtomicBool>>, progress: O
             };
             if let Some(ls) = &cfg.ipopt.linear_solver {
                 settings = settings.linear_solver(ls.clone());
+            }
+            for (name, value) in &cfg.ipopt.options {
+                settings = match value {
+                    toml::Value::Integer(i) => settings.option(name.clone(), *i as i32),
+                    toml::Value::Float(f) => settings.option(name.clone(), *f),
+                    toml::Value::String(s) => settings.option(name.clone(), s.clone()),
+                    _ => settings,
+                };
             }
             if retry {
                 settings = settings.mu_init(1e-2);
