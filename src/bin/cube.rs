@@ -30,6 +30,179 @@ enum Command {
     TrajoptGrid(GridArgs),
     /// Scaling benchmark: solve time, iterations, time per iteration, evaluation share vs N.
     TrajoptBench(BenchArgs),
+    /// Closed-loop control on the exact-contact simulator.
+    Mpc {
+        #[command(subcommand)]
+        action: MpcAction,
+    },
+}
+
+#[derive(Subcommand)]
+enum MpcAction {
+    /// Balance on corner A from theta = pi/4 + offset.
+    Balance(MpcArgs),
+    /// Swing up from lying flat, tracking a trajectory-optimization swing-up, then balance.
+    SwingUp(SwingArgs),
+    /// Robustness sweep: offsets, model mismatch, pushes, noise; MPC vs LQR vs PD.
+    Sweep {
+        #[arg(long, default_value = "out/mpc-sweep.csv")]
+        out: PathBuf,
+    },
+    /// Per-step controller time at several horizons.
+    Bench {
+        #[arg(long, value_delimiter = ',', default_values_t = [10usize, 30, 60])]
+        horizons: Vec<usize>,
+    },
+}
+
+#[derive(Args)]
+struct MpcArgs {
+    /// A TOML file with any of the fields below (and plant_params, model_params, pushes).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    #[arg(long)]
+    controller: Option<inertia_cube::control::runs::ControllerKind>,
+    #[arg(long, allow_hyphen_values = true)]
+    offset: Option<f64>,
+    #[arg(long)]
+    duration: Option<f64>,
+    #[arg(long)]
+    horizon: Option<usize>,
+    /// Control period, s.
+    #[arg(long)]
+    dt: Option<f64>,
+    #[arg(long)]
+    sim_dt: Option<f64>,
+    #[arg(long)]
+    u_max: Option<f64>,
+    #[arg(long)]
+    friction_margin: Option<f64>,
+    #[arg(long)]
+    torque_noise: Option<f64>,
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Plant parameter override NAME=VALUE (repeatable): model mismatch.
+    #[arg(long = "plant-param", value_parser = parse_param)]
+    plant_params: Vec<(String, f64)>,
+    #[arg(long, default_value = "out/mpc")]
+    out: PathBuf,
+}
+
+#[derive(Args)]
+struct SwingArgs {
+    #[command(flatten)]
+    common: MpcArgs,
+    /// A swing-up trajectory.csv to track (default: solve one, |u| <= 8).
+    #[arg(long)]
+    reference: Option<PathBuf>,
+}
+
+fn mpc_config(a: &MpcArgs) -> Result<inertia_cube::control::runs::MpcConfig, String> {
+    use inertia_cube::control::runs::MpcConfig;
+    let mut c: MpcConfig = match &a.config {
+        Some(p) => {
+            let text = std::fs::read_to_string(p).map_err(|e| format!("cannot read {}: {e}", p.display()))?;
+            toml::from_str(&text).map_err(|e| format!("{}: {e}", p.display()))?
+        }
+        None => MpcConfig::default(),
+    };
+    macro_rules! set {
+        ($($f:ident => $g:ident),*) => { $( if let Some(v) = a.$f { c.$g = v; } )* };
+    }
+    set!(controller => controller, offset => offset, duration => duration, horizon => horizon, dt => dt, sim_dt => sim_dt,
+         u_max => u_max, friction_margin => friction_margin, torque_noise => torque_noise_std, seed => seed);
+    c.plant_params.extend(a.plant_params.iter().cloned());
+    c.validate()?;
+    Ok(c)
+}
+
+fn write_loop(dir: &std::path::Path, cfg_toml: &str, r: &inertia_cube::control::closed_loop::LoopResult, extra: serde_json::Value) -> Result<(), String> {
+    use inertia_cube::control::closed_loop::records_csv;
+    let tmp = dir.with_extension("tmp");
+    let _ = std::fs::remove_dir_all(&tmp);
+    std::fs::create_dir_all(&tmp).map_err(|e| e.to_string())?;
+    std::fs::write(tmp.join("config.toml"), cfg_toml).map_err(|e| e.to_string())?;
+    std::fs::write(tmp.join("trajectory.csv"), records_csv(&r.records)).map_err(|e| e.to_string())?;
+    let mut summary = serde_json::to_value(&r.metrics).map_err(|e| e.to_string())?;
+    if let (Some(obj), serde_json::Value::Object(more)) = (summary.as_object_mut(), extra) {
+        obj.extend(more);
+    }
+    std::fs::write(tmp.join("summary.json"), serde_json::to_string_pretty(&summary).unwrap() + "\n").map_err(|e| e.to_string())?;
+    if dir.exists() {
+        std::fs::remove_dir_all(dir).map_err(|e| e.to_string())?;
+    }
+    std::fs::rename(&tmp, dir).map_err(|e| e.to_string())?;
+    Ok(())
+}
+
+fn print_metrics(what: &str, m: &inertia_cube::control::closed_loop::Metrics) {
+    println!(
+        "{what}: {} (settle {:?} s, max |u| {:.2}, corner A lift {:.1e} m, slip {:.1e} m, fallbacks {}, solve min/median/p99/max {:.2}/{:.2}/{:.2}/{:.2} ms){}",
+        if m.success { "success" } else { "FAILED" },
+        m.settle_time.map(|t| (t * 1000.0).round() / 1000.0),
+        m.max_abs_u, m.corner_lift, m.corner_slip, m.fallbacks,
+        1e3 * m.solve_min, 1e3 * m.solve_median, 1e3 * m.solve_p99, 1e3 * m.solve_max,
+        m.error.as_ref().map_or(String::new(), |e| format!(" error: {e}"))
+    );
+}
+
+fn run_mpc(action: MpcAction) -> Result<bool, String> {
+    use inertia_cube::control::runs;
+    match action {
+        MpcAction::Balance(a) => {
+            let cfg = mpc_config(&a)?;
+            let r = runs::balance(&cfg)?;
+            print_metrics(&format!("balance {:?} offset {:+.3}", cfg.controller, cfg.offset), &r.metrics);
+            write_loop(&a.out, &toml::to_string(&cfg).unwrap(), &r, serde_json::json!({}))?;
+            println!("  wrote {}", a.out.display());
+            Ok(r.metrics.success)
+        }
+        MpcAction::SwingUp(a) => {
+            let cfg = mpc_config(&a.common)?;
+            let model_p = inertia_cube::model::Params::default();
+            let reference = match &a.reference {
+                Some(p) => {
+                    let text = std::fs::read_to_string(p).map_err(|e| format!("cannot read {}: {e}", p.display()))?;
+                    output::parse_trajectory_csv(&text).map_err(|e| format!("{}: {e}", p.display()))?
+                }
+                None => {
+                    eprintln!("solving the swing-up reference (|u| <= 8) ...");
+                    runs::swing_up_reference(&model_p)?
+                }
+            };
+            let (r, handover) = runs::swing_up(&cfg, &reference)?;
+            print_metrics("mpc swing-up", &r.metrics);
+            println!("  reference {:.2} s, handover to balance at {:?} s", reference.duration(), handover);
+            write_loop(&a.common.out, &toml::to_string(&cfg).unwrap(), &r, serde_json::json!({"handover_time": handover, "reference_duration": reference.duration()}))?;
+            std::fs::write(a.common.out.join("reference.csv"), output::trajectory_csv(&reference)).map_err(|e| e.to_string())?;
+            println!("  wrote {}", a.common.out.display());
+            Ok(r.metrics.success)
+        }
+        MpcAction::Sweep { out } => {
+            use runs::ControllerKind::*;
+            let controllers = [Mpc, Lqr, Pd];
+            let rows = runs::sweep(&controllers, &mut |done, total| eprint!("\rsweep {done}/{total}   "))?;
+            eprintln!();
+            print!("{}", runs::sweep_table(&rows, &controllers));
+            if let Some(parent) = out.parent() {
+                std::fs::create_dir_all(parent).map_err(|e| e.to_string())?;
+            }
+            std::fs::write(&out, runs::sweep_csv(&rows)).map_err(|e| e.to_string())?;
+            eprintln!("wrote {}", out.display());
+            Ok(true)
+        }
+        MpcAction::Bench { horizons } => {
+            println!("| horizon | success | steps | min ms | median ms | p99 ms | max ms |");
+            println!("|---|---|---|---|---|---|---|");
+            for h in horizons {
+                let cfg = runs::MpcConfig { horizon: h, offset: 0.2, duration: 5.0, ..runs::MpcConfig::default() };
+                let r = runs::balance(&cfg)?;
+                let m = &r.metrics;
+                println!("| {h} | {} | {} | {:.3} | {:.3} | {:.3} | {:.3} |", m.success, m.control_steps, 1e3 * m.solve_min, 1e3 * m.solve_median, 1e3 * m.solve_p99, 1e3 * m.solve_max);
+            }
+            Ok(true)
+        }
+    }
 }
 
 #[derive(Args)]
@@ -318,6 +491,14 @@ enum ModelAction {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
+        Command::Mpc { action } => match run_mpc(action) {
+            Ok(true) => ExitCode::SUCCESS,
+            Ok(false) => ExitCode::from(2),
+            Err(e) => {
+                eprintln!("error: {e}");
+                ExitCode::FAILURE
+            }
+        },
         Command::TrajoptGrid(args) => match run_grid(args) {
             Ok(true) => ExitCode::SUCCESS,
             Ok(false) => ExitCode::from(2),

@@ -20,7 +20,8 @@ pub trait Plant {
     fn push(&mut self, impulse: &[f64; 4]) -> Result<(), String>;
 }
 
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Push {
     pub time: f64,
     /// Generalized impulse on (x, y, theta, alpha).

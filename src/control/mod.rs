@@ -12,6 +12,7 @@
 //! - [`PdBaseline`]: the paper's PD + QP (Kp = 50, Kd = 10, |u| <= 10).
 
 pub mod closed_loop;
+pub mod runs;
 pub mod swingup;
 
 use std::f64::consts::{FRAC_PI_4, SQRT_2};
