@@ -341,3 +341,167 @@ impl CondensedMpc {
         &self.solver.solution.x
     }
 }
+
+/// The sparse (non-condensed) formulation of the same fixed-stage MPC:
+/// variables `(u_0, x_1, u_1, x_2, ..., u_{H-1}, x_H)`, dynamics as
+/// equality rows. Its KKT system is banded, so Clarabel's sparse LDL costs
+/// grow linearly with the horizon, where the condensed QP's dense KKT grows
+/// with its cube. Only `b` depends on the measured state.
+pub struct SparseMpc {
+    nx: usize,
+    nu: usize,
+    horizon: usize,
+    /// b = b_const + b_x * x0 (column-major b_x).
+    b_const: Vec<f64>,
+    b_x: Vec<f64>,
+    b: Vec<f64>,
+    solver: DefaultSolver<f64>,
+    u0: Vec<f64>,
+}
+
+impl SparseMpc {
+    pub fn new(stage: StageModel, cost: MpcCost, u_min: Vec<f64>, u_max: Vec<f64>, settings: &MpcSettings) -> Result<Self, MpcError> {
+        let h = settings.horizon;
+        let (nx, nu, ng) = (stage.a.rows, stage.b.cols, stage.g.len());
+        if h == 0 || stage.a.cols != nx || stage.b.rows != nx || stage.gx.cols != nx || stage.gu.cols != nu || stage.c.len() != nx {
+            return Err(MpcError::Dimensions("inconsistent stage matrices".into()));
+        }
+        check_bounds(&u_min, &u_max, nu, h)?;
+        let block = nu + nx;
+        let n = h * block;
+        let u_at = |k: usize| k * block;
+        let x_at = |k: usize| k * block + nu; // x_{k+1}
+        // Cost (upper triangle), block diagonal.
+        let mut pt = (vec![], vec![], vec![]);
+        let mut push_p = |i: usize, j: usize, v: f64| {
+            if i <= j {
+                pt.0.push(i);
+                pt.1.push(j);
+                pt.2.push(2.0 * v);
+            }
+        };
+        for k in 0..h {
+            for i in 0..nu {
+                for j in 0..nu {
+                    push_p(u_at(k) + i, u_at(k) + j, cost.r[(i, j)]);
+                }
+            }
+            let w = if k + 1 == h { &cost.p } else { &cost.q };
+            for i in 0..nx {
+                for j in 0..nx {
+                    push_p(x_at(k) + i, x_at(k) + j, w[(i, j)]);
+                }
+            }
+        }
+        let p = CscMatrix::new_from_triplets(n, n, pt.0, pt.1, pt.2);
+        // Constraints: dynamics (zero cone), stage rows, input bounds.
+        let m_eq = h * nx;
+        let m = m_eq + h * ng + 2 * h * nu;
+        let (mut ai, mut aj, mut av) = (vec![], vec![], vec![]);
+        let mut b_const = vec![0.0; m];
+        let mut b_x = vec![0.0; m * nx];
+        for k in 0..h {
+            for i in 0..nx {
+                let row = k * nx + i;
+                ai.push(row);
+                aj.push(x_at(k) + i);
+                av.push(1.0);
+                for j in 0..nu {
+                    ai.push(row);
+                    aj.push(u_at(k) + j);
+                    av.push(-stage.b[(i, j)]);
+                }
+                if k > 0 {
+                    for j in 0..nx {
+                        ai.push(row);
+                        aj.push(x_at(k - 1) + j);
+                        av.push(-stage.a[(i, j)]);
+                    }
+                } else {
+                    for j in 0..nx {
+                        b_x[j * m + row] = stage.a[(i, j)];
+                    }
+                }
+                b_const[row] = stage.c[i];
+            }
+            for r in 0..ng {
+                let row = m_eq + k * ng + r;
+                for j in 0..nu {
+                    ai.push(row);
+                    aj.push(u_at(k) + j);
+                    av.push(stage.gu[(r, j)]);
+                }
+                if k > 0 {
+                    for j in 0..nx {
+                        ai.push(row);
+                        aj.push(x_at(k - 1) + j);
+                        av.push(stage.gx[(r, j)]);
+                    }
+                } else {
+                    for j in 0..nx {
+                        b_x[j * m + row] = -stage.gx[(r, j)];
+                    }
+                }
+                b_const[row] = stage.g[r];
+            }
+            for j in 0..nu {
+                let at = if u_max.len() == nu { j } else { k * nu + j };
+                let row = m_eq + h * ng + 2 * (k * nu + j);
+                ai.push(row);
+                aj.push(u_at(k) + j);
+                av.push(1.0);
+                b_const[row] = u_max[at];
+                ai.push(row + 1);
+                aj.push(u_at(k) + j);
+                av.push(-1.0);
+                b_const[row + 1] = -u_min[at];
+            }
+        }
+        let a = CscMatrix::new_from_triplets(m, n, ai, aj, av);
+        let settings_cl: DefaultSettings<f64> = DefaultSettingsBuilder::default()
+            .verbose(false)
+            .presolve_enable(false)
+            .input_sparse_dropzeros(false)
+            .max_iter(settings.max_iter)
+            .time_limit(settings.time_limit)
+            .tol_gap_abs(settings.tol)
+            .tol_gap_rel(settings.tol)
+            .tol_feas(settings.tol)
+            .build()
+            .map_err(|e| MpcError::Setup(format!("{e:?}")))?;
+        let cones = [SupportedConeT::ZeroConeT(m_eq), SupportedConeT::NonnegativeConeT(m - m_eq)];
+        let q = vec![0.0; n];
+        let solver = DefaultSolver::new(&p, &q, &a, &b_const, &cones, settings_cl).map_err(|e| MpcError::Setup(format!("{e:?}")))?;
+        Ok(SparseMpc { nx, nu, horizon: h, b: b_const.clone(), b_const, b_x, solver, u0: vec![0.0; nu] })
+    }
+
+    pub fn horizon(&self) -> usize {
+        self.horizon
+    }
+
+    pub fn step(&mut self, x0: &[f64]) -> Result<MpcStep, MpcError> {
+        let start = Instant::now();
+        if x0.len() != self.nx || x0.iter().any(|v| !v.is_finite()) {
+            return Err(MpcError::Dimensions(format!("state must have {} finite entries", self.nx)));
+        }
+        let m = self.b.len();
+        self.b.copy_from_slice(&self.b_const);
+        for (j, &x) in x0.iter().enumerate() {
+            for i in 0..m {
+                self.b[i] += self.b_x[j * m + i] * x;
+            }
+        }
+        self.solver.update_b(&self.b).map_err(|e| MpcError::Update(format!("{e:?}")))?;
+        self.solver.solve();
+        let sol = &self.solver.solution;
+        let solved = matches!(sol.status, SolverStatus::Solved | SolverStatus::AlmostSolved) && sol.x.iter().all(|v| v.is_finite());
+        if solved {
+            self.u0.copy_from_slice(&sol.x[..self.nu]);
+        }
+        Ok(MpcStep { solved, status: sol.status, iterations: sol.iterations, seconds: start.elapsed().as_secs_f64() })
+    }
+
+    pub fn input(&self) -> &[f64] {
+        &self.u0
+    }
+}

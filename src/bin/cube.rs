@@ -192,13 +192,16 @@ fn run_mpc(action: MpcAction) -> Result<bool, String> {
             Ok(true)
         }
         MpcAction::Bench { horizons } => {
-            println!("| horizon | success | steps | min ms | median ms | p99 ms | max ms |");
-            println!("|---|---|---|---|---|---|---|");
-            for h in horizons {
-                let cfg = runs::MpcConfig { horizon: h, offset: 0.2, duration: 5.0, ..runs::MpcConfig::default() };
-                let r = runs::balance(&cfg)?;
-                let m = &r.metrics;
-                println!("| {h} | {} | {} | {:.3} | {:.3} | {:.3} | {:.3} |", m.success, m.control_steps, 1e3 * m.solve_min, 1e3 * m.solve_median, 1e3 * m.solve_p99, 1e3 * m.solve_max);
+            use inertia_cube::control::Formulation;
+            println!("| formulation | horizon | success | steps | min ms | median ms | p99 ms | max ms |");
+            println!("|---|---|---|---|---|---|---|---|");
+            for formulation in [Formulation::Sparse, Formulation::Condensed] {
+                for &h in &horizons {
+                    let cfg = runs::MpcConfig { horizon: h, offset: 0.2, duration: 5.0, formulation, ..runs::MpcConfig::default() };
+                    let r = runs::balance(&cfg)?;
+                    let m = &r.metrics;
+                    println!("| {formulation:?} | {h} | {} | {} | {:.3} | {:.3} | {:.3} | {:.3} |", m.success, m.control_steps, 1e3 * m.solve_min, 1e3 * m.solve_median, 1e3 * m.solve_p99, 1e3 * m.solve_max);
+                }
             }
             Ok(true)
         }

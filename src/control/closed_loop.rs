@@ -26,6 +26,11 @@ pub struct Push {
     pub time: f64,
     /// Generalized impulse on (x, y, theta, alpha).
     pub impulse: [f64; 4],
+    /// Spread evenly over this many seconds (0: all at once). A push at
+    /// the centre delivered in one step would need more friction than the
+    /// pivot has, so realistic pushes last a few tens of milliseconds.
+    #[serde(default)]
+    pub duration: f64,
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -144,10 +149,16 @@ pub fn run(
             }
         }
         while next_push < pushes.len() && pushes[next_push].time <= t {
-            if let Err(e) = plant.push(&pushes[next_push].impulse) {
-                metrics.error = Some(e);
-            }
             next_push += 1;
+        }
+        for push in &pushes[..next_push] {
+            let steps_of_push = (push.duration / dt).round().max(1.0);
+            if t < push.time + steps_of_push * dt - 0.5 * dt {
+                let part = push.impulse.map(|v| v / steps_of_push);
+                if let Err(e) = plant.push(&part) {
+                    metrics.error = Some(e);
+                }
+            }
         }
         if k % settings.record_every.max(1) == 0 {
             records.push(Record { t, state, u: out.u, forces, solve_seconds: solve });

@@ -19,7 +19,7 @@ use std::f64::consts::{FRAC_PI_4, SQRT_2};
 
 use cube_runtime::dense::{dare, discretize_zoh, Mat};
 use cube_runtime::linearize::{linearize_pinned, PinnedLinearization};
-use cube_runtime::mpc::{CondensedMpc, MpcCost, MpcSettings, StageModel};
+use cube_runtime::mpc::{CondensedMpc, MpcCost, MpcSettings, MpcStep, SparseMpc, StageModel};
 
 use crate::model::{Params, MODEL_INFO, NX};
 
@@ -68,6 +68,17 @@ pub struct BalanceSettings {
     pub friction_margin: f64,
     /// Least normal force the MPC keeps on the pivot, as a fraction of m g.
     pub min_normal_fraction: f64,
+    pub formulation: Formulation,
+}
+
+/// How the balance QP is posed to Clarabel.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Formulation {
+    /// States kept as variables, dynamics as equality rows: banded KKT.
+    Sparse,
+    /// States eliminated: few variables, dense KKT.
+    Condensed,
 }
 
 impl Default for BalanceSettings {
@@ -82,6 +93,7 @@ impl Default for BalanceSettings {
             r_torque: 0.01,
             friction_margin: 0.7,
             min_normal_fraction: 0.2,
+            formulation: Formulation::Sparse,
         }
     }
 }
@@ -150,9 +162,30 @@ fn weights(s: &BalanceSettings) -> (Mat, Mat) {
 }
 
 /// Linear MPC around the upright on corner A.
+enum BalanceQp {
+    Sparse(SparseMpc),
+    Condensed(CondensedMpc),
+}
+
+impl BalanceQp {
+    fn step(&mut self, x: &[f64]) -> Option<MpcStep> {
+        match self {
+            BalanceQp::Sparse(m) => m.step(x).ok(),
+            BalanceQp::Condensed(m) => m.step(x).ok(),
+        }
+    }
+
+    fn input(&self) -> f64 {
+        match self {
+            BalanceQp::Sparse(m) => m.input()[0],
+            BalanceQp::Condensed(m) => m.input()[0],
+        }
+    }
+}
+
 pub struct BalanceMpc {
     model: BalanceModel,
-    mpc: CondensedMpc,
+    mpc: BalanceQp,
     lqr_gain: Mat,
     settings: BalanceSettings,
     pub fallbacks: usize,
@@ -180,14 +213,14 @@ impl BalanceMpc {
         let g = vec![mu * f0[1] - f0[0], mu * f0[1] + f0[0], f0[1] - ln_min];
         let stage = StageModel { a: model.a.clone(), b: model.b.clone(), c: vec![0.0; 3], gx, gu, g };
         let mpc_settings = MpcSettings { horizon: settings.horizon, ..MpcSettings::default() };
-        let mpc = CondensedMpc::new(
-            vec![stage; settings.horizon],
-            MpcCost { q, r, p: p_term },
-            vec![-settings.u_max],
-            vec![settings.u_max],
-            &mpc_settings,
-        )
-        .map_err(|e| e.to_string())?;
+        let cost = MpcCost { q, r, p: p_term };
+        let (lo, hi) = (vec![-settings.u_max], vec![settings.u_max]);
+        let mpc = match settings.formulation {
+            Formulation::Sparse => BalanceQp::Sparse(SparseMpc::new(stage, cost, lo, hi, &mpc_settings).map_err(|e| e.to_string())?),
+            Formulation::Condensed => {
+                BalanceQp::Condensed(CondensedMpc::new(vec![stage; settings.horizon], cost, lo, hi, &mpc_settings).map_err(|e| e.to_string())?)
+            }
+        };
         Ok(BalanceMpc { model, mpc, lqr_gain: k, settings, fallbacks: 0 })
     }
 
@@ -210,7 +243,7 @@ impl Controller for BalanceMpc {
         let x = self.model.reduce(state);
         let step = self.mpc.step(&x);
         let (u, fallback) = match step {
-            Ok(s) if s.solved => (self.mpc.input()[0], false),
+            Some(s) if s.solved => (self.mpc.input(), false),
             _ => {
                 // Safe torque: the saturated LQR of the same model.
                 self.fallbacks += 1;

@@ -41,6 +41,7 @@ pub struct MpcConfig {
     pub q_wheel_rate: f64,
     pub r_torque: f64,
     pub friction_margin: f64,
+    pub formulation: super::Formulation,
     /// Parameters of the simulated plant (defaults: the model's).
     pub plant_params: BTreeMap<String, f64>,
     /// Parameters the controller believes.
@@ -68,6 +69,7 @@ impl Default for MpcConfig {
             q_wheel_rate: b.q_wheel_rate,
             r_torque: b.r_torque,
             friction_margin: b.friction_margin,
+            formulation: b.formulation,
             plant_params: BTreeMap::new(),
             model_params: BTreeMap::new(),
             pushes: vec![],
@@ -137,6 +139,7 @@ impl MpcConfig {
             q_wheel_rate: self.q_wheel_rate,
             r_torque: self.r_torque,
             friction_margin: self.friction_margin,
+            formulation: self.formulation,
             ..BalanceSettings::default()
         }
     }
@@ -250,9 +253,11 @@ pub fn sweep(controllers: &[ControllerKind], progress: &mut dyn FnMut(usize, usi
             }
         }
     }
-    for px in [-0.3, -0.15, 0.15, 0.3] {
-        let c = MpcConfig { offset: 0.0, pushes: vec![Push { time: 0.5, impulse: [px, 0.0, 0.0, 0.0] }], ..MpcConfig::default() };
-        cases.push(("push".into(), format!("x impulse {px:+.2} N s at 0.5 s"), c));
+    // Horizontal pushes at the centre, 0.1 s long: 0.5 N and 1.5 N (about
+    // 1.96 N would need more friction than the pivot has, whatever the torque).
+    for px in [-0.15, -0.05, 0.05, 0.15] {
+        let c = MpcConfig { offset: 0.0, pushes: vec![Push { time: 0.5, impulse: [px, 0.0, 0.0, 0.0], duration: 0.1 }], ..MpcConfig::default() };
+        cases.push(("push".into(), format!("x impulse {px:+.2} N s over 0.1 s at 0.5 s"), c));
     }
     for (seed, d) in [(1, 0.1), (2, -0.1), (3, 0.2), (4, -0.2)] {
         let c = MpcConfig { offset: d, torque_noise_std: 0.2, angle_noise_std: 1e-3, rate_noise_std: 1e-2, seed, ..MpcConfig::default() };
