@@ -25,6 +25,9 @@ struct Hs071 {
     gradient_error_from_call: Option<usize>,
     /// Bounds vector of the wrong length, copied with `copy_from_slice`.
     bad_bounds_length: bool,
+    /// Burn CPU in `objective`, so that a CPU-time limit is surely exceeded
+    /// even where Ipopt's CPU clock ticks coarsely.
+    spin_in_objective: bool,
     constraints_calls: usize,
     gradient_calls: usize,
 }
@@ -82,6 +85,13 @@ impl NlpProblem for Hs071 {
         }
     }
     fn objective(&mut self, x: &[f64], _new_x: bool) -> Result<f64, EvalError> {
+        if self.spin_in_objective {
+            let start = std::time::Instant::now();
+            let mut acc = 0.0f64;
+            while start.elapsed() < std::time::Duration::from_millis(50) {
+                acc = std::hint::black_box(acc + 1.0);
+            }
+        }
         Ok(x[0] * x[3] * (x[0] + x[1] + x[2]) + x[2])
     }
     fn gradient(&mut self, x: &[f64], _new_x: bool, grad: &mut [f64]) -> Result<(), EvalError> {
@@ -708,7 +718,8 @@ fn unavailable_linear_solver_returns_the_starting_point() {
 
 #[test]
 fn cpu_time_limit_reports_the_point_without_values() {
-    let r = solve_hs071(IpoptSettings::default().max_cpu_time(1e-9));
+    let mut problem = Hs071 { spin_in_objective: true, ..Hs071::default() };
+    let r = IpoptSolver::new(IpoptSettings::default().max_cpu_time(1e-9)).solve(&mut problem, None).expect("valid problem");
     assert_eq!(r.status, ApplicationStatus::MaximumCpuTimeExceeded);
     assert!(r.point_reported && !r.values_reported);
     assert_eq!(r.x.len(), 4);
