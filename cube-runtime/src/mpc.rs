@@ -16,8 +16,10 @@
 use std::fmt;
 use std::time::Instant;
 
-use clarabel::algebra::CscMatrix;
-use clarabel::solver::{DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
+pub use clarabel::algebra::CscMatrix;
+use clarabel::solver::{
+    DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
+};
 
 use crate::dense::Mat;
 
@@ -53,7 +55,12 @@ pub struct MpcSettings {
 
 impl Default for MpcSettings {
     fn default() -> Self {
-        MpcSettings { horizon: 30, max_iter: 100, time_limit: 0.05, tol: 1e-6 }
+        MpcSettings {
+            horizon: 30,
+            max_iter: 100,
+            time_limit: 0.05,
+            tol: 1e-6,
+        }
     }
 }
 
@@ -165,7 +172,10 @@ fn condense(stages: &[StageModel], cost: &MpcCost, u_min: &[f64], u_max: &[f64])
             p_upper.push(hess[(i, j)] + hess[(j, i)]);
         }
     }
-    let fq_cm: Vec<f64> = (0..nx).flat_map(|j| (0..n).map(move |i| (i, j))).map(|(i, j)| 2.0 * fq[(i, j)]).collect();
+    let fq_cm: Vec<f64> = (0..nx)
+        .flat_map(|j| (0..n).map(move |i| (i, j)))
+        .map(|(i, j)| 2.0 * fq[(i, j)])
+        .collect();
     let qc: Vec<f64> = qc.iter().map(|v| 2.0 * v).collect();
     // Rows: stage constraints, then u <= u_max, then -u <= -u_min.
     let m = h * ng + 2 * n;
@@ -201,15 +211,30 @@ fn condense(stages: &[StageModel], cost: &MpcCost, u_min: &[f64], u_max: &[f64])
             bc[h * ng + n + col] = -u_min[at];
         }
     }
-    let a_dense: Vec<f64> = (0..n).flat_map(|j| (0..m).map(move |i| (i, j))).map(|(i, j)| a[(i, j)]).collect();
-    let fb_cm: Vec<f64> = (0..nx).flat_map(|j| (0..m).map(move |i| (i, j))).map(|(i, j)| fb[(i, j)]).collect();
-    Condensed { p_upper, a_dense, fq: fq_cm, qc, fb: fb_cm, bc }
+    let a_dense: Vec<f64> = (0..n)
+        .flat_map(|j| (0..m).map(move |i| (i, j)))
+        .map(|(i, j)| a[(i, j)])
+        .collect();
+    let fb_cm: Vec<f64> = (0..nx)
+        .flat_map(|j| (0..m).map(move |i| (i, j)))
+        .map(|(i, j)| fb[(i, j)])
+        .collect();
+    Condensed {
+        p_upper,
+        a_dense,
+        fq: fq_cm,
+        qc,
+        fb: fb_cm,
+        bc,
+    }
 }
 
 fn check_bounds(u_min: &[f64], u_max: &[f64], nu: usize, h: usize) -> Result<(), MpcError> {
     let len_ok = u_min.len() == u_max.len() && (u_min.len() == nu || u_min.len() == nu * h);
     if !len_ok || u_min.iter().zip(u_max).any(|(l, u)| !(l <= u)) {
-        return Err(MpcError::Dimensions("input bounds: need u_min <= u_max, one per input or per stage and input".into()));
+        return Err(MpcError::Dimensions(
+            "input bounds: need u_min <= u_max, one per input or per stage and input".into(),
+        ));
     }
     Ok(())
 }
@@ -231,19 +256,38 @@ fn dense_pattern(m: usize, n: usize, values: Vec<f64>) -> CscMatrix<f64> {
 }
 
 impl CondensedMpc {
-    pub fn new(stages: Vec<StageModel>, cost: MpcCost, u_min: Vec<f64>, u_max: Vec<f64>, settings: &MpcSettings) -> Result<Self, MpcError> {
+    pub fn new(
+        stages: Vec<StageModel>,
+        cost: MpcCost,
+        u_min: Vec<f64>,
+        u_max: Vec<f64>,
+        settings: &MpcSettings,
+    ) -> Result<Self, MpcError> {
         let h = stages.len();
         if h == 0 || h != settings.horizon {
-            return Err(MpcError::Dimensions(format!("{h} stages for horizon {}", settings.horizon)));
+            return Err(MpcError::Dimensions(format!(
+                "{h} stages for horizon {}",
+                settings.horizon
+            )));
         }
         let nx = stages[0].a.rows;
         let nu = stages[0].b.cols;
         let ng = stages[0].g.len();
         for (k, s) in stages.iter().enumerate() {
-            let ok = s.a.rows == nx && s.a.cols == nx && s.b.rows == nx && s.b.cols == nu && s.c.len() == nx
-                && s.gx.rows == ng && s.gx.cols == nx && s.gu.rows == ng && s.gu.cols == nu && s.g.len() == ng;
+            let ok = s.a.rows == nx
+                && s.a.cols == nx
+                && s.b.rows == nx
+                && s.b.cols == nu
+                && s.c.len() == nx
+                && s.gx.rows == ng
+                && s.gx.cols == nx
+                && s.gu.rows == ng
+                && s.gu.cols == nu
+                && s.g.len() == ng;
             if !ok {
-                return Err(MpcError::Dimensions(format!("stage {k} has inconsistent matrix sizes")));
+                return Err(MpcError::Dimensions(format!(
+                    "stage {k} has inconsistent matrix sizes"
+                )));
             }
         }
         check_bounds(&u_min, &u_max, nu, h)?;
@@ -264,7 +308,8 @@ impl CondensedMpc {
             .build()
             .map_err(|e| MpcError::Setup(format!("{e:?}")))?;
         let cones = [SupportedConeT::NonnegativeConeT(m)];
-        let solver = DefaultSolver::new(&p, &cd.qc, &a, &cd.bc, &cones, settings_cl).map_err(|e| MpcError::Setup(format!("{e:?}")))?;
+        let solver = DefaultSolver::new(&p, &cd.qc, &a, &cd.bc, &cones, settings_cl)
+            .map_err(|e| MpcError::Setup(format!("{e:?}")))?;
         Ok(CondensedMpc {
             nx,
             nu,
@@ -287,14 +332,30 @@ impl CondensedMpc {
 
     /// Replace the stage models (time-varying MPC): recondenses and updates
     /// Clarabel's P and A in place (same dense pattern). Allocates.
-    pub fn update_stages(&mut self, stages: &[StageModel], cost: &MpcCost, u_min: &[f64], u_max: &[f64]) -> Result<(), MpcError> {
-        if stages.len() != self.horizon || stages.iter().any(|s| s.a.rows != self.nx || s.b.cols != self.nu || s.g.len() != self.ng) {
-            return Err(MpcError::Dimensions("stages do not match the set-up".into()));
+    pub fn update_stages(
+        &mut self,
+        stages: &[StageModel],
+        cost: &MpcCost,
+        u_min: &[f64],
+        u_max: &[f64],
+    ) -> Result<(), MpcError> {
+        if stages.len() != self.horizon
+            || stages
+                .iter()
+                .any(|s| s.a.rows != self.nx || s.b.cols != self.nu || s.g.len() != self.ng)
+        {
+            return Err(MpcError::Dimensions(
+                "stages do not match the set-up".into(),
+            ));
         }
         check_bounds(u_min, u_max, self.nu, self.horizon)?;
         let cd = condense(stages, cost, u_min, u_max);
-        self.solver.update_P(&cd.p_upper).map_err(|e| MpcError::Update(format!("{e:?}")))?;
-        self.solver.update_A(&cd.a_dense).map_err(|e| MpcError::Update(format!("{e:?}")))?;
+        self.solver
+            .update_P(&cd.p_upper)
+            .map_err(|e| MpcError::Update(format!("{e:?}")))?;
+        self.solver
+            .update_A(&cd.a_dense)
+            .map_err(|e| MpcError::Update(format!("{e:?}")))?;
         self.fq = cd.fq;
         self.qc = cd.qc;
         self.fb = cd.fb;
@@ -306,7 +367,10 @@ impl CondensedMpc {
     pub fn step(&mut self, x0: &[f64]) -> Result<MpcStep, MpcError> {
         let start = Instant::now();
         if x0.len() != self.nx || x0.iter().any(|v| !v.is_finite()) {
-            return Err(MpcError::Dimensions(format!("state must have {} finite entries", self.nx)));
+            return Err(MpcError::Dimensions(format!(
+                "state must have {} finite entries",
+                self.nx
+            )));
         }
         let n = self.q.len();
         let m = self.b.len();
@@ -320,15 +384,27 @@ impl CondensedMpc {
                 self.b[i] -= self.fb[j * m + i] * x;
             }
         }
-        self.solver.update_q(&self.q).map_err(|e| MpcError::Update(format!("{e:?}")))?;
-        self.solver.update_b(&self.b).map_err(|e| MpcError::Update(format!("{e:?}")))?;
+        self.solver
+            .update_q(&self.q)
+            .map_err(|e| MpcError::Update(format!("{e:?}")))?;
+        self.solver
+            .update_b(&self.b)
+            .map_err(|e| MpcError::Update(format!("{e:?}")))?;
         self.solver.solve();
         let sol = &self.solver.solution;
-        let solved = matches!(sol.status, SolverStatus::Solved | SolverStatus::AlmostSolved) && sol.x.iter().all(|v| v.is_finite());
+        let solved = matches!(
+            sol.status,
+            SolverStatus::Solved | SolverStatus::AlmostSolved
+        ) && sol.x.iter().all(|v| v.is_finite());
         if solved {
             self.u0.copy_from_slice(&sol.x[..self.nu]);
         }
-        Ok(MpcStep { solved, status: sol.status, iterations: sol.iterations, seconds: start.elapsed().as_secs_f64() })
+        Ok(MpcStep {
+            solved,
+            status: sol.status,
+            iterations: sol.iterations,
+            seconds: start.elapsed().as_secs_f64(),
+        })
     }
 
     /// The first input of the last solved plan.
@@ -359,105 +435,159 @@ pub struct SparseMpc {
     u0: Vec<f64>,
 }
 
-impl SparseMpc {
-    pub fn new(stage: StageModel, cost: MpcCost, u_min: Vec<f64>, u_max: Vec<f64>, settings: &MpcSettings) -> Result<Self, MpcError> {
-        let h = settings.horizon;
-        let (nx, nu, ng) = (stage.a.rows, stage.b.cols, stage.g.len());
-        if h == 0 || stage.a.cols != nx || stage.b.rows != nx || stage.gx.cols != nx || stage.gu.cols != nu || stage.c.len() != nx {
-            return Err(MpcError::Dimensions("inconsistent stage matrices".into()));
+/// The sparse QP of a fixed-stage MPC, for Clarabel or any other QP solver:
+/// `min 1/2 z'Pz  s.t.  A z + s = b(x0)`, the first `m_eq` rows equalities
+/// (s = 0), the rest inequalities (s >= 0); `b(x0) = b_const + b_x x0`.
+pub struct SparseQp {
+    pub n: usize,
+    pub m_eq: usize,
+    /// Upper triangle.
+    pub p: CscMatrix<f64>,
+    pub a: CscMatrix<f64>,
+    pub b_const: Vec<f64>,
+    /// Column-major, `m x nx`.
+    pub b_x: Vec<f64>,
+}
+
+pub fn sparse_qp(
+    stage: &StageModel,
+    cost: &MpcCost,
+    u_min: &[f64],
+    u_max: &[f64],
+    horizon: usize,
+) -> Result<SparseQp, MpcError> {
+    let h = horizon;
+    let (nx, nu, ng) = (stage.a.rows, stage.b.cols, stage.g.len());
+    if h == 0
+        || stage.a.cols != nx
+        || stage.b.rows != nx
+        || stage.gx.cols != nx
+        || stage.gu.cols != nu
+        || stage.c.len() != nx
+    {
+        return Err(MpcError::Dimensions("inconsistent stage matrices".into()));
+    }
+    check_bounds(u_min, u_max, nu, h)?;
+    let block = nu + nx;
+    let n = h * block;
+    let u_at = |k: usize| k * block;
+    let x_at = |k: usize| k * block + nu; // x_{k+1}
+                                          // Cost (upper triangle), block diagonal.
+    let mut pt = (vec![], vec![], vec![]);
+    let mut push_p = |i: usize, j: usize, v: f64| {
+        if i <= j {
+            pt.0.push(i);
+            pt.1.push(j);
+            pt.2.push(2.0 * v);
         }
-        check_bounds(&u_min, &u_max, nu, h)?;
-        let block = nu + nx;
-        let n = h * block;
-        let u_at = |k: usize| k * block;
-        let x_at = |k: usize| k * block + nu; // x_{k+1}
-        // Cost (upper triangle), block diagonal.
-        let mut pt = (vec![], vec![], vec![]);
-        let mut push_p = |i: usize, j: usize, v: f64| {
-            if i <= j {
-                pt.0.push(i);
-                pt.1.push(j);
-                pt.2.push(2.0 * v);
-            }
-        };
-        for k in 0..h {
-            for i in 0..nu {
-                for j in 0..nu {
-                    push_p(u_at(k) + i, u_at(k) + j, cost.r[(i, j)]);
-                }
-            }
-            let w = if k + 1 == h { &cost.p } else { &cost.q };
-            for i in 0..nx {
-                for j in 0..nx {
-                    push_p(x_at(k) + i, x_at(k) + j, w[(i, j)]);
-                }
-            }
-        }
-        let p = CscMatrix::new_from_triplets(n, n, pt.0, pt.1, pt.2);
-        // Constraints: dynamics (zero cone), stage rows, input bounds.
-        let m_eq = h * nx;
-        let m = m_eq + h * ng + 2 * h * nu;
-        let (mut ai, mut aj, mut av) = (vec![], vec![], vec![]);
-        let mut b_const = vec![0.0; m];
-        let mut b_x = vec![0.0; m * nx];
-        for k in 0..h {
-            for i in 0..nx {
-                let row = k * nx + i;
-                ai.push(row);
-                aj.push(x_at(k) + i);
-                av.push(1.0);
-                for j in 0..nu {
-                    ai.push(row);
-                    aj.push(u_at(k) + j);
-                    av.push(-stage.b[(i, j)]);
-                }
-                if k > 0 {
-                    for j in 0..nx {
-                        ai.push(row);
-                        aj.push(x_at(k - 1) + j);
-                        av.push(-stage.a[(i, j)]);
-                    }
-                } else {
-                    for j in 0..nx {
-                        b_x[j * m + row] = stage.a[(i, j)];
-                    }
-                }
-                b_const[row] = stage.c[i];
-            }
-            for r in 0..ng {
-                let row = m_eq + k * ng + r;
-                for j in 0..nu {
-                    ai.push(row);
-                    aj.push(u_at(k) + j);
-                    av.push(stage.gu[(r, j)]);
-                }
-                if k > 0 {
-                    for j in 0..nx {
-                        ai.push(row);
-                        aj.push(x_at(k - 1) + j);
-                        av.push(stage.gx[(r, j)]);
-                    }
-                } else {
-                    for j in 0..nx {
-                        b_x[j * m + row] = -stage.gx[(r, j)];
-                    }
-                }
-                b_const[row] = stage.g[r];
-            }
+    };
+    for k in 0..h {
+        for i in 0..nu {
             for j in 0..nu {
-                let at = if u_max.len() == nu { j } else { k * nu + j };
-                let row = m_eq + h * ng + 2 * (k * nu + j);
-                ai.push(row);
-                aj.push(u_at(k) + j);
-                av.push(1.0);
-                b_const[row] = u_max[at];
-                ai.push(row + 1);
-                aj.push(u_at(k) + j);
-                av.push(-1.0);
-                b_const[row + 1] = -u_min[at];
+                push_p(u_at(k) + i, u_at(k) + j, cost.r[(i, j)]);
             }
         }
-        let a = CscMatrix::new_from_triplets(m, n, ai, aj, av);
+        let w = if k + 1 == h { &cost.p } else { &cost.q };
+        for i in 0..nx {
+            for j in 0..nx {
+                push_p(x_at(k) + i, x_at(k) + j, w[(i, j)]);
+            }
+        }
+    }
+    let p = CscMatrix::new_from_triplets(n, n, pt.0, pt.1, pt.2);
+    // Constraints: dynamics (zero cone), stage rows, input bounds.
+    let m_eq = h * nx;
+    let m = m_eq + h * ng + 2 * h * nu;
+    let (mut ai, mut aj, mut av) = (vec![], vec![], vec![]);
+    let mut b_const = vec![0.0; m];
+    let mut b_x = vec![0.0; m * nx];
+    for k in 0..h {
+        for i in 0..nx {
+            let row = k * nx + i;
+            ai.push(row);
+            aj.push(x_at(k) + i);
+            av.push(1.0);
+            for j in 0..nu {
+                ai.push(row);
+                aj.push(u_at(k) + j);
+                av.push(-stage.b[(i, j)]);
+            }
+            if k > 0 {
+                for j in 0..nx {
+                    ai.push(row);
+                    aj.push(x_at(k - 1) + j);
+                    av.push(-stage.a[(i, j)]);
+                }
+            } else {
+                for j in 0..nx {
+                    b_x[j * m + row] = stage.a[(i, j)];
+                }
+            }
+            b_const[row] = stage.c[i];
+        }
+        for r in 0..ng {
+            let row = m_eq + k * ng + r;
+            for j in 0..nu {
+                ai.push(row);
+                aj.push(u_at(k) + j);
+                av.push(stage.gu[(r, j)]);
+            }
+            if k > 0 {
+                for j in 0..nx {
+                    ai.push(row);
+                    aj.push(x_at(k - 1) + j);
+                    av.push(stage.gx[(r, j)]);
+                }
+            } else {
+                for j in 0..nx {
+                    b_x[j * m + row] = -stage.gx[(r, j)];
+                }
+            }
+            b_const[row] = stage.g[r];
+        }
+        for j in 0..nu {
+            let at = if u_max.len() == nu { j } else { k * nu + j };
+            let row = m_eq + h * ng + 2 * (k * nu + j);
+            ai.push(row);
+            aj.push(u_at(k) + j);
+            av.push(1.0);
+            b_const[row] = u_max[at];
+            ai.push(row + 1);
+            aj.push(u_at(k) + j);
+            av.push(-1.0);
+            b_const[row + 1] = -u_min[at];
+        }
+    }
+    let a = CscMatrix::new_from_triplets(m, n, ai, aj, av);
+    Ok(SparseQp {
+        n,
+        m_eq,
+        p,
+        a,
+        b_const,
+        b_x,
+    })
+}
+
+impl SparseMpc {
+    pub fn new(
+        stage: StageModel,
+        cost: MpcCost,
+        u_min: Vec<f64>,
+        u_max: Vec<f64>,
+        settings: &MpcSettings,
+    ) -> Result<Self, MpcError> {
+        let (nx, nu) = (stage.a.rows, stage.b.cols);
+        let h = settings.horizon;
+        let SparseQp {
+            n,
+            m_eq,
+            p,
+            a,
+            b_const,
+            b_x,
+        } = sparse_qp(&stage, &cost, &u_min, &u_max, h)?;
+        let m = b_const.len();
         let settings_cl: DefaultSettings<f64> = DefaultSettingsBuilder::default()
             .verbose(false)
             .presolve_enable(false)
@@ -469,10 +599,23 @@ impl SparseMpc {
             .tol_feas(settings.tol)
             .build()
             .map_err(|e| MpcError::Setup(format!("{e:?}")))?;
-        let cones = [SupportedConeT::ZeroConeT(m_eq), SupportedConeT::NonnegativeConeT(m - m_eq)];
+        let cones = [
+            SupportedConeT::ZeroConeT(m_eq),
+            SupportedConeT::NonnegativeConeT(m - m_eq),
+        ];
         let q = vec![0.0; n];
-        let solver = DefaultSolver::new(&p, &q, &a, &b_const, &cones, settings_cl).map_err(|e| MpcError::Setup(format!("{e:?}")))?;
-        Ok(SparseMpc { nx, nu, horizon: h, b: b_const.clone(), b_const, b_x, solver, u0: vec![0.0; nu] })
+        let solver = DefaultSolver::new(&p, &q, &a, &b_const, &cones, settings_cl)
+            .map_err(|e| MpcError::Setup(format!("{e:?}")))?;
+        Ok(SparseMpc {
+            nx,
+            nu,
+            horizon: h,
+            b: b_const.clone(),
+            b_const,
+            b_x,
+            solver,
+            u0: vec![0.0; nu],
+        })
     }
 
     pub fn horizon(&self) -> usize {
@@ -482,7 +625,10 @@ impl SparseMpc {
     pub fn step(&mut self, x0: &[f64]) -> Result<MpcStep, MpcError> {
         let start = Instant::now();
         if x0.len() != self.nx || x0.iter().any(|v| !v.is_finite()) {
-            return Err(MpcError::Dimensions(format!("state must have {} finite entries", self.nx)));
+            return Err(MpcError::Dimensions(format!(
+                "state must have {} finite entries",
+                self.nx
+            )));
         }
         let m = self.b.len();
         self.b.copy_from_slice(&self.b_const);
@@ -491,14 +637,24 @@ impl SparseMpc {
                 self.b[i] += self.b_x[j * m + i] * x;
             }
         }
-        self.solver.update_b(&self.b).map_err(|e| MpcError::Update(format!("{e:?}")))?;
+        self.solver
+            .update_b(&self.b)
+            .map_err(|e| MpcError::Update(format!("{e:?}")))?;
         self.solver.solve();
         let sol = &self.solver.solution;
-        let solved = matches!(sol.status, SolverStatus::Solved | SolverStatus::AlmostSolved) && sol.x.iter().all(|v| v.is_finite());
+        let solved = matches!(
+            sol.status,
+            SolverStatus::Solved | SolverStatus::AlmostSolved
+        ) && sol.x.iter().all(|v| v.is_finite());
         if solved {
             self.u0.copy_from_slice(&sol.x[..self.nu]);
         }
-        Ok(MpcStep { solved, status: sol.status, iterations: sol.iterations, seconds: start.elapsed().as_secs_f64() })
+        Ok(MpcStep {
+            solved,
+            status: sol.status,
+            iterations: sol.iterations,
+            seconds: start.elapsed().as_secs_f64(),
+        })
     }
 
     pub fn input(&self) -> &[f64] {

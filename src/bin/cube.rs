@@ -203,6 +203,15 @@ fn run_mpc(action: MpcAction) -> Result<bool, String> {
                     println!("| {formulation:?} | {h} | {} | {} | {:.3} | {:.3} | {:.3} | {:.3} |", m.success, m.control_steps, 1e3 * m.solve_min, 1e3 * m.solve_median, 1e3 * m.solve_p99, 1e3 * m.solve_max);
                 }
             }
+            println!();
+            println!("Same QPs (the states a 0.2 rad balance run met), Clarabel vs OSQP:");
+            println!("| solver | horizon | solved | min ms | median ms | p99 ms | max ms | max abs(u0 - u0 Clarabel) |");
+            println!("|---|---|---|---|---|---|---|---|");
+            for &h in &horizons {
+                for t in inertia_cube::control::qp_bench::compare(h, 0.2)? {
+                    println!("| {} | {} | {}/{} | {:.3} | {:.3} | {:.3} | {:.3} | {:.1e} |", t.solver, t.horizon, t.solved, t.total, 1e3 * t.min, 1e3 * t.median, 1e3 * t.p99, 1e3 * t.max, t.max_input_difference);
+                }
+            }
             Ok(true)
         }
     }

@@ -12,6 +12,7 @@
 //! - [`PdBaseline`]: the paper's PD + QP (Kp = 50, Kd = 10, |u| <= 10).
 
 pub mod closed_loop;
+pub mod qp_bench;
 pub mod runs;
 pub mod swingup;
 
@@ -186,6 +187,8 @@ impl BalanceQp {
 pub struct BalanceMpc {
     model: BalanceModel,
     mpc: BalanceQp,
+    stage: StageModel,
+    cost: MpcCost,
     lqr_gain: Mat,
     settings: BalanceSettings,
     pub fallbacks: usize,
@@ -214,6 +217,7 @@ impl BalanceMpc {
         let stage = StageModel { a: model.a.clone(), b: model.b.clone(), c: vec![0.0; 3], gx, gu, g };
         let mpc_settings = MpcSettings { horizon: settings.horizon, ..MpcSettings::default() };
         let cost = MpcCost { q, r, p: p_term };
+        let (stage_kept, cost_kept) = (stage.clone(), cost.clone());
         let (lo, hi) = (vec![-settings.u_max], vec![settings.u_max]);
         let mpc = match settings.formulation {
             Formulation::Sparse => BalanceQp::Sparse(SparseMpc::new(stage, cost, lo, hi, &mpc_settings).map_err(|e| e.to_string())?),
@@ -221,11 +225,16 @@ impl BalanceMpc {
                 BalanceQp::Condensed(CondensedMpc::new(vec![stage; settings.horizon], cost, lo, hi, &mpc_settings).map_err(|e| e.to_string())?)
             }
         };
-        Ok(BalanceMpc { model, mpc, lqr_gain: k, settings, fallbacks: 0 })
+        Ok(BalanceMpc { model, mpc, stage: stage_kept, cost: cost_kept, lqr_gain: k, settings, fallbacks: 0 })
     }
 
     pub fn model(&self) -> &BalanceModel {
         &self.model
+    }
+
+    /// The QP's stage model and cost (for other solvers, e.g. a benchmark).
+    pub fn stage_and_cost(&self) -> (StageModel, MpcCost) {
+        (self.stage.clone(), self.cost.clone())
     }
 }
 
