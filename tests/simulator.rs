@@ -31,7 +31,16 @@ fn on_face(x: f64) -> [f64; NX] {
 /// Standing on corner A at x = 0 with angle `theta`, at rest.
 fn on_corner_a(theta: f64) -> [f64; NX] {
     let a = 0.5;
-    [a * (theta.cos() - theta.sin()), a * (theta.sin() + theta.cos()), theta, 0.0, 0.0, 0.0, 0.0, 0.0]
+    [
+        a * (theta.cos() - theta.sin()),
+        a * (theta.sin() + theta.cos()),
+        theta,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+    ]
 }
 
 #[test]
@@ -47,7 +56,12 @@ fn cube_at_rest_on_a_face_stays_at_rest() {
         let info = sim.step(&[0.0]).unwrap();
         max_pivots = max_pivots.max(info.lcp_pivots);
         let s = sim.state();
-        dq = dq.max(s[..NQ].iter().zip(&s0[..NQ]).fold(0.0, |m, (a, b)| m.max((a - b).abs())));
+        dq = dq.max(
+            s[..NQ]
+                .iter()
+                .zip(&s0[..NQ])
+                .fold(0.0, |m, (a, b)| m.max((a - b).abs())),
+        );
         dv = dv.max(max_abs(&s[NQ..]));
     }
     let elapsed = start.elapsed().as_secs_f64();
@@ -68,7 +82,8 @@ fn cube_at_rest_on_a_face_stays_at_rest() {
 fn dropped_cube_lands_and_settles() {
     let p = Params::default();
     let mut sim = simulator(&p);
-    sim.reset(&[0.0, 1.5, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]).unwrap();
+    sim.reset(&[0.0, 1.5, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+        .unwrap();
     let mut gap = ContactGap::new();
     let pa = p.to_array();
     let (mut min_gap, mut landed_at) = (f64::INFINITY, None);
@@ -78,7 +93,8 @@ fn dropped_cube_lands_and_settles() {
             landed_at = Some(k);
         }
         let mut phi = [0.0; 4];
-        gap.eval(&sim.state()[..NQ].try_into().unwrap(), &pa, &mut phi).unwrap();
+        gap.eval(&sim.state()[..NQ].try_into().unwrap(), &pa, &mut phi)
+            .unwrap();
         min_gap = min_gap.min(phi.iter().copied().fold(f64::INFINITY, f64::min));
     }
     let s = sim.state();
@@ -97,7 +113,10 @@ fn dropped_cube_lands_and_settles() {
 #[test]
 fn sliding_cube_stops_after_the_coulomb_distance() {
     for (v0, mu) in [(1.0, 0.1), (2.0, 0.3)] {
-        let p = Params { mu, ..Default::default() };
+        let p = Params {
+            mu,
+            ..Default::default()
+        };
         let mut sim = simulator(&p);
         let mut s0 = on_face(0.0);
         s0[4] = v0;
@@ -142,7 +161,11 @@ fn released_near_upright_topples_to_the_correct_side_and_lies_on_a_face() {
             let th = s[2];
             if down_at.is_none() {
                 // Until it is down, theta moves only towards the target side.
-                assert!((th - prev) * d >= -1e-12, "d = {d}: theta went back towards upright at t = {}", sim.time());
+                assert!(
+                    (th - prev) * d >= -1e-12,
+                    "d = {d}: theta went back towards upright at t = {}",
+                    sim.time()
+                );
                 if slip_at.is_none() && (corner_a_x(s) - prev_ax).abs() > 1e-3 * sim.dt() {
                     slip_at = Some((sim.time(), th));
                 }
@@ -191,10 +214,16 @@ fn energy_never_increases_with_damping_and_no_torque() {
     let mut e = Energy::new();
     let cases: [(&str, [f64; NX]); 5] = [
         ("at rest on a face", on_face(0.0)),
-        ("spinning wheel on a face", [0.0, 0.5, 0.0, 0.0, 0.0, 0.0, 0.0, 30.0]),
+        (
+            "spinning wheel on a face",
+            [0.0, 0.5, 0.0, 0.0, 0.0, 0.0, 0.0, 30.0],
+        ),
         ("tumbling drop", [0.0, 2.0, 0.3, 0.0, 1.0, 0.0, 3.0, -5.0]),
         ("toppling from a corner", on_corner_a(FRAC_PI_4 + 0.05)),
-        ("sliding and spinning", [0.0, 0.5, 0.0, 0.0, 2.0, 0.0, 0.0, -20.0]),
+        (
+            "sliding and spinning",
+            [0.0, 0.5, 0.0, 0.0, 2.0, 0.0, 0.0, -20.0],
+        ),
     ];
     for (name, s0) in cases {
         let mut sim = simulator(&p);
@@ -223,8 +252,18 @@ fn the_contact_margin_does_not_change_the_result() {
     let p = Params::default();
     let s0 = [0.0, 2.0, 0.3, 0.0, 1.0, 0.0, 3.0, -5.0];
     let mut lazy = simulator(&p);
-    let mut full = Simulator::new(&MODEL_INFO, &p.to_array(), SimSettings::default().contact_margin(f64::INFINITY)).unwrap();
-    let mut tight = Simulator::new(&MODEL_INFO, &p.to_array(), SimSettings::default().contact_margin(0.0)).unwrap();
+    let mut full = Simulator::new(
+        &MODEL_INFO,
+        &p.to_array(),
+        SimSettings::default().contact_margin(f64::INFINITY),
+    )
+    .unwrap();
+    let mut tight = Simulator::new(
+        &MODEL_INFO,
+        &p.to_array(),
+        SimSettings::default().contact_margin(0.0),
+    )
+    .unwrap();
     lazy.reset(&s0).unwrap();
     full.reset(&s0).unwrap();
     tight.reset(&s0).unwrap();
@@ -237,7 +276,12 @@ fn the_contact_margin_does_not_change_the_result() {
         sizes[0] += a.lcp_size;
         sizes[1] += b.lcp_size;
         for other in [tight.state(), full.state()] {
-            diff = diff.max(lazy.state().iter().zip(other).fold(0.0, |m, (x, y)| m.max((x - y).abs())));
+            diff = diff.max(
+                lazy.state()
+                    .iter()
+                    .zip(other)
+                    .fold(0.0, |m, (x, y)| m.max((x - y).abs())),
+            );
         }
     }
     eprintln!(
@@ -258,7 +302,9 @@ fn pushes_and_noise_are_deterministic() {
     let impulse = [0.3, 0.0, 0.2, -0.1];
     sim.apply_impulse(&impulse).unwrap();
     let mut m_nz = [0.0; inertia_cube::model::mass_matrix::OUTPUT_NNZ];
-    MassMatrix::new().eval(&on_face(0.0)[..NQ].try_into().unwrap(), &pa, &mut m_nz).unwrap();
+    MassMatrix::new()
+        .eval(&on_face(0.0)[..NQ].try_into().unwrap(), &pa, &mut m_nz)
+        .unwrap();
     let mut m = [0.0; 16];
     inertia_cube::model::mass_matrix::OUTPUT_SPARSITY.to_dense_column_major(&m_nz, &mut m);
     for i in 0..NQ {
@@ -271,8 +317,14 @@ fn pushes_and_noise_are_deterministic() {
     let run = |seed: u64| {
         let d = Disturbances {
             pushes: vec![
-                Push { time: 0.5, impulse: vec![0.5, 0.0, 0.0, 0.0] },
-                Push { time: 0.2, impulse: vec![0.0, 0.0, 0.3, 0.0] },
+                Push {
+                    time: 0.5,
+                    impulse: vec![0.5, 0.0, 0.0, 0.0],
+                },
+                Push {
+                    time: 0.2,
+                    impulse: vec![0.0, 0.0, 0.3, 0.0],
+                },
             ],
             torque_noise_std: 0.5,
             seed,
@@ -300,9 +352,18 @@ fn pushes_and_noise_are_deterministic() {
     assert!((ta[0] - 0.2).abs() < 1e-9 && (ta[1] - 0.5).abs() < 1e-9);
     assert!(a[0] > 0.01, "the x push made it slide");
 
-    let bad = Disturbances { pushes: vec![Push { time: 0.1, impulse: vec![1.0] }], ..Default::default() };
+    let bad = Disturbances {
+        pushes: vec![Push {
+            time: 0.1,
+            impulse: vec![1.0],
+        }],
+        ..Default::default()
+    };
     assert!(DisturbanceState::new(&MODEL_INFO, bad).is_err());
-    let bad = Disturbances { torque_noise_std: -1.0, ..Default::default() };
+    let bad = Disturbances {
+        torque_noise_std: -1.0,
+        ..Default::default()
+    };
     assert!(DisturbanceState::new(&MODEL_INFO, bad).is_err());
 
     let s = on_face(0.0);
@@ -318,8 +379,14 @@ fn bad_input_is_an_error_not_a_panic() {
     let p = Params::default();
     let mut bad = p.to_array();
     bad[0] = -0.5; // m_c
-    assert!(matches!(Simulator::new(&MODEL_INFO, &bad, SimSettings::default()), Err(SimError::Params(_))));
-    assert!(matches!(Simulator::new(&MODEL_INFO, &bad[..5], SimSettings::default()), Err(SimError::Params(_))));
+    assert!(matches!(
+        Simulator::new(&MODEL_INFO, &bad, SimSettings::default()),
+        Err(SimError::Params(_))
+    ));
+    assert!(matches!(
+        Simulator::new(&MODEL_INFO, &bad[..5], SimSettings::default()),
+        Err(SimError::Params(_))
+    ));
     assert!(matches!(
         Simulator::new(&MODEL_INFO, &p.to_array(), SimSettings::default().dt(-1e-3)),
         Err(SimError::Settings { .. })
@@ -334,13 +401,25 @@ fn bad_input_is_an_error_not_a_panic() {
     assert_eq!(sim.params(), &p.to_array()[..]);
 
     assert!(matches!(sim.step(&[]), Err(SimError::Length { .. })));
-    assert!(matches!(sim.step(&[0.0, 1.0]), Err(SimError::Length { .. })));
-    assert!(matches!(sim.step(&[f64::NAN]), Err(SimError::NonFinite { .. })));
-    assert!(matches!(sim.step(&[f64::INFINITY]), Err(SimError::NonFinite { .. })));
+    assert!(matches!(
+        sim.step(&[0.0, 1.0]),
+        Err(SimError::Length { .. })
+    ));
+    assert!(matches!(
+        sim.step(&[f64::NAN]),
+        Err(SimError::NonFinite { .. })
+    ));
+    assert!(matches!(
+        sim.step(&[f64::INFINITY]),
+        Err(SimError::NonFinite { .. })
+    ));
 
     let mut nan_state = on_face(0.0);
     nan_state[5] = f64::NAN;
-    assert!(matches!(sim.reset(&nan_state), Err(SimError::NonFinite { index: 5, .. })));
+    assert!(matches!(
+        sim.reset(&nan_state),
+        Err(SimError::NonFinite { index: 5, .. })
+    ));
     assert!(matches!(sim.reset(&[0.0; 3]), Err(SimError::Length { .. })));
     // Nothing above changed the simulator.
     assert_eq!(sim.state(), &on_face(0.0)[..]);
@@ -365,10 +444,19 @@ fn bad_input_is_an_error_not_a_panic() {
 /// Jacobian) and with the default margin.
 #[test]
 fn random_tumbles_never_fail_the_lcp() {
-    for (mu, margin, runs) in [(0.0, f64::INFINITY, 10), (0.1, f64::INFINITY, 20), (0.5, f64::INFINITY, 10), (0.1, 1e-2, 40)] {
-        let p = Params { mu, ..Default::default() };
+    for (mu, margin, runs) in [
+        (0.0, f64::INFINITY, 10),
+        (0.1, f64::INFINITY, 20),
+        (0.5, f64::INFINITY, 10),
+        (0.1, 1e-2, 40),
+    ] {
+        let p = Params {
+            mu,
+            ..Default::default()
+        };
         let mut rng = SplitMix64::new(11);
-        let (mut steps, mut retried, mut regularized, mut max_pivots) = (0usize, 0usize, 0usize, 0usize);
+        let (mut steps, mut retried, mut regularized, mut max_pivots) =
+            (0usize, 0usize, 0usize, 0usize);
         let start = Instant::now();
         for _ in 0..runs {
             let s0 = [
@@ -420,7 +508,11 @@ fn throughput() {
             pivots += sim.step(&[u]).unwrap().lcp_pivots;
         }
         let rate = 5000.0 / start.elapsed().as_secs_f64();
-        report.push(format!("{name}: {rate:.0} steps/s = {:.2} ms per simulated second, {:.1} pivots/step", 1e6 / rate, pivots as f64 / 5000.0));
+        report.push(format!(
+            "{name}: {rate:.0} steps/s = {:.2} ms per simulated second, {:.1} pivots/step",
+            1e6 / rate,
+            pivots as f64 / 5000.0
+        ));
         assert!(rate > 2e4, "{name}: {rate} steps/s");
     }
     eprintln!("throughput (dt = 1 ms): {}", report.join("; "));

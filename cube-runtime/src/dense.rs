@@ -17,7 +17,9 @@ impl fmt::Debug for Mat {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         writeln!(f, "Mat {}x{}", self.rows, self.cols)?;
         for i in 0..self.rows {
-            let row: Vec<String> = (0..self.cols).map(|j| format!("{:10.4}", self[(i, j)])).collect();
+            let row: Vec<String> = (0..self.cols)
+                .map(|j| format!("{:10.4}", self[(i, j)]))
+                .collect();
             writeln!(f, "  [{}]", row.join(" "))?;
         }
         Ok(())
@@ -26,7 +28,11 @@ impl fmt::Debug for Mat {
 
 impl Mat {
     pub fn zeros(rows: usize, cols: usize) -> Self {
-        Mat { rows, cols, data: vec![0.0; rows * cols] }
+        Mat {
+            rows,
+            cols,
+            data: vec![0.0; rows * cols],
+        }
     }
 
     pub fn identity(n: usize) -> Self {
@@ -78,7 +84,11 @@ impl Mat {
     }
 
     pub fn scale(&self, s: f64) -> Mat {
-        Mat { rows: self.rows, cols: self.cols, data: self.data.iter().map(|v| v * s).collect() }
+        Mat {
+            rows: self.rows,
+            cols: self.cols,
+            data: self.data.iter().map(|v| v * s).collect(),
+        }
     }
 
     /// Rows `r0..r1`, columns `c0..c1`.
@@ -102,7 +112,9 @@ impl Mat {
 
     pub fn mul_vec(&self, x: &[f64]) -> Vec<f64> {
         assert_eq!(x.len(), self.cols);
-        (0..self.rows).map(|i| (0..self.cols).map(|j| self[(i, j)] * x[j]).sum()).collect()
+        (0..self.rows)
+            .map(|i| (0..self.cols).map(|j| self[(i, j)] * x[j]).sum())
+            .collect()
     }
 
     pub fn max_abs(&self) -> f64 {
@@ -225,7 +237,11 @@ impl Add for &Mat {
     type Output = Mat;
     fn add(self, b: &Mat) -> Mat {
         assert_eq!((self.rows, self.cols), (b.rows, b.cols));
-        Mat { rows: self.rows, cols: self.cols, data: self.data.iter().zip(&b.data).map(|(x, y)| x + y).collect() }
+        Mat {
+            rows: self.rows,
+            cols: self.cols,
+            data: self.data.iter().zip(&b.data).map(|(x, y)| x + y).collect(),
+        }
     }
 }
 
@@ -233,7 +249,11 @@ impl Sub for &Mat {
     type Output = Mat;
     fn sub(self, b: &Mat) -> Mat {
         assert_eq!((self.rows, self.cols), (b.rows, b.cols));
-        Mat { rows: self.rows, cols: self.cols, data: self.data.iter().zip(&b.data).map(|(x, y)| x - y).collect() }
+        Mat {
+            rows: self.rows,
+            cols: self.cols,
+            data: self.data.iter().zip(&b.data).map(|(x, y)| x - y).collect(),
+        }
     }
 }
 
@@ -291,12 +311,18 @@ mod tests {
         let e = w.expm();
         assert!((e[(0, 0)] - 1f64.cos()).abs() < 1e-13 && (e[(1, 0)] - 1f64.sin()).abs() < 1e-13);
         // Double integrator: the Riccati solution satisfies its equation.
-        let (ad, bd) = discretize_zoh(&Mat::from_rows(&[&[0.0, 1.0], &[0.0, 0.0]]), &Mat::from_rows(&[&[0.0], &[1.0]]), 0.1);
+        let (ad, bd) = discretize_zoh(
+            &Mat::from_rows(&[&[0.0, 1.0], &[0.0, 0.0]]),
+            &Mat::from_rows(&[&[0.0], &[1.0]]),
+            0.1,
+        );
         assert!((ad[(0, 1)] - 0.1).abs() < 1e-14 && (bd[(0, 0)] - 0.005).abs() < 1e-14);
         let (q, r) = (Mat::identity(2), Mat::identity(1));
         let (p, k) = dare(&ad, &bd, &q, &r).unwrap();
         let closed = &ad - &(&bd * &k);
-        let residual = &(&(&q + &(&k.transpose() * &(&r * &k))) + &(&(&closed.transpose() * &p) * &closed)) - &p;
+        let residual = &(&(&q + &(&k.transpose() * &(&r * &k)))
+            + &(&(&closed.transpose() * &p) * &closed))
+            - &p;
         assert!(residual.max_abs() < 1e-9);
     }
 }

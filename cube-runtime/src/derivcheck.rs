@@ -27,7 +27,12 @@ pub struct CheckSettings {
 impl Default for CheckSettings {
     fn default() -> Self {
         // Central differences: truncation ~ step^2 |f'''|, round-off ~ 1e-16 / step.
-        CheckSettings { step: 1e-5, step_floor: 1e-2, tol: 1e-6, structural_threshold: 1e-7 }
+        CheckSettings {
+            step: 1e-5,
+            step_floor: 1e-2,
+            tol: 1e-6,
+            structural_threshold: 1e-7,
+        }
     }
 }
 
@@ -42,10 +47,27 @@ pub struct CheckReport {
 pub enum CheckError {
     Eval(EvalError),
     /// The derivative function is not a derivative of `of`.
-    NotADerivative { function: &'static str, of: &'static str },
-    Mismatch { function: &'static str, row: usize, col: usize, exact: f64, finite_difference: f64, scaled_error: f64 },
-    OutsidePattern { function: &'static str, row: usize, col: usize, finite_difference: f64 },
-    NotFinite { function: &'static str },
+    NotADerivative {
+        function: &'static str,
+        of: &'static str,
+    },
+    Mismatch {
+        function: &'static str,
+        row: usize,
+        col: usize,
+        exact: f64,
+        finite_difference: f64,
+        scaled_error: f64,
+    },
+    OutsidePattern {
+        function: &'static str,
+        row: usize,
+        col: usize,
+        finite_difference: f64,
+    },
+    NotFinite {
+        function: &'static str,
+    },
 }
 
 impl fmt::Display for CheckError {
@@ -99,7 +121,12 @@ pub fn check_jacobian(
 ) -> Result<CheckReport, CheckError> {
     let wrt = match jac.kind {
         FunctionKind::Jacobian { of: name, wrt } if name == of.name => wrt,
-        _ => return Err(CheckError::NotADerivative { function: jac.name, of: of.name }),
+        _ => {
+            return Err(CheckError::NotADerivative {
+                function: jac.name,
+                of: of.name,
+            })
+        }
     };
     let layout = wrt_layout(of, wrt);
     let out_sp = of.outputs[0].sparsity;
@@ -149,10 +176,17 @@ pub fn check_hessian(
     settings: &CheckSettings,
 ) -> Result<CheckReport, CheckError> {
     let (of, wrt) = match (jac.kind, hess.kind) {
-        (FunctionKind::Jacobian { of: a, wrt: wa }, FunctionKind::Hessian { of: b, wrt: wb }) if a == b && wa == wb => {
+        (FunctionKind::Jacobian { of: a, wrt: wa }, FunctionKind::Hessian { of: b, wrt: wb })
+            if a == b && wa == wb =>
+        {
             (a, wa)
         }
-        _ => return Err(CheckError::NotADerivative { function: hess.name, of: jac.name }),
+        _ => {
+            return Err(CheckError::NotADerivative {
+                function: hess.name,
+                of: jac.name,
+            })
+        }
     };
     let _ = of;
     let layout = wrt_layout(jac, wrt);
@@ -167,7 +201,9 @@ pub fn check_hessian(
     let mut hess_values = vec![0.0; hess_sp.nnz()];
     eval_single(&mut h_ev, &with_weights, &mut hess_values)?;
     if hess_values.iter().any(|v| !v.is_finite()) {
-        return Err(CheckError::NotFinite { function: hess.name });
+        return Err(CheckError::NotFinite {
+            function: hess.name,
+        });
     }
     let mut exact = vec![0.0; hess_sp.numel()];
     hess_sp.to_dense_column_major(&hess_values, &mut exact);
@@ -214,16 +250,30 @@ fn compare(
     report: &mut CheckReport,
 ) -> Result<(), CheckError> {
     if !fd.is_finite() {
-        return Err(CheckError::NotFinite { function: spec.name });
+        return Err(CheckError::NotFinite {
+            function: spec.name,
+        });
     }
     let scaled = (fd - exact).abs() / exact.abs().max(1.0);
     report.entries_checked += 1;
     report.max_scaled_error = report.max_scaled_error.max(scaled);
     if sp.position(row, col).is_none() && fd.abs() > settings.structural_threshold {
-        return Err(CheckError::OutsidePattern { function: spec.name, row, col, finite_difference: fd });
+        return Err(CheckError::OutsidePattern {
+            function: spec.name,
+            row,
+            col,
+            finite_difference: fd,
+        });
     }
     if scaled > settings.tol {
-        return Err(CheckError::Mismatch { function: spec.name, row, col, exact, finite_difference: fd, scaled_error: scaled });
+        return Err(CheckError::Mismatch {
+            function: spec.name,
+            row,
+            col,
+            exact,
+            finite_difference: fd,
+            scaled_error: scaled,
+        });
     }
     Ok(())
 }
@@ -236,13 +286,34 @@ mod tests {
     use crate::function::{CEntryPoints, CasadiInt, IoSpec, WorkSizes};
     use crate::Sparsity;
 
-    const DENSE2: Sparsity = Sparsity { nrow: 2, ncol: 1, colind: &[0, 2], row: &[0, 1] };
+    const DENSE2: Sparsity = Sparsity {
+        nrow: 2,
+        ncol: 1,
+        colind: &[0, 2],
+        row: &[0, 1],
+    };
     // d f / d x: [[2 x0 x1, x0^2], [0, cos x1]] -> 3 nonzeros.
-    const JAC: Sparsity = Sparsity { nrow: 2, ncol: 2, colind: &[0, 1, 3], row: &[0, 0, 1] };
+    const JAC: Sparsity = Sparsity {
+        nrow: 2,
+        ncol: 2,
+        colind: &[0, 1, 3],
+        row: &[0, 0, 1],
+    };
     // Same values, pattern missing (1, 1).
-    const JAC_TOO_SPARSE: Sparsity = Sparsity { nrow: 2, ncol: 2, colind: &[0, 1, 2], row: &[0, 0] };
+    const JAC_TOO_SPARSE: Sparsity = Sparsity {
+        nrow: 2,
+        ncol: 2,
+        colind: &[0, 1, 2],
+        row: &[0, 0],
+    };
 
-    unsafe extern "C" fn f(arg: *const *const f64, res: *const *mut f64, _: *mut CasadiInt, _: *mut f64, _: i32) -> i32 {
+    unsafe extern "C" fn f(
+        arg: *const *const f64,
+        res: *const *mut f64,
+        _: *mut CasadiInt,
+        _: *mut f64,
+        _: i32,
+    ) -> i32 {
         let x = std::slice::from_raw_parts(*arg, 2);
         let y = std::slice::from_raw_parts_mut(*res, 2);
         y[0] = x[0] * x[0] * x[1];
@@ -259,16 +330,39 @@ mod tests {
         }
         0
     }
-    unsafe extern "C" fn jac_right(a: *const *const f64, r: *const *mut f64, _: *mut CasadiInt, _: *mut f64, _: i32) -> i32 {
+    unsafe extern "C" fn jac_right(
+        a: *const *const f64,
+        r: *const *mut f64,
+        _: *mut CasadiInt,
+        _: *mut f64,
+        _: i32,
+    ) -> i32 {
         jac_with(a, r, 1.0, 3)
     }
-    unsafe extern "C" fn jac_wrong(a: *const *const f64, r: *const *mut f64, _: *mut CasadiInt, _: *mut f64, _: i32) -> i32 {
+    unsafe extern "C" fn jac_wrong(
+        a: *const *const f64,
+        r: *const *mut f64,
+        _: *mut CasadiInt,
+        _: *mut f64,
+        _: i32,
+    ) -> i32 {
         jac_with(a, r, 1.001, 3)
     }
-    unsafe extern "C" fn jac_sparse(a: *const *const f64, r: *const *mut f64, _: *mut CasadiInt, _: *mut f64, _: i32) -> i32 {
+    unsafe extern "C" fn jac_sparse(
+        a: *const *const f64,
+        r: *const *mut f64,
+        _: *mut CasadiInt,
+        _: *mut f64,
+        _: i32,
+    ) -> i32 {
         jac_with(a, r, 1.0, 2)
     }
-    unsafe extern "C" fn work(a: *mut CasadiInt, r: *mut CasadiInt, iw: *mut CasadiInt, w: *mut CasadiInt) -> i32 {
+    unsafe extern "C" fn work(
+        a: *mut CasadiInt,
+        r: *mut CasadiInt,
+        iw: *mut CasadiInt,
+        w: *mut CasadiInt,
+    ) -> i32 {
         *a = 1;
         *r = 1;
         *iw = 0;
@@ -283,32 +377,78 @@ mod tests {
     }
 
     const fn entry(eval: crate::function::EvalFn) -> CEntryPoints {
-        CEntryPoints { eval, work, n_in: one, n_out: one, sparsity_in: no_sparsity, sparsity_out: no_sparsity }
+        CEntryPoints {
+            eval,
+            work,
+            n_in: one,
+            n_out: one,
+            sparsity_in: no_sparsity,
+            sparsity_out: no_sparsity,
+        }
     }
-    const INPUTS: &[IoSpec] = &[IoSpec { name: "x", sparsity: DENSE2 }];
-    const W: WorkSizes = WorkSizes { sz_arg: 1, sz_res: 1, sz_iw: 0, sz_w: 0 };
+    const INPUTS: &[IoSpec] = &[IoSpec {
+        name: "x",
+        sparsity: DENSE2,
+    }];
+    const W: WorkSizes = WorkSizes {
+        sz_arg: 1,
+        sz_res: 1,
+        sz_iw: 0,
+        sz_w: 0,
+    };
     static F: FunctionSpec = FunctionSpec {
         name: "f",
         role: "f",
         doc: "",
         kind: FunctionKind::Value,
         inputs: INPUTS,
-        outputs: &[IoSpec { name: "y", sparsity: DENSE2 }],
+        outputs: &[IoSpec {
+            name: "y",
+            sparsity: DENSE2,
+        }],
         work: W,
         c: entry(f),
     };
-    const KIND: FunctionKind = FunctionKind::Jacobian { of: "f", wrt: &["x"] };
-    static RIGHT: FunctionSpec =
-        FunctionSpec { name: "f_jac", role: "f_jac", doc: "", kind: KIND, inputs: INPUTS, outputs: &[IoSpec { name: "J", sparsity: JAC }], work: W, c: entry(jac_right) };
-    static WRONG: FunctionSpec =
-        FunctionSpec { name: "f_bad", role: "f_bad", doc: "", kind: KIND, inputs: INPUTS, outputs: &[IoSpec { name: "J", sparsity: JAC }], work: W, c: entry(jac_wrong) };
+    const KIND: FunctionKind = FunctionKind::Jacobian {
+        of: "f",
+        wrt: &["x"],
+    };
+    static RIGHT: FunctionSpec = FunctionSpec {
+        name: "f_jac",
+        role: "f_jac",
+        doc: "",
+        kind: KIND,
+        inputs: INPUTS,
+        outputs: &[IoSpec {
+            name: "J",
+            sparsity: JAC,
+        }],
+        work: W,
+        c: entry(jac_right),
+    };
+    static WRONG: FunctionSpec = FunctionSpec {
+        name: "f_bad",
+        role: "f_bad",
+        doc: "",
+        kind: KIND,
+        inputs: INPUTS,
+        outputs: &[IoSpec {
+            name: "J",
+            sparsity: JAC,
+        }],
+        work: W,
+        c: entry(jac_wrong),
+    };
     static SPARSE: FunctionSpec = FunctionSpec {
         name: "f_sparse",
         role: "f_sparse",
         doc: "",
         kind: KIND,
         inputs: INPUTS,
-        outputs: &[IoSpec { name: "J", sparsity: JAC_TOO_SPARSE }],
+        outputs: &[IoSpec {
+            name: "J",
+            sparsity: JAC_TOO_SPARSE,
+        }],
         work: W,
         c: entry(jac_sparse),
     };
@@ -320,7 +460,13 @@ mod tests {
         let ok = check_jacobian(&F, &RIGHT, &point, &s).unwrap();
         assert_eq!(ok.entries_checked, 4);
         assert!(ok.max_scaled_error < 1e-9);
-        assert!(matches!(check_jacobian(&F, &WRONG, &point, &s), Err(CheckError::Mismatch { row: 0, col: 0, .. })));
-        assert!(matches!(check_jacobian(&F, &SPARSE, &point, &s), Err(CheckError::OutsidePattern { row: 1, col: 1, .. })));
+        assert!(matches!(
+            check_jacobian(&F, &WRONG, &point, &s),
+            Err(CheckError::Mismatch { row: 0, col: 0, .. })
+        ));
+        assert!(matches!(
+            check_jacobian(&F, &SPARSE, &point, &s),
+            Err(CheckError::OutsidePattern { row: 1, col: 1, .. })
+        ));
     }
 }

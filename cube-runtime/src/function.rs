@@ -73,10 +73,16 @@ pub enum FunctionKind {
     /// A plain value.
     Value,
     /// `d of / d vertcat(wrt)`, with the inputs of `of`.
-    Jacobian { of: &'static str, wrt: &'static [&'static str] },
+    Jacobian {
+        of: &'static str,
+        wrt: &'static [&'static str],
+    },
     /// `tril(d^2 (weights . of) / d vertcat(wrt)^2)`, with the inputs of `of`
     /// followed by `weights`.
-    Hessian { of: &'static str, wrt: &'static [&'static str] },
+    Hessian {
+        of: &'static str,
+        wrt: &'static [&'static str],
+    },
 }
 
 /// Everything known at build time about one generated function.
@@ -142,16 +148,27 @@ impl FunctionSpec {
     /// Cross-check the C side (`*_work`, `*_n_in`, `*_sparsity_in/out`)
     /// against what the manifest said when the bindings were generated.
     pub fn verify(&self) -> Result<(), SpecMismatch> {
-        let err = |what: String| SpecMismatch { function: self.name, what };
+        let err = |what: String| SpecMismatch {
+            function: self.name,
+            what,
+        };
         let (mut a, mut r, mut iw, mut w) = (0, 0, 0, 0);
         // SAFETY: the generated *_work only writes through the four pointers.
         let rc = unsafe { (self.c.work)(&mut a, &mut r, &mut iw, &mut w) };
         if rc != 0 {
             return Err(err(format!("*_work returned {rc}")));
         }
-        let c_sizes = WorkSizes { sz_arg: a as usize, sz_res: r as usize, sz_iw: iw as usize, sz_w: w as usize };
+        let c_sizes = WorkSizes {
+            sz_arg: a as usize,
+            sz_res: r as usize,
+            sz_iw: iw as usize,
+            sz_w: w as usize,
+        };
         if c_sizes != self.work {
-            return Err(err(format!("work sizes: C {c_sizes:?}, manifest {:?}", self.work)));
+            return Err(err(format!(
+                "work sizes: C {c_sizes:?}, manifest {:?}",
+                self.work
+            )));
         }
         // SAFETY: plain getters without arguments.
         let (n_in, n_out) = unsafe { ((self.c.n_in)(), (self.c.n_out)()) };
@@ -163,7 +180,9 @@ impl FunctionSpec {
             )));
         }
         for (k, io) in self.inputs.iter().enumerate() {
-            io.sparsity.validate().map_err(|e| err(format!("input {}: {e}", io.name)))?;
+            io.sparsity
+                .validate()
+                .map_err(|e| err(format!("input {}: {e}", io.name)))?;
             // SAFETY: k < n_in; the C side returns a static array.
             let c = unsafe { casadi_compressed_from_ptr((self.c.sparsity_in)(k as CasadiInt)) };
             if !io.sparsity.matches_casadi(&c) {
@@ -171,7 +190,9 @@ impl FunctionSpec {
             }
         }
         for (k, io) in self.outputs.iter().enumerate() {
-            io.sparsity.validate().map_err(|e| err(format!("output {}: {e}", io.name)))?;
+            io.sparsity
+                .validate()
+                .map_err(|e| err(format!("output {}: {e}", io.name)))?;
             // SAFETY: k < n_out; the C side returns a static array.
             let c = unsafe { casadi_compressed_from_ptr((self.c.sparsity_out)(k as CasadiInt)) };
             if !io.sparsity.matches_casadi(&c) {
@@ -185,9 +206,24 @@ impl FunctionSpec {
 /// Why an evaluation did not happen or failed.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum EvalError {
-    ArgumentCount { function: &'static str, inputs: usize, outputs: usize, expected: (usize, usize) },
-    InputLength { function: &'static str, input: &'static str, expected: usize, got: usize },
-    OutputLength { function: &'static str, output: &'static str, expected: usize, got: usize },
+    ArgumentCount {
+        function: &'static str,
+        inputs: usize,
+        outputs: usize,
+        expected: (usize, usize),
+    },
+    InputLength {
+        function: &'static str,
+        input: &'static str,
+        expected: usize,
+        got: usize,
+    },
+    OutputLength {
+        function: &'static str,
+        output: &'static str,
+        expected: usize,
+        got: usize,
+    },
     /// The generated code returned a nonzero status.
     Failed { function: &'static str, code: i32 },
 }
@@ -195,18 +231,41 @@ pub enum EvalError {
 impl fmt::Display for EvalError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            EvalError::ArgumentCount { function, inputs, outputs, expected } => write!(
+            EvalError::ArgumentCount {
+                function,
+                inputs,
+                outputs,
+                expected,
+            } => write!(
                 f,
                 "{function}: called with {inputs} inputs and {outputs} outputs, expects {} and {}",
                 expected.0, expected.1
             ),
-            EvalError::InputLength { function, input, expected, got } => {
-                write!(f, "{function}: input {input} has {got} values, expects {expected}")
+            EvalError::InputLength {
+                function,
+                input,
+                expected,
+                got,
+            } => {
+                write!(
+                    f,
+                    "{function}: input {input} has {got} values, expects {expected}"
+                )
             }
-            EvalError::OutputLength { function, output, expected, got } => {
-                write!(f, "{function}: output {output} has room for {got} values, needs {expected}")
+            EvalError::OutputLength {
+                function,
+                output,
+                expected,
+                got,
+            } => {
+                write!(
+                    f,
+                    "{function}: output {output} has room for {got} values, needs {expected}"
+                )
             }
-            EvalError::Failed { function, code } => write!(f, "{function}: evaluation failed with code {code}"),
+            EvalError::Failed { function, code } => {
+                write!(f, "{function}: evaluation failed with code {code}")
+            }
         }
     }
 }
@@ -258,23 +317,44 @@ impl Evaluator {
         }
         for (k, (x, io)) in inputs.iter().zip(spec.inputs).enumerate() {
             if x.len() != io.len() {
-                return Err(EvalError::InputLength { function: spec.name, input: io.name, expected: io.len(), got: x.len() });
+                return Err(EvalError::InputLength {
+                    function: spec.name,
+                    input: io.name,
+                    expected: io.len(),
+                    got: x.len(),
+                });
             }
             self.arg[k] = x.as_ptr();
         }
         for (k, (y, io)) in outputs.iter_mut().zip(spec.outputs).enumerate() {
             if y.len() != io.len() {
-                return Err(EvalError::OutputLength { function: spec.name, output: io.name, expected: io.len(), got: y.len() });
+                return Err(EvalError::OutputLength {
+                    function: spec.name,
+                    output: io.name,
+                    expected: io.len(),
+                    got: y.len(),
+                });
             }
             self.res[k] = y.as_mut_ptr();
         }
         // SAFETY: argument and result pointers cover exactly the declared
         // nonzeros, and iw / w have the sizes the C code asked for.
-        let code = unsafe { (spec.c.eval)(self.arg.as_ptr(), self.res.as_ptr(), self.iw.as_mut_ptr(), self.w.as_mut_ptr(), 0) };
+        let code = unsafe {
+            (spec.c.eval)(
+                self.arg.as_ptr(),
+                self.res.as_ptr(),
+                self.iw.as_mut_ptr(),
+                self.w.as_mut_ptr(),
+                0,
+            )
+        };
         self.arg.fill(std::ptr::null());
         self.res.fill(std::ptr::null_mut());
         if code != 0 {
-            return Err(EvalError::Failed { function: spec.name, code });
+            return Err(EvalError::Failed {
+                function: spec.name,
+                code,
+            });
         }
         Ok(())
     }

@@ -8,8 +8,8 @@
 pub mod dense;
 pub mod derivcheck;
 pub mod function;
-pub mod linearize;
 pub mod ipopt;
+pub mod linearize;
 pub mod model;
 pub mod mpc;
 pub mod nlp;
@@ -17,6 +17,8 @@ pub mod rng;
 pub mod sim;
 pub mod sparsity;
 
-pub use function::{CEntryPoints, EvalError, Evaluator, FunctionKind, FunctionSpec, IoSpec, SpecMismatch, WorkSizes};
+pub use function::{
+    CEntryPoints, EvalError, Evaluator, FunctionKind, FunctionSpec, IoSpec, SpecMismatch, WorkSizes,
+};
 pub use model::{Dimensions, Model, ModelInfo, ParamError, ParamSpec, UnknownFunction};
 pub use sparsity::Sparsity;

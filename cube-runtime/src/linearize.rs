@@ -51,7 +51,10 @@ fn dense_output(ev: &mut Evaluator, inputs: &[&[f64]]) -> Result<Mat, String> {
 pub fn null_space(j: &Mat) -> Result<Mat, String> {
     let n = j.cols;
     let jjt = j * &j.transpose();
-    let proj_part = j.transpose().matmul_solve(&jjt, j).ok_or("contact Jacobian rows are dependent")?;
+    let proj_part = j
+        .transpose()
+        .matmul_solve(&jjt, j)
+        .ok_or("contact Jacobian rows are dependent")?;
     let proj = &Mat::identity(n) - &proj_part;
     let mut basis: Vec<Vec<f64>> = vec![];
     for col in 0..n {
@@ -69,7 +72,10 @@ pub fn null_space(j: &Mat) -> Result<Mat, String> {
     }
     let r = n - j.rows;
     if basis.len() != r {
-        return Err(format!("null space has dimension {}, expected {r}", basis.len()));
+        return Err(format!(
+            "null space has dimension {}, expected {r}",
+            basis.len()
+        ));
     }
     let mut z = Mat::zeros(n, r);
     for (k, b) in basis.iter().enumerate() {
@@ -89,7 +95,13 @@ impl Mat {
 
 /// Linearize with contact `contact` pinned, at `(q0, v = 0, u0)`, which must
 /// be an equilibrium that the pinned contact's force alone can hold.
-pub fn linearize_pinned(model: &'static ModelInfo, params: &[f64], q0: &[f64], u0: &[f64], contact: usize) -> Result<PinnedLinearization, String> {
+pub fn linearize_pinned(
+    model: &'static ModelInfo,
+    params: &[f64],
+    q0: &[f64],
+    u0: &[f64],
+    contact: usize,
+) -> Result<PinnedLinearization, String> {
     let d = model.dims;
     if q0.len() != d.nq || u0.len() != d.nu || contact >= d.n_contacts {
         return Err("linearize_pinned: wrong q0/u0 length or contact index".into());
@@ -107,10 +119,15 @@ pub fn linearize_pinned(model: &'static ModelInfo, params: &[f64], q0: &[f64], u
     // Equilibrium force: J_c' lambda0 = -tau.
     let jjt = &jc * &jc.transpose();
     let rhs = &jc * &tau;
-    let lambda0 = jjt.solve(&rhs.scale(-1.0)).ok_or("contact Jacobian is singular")?;
+    let lambda0 = jjt
+        .solve(&rhs.scale(-1.0))
+        .ok_or("contact Jacobian is singular")?;
     let residual = &tau + &(&jc.transpose() * &lambda0);
     if residual.max_abs() > 1e-8 * tau.max_abs().max(1.0) {
-        return Err(format!("(q0, u0) is not an equilibrium held by contact {contact}: residual {:e}", residual.max_abs()));
+        return Err(format!(
+            "(q0, u0) is not an equilibrium held by contact {contact}: residual {:e}",
+            residual.max_abs()
+        ));
     }
     let force0 = [lambda0[(0, 0)], lambda0[(1, 0)]];
 
@@ -140,7 +157,10 @@ pub fn linearize_pinned(model: &'static ModelInfo, params: &[f64], q0: &[f64], u
     rhs.set_block(0, nq, &tau_v);
     rhs.set_block(0, 2 * nq, &tau_u);
     let sol = kkt.solve(&rhs).ok_or("pinned KKT system is singular")?;
-    let (acc, force) = (sol.block(0, nq, 0, 2 * nq + nu), sol.block(nq, nq + 2, 0, 2 * nq + nu));
+    let (acc, force) = (
+        sol.block(0, nq, 0, 2 * nq + nu),
+        sol.block(nq, nq + 2, 0, 2 * nq + nu),
+    );
 
     let z = null_space(&jc)?;
     let r = z.cols;
@@ -155,7 +175,16 @@ pub fn linearize_pinned(model: &'static ModelInfo, params: &[f64], q0: &[f64], u
     force_x.set_block(0, 0, &(&force.block(0, 2, 0, nq) * &z));
     force_x.set_block(0, r, &(&force.block(0, 2, nq, 2 * nq) * &z));
     let force_u = force.block(0, 2, 2 * nq, 2 * nq + nu);
-    Ok(PinnedLinearization { q0: q0.to_vec(), u0: u0.to_vec(), basis: z, a, b, force0, force_x, force_u })
+    Ok(PinnedLinearization {
+        q0: q0.to_vec(),
+        u0: u0.to_vec(),
+        basis: z,
+        a,
+        b,
+        force0,
+        force_x,
+        force_u,
+    })
 }
 
 impl PinnedLinearization {

@@ -32,27 +32,52 @@ impl ParamSpec {
     }
 
     pub fn check(&self, value: f64) -> Result<(), ParamError> {
-        let above = if self.lower_inclusive { value >= self.lower } else { value > self.lower };
+        let above = if self.lower_inclusive {
+            value >= self.lower
+        } else {
+            value > self.lower
+        };
         if value.is_finite() && above && value <= self.upper {
             Ok(())
         } else {
-            Err(ParamError::OutOfRange { name: self.name, value, allowed: self.allowed_range() })
+            Err(ParamError::OutOfRange {
+                name: self.name,
+                value,
+                allowed: self.allowed_range(),
+            })
         }
     }
 }
 
 #[derive(Clone, Debug, PartialEq)]
 pub enum ParamError {
-    OutOfRange { name: &'static str, value: f64, allowed: String },
-    Unknown { name: String, known: Vec<&'static str> },
-    Length { expected: usize, got: usize },
+    OutOfRange {
+        name: &'static str,
+        value: f64,
+        allowed: String,
+    },
+    Unknown {
+        name: String,
+        known: Vec<&'static str>,
+    },
+    Length {
+        expected: usize,
+        got: usize,
+    },
 }
 
 impl fmt::Display for ParamError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            ParamError::OutOfRange { name, value, allowed } => {
-                write!(f, "parameter {name} = {value} is outside the allowed range {allowed}")
+            ParamError::OutOfRange {
+                name,
+                value,
+                allowed,
+            } => {
+                write!(
+                    f,
+                    "parameter {name} = {value} is outside the allowed range {allowed}"
+                )
             }
             ParamError::Unknown { name, known } => {
                 write!(f, "unknown parameter {name:?}; known: {}", known.join(", "))
@@ -107,7 +132,11 @@ pub struct UnknownFunction {
 
 impl fmt::Display for UnknownFunction {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "model {} has no generated function {:?}", self.model, self.role)
+        write!(
+            f,
+            "model {} has no generated function {:?}",
+            self.model, self.role
+        )
     }
 }
 
@@ -120,7 +149,10 @@ impl ModelInfo {
             .iter()
             .copied()
             .find(|f| f.role == role || f.name == role)
-            .ok_or_else(|| UnknownFunction { model: self.name, role: role.to_string() })
+            .ok_or_else(|| UnknownFunction {
+                model: self.name,
+                role: role.to_string(),
+            })
     }
 
     pub fn evaluator(&self, role: &str) -> Result<Evaluator, UnknownFunction> {
@@ -132,17 +164,26 @@ impl ModelInfo {
     }
 
     pub fn param_index(&self, name: &str) -> Result<usize, ParamError> {
-        self.params.iter().position(|p| p.name == name).ok_or_else(|| ParamError::Unknown {
-            name: name.to_string(),
-            known: self.params.iter().map(|p| p.name).collect(),
-        })
+        self.params
+            .iter()
+            .position(|p| p.name == name)
+            .ok_or_else(|| ParamError::Unknown {
+                name: name.to_string(),
+                known: self.params.iter().map(|p| p.name).collect(),
+            })
     }
 
     pub fn validate_params(&self, values: &[f64]) -> Result<(), ParamError> {
         if values.len() != self.params.len() {
-            return Err(ParamError::Length { expected: self.params.len(), got: values.len() });
+            return Err(ParamError::Length {
+                expected: self.params.len(),
+                got: values.len(),
+            });
         }
-        self.params.iter().zip(values).try_for_each(|(spec, &v)| spec.check(v))
+        self.params
+            .iter()
+            .zip(values)
+            .try_for_each(|(spec, &v)| spec.check(v))
     }
 
     /// Cross-check every function's C side against the manifest.

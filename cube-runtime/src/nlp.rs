@@ -55,27 +55,79 @@ impl From<VarBlock> for Arg {
 #[derive(Clone, Debug, PartialEq)]
 pub enum BuildError {
     Function(UnknownFunction),
-    MissingDerivative { function: &'static str, kind: &'static str },
-    ArgumentCount { function: &'static str, expected: usize, got: usize },
-    ArgumentLength { function: &'static str, input: &'static str, expected: usize, got: usize },
-    BoundsLength { function: &'static str, expected: usize, got: usize },
-    VariableIndex { index: usize, n: usize },
-    BadBounds { what: String, index: usize, lower: f64, upper: f64 },
+    MissingDerivative {
+        function: &'static str,
+        kind: &'static str,
+    },
+    ArgumentCount {
+        function: &'static str,
+        expected: usize,
+        got: usize,
+    },
+    ArgumentLength {
+        function: &'static str,
+        input: &'static str,
+        expected: usize,
+        got: usize,
+    },
+    BoundsLength {
+        function: &'static str,
+        expected: usize,
+        got: usize,
+    },
+    VariableIndex {
+        index: usize,
+        n: usize,
+    },
+    BadBounds {
+        what: String,
+        index: usize,
+        lower: f64,
+        upper: f64,
+    },
 }
 
 impl fmt::Display for BuildError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             BuildError::Function(e) => write!(f, "{e}"),
-            BuildError::MissingDerivative { function, kind } => write!(f, "{function} has no generated {kind}"),
-            BuildError::ArgumentCount { function, expected, got } => write!(f, "{function}: {got} arguments given, {expected} expected"),
-            BuildError::ArgumentLength { function, input, expected, got } => {
-                write!(f, "{function}: argument {input} has {got} entries, {expected} expected")
+            BuildError::MissingDerivative { function, kind } => {
+                write!(f, "{function} has no generated {kind}")
             }
-            BuildError::BoundsLength { function, expected, got } => write!(f, "{function}: {got} bounds given for {expected} rows"),
-            BuildError::VariableIndex { index, n } => write!(f, "variable index {index} out of range (n = {n})"),
-            BuildError::BadBounds { what, index, lower, upper } => {
-                write!(f, "{what} {index}: lower bound {lower} above upper bound {upper} (or NaN)")
+            BuildError::ArgumentCount {
+                function,
+                expected,
+                got,
+            } => write!(f, "{function}: {got} arguments given, {expected} expected"),
+            BuildError::ArgumentLength {
+                function,
+                input,
+                expected,
+                got,
+            } => {
+                write!(
+                    f,
+                    "{function}: argument {input} has {got} entries, {expected} expected"
+                )
+            }
+            BuildError::BoundsLength {
+                function,
+                expected,
+                got,
+            } => write!(f, "{function}: {got} bounds given for {expected} rows"),
+            BuildError::VariableIndex { index, n } => {
+                write!(f, "variable index {index} out of range (n = {n})")
+            }
+            BuildError::BadBounds {
+                what,
+                index,
+                lower,
+                upper,
+            } => {
+                write!(
+                    f,
+                    "{what} {index}: lower bound {lower} above upper bound {upper} (or NaN)"
+                )
             }
         }
     }
@@ -139,14 +191,24 @@ struct EvaluatorPool {
 
 impl EvaluatorPool {
     fn index_of(&mut self, spec: &'static FunctionSpec) -> usize {
-        if let Some(k) = self.evaluators.iter().position(|e| std::ptr::eq(e.spec(), spec)) {
+        if let Some(k) = self
+            .evaluators
+            .iter()
+            .position(|e| std::ptr::eq(e.spec(), spec))
+        {
             return k;
         }
         self.evaluators.push(Evaluator::new(spec));
         self.evaluators.len() - 1
     }
 
-    fn eval(&mut self, k: usize, inputs: &[f64], ranges: &[std::ops::Range<usize>], out: &mut [f64]) -> Result<(), EvalError> {
+    fn eval(
+        &mut self,
+        k: usize,
+        inputs: &[f64],
+        ranges: &[std::ops::Range<usize>],
+        out: &mut [f64],
+    ) -> Result<(), EvalError> {
         // Up to 8 inputs on the stack: no allocation per call.
         let mut args: [&[f64]; 8] = [&[]; 8];
         for (a, r) in args.iter_mut().zip(ranges) {
@@ -201,7 +263,8 @@ impl NlpBuilder {
     /// Add `len` variables, unbounded, with guess 0.
     pub fn add_variables(&mut self, len: usize) -> VarBlock {
         let start = self.x0.len();
-        self.x_l.extend(std::iter::repeat(f64::NEG_INFINITY).take(len));
+        self.x_l
+            .extend(std::iter::repeat(f64::NEG_INFINITY).take(len));
         self.x_u.extend(std::iter::repeat(f64::INFINITY).take(len));
         self.x0.extend(std::iter::repeat(0.0).take(len));
         VarBlock { start, len }
@@ -229,16 +292,35 @@ impl NlpBuilder {
         (self.x_l[index], self.x_u[index])
     }
 
-    fn instance(&mut self, role: &str, args: Vec<Arg>, with_hessian: bool) -> Result<Instance, BuildError> {
+    fn instance(
+        &mut self,
+        role: &str,
+        args: Vec<Arg>,
+        with_hessian: bool,
+    ) -> Result<Instance, BuildError> {
         let spec = self.model.function(role)?;
-        let jac = self.model.function(&format!("{role}_jac")).map_err(|_| BuildError::MissingDerivative { function: spec.name, kind: "Jacobian" })?;
+        let jac = self.model.function(&format!("{role}_jac")).map_err(|_| {
+            BuildError::MissingDerivative {
+                function: spec.name,
+                kind: "Jacobian",
+            }
+        })?;
         let hess = match self.model.function(&format!("{role}_hess")) {
             Ok(h) => Some(h),
             Err(_) if !with_hessian => None,
-            Err(_) => return Err(BuildError::MissingDerivative { function: spec.name, kind: "Hessian" }),
+            Err(_) => {
+                return Err(BuildError::MissingDerivative {
+                    function: spec.name,
+                    kind: "Hessian",
+                })
+            }
         };
         if args.len() != spec.inputs.len() {
-            return Err(BuildError::ArgumentCount { function: spec.name, expected: spec.inputs.len(), got: args.len() });
+            return Err(BuildError::ArgumentCount {
+                function: spec.name,
+                expected: spec.inputs.len(),
+                got: args.len(),
+            });
         }
         let n = self.x0.len();
         let mut inputs = Vec::new();
@@ -254,7 +336,12 @@ impl NlpBuilder {
                 Arg::Const(v) => v.len(),
             };
             if len != io.len() {
-                return Err(BuildError::ArgumentLength { function: spec.name, input: io.name, expected: io.len(), got: len });
+                return Err(BuildError::ArgumentLength {
+                    function: spec.name,
+                    input: io.name,
+                    expected: io.len(),
+                    got: len,
+                });
             }
             let start = inputs.len();
             match arg {
@@ -287,17 +374,32 @@ impl NlpBuilder {
 
     /// `lower <= role(args) <= upper`, row-wise; rows with both bounds
     /// infinite are left out of the NLP.
-    pub fn add_constraint(&mut self, role: &str, args: Vec<Arg>, lower: &[f64], upper: &[f64]) -> Result<ConstraintRows, BuildError> {
+    pub fn add_constraint(
+        &mut self,
+        role: &str,
+        args: Vec<Arg>,
+        lower: &[f64],
+        upper: &[f64],
+    ) -> Result<ConstraintRows, BuildError> {
         let mut inst = self.instance(role, args, true)?;
         let name = self.model.function(role)?.name;
         let n_out = inst.out.len();
         if lower.len() != n_out || upper.len() != n_out {
-            return Err(BuildError::BoundsLength { function: name, expected: n_out, got: lower.len().min(upper.len()) });
+            return Err(BuildError::BoundsLength {
+                function: name,
+                expected: n_out,
+                got: lower.len().min(upper.len()),
+            });
         }
         for k in 0..n_out {
             let (l, u) = (lower[k], upper[k]);
             if l.is_nan() || u.is_nan() || l > u {
-                return Err(BuildError::BadBounds { what: format!("row of {name}"), index: k, lower: l, upper: u });
+                return Err(BuildError::BadBounds {
+                    what: format!("row of {name}"),
+                    index: k,
+                    lower: l,
+                    upper: u,
+                });
             }
             if l.is_finite() || u.is_finite() {
                 inst.row_of[k] = Some(self.g_l.len());
@@ -305,7 +407,9 @@ impl NlpBuilder {
                 self.g_u.push(u);
             }
         }
-        let rows = ConstraintRows { rows: inst.row_of.clone() };
+        let rows = ConstraintRows {
+            rows: inst.row_of.clone(),
+        };
         self.constraints.push(inst);
         Ok(rows)
     }
@@ -319,13 +423,23 @@ impl NlpBuilder {
     }
 
     /// `lower <= sum coef * x <= upper`.
-    pub fn add_linear_constraint(&mut self, terms: Vec<(usize, f64)>, lower: f64, upper: f64) -> Result<usize, BuildError> {
+    pub fn add_linear_constraint(
+        &mut self,
+        terms: Vec<(usize, f64)>,
+        lower: f64,
+        upper: f64,
+    ) -> Result<usize, BuildError> {
         let n = self.x0.len();
         if let Some(&(bad, _)) = terms.iter().find(|(i, _)| *i >= n) {
             return Err(BuildError::VariableIndex { index: bad, n });
         }
         if lower.is_nan() || upper.is_nan() || lower > upper {
-            return Err(BuildError::BadBounds { what: "linear constraint".into(), index: self.linear_rows.len(), lower, upper });
+            return Err(BuildError::BadBounds {
+                what: "linear constraint".into(),
+                index: self.linear_rows.len(),
+                lower,
+                upper,
+            });
         }
         let row = self.g_l.len();
         self.g_l.push(lower);
@@ -342,14 +456,20 @@ impl NlpBuilder {
     pub fn build(mut self) -> Result<Nlp, BuildError> {
         for (k, (&l, &u)) in self.x_l.iter().zip(&self.x_u).enumerate() {
             if l.is_nan() || u.is_nan() || l > u {
-                return Err(BuildError::BadBounds { what: "variable".into(), index: k, lower: l, upper: u });
+                return Err(BuildError::BadBounds {
+                    what: "variable".into(),
+                    index: k,
+                    lower: l,
+                    upper: u,
+                });
             }
         }
         let mut jac_rows = Vec::new();
         let mut jac_cols = Vec::new();
         let mut hess_rows = Vec::new();
         let mut hess_cols = Vec::new();
-        let specs: Vec<&'static FunctionSpec> = self.pool.evaluators.iter().map(|e| e.spec()).collect();
+        let specs: Vec<&'static FunctionSpec> =
+            self.pool.evaluators.iter().map(|e| e.spec()).collect();
 
         let mut layout = |inst: &mut Instance, with_jac: bool| {
             let jspec = specs[inst.jac_evaluator];
@@ -415,7 +535,9 @@ impl NlpBuilder {
         let mut cost_grad_cols = Vec::new();
         for inst in &self.costs {
             let jspec = specs[inst.jac_evaluator];
-            let FunctionKind::Jacobian { wrt, .. } = jspec.kind else { unreachable!() };
+            let FunctionKind::Jacobian { wrt, .. } = jspec.kind else {
+                unreachable!()
+            };
             let value_spec = specs[inst.evaluator];
             let mut var_of: Vec<Option<usize>> = Vec::new();
             for w in wrt {
@@ -425,7 +547,13 @@ impl NlpBuilder {
                     Arg::Const(v) => var_of.extend(std::iter::repeat(None).take(v.len())),
                 }
             }
-            cost_grad_cols.push(jspec.outputs[0].sparsity.entries().map(|(_, c)| var_of[c]).collect::<Vec<_>>());
+            cost_grad_cols.push(
+                jspec.outputs[0]
+                    .sparsity
+                    .entries()
+                    .map(|(_, c)| var_of[c])
+                    .collect::<Vec<_>>(),
+            );
         }
         let mut linear_slots = Vec::new();
         for (row, terms) in &self.linear_rows {
@@ -572,7 +700,12 @@ impl NlpProblem for Nlp {
         let mut f: f64 = self.linear_cost.iter().map(|&(i, c)| c * x[i]).sum();
         for inst in &mut self.costs {
             inst.gather(x);
-            self.pool.eval(inst.evaluator, &inst.inputs, &inst.input_ranges, &mut inst.out)?;
+            self.pool.eval(
+                inst.evaluator,
+                &inst.inputs,
+                &inst.input_ranges,
+                &mut inst.out,
+            )?;
             f += inst.cost_weight * inst.out[0];
         }
         if !f.is_finite() {
@@ -588,7 +721,12 @@ impl NlpProblem for Nlp {
         }
         for (inst, cols) in self.costs.iter_mut().zip(&self.cost_grad_cols) {
             inst.gather(x);
-            self.pool.eval(inst.jac_evaluator, &inst.inputs, &inst.input_ranges, &mut inst.jac_values)?;
+            self.pool.eval(
+                inst.jac_evaluator,
+                &inst.inputs,
+                &inst.input_ranges,
+                &mut inst.jac_values,
+            )?;
             for (v, col) in inst.jac_values.iter().zip(cols) {
                 if let Some(c) = col {
                     grad[*c] += inst.cost_weight * v;
@@ -601,7 +739,12 @@ impl NlpProblem for Nlp {
     fn constraints(&mut self, x: &[f64], _new_x: bool, g: &mut [f64]) -> Result<(), EvalError> {
         for inst in &mut self.constraints {
             inst.gather(x);
-            self.pool.eval(inst.evaluator, &inst.inputs, &inst.input_ranges, &mut inst.out)?;
+            self.pool.eval(
+                inst.evaluator,
+                &inst.inputs,
+                &inst.input_ranges,
+                &mut inst.out,
+            )?;
             for (v, row) in inst.out.iter().zip(&inst.row_of) {
                 if let Some(r) = row {
                     g[*r] = *v;
@@ -614,10 +757,20 @@ impl NlpProblem for Nlp {
         finite(g, "constraints")
     }
 
-    fn jacobian_values(&mut self, x: &[f64], _new_x: bool, values: &mut [f64]) -> Result<(), EvalError> {
+    fn jacobian_values(
+        &mut self,
+        x: &[f64],
+        _new_x: bool,
+        values: &mut [f64],
+    ) -> Result<(), EvalError> {
         for inst in &mut self.constraints {
             inst.gather(x);
-            self.pool.eval(inst.jac_evaluator, &inst.inputs, &inst.input_ranges, &mut inst.jac_values)?;
+            self.pool.eval(
+                inst.jac_evaluator,
+                &inst.inputs,
+                &inst.input_ranges,
+                &mut inst.jac_values,
+            )?;
             for (v, slot) in inst.jac_values.iter().zip(&inst.jac_slot) {
                 if let Some(s) = slot {
                     values[*s] = *v;
@@ -634,11 +787,21 @@ impl NlpProblem for Nlp {
         finite(values, "constraint Jacobian")
     }
 
-    fn hessian_values(&mut self, x: &[f64], _new_x: bool, obj_factor: f64, lambda: &[f64], _new_lambda: bool, values: &mut [f64]) -> Result<(), EvalError> {
+    fn hessian_values(
+        &mut self,
+        x: &[f64],
+        _new_x: bool,
+        obj_factor: f64,
+        lambda: &[f64],
+        _new_lambda: bool,
+        values: &mut [f64],
+    ) -> Result<(), EvalError> {
         values.fill(0.0);
         let pool = &mut self.pool;
         let mut run = |inst: &mut Instance, values: &mut [f64]| -> Result<(), EvalError> {
-            let Some(h) = inst.hess_evaluator else { return Ok(()) };
+            let Some(h) = inst.hess_evaluator else {
+                return Ok(());
+            };
             if inst.weights.iter().all(|&w| w == 0.0) {
                 return Ok(());
             }
@@ -650,7 +813,9 @@ impl NlpProblem for Nlp {
                 *a = &inst.inputs[r.clone()];
             }
             args[n_in] = &inst.weights;
-            pool.evaluators[h].eval(&args[..n_in + 1], &mut [&mut inst.hess_values]).map_err(|e| EvalError::new(e.to_string()))?;
+            pool.evaluators[h]
+                .eval(&args[..n_in + 1], &mut [&mut inst.hess_values])
+                .map_err(|e| EvalError::new(e.to_string()))?;
             for (v, slot) in inst.hess_values.iter().zip(&inst.hess_slot) {
                 if let Some(s) = slot {
                     values[*s] += *v;

@@ -140,7 +140,7 @@ pub struct SimSettings {
     /// and impulses).
     pub lcp_tolerance: f64,
     /// Diagonal added to the LCP matrix (relative to its largest diagonal)
-    /// when the first solve fails. Default 1e-10.
+    /// in the last of the [`LCP_ATTEMPTS`] Lemke attempts. Default 1e-10.
     pub lcp_regularization: f64,
 }
 
@@ -190,7 +190,13 @@ impl SimSettings {
 
     /// Every field in its allowed range.
     pub fn validate(&self) -> Result<(), SimError> {
-        let bad = |name: &'static str, value: f64, allowed: &'static str| Err(SimError::Settings { name, value, allowed });
+        let bad = |name: &'static str, value: f64, allowed: &'static str| {
+            Err(SimError::Settings {
+                name,
+                value,
+                allowed,
+            })
+        };
         if !(self.dt.is_finite() && self.dt > 0.0) {
             return bad("dt", self.dt, "(0, inf)");
         }
@@ -233,9 +239,13 @@ impl fmt::Display for LcpFailure {
         match self {
             LcpFailure::Ray => write!(f, "ray termination (no pivot row)"),
             LcpFailure::PivotLimit { limit } => write!(f, "pivot limit {limit} reached"),
-            LcpFailure::Inaccurate { residual } => write!(f, "returned point has residual {residual:.3e}"),
+            LcpFailure::Inaccurate { residual } => {
+                write!(f, "returned point has residual {residual:.3e}")
+            }
             LcpFailure::NonFinite => write!(f, "non-finite data or tableau"),
-            LcpFailure::Dimension { n, capacity } => write!(f, "LCP of size {n} for a solver of capacity {capacity}"),
+            LcpFailure::Dimension { n, capacity } => {
+                write!(f, "LCP of size {n} for a solver of capacity {capacity}")
+            }
         }
     }
 }
@@ -243,19 +253,47 @@ impl fmt::Display for LcpFailure {
 /// Everything that can go wrong in the simulator.
 #[derive(Clone, Debug, PartialEq)]
 pub enum SimError {
-    Settings { name: &'static str, value: f64, allowed: &'static str },
+    Settings {
+        name: &'static str,
+        value: f64,
+        allowed: &'static str,
+    },
     Params(ParamError),
     UnknownFunction(UnknownFunction),
     /// A generated function does not have the inputs or outputs the simulator needs.
-    ModelShape { function: &'static str, what: String },
-    TooManyContacts { n_contacts: usize, max: usize },
-    Length { what: &'static str, expected: usize, got: usize },
-    NonFinite { what: &'static str, index: usize, value: f64 },
+    ModelShape {
+        function: &'static str,
+        what: String,
+    },
+    TooManyContacts {
+        n_contacts: usize,
+        max: usize,
+    },
+    Length {
+        what: &'static str,
+        expected: usize,
+        got: usize,
+    },
+    NonFinite {
+        what: &'static str,
+        index: usize,
+        value: f64,
+    },
     Eval(EvalError),
-    MassMatrixNotPositiveDefinite { time: f64 },
-    Lcp { time: f64, failure: LcpFailure, pivots: usize, size: usize },
+    MassMatrixNotPositiveDefinite {
+        time: f64,
+    },
+    Lcp {
+        time: f64,
+        failure: LcpFailure,
+        pivots: usize,
+        size: usize,
+    },
     /// The step produced a non-finite value; nothing was committed.
-    NonFiniteResult { time: f64, what: &'static str },
+    NonFiniteResult {
+        time: f64,
+        what: &'static str,
+    },
 }
 
 impl fmt::Display for SimError {
@@ -310,10 +348,18 @@ impl From<UnknownFunction> for SimError {
 
 fn check_slice(what: &'static str, x: &[f64], expected: usize) -> Result<(), SimError> {
     if x.len() != expected {
-        return Err(SimError::Length { what, expected, got: x.len() });
+        return Err(SimError::Length {
+            what,
+            expected,
+            got: x.len(),
+        });
     }
     match x.iter().position(|v| !v.is_finite()) {
-        Some(index) => Err(SimError::NonFinite { what, index, value: x[index] }),
+        Some(index) => Err(SimError::NonFinite {
+            what,
+            index,
+            value: x[index],
+        }),
         None => Ok(()),
     }
 }
@@ -333,6 +379,18 @@ pub struct LcpStats {
     pub pivots: usize,
     /// [`lcp_residual`] at the returned point.
     pub residual: f64,
+}
+
+/// Result of a successful [`Lemke::solve_robust`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RobustLcpStats {
+    /// Pivots of all attempts.
+    pub pivots: usize,
+    pub residual: f64,
+    /// Failed attempts before the successful one.
+    pub retries: usize,
+    /// The successful attempt was the regularized one.
+    pub regularized: bool,
 }
 
 /// Lemke's complementary pivoting method for `w = A z + b, z >= 0, w >= 0,
@@ -389,7 +447,14 @@ impl Lemke {
     /// Solve the LCP with `a` (`n x n`, row-major) and `b`; `z` receives the
     /// solution. `tol` bounds the residual ([`lcp_residual`]) relative to
     /// `1 + max(-b)`; a point above it is an error, never returned.
-    pub fn solve(&mut self, a: &[f64], b: &[f64], z: &mut [f64], max_pivots: usize, tol: f64) -> Result<LcpStats, LcpFailure> {
+    pub fn solve(
+        &mut self,
+        a: &[f64],
+        b: &[f64],
+        z: &mut [f64],
+        max_pivots: usize,
+        tol: f64,
+    ) -> Result<LcpStats, LcpFailure> {
         let n = b.len().min(self.capacity);
         self.cover[..n].fill(1.0);
         self.solve_covered(a, b, z, max_pivots, tol)
@@ -409,7 +474,10 @@ impl Lemke {
     ) -> Result<LcpStats, LcpFailure> {
         let n = b.len();
         if n > self.capacity || d.len() != n {
-            return Err(LcpFailure::Dimension { n, capacity: self.capacity });
+            return Err(LcpFailure::Dimension {
+                n,
+                capacity: self.capacity,
+            });
         }
         if d.iter().any(|&x| !(x > 0.0 && x.is_finite())) {
             return Err(LcpFailure::NonFinite);
@@ -418,15 +486,28 @@ impl Lemke {
         self.solve_covered(a, b, z, max_pivots, tol)
     }
 
-    fn solve_covered(&mut self, a: &[f64], b: &[f64], z: &mut [f64], max_pivots: usize, tol: f64) -> Result<LcpStats, LcpFailure> {
+    fn solve_covered(
+        &mut self,
+        a: &[f64],
+        b: &[f64],
+        z: &mut [f64],
+        max_pivots: usize,
+        tol: f64,
+    ) -> Result<LcpStats, LcpFailure> {
         let n = b.len();
         self.pivots = 0;
         if n > self.capacity || a.len() != n * n || z.len() != n {
-            return Err(LcpFailure::Dimension { n, capacity: self.capacity });
+            return Err(LcpFailure::Dimension {
+                n,
+                capacity: self.capacity,
+            });
         }
         z.fill(0.0);
         if n == 0 {
-            return Ok(LcpStats { pivots: 0, residual: 0.0 });
+            return Ok(LcpStats {
+                pivots: 0,
+                residual: 0.0,
+            });
         }
         if a.iter().chain(b).any(|x| !x.is_finite()) {
             return Err(LcpFailure::NonFinite);
@@ -435,7 +516,10 @@ impl Lemke {
         // -b_i / d_i leaves first; among ties the largest index keeps the
         // tableau lexicographically positive.
         if b.iter().all(|&x| x >= 0.0) {
-            return Ok(LcpStats { pivots: 0, residual: 0.0 });
+            return Ok(LcpStats {
+                pivots: 0,
+                residual: 0.0,
+            });
         }
         let d = &self.cover[..n];
         let mut r = 0;
@@ -473,7 +557,11 @@ impl Lemke {
             if leaving == z0 {
                 break;
             }
-            entering = if leaving < n { leaving + n } else { leaving - n };
+            entering = if leaving < n {
+                leaving + n
+            } else {
+                leaving - n
+            };
         }
         for i in 0..n {
             let var = self.basis[i];
@@ -493,9 +581,86 @@ impl Lemke {
         // scale based on |b|: measure against what z has to compensate.
         let scale = 1.0 + b.iter().fold(0.0f64, |m, &x| m.max(-x));
         if residual.is_nan() || residual > tol * scale {
-            return Err(if residual.is_finite() { LcpFailure::Inaccurate { residual } } else { LcpFailure::NonFinite });
+            return Err(if residual.is_finite() {
+                LcpFailure::Inaccurate { residual }
+            } else {
+                LcpFailure::NonFinite
+            });
         }
-        Ok(LcpStats { pivots: self.pivots, residual })
+        Ok(LcpStats {
+            pivots: self.pivots,
+            residual,
+        })
+    }
+
+    /// The simulator's attempt chain ([`LCP_ATTEMPTS`] pivot paths, see the
+    /// module docs): covering vector 1; a perturbed covering vector; tight
+    /// tolerances; `a + eps max(1, max diag a) I` (which changes `a`). The
+    /// error carries the last failure and the pivots of all attempts.
+    pub fn solve_robust(
+        &mut self,
+        a: &mut [f64],
+        b: &[f64],
+        z: &mut [f64],
+        max_pivots: usize,
+        tol: f64,
+        regularization: f64,
+    ) -> Result<RobustLcpStats, (LcpFailure, usize)> {
+        let n = b.len();
+        if n > self.capacity {
+            return Err((
+                LcpFailure::Dimension {
+                    n,
+                    capacity: self.capacity,
+                },
+                0,
+            ));
+        }
+        let mut stats = RobustLcpStats {
+            pivots: 0,
+            residual: 0.0,
+            retries: 0,
+            regularized: false,
+        };
+        let mut failure = LcpFailure::Ray;
+        for attempt in 0..LCP_ATTEMPTS {
+            let result = match attempt {
+                0 => self.solve(a, b, z, max_pivots, tol),
+                1 => {
+                    for (i, d) in self.cover[..n].iter_mut().enumerate() {
+                        *d = 1.0 + 0.5 * ((i as f64 + 1.0) * 0.618_033_988_749_894_9).fract();
+                    }
+                    self.solve_covered(a, b, z, max_pivots, tol)
+                }
+                2 => {
+                    let saved = (self.pivot_tol, self.tie_tol);
+                    (self.pivot_tol, self.tie_tol) = (1e-12, 1e-13);
+                    let r = self.solve(a, b, z, max_pivots, tol);
+                    (self.pivot_tol, self.tie_tol) = saved;
+                    r
+                }
+                _ => {
+                    stats.regularized = true;
+                    let dmax = (0..n).fold(1.0f64, |m, i| m.max(a[i * n + i].abs()));
+                    for i in 0..n {
+                        a[i * n + i] += regularization * dmax;
+                    }
+                    self.solve(a, b, z, max_pivots, tol)
+                }
+            };
+            stats.pivots += self.pivots;
+            match result {
+                Ok(s) => {
+                    stats.residual = s.residual;
+                    return Ok(stats);
+                }
+                Err(f) => {
+                    failure = f;
+                    stats.retries += 1;
+                }
+            }
+        }
+        Err((failure, stats.pivots))
     }
 
     /// Recompute the basic variables of the final basis from the original
@@ -508,7 +673,11 @@ impl Lemke {
             for (k, e) in row.iter_mut().enumerate() {
                 let var = self.basis[k];
                 *e = if var < n {
-                    if var == i { 1.0 } else { 0.0 }
+                    if var == i {
+                        1.0
+                    } else {
+                        0.0
+                    }
                 } else if var < 2 * n {
                     -a[i * n + var - n]
                 } else {
@@ -520,7 +689,9 @@ impl Lemke {
         x.copy_from_slice(b);
         let norm = lu.iter().fold(0.0f64, |m, v| m.max(v.abs()));
         for k in 0..n {
-            let p = (k..n).max_by(|&i, &j| lu[i * n + k].abs().total_cmp(&lu[j * n + k].abs())).unwrap_or(k);
+            let p = (k..n)
+                .max_by(|&i, &j| lu[i * n + k].abs().total_cmp(&lu[j * n + k].abs()))
+                .unwrap_or(k);
             let pivot = lu[p * n + k].abs();
             if pivot.is_nan() || pivot <= 1e-13 * norm {
                 return false;
@@ -567,7 +738,9 @@ impl Lemke {
         let s = 2 * n + 2;
         let (z0, rhs) = (2 * n, 2 * n + 1);
         let tab = &self.tab[..n * s];
-        let colmax = tab.chunks_exact(s).fold(0.0f64, |m, row| m.max(row[col].abs()));
+        let colmax = tab
+            .chunks_exact(s)
+            .fold(0.0f64, |m, row| m.max(row[col].abs()));
         if !colmax.is_finite() {
             return Err(LcpFailure::NonFinite);
         }
@@ -625,7 +798,9 @@ impl Lemke {
         for row in before.chunks_exact_mut(s).chain(after.chunks_exact_mut(s)) {
             let f = row[c];
             if f != 0.0 {
-                row.iter_mut().zip(prow.iter()).for_each(|(x, &p)| *x -= f * p);
+                row.iter_mut()
+                    .zip(prow.iter())
+                    .for_each(|(x, &p)| *x -= f * p);
                 row[c] = 0.0;
             }
         }
@@ -637,7 +812,12 @@ pub fn lcp_residual(a: &[f64], b: &[f64], z: &[f64]) -> f64 {
     let n = b.len();
     let mut res = 0.0f64;
     for i in 0..n {
-        let w = b[i] + a[i * n..(i + 1) * n].iter().zip(z).map(|(x, y)| x * y).sum::<f64>();
+        let w = b[i]
+            + a[i * n..(i + 1) * n]
+                .iter()
+                .zip(z)
+                .map(|(x, y)| x * y)
+                .sum::<f64>();
         let r = (-w).max(-z[i]).max(z[i].min(w));
         if r.is_nan() {
             return f64::NAN;
@@ -713,7 +893,7 @@ pub struct StepInfo {
     /// LCP solves (more than one when a left-out contact had to be added).
     pub lcp_solves: usize,
     /// Failed Lemke attempts before the one that succeeded (see the module
-    /// docs: a perturbed covering vector, then regularization).
+    /// docs: perturbed covering vector, tight tolerances, regularization).
     pub lcp_retries: usize,
     /// The LCP was solved only after regularization.
     pub regularized: bool,
@@ -816,7 +996,6 @@ pub struct Simulator {
     lcp_a: Vec<f64>,
     lcp_b: Vec<f64>,
     lcp_z: Vec<f64>,
-    lcp_d: Vec<f64>,
     impulse: Vec<f64>,
     lemke: Lemke,
 }
@@ -828,9 +1007,16 @@ fn check_function(
     output: (usize, usize),
 ) -> Result<&'static FunctionSpec, SimError> {
     let spec = model.function(role)?;
-    let shape = |what: String| SimError::ModelShape { function: spec.name, what };
+    let shape = |what: String| SimError::ModelShape {
+        function: spec.name,
+        what,
+    };
     if spec.inputs.len() != inputs.len() {
-        return Err(shape(format!("has {} inputs, expected {}", spec.inputs.len(), inputs.len())));
+        return Err(shape(format!(
+            "has {} inputs, expected {}",
+            spec.inputs.len(),
+            inputs.len()
+        )));
     }
     for (io, &(name, len)) in spec.inputs.iter().zip(inputs) {
         if io.name != name || !io.sparsity.is_dense() || io.sparsity.numel() != len {
@@ -843,7 +1029,10 @@ fn check_function(
             )));
         }
     }
-    let out = spec.outputs.first().ok_or_else(|| shape("has no outputs".into()))?;
+    let out = spec
+        .outputs
+        .first()
+        .ok_or_else(|| shape("has no outputs".into()))?;
     if (out.sparsity.nrow, out.sparsity.ncol) != output {
         return Err(shape(format!(
             "output {} is {}x{}, expected {}x{}",
@@ -861,14 +1050,21 @@ fn eval1(ev: &mut Evaluator, inputs: &[&[f64]], out: &mut [f64]) -> Result<(), E
 impl Simulator {
     /// A simulator of `model` with parameters `params` (validated). The
     /// state starts at zero: call [`Simulator::reset`].
-    pub fn new(model: &'static ModelInfo, params: &[f64], settings: SimSettings) -> Result<Self, SimError> {
+    pub fn new(
+        model: &'static ModelInfo,
+        params: &[f64],
+        settings: SimSettings,
+    ) -> Result<Self, SimError> {
         settings.validate()?;
         model.validate_params(params)?;
         let mu_index = model.param_index("mu")?;
         let d = model.dims;
         let (nq, nu, nc, np) = (d.nq, d.nu, d.n_contacts, model.params.len());
         if nc > MAX_CONTACTS {
-            return Err(SimError::TooManyContacts { n_contacts: nc, max: MAX_CONTACTS });
+            return Err(SimError::TooManyContacts {
+                n_contacts: nc,
+                max: MAX_CONTACTS,
+            });
         }
         if d.nx != 2 * nq || d.n_forces != 2 * nc {
             return Err(SimError::ModelShape {
@@ -877,9 +1073,19 @@ impl Simulator {
             });
         }
         let mass = check_function(model, "mass_matrix", &[("q", nq), ("p", np)], (nq, nq))?;
-        let tau = check_function(model, "tau", &[("q", nq), ("v", nq), ("u", nu), ("p", np)], (nq, 1))?;
+        let tau = check_function(
+            model,
+            "tau",
+            &[("q", nq), ("v", nq), ("u", nu), ("p", np)],
+            (nq, 1),
+        )?;
         let gap = check_function(model, "contact_gap", &[("q", nq), ("p", np)], (nc, 1))?;
-        let jac = check_function(model, "contact_jacobian", &[("q", nq), ("p", np)], (2 * nc, nq))?;
+        let jac = check_function(
+            model,
+            "contact_jacobian",
+            &[("q", nq), ("p", np)],
+            (2 * nc, nq),
+        )?;
         let n_max = 4 * nc;
         Ok(Simulator {
             model,
@@ -918,7 +1124,6 @@ impl Simulator {
             lcp_a: vec![0.0; n_max * n_max],
             lcp_b: vec![0.0; n_max],
             lcp_z: vec![0.0; n_max],
-            lcp_d: vec![0.0; n_max],
             impulse: vec![0.0; nq],
             lemke: Lemke::new(n_max),
         })
@@ -989,7 +1194,10 @@ impl Simulator {
             self.v_next[k] = self.state[nq + k] + dv;
         }
         if self.v_next.iter().any(|x| !x.is_finite()) {
-            return Err(SimError::NonFiniteResult { time: self.time(), what: "velocity" });
+            return Err(SimError::NonFiniteResult {
+                time: self.time(),
+                what: "velocity",
+            });
         }
         self.state[nq..].copy_from_slice(&self.v_next);
         Ok(())
@@ -998,8 +1206,13 @@ impl Simulator {
     /// Evaluate and factor `M(q)` into `self.chol`.
     fn factor_mass(&mut self) -> Result<(), SimError> {
         let nq = self.nq;
-        eval1(&mut self.mass, &[&self.state[..nq], &self.params], &mut self.m_nz)?;
-        self.mass_sp.to_dense_column_major(&self.m_nz, &mut self.chol);
+        eval1(
+            &mut self.mass,
+            &[&self.state[..nq], &self.params],
+            &mut self.m_nz,
+        )?;
+        self.mass_sp
+            .to_dense_column_major(&self.m_nz, &mut self.chol);
         if !cholesky(&mut self.chol, nq) {
             return Err(SimError::MassMatrixNotPositiveDefinite { time: self.time() });
         }
@@ -1021,11 +1234,22 @@ impl Simulator {
             eval1(&mut self.gap, &[q, &self.params], &mut self.phi_nz)?;
             eval1(&mut self.jac, &[q, &self.params], &mut self.j_nz)?;
         }
-        self.tau_sp.to_dense_column_major(&self.tau_nz, &mut self.tau_v);
-        self.gap_sp.to_dense_column_major(&self.phi_nz, &mut self.phi);
+        self.tau_sp
+            .to_dense_column_major(&self.tau_nz, &mut self.tau_v);
+        self.gap_sp
+            .to_dense_column_major(&self.phi_nz, &mut self.phi);
         self.jac_sp.to_dense_column_major(&self.j_nz, &mut self.j);
-        if self.tau_v.iter().chain(&self.phi).chain(&self.j).any(|x| !x.is_finite()) {
-            return Err(SimError::NonFiniteResult { time, what: "model evaluation (tau, gap or contact Jacobian)" });
+        if self
+            .tau_v
+            .iter()
+            .chain(&self.phi)
+            .chain(&self.j)
+            .any(|x| !x.is_finite())
+        {
+            return Err(SimError::NonFiniteResult {
+                time,
+                what: "model evaluation (tau, gap or contact Jacobian)",
+            });
         }
         let nr = 2 * nc;
         for r in 0..nr {
@@ -1042,7 +1266,10 @@ impl Simulator {
         }
 
         if self.v_free.iter().any(|x| !x.is_finite()) {
-            return Err(SimError::NonFiniteResult { time, what: "contact-free velocity" });
+            return Err(SimError::NonFiniteResult {
+                time,
+                what: "contact-free velocity",
+            });
         }
 
         // Initial active set.
@@ -1074,14 +1301,29 @@ impl Simulator {
             }
         }
 
-        for (qn, (&q, &v)) in self.q_next.iter_mut().zip(self.state[..nq].iter().zip(&self.v_next)) {
+        for (qn, (&q, &v)) in self
+            .q_next
+            .iter_mut()
+            .zip(self.state[..nq].iter().zip(&self.v_next))
+        {
             *qn = q + dt * v;
         }
-        if self.q_next.iter().chain(&self.v_next).any(|x| !x.is_finite()) {
-            return Err(SimError::NonFiniteResult { time, what: "state" });
+        if self
+            .q_next
+            .iter()
+            .chain(&self.v_next)
+            .any(|x| !x.is_finite())
+        {
+            return Err(SimError::NonFiniteResult {
+                time,
+                what: "state",
+            });
         }
         if info.forces[..2 * nc].iter().any(|x| !x.is_finite()) {
-            return Err(SimError::NonFiniteResult { time, what: "contact force" });
+            return Err(SimError::NonFiniteResult {
+                time,
+                what: "contact force",
+            });
         }
         self.state[..nq].copy_from_slice(&self.q_next);
         self.state[nq..].copy_from_slice(&self.v_next);
@@ -1155,7 +1397,11 @@ impl Simulator {
             a_m[(3 * k + a) * n + 2 * k + a] = -1.0;
 
             let phi = self.phi[ca];
-            let phi_eff = if phi >= 0.0 { phi } else { self.settings.penetration_recovery * phi };
+            let phi_eff = if phi >= 0.0 {
+                phi
+            } else {
+                self.settings.penetration_recovery * phi
+            };
             let vt = dot(jt_a, &self.v_free);
             self.lcp_b[a] = dot(jn_a, &self.v_free) + phi_eff / dt;
             self.lcp_b[k + a] = vt;
@@ -1163,49 +1409,32 @@ impl Simulator {
             self.lcp_b[3 * k + a] = 0.0;
         }
 
-        let (max_pivots, tol) = (self.settings.max_pivots, self.settings.lcp_tolerance);
-        // Attempts, each another pivot path: (1) covering vector 1 with the
-        // default tolerances; (2) a perturbed covering vector; (3) tight
-        // tolerances; (4) A + eps I.
-        let mut result = Err(LcpFailure::Ray);
-        for attempt in 0..LCP_ATTEMPTS {
-            if attempt > 0 {
-                info.lcp_retries += 1;
+        let (max_pivots, tol, eps) = (
+            self.settings.max_pivots,
+            self.settings.lcp_tolerance,
+            self.settings.lcp_regularization,
+        );
+        match self.lemke.solve_robust(
+            &mut self.lcp_a[..n * n],
+            &self.lcp_b[..n],
+            &mut self.lcp_z[..n],
+            max_pivots,
+            tol,
+            eps,
+        ) {
+            Ok(stats) => {
+                info.lcp_pivots += stats.pivots;
+                info.lcp_retries += stats.retries;
+                info.regularized |= stats.regularized;
             }
-            let (a, b, z) = (&self.lcp_a[..n * n], &self.lcp_b[..n], &mut self.lcp_z[..n]);
-            result = match attempt {
-                0 => self.lemke.solve(a, b, z, max_pivots, tol),
-                1 => {
-                    for (i, d) in self.lcp_d[..n].iter_mut().enumerate() {
-                        *d = 1.0 + 0.5 * ((i as f64 + 1.0) * 0.618_033_988_749_894_9).fract();
-                    }
-                    self.lemke.solve_with_cover(a, b, &self.lcp_d[..n], z, max_pivots, tol)
-                }
-                2 => {
-                    let saved = (self.lemke.pivot_tol, self.lemke.tie_tol);
-                    (self.lemke.pivot_tol, self.lemke.tie_tol) = (1e-12, 1e-13);
-                    let r = self.lemke.solve(a, b, z, max_pivots, tol);
-                    (self.lemke.pivot_tol, self.lemke.tie_tol) = saved;
-                    r
-                }
-                _ => {
-                    info.regularized = true;
-                    let a_m = &mut self.lcp_a[..n * n];
-                    let dmax = (0..n).fold(1.0f64, |m, i| m.max(a_m[i * n + i].abs()));
-                    let eps = self.settings.lcp_regularization * dmax;
-                    for i in 0..n {
-                        a_m[i * n + i] += eps;
-                    }
-                    self.lemke.solve(&self.lcp_a[..n * n], &self.lcp_b[..n], &mut self.lcp_z[..n], max_pivots, tol)
-                }
-            };
-            info.lcp_pivots += self.lemke.last_pivots();
-            if result.is_ok() {
-                break;
+            Err((failure, pivots)) => {
+                return Err(SimError::Lcp {
+                    time,
+                    failure,
+                    pivots: info.lcp_pivots + pivots,
+                    size: n,
+                });
             }
-        }
-        if let Err(failure) = result {
-            return Err(SimError::Lcp { time, failure, pivots: info.lcp_pivots, size: n });
         }
 
         let z = &self.lcp_z[..n];
@@ -1230,10 +1459,18 @@ impl Simulator {
     /// (`push.time < t + dt/2`) are applied first, then the step runs with
     /// `u` plus Gaussian noise of the configured standard deviation (drawn
     /// anew every step, on every input).
-    pub fn step_with(&mut self, u: &[f64], disturbances: &mut DisturbanceState) -> Result<StepInfo, SimError> {
+    pub fn step_with(
+        &mut self,
+        u: &[f64],
+        disturbances: &mut DisturbanceState,
+    ) -> Result<StepInfo, SimError> {
         check_slice("u", u, self.nu)?;
         if disturbances.nq != self.nq || disturbances.u.len() != self.nu {
-            return Err(SimError::Length { what: "disturbance state (nq)", expected: self.nq, got: disturbances.nq });
+            return Err(SimError::Length {
+                what: "disturbance state (nq)",
+                expected: self.nq,
+                got: disturbances.nq,
+            });
         }
         let due = self.time() + 0.5 * self.settings.dt;
         while let Some(push) = disturbances.pushes.get(disturbances.next) {
@@ -1245,7 +1482,11 @@ impl Simulator {
         }
         let std = disturbances.torque_noise_std;
         for (un, &u0) in disturbances.u.iter_mut().zip(u) {
-            *un = if std > 0.0 { u0 + std * disturbances.rng.normal() } else { u0 };
+            *un = if std > 0.0 {
+                u0 + std * disturbances.rng.normal()
+            } else {
+                u0
+            };
         }
         self.step(&disturbances.u)
     }
@@ -1284,15 +1525,27 @@ impl DisturbanceState {
     /// Validated against `model` (impulse lengths, finiteness); pushes are
     /// sorted by time.
     pub fn new(model: &ModelInfo, disturbances: Disturbances) -> Result<Self, SimError> {
-        let Disturbances { mut pushes, torque_noise_std, seed } = disturbances;
+        let Disturbances {
+            mut pushes,
+            torque_noise_std,
+            seed,
+        } = disturbances;
         for push in &pushes {
             if !push.time.is_finite() {
-                return Err(SimError::NonFinite { what: "push time", index: 0, value: push.time });
+                return Err(SimError::NonFinite {
+                    what: "push time",
+                    index: 0,
+                    value: push.time,
+                });
             }
             check_slice("push impulse", &push.impulse, model.dims.nq)?;
         }
         if !(torque_noise_std.is_finite() && torque_noise_std >= 0.0) {
-            return Err(SimError::Settings { name: "torque_noise_std", value: torque_noise_std, allowed: "[0, inf)" });
+            return Err(SimError::Settings {
+                name: "torque_noise_std",
+                value: torque_noise_std,
+                allowed: "[0, inf)",
+            });
         }
         pushes.sort_by(|a, b| a.time.total_cmp(&b.time));
         Ok(DisturbanceState {
@@ -1328,7 +1581,11 @@ pub fn noisy_measurement(state: &[f64], std: &[f64], rng: &mut SplitMix64) -> Ve
 /// of `out` are left alone).
 pub fn noisy_measurement_into(state: &[f64], std: &[f64], rng: &mut SplitMix64, out: &mut [f64]) {
     for (i, (o, &x)) in out.iter_mut().zip(state).enumerate() {
-        let s = if std.len() == 1 { std[0] } else { std.get(i).copied().unwrap_or(0.0) };
+        let s = if std.len() == 1 {
+            std[0]
+        } else {
+            std.get(i).copied().unwrap_or(0.0)
+        };
         *o = if s > 0.0 { x + s * rng.normal() } else { x };
     }
 }
@@ -1352,13 +1609,18 @@ mod tests {
             let mut a = vec![0.0; n * n];
             for i in 0..n {
                 for j in 0..n {
-                    a[i * n + j] = (0..n).map(|k| r[i * n + k] * r[j * n + k]).sum::<f64>() + if i == j { 0.1 } else { 0.0 };
+                    a[i * n + j] = (0..n).map(|k| r[i * n + k] * r[j * n + k]).sum::<f64>()
+                        + if i == j { 0.1 } else { 0.0 };
                 }
             }
             let b: Vec<f64> = (0..n).map(|_| rng.uniform(-1.0, 1.0)).collect();
             let mut z = vec![0.0; n];
             let stats = lemke.solve(&a, &b, &mut z, 1000, 1e-9).unwrap();
-            assert!(check_solution(&a, &b, &z) < 1e-12, "trial {trial}: residual {}", stats.residual);
+            assert!(
+                check_solution(&a, &b, &z) < 1e-12,
+                "trial {trial}: residual {}",
+                stats.residual
+            );
         }
     }
 
@@ -1373,12 +1635,27 @@ mod tests {
         assert!(lcp_residual(&a, &b, &z) < 1e-14);
         assert!((z[0] + z[1] - 1.0).abs() < 1e-14);
         // b >= 0: zero pivots.
-        assert_eq!(lemke.solve(&a, &[1.0, 0.0, 2.0], &mut z, 100, 1e-9).unwrap().pivots, 0);
+        assert_eq!(
+            lemke
+                .solve(&a, &[1.0, 0.0, 2.0], &mut z, 100, 1e-9)
+                .unwrap()
+                .pivots,
+            0
+        );
         // Infeasible: w = -z - 1 >= 0 has no solution.
-        assert_eq!(lemke.solve(&[-1.0], &[-1.0], &mut z[..1], 100, 1e-9), Err(LcpFailure::Ray));
+        assert_eq!(
+            lemke.solve(&[-1.0], &[-1.0], &mut z[..1], 100, 1e-9),
+            Err(LcpFailure::Ray)
+        );
         // Too large.
-        assert!(matches!(lemke.solve(&[0.0; 25], &[0.0; 5], &mut [0.0; 5], 100, 1e-9), Err(LcpFailure::Dimension { .. })));
-        assert_eq!(lemke.solve(&[f64::NAN], &[-1.0], &mut z[..1], 100, 1e-9), Err(LcpFailure::NonFinite));
+        assert!(matches!(
+            lemke.solve(&[0.0; 25], &[0.0; 5], &mut [0.0; 5], 100, 1e-9),
+            Err(LcpFailure::Dimension { .. })
+        ));
+        assert_eq!(
+            lemke.solve(&[f64::NAN], &[-1.0], &mut z[..1], 100, 1e-9),
+            Err(LcpFailure::NonFinite)
+        );
     }
 
     #[test]
@@ -1387,14 +1664,20 @@ mod tests {
         // pn = 1 (from vn = -1), friction saturates at mu pn against the slide.
         let mu = 0.3;
         // z = (pn, b+, b-, gamma); A = [[1,0,0,0],[0,1,-1,1],[0,-1,1,1],[mu,-1,-1,0]].
-        let a = [1.0, 0.0, 0.0, 0.0, 0.0, 1.0, -1.0, 1.0, 0.0, -1.0, 1.0, 1.0, mu, -1.0, -1.0, 0.0];
+        let a = [
+            1.0, 0.0, 0.0, 0.0, 0.0, 1.0, -1.0, 1.0, 0.0, -1.0, 1.0, 1.0, mu, -1.0, -1.0, 0.0,
+        ];
         let b = [-1.0, 1.0, -1.0, 0.0];
         let mut lemke = Lemke::new(4);
         let mut z = [0.0; 4];
         lemke.solve(&a, &b, &mut z, 100, 1e-12).unwrap();
         assert!((z[0] - 1.0).abs() < 1e-14);
         assert!(z[1].abs() < 1e-14 && (z[2] - mu).abs() < 1e-14);
-        assert!((z[3] - (1.0 - mu)).abs() < 1e-14, "gamma = remaining slide speed {}", z[3]);
+        assert!(
+            (z[3] - (1.0 - mu)).abs() < 1e-14,
+            "gamma = remaining slide speed {}",
+            z[3]
+        );
         // Pressed harder: sticks (b- - b+ = 1 cancels vt, below mu pn = 1.5).
         let b = [-5.0, 1.0, -1.0, 0.0];
         lemke.solve(&a, &b, &mut z, 100, 1e-12).unwrap();
@@ -1471,25 +1754,48 @@ mod tests {
         0.0, 0.0, 0.0, -1.0,
         0.0, 0.0, 0.0, 1.5000024779959237e-10,
     ];
-    const DEGENERATE_B: [f64; 16] = [-0.009845959200104783, 999.9901540504976, 999.9874795170023, -0.012520492695422209, 0.12535147210201145, 0.1201989426828499, 0.12019892991490301, 0.12535145933406455, -0.12535147210201145, -0.1201989426828499, -0.12019892991490301, -0.12535145933406455, 0.0, 0.0, 0.0, 0.0];
+    const DEGENERATE_B: [f64; 16] = [
+        -0.009845959200104783,
+        999.9901540504976,
+        999.9874795170023,
+        -0.012520492695422209,
+        0.12535147210201145,
+        0.1201989426828499,
+        0.12019892991490301,
+        0.12535145933406455,
+        -0.12535147210201145,
+        -0.1201989426828499,
+        -0.12019892991490301,
+        -0.12535145933406455,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+    ];
 
     #[test]
     fn lemke_solves_a_recorded_degenerate_lcp() {
         let mut lemke = Lemke::new(16);
+        let mut a = DEGENERATE_A;
         let mut z = [0.0; 16];
-        let stats = lemke.solve(&DEGENERATE_A, &DEGENERATE_B, &mut z, 1000, 1e-8).unwrap();
-        assert!(stats.residual < 1e-12, "residual {}", stats.residual);
-        let d: Vec<f64> = (0..16).map(|i| 1.0 + 0.5 * ((i as f64 + 1.0) * 0.618_033_988_749_894_9).fract()).collect();
-        let mut z2 = [0.0; 16];
-        lemke.solve_with_cover(&DEGENERATE_A, &DEGENERATE_B, &d, &mut z2, 1000, 1e-8).unwrap();
-        // Normal impulses are unique here; both paths agree on them.
+        let stats = lemke
+            .solve_robust(&mut a, &DEGENERATE_B, &mut z, 1000, 1e-8, 1e-10)
+            .unwrap();
+        assert!(stats.residual < 1e-12 && !stats.regularized, "{stats:?}");
+        // The default path fails on it; another path succeeds.
+        assert!(stats.retries >= 1, "{stats:?}");
+        // Lemke in exact rational arithmetic (on the same data) gives these
+        // normal impulses; the far contacts (rows 1, 2) carry nothing.
+        let exact = [0.004813519364251433, 0.0, 0.0, 0.006369703268931771];
         for i in 0..4 {
-            assert!((z[i] - z2[i]).abs() < 1e-12, "pn[{i}]: {} vs {}", z[i], z2[i]);
+            assert!(
+                (z[i] - exact[i]).abs() < 1e-12,
+                "pn[{i}]: {} vs {}",
+                z[i],
+                exact[i]
+            );
         }
-        // The far contacts (rows 1, 2) carry nothing.
         assert!(z[1] == 0.0 && z[2] == 0.0);
-        (lemke.pivot_tol, lemke.tie_tol) = (1e-11, 1e-12);
-        assert!(lemke.solve(&DEGENERATE_A, &DEGENERATE_B, &mut z, 1000, 1e-8).is_err());
     }
 
     #[test]
@@ -1502,20 +1808,28 @@ mod tests {
             let mut a = vec![0.0; n * n];
             for i in 0..n {
                 for j in 0..n {
-                    a[i * n + j] = (0..n).map(|k| r[i * n + k] * r[j * n + k]).sum::<f64>() + if i == j { 0.2 } else { 0.0 };
+                    a[i * n + j] = (0..n).map(|k| r[i * n + k] * r[j * n + k]).sum::<f64>()
+                        + if i == j { 0.2 } else { 0.0 };
                 }
             }
             let b: Vec<f64> = (0..n).map(|_| rng.uniform(-1.0, 1.0)).collect();
             let d: Vec<f64> = (0..n).map(|_| rng.uniform(0.5, 2.0)).collect();
             let (mut z1, mut z2) = (vec![0.0; n], vec![0.0; n]);
             lemke.solve(&a, &b, &mut z1, 1000, 1e-9).unwrap();
-            lemke.solve_with_cover(&a, &b, &d, &mut z2, 1000, 1e-9).unwrap();
+            lemke
+                .solve_with_cover(&a, &b, &d, &mut z2, 1000, 1e-9)
+                .unwrap();
             for i in 0..n {
                 assert!((z1[i] - z2[i]).abs() < 1e-10, "trial {trial}");
             }
         }
-        assert!(lemke.solve_with_cover(&[1.0], &[-1.0], &[0.0], &mut [0.0], 10, 1e-9).is_err());
-        assert!(matches!(lemke.solve(&[1.0, 0.0, 0.0, 1.0], &[-1.0, -1.0], &mut [0.0; 2], 1, 1e-9), Err(LcpFailure::PivotLimit { limit: 1 })));
+        assert!(lemke
+            .solve_with_cover(&[1.0], &[-1.0], &[0.0], &mut [0.0], 10, 1e-9)
+            .is_err());
+        assert!(matches!(
+            lemke.solve(&[1.0, 0.0, 0.0, 1.0], &[-1.0, -1.0], &mut [0.0; 2], 1, 1e-9),
+            Err(LcpFailure::PivotLimit { limit: 1 })
+        ));
     }
 
     #[test]
@@ -1538,8 +1852,14 @@ mod tests {
         assert!(SimSettings::default().validate().is_ok());
         assert!(SimSettings::default().dt(0.0).validate().is_err());
         assert!(SimSettings::default().dt(f64::NAN).validate().is_err());
-        assert!(SimSettings::default().penetration_recovery(1.5).validate().is_err());
-        assert!(SimSettings::default().contact_margin(f64::INFINITY).validate().is_ok());
+        assert!(SimSettings::default()
+            .penetration_recovery(1.5)
+            .validate()
+            .is_err());
+        assert!(SimSettings::default()
+            .contact_margin(f64::INFINITY)
+            .validate()
+            .is_ok());
         assert!(SimSettings::default().max_pivots(0).validate().is_err());
     }
 

@@ -64,7 +64,11 @@ impl Sparsity {
     /// Structural consistency: monotone column pointers, sorted in-range rows.
     pub fn validate(&self) -> Result<(), String> {
         if self.colind.len() != self.ncol + 1 {
-            return Err(format!("colind has {} entries, expected {}", self.colind.len(), self.ncol + 1));
+            return Err(format!(
+                "colind has {} entries, expected {}",
+                self.colind.len(),
+                self.ncol + 1
+            ));
         }
         if self.colind[0] != 0 || self.colind[self.ncol] != self.row.len() {
             return Err("colind does not span the row indices".into());
@@ -84,7 +88,10 @@ impl Sparsity {
     /// Compare with CasADi's compressed form `[nrow, ncol, colind.., row..]`,
     /// where a dense pattern is abbreviated to `[nrow, ncol, 1]`.
     pub fn matches_casadi(&self, compressed: &[i64]) -> bool {
-        if compressed.len() < 3 || compressed[0] != self.nrow as i64 || compressed[1] != self.ncol as i64 {
+        if compressed.len() < 3
+            || compressed[0] != self.nrow as i64
+            || compressed[1] != self.ncol as i64
+        {
             return false;
         }
         if compressed.len() == 3 && compressed[2] == 1 {
@@ -105,7 +112,13 @@ impl Sparsity {
 
 impl fmt::Debug for Sparsity {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "Sparsity({}x{}, nnz={})", self.nrow, self.ncol, self.nnz())
+        write!(
+            f,
+            "Sparsity({}x{}, nnz={})",
+            self.nrow,
+            self.ncol,
+            self.nnz()
+        )
     }
 }
 
@@ -138,9 +151,17 @@ mod tests {
 
     #[test]
     fn entries_and_positions() {
-        let sp = Sparsity { nrow: 3, ncol: 2, colind: &COLIND, row: &ROW };
+        let sp = Sparsity {
+            nrow: 3,
+            ncol: 2,
+            colind: &COLIND,
+            row: &ROW,
+        };
         sp.validate().unwrap();
-        assert_eq!(sp.entries().collect::<Vec<_>>(), vec![(1, 0), (0, 1), (2, 1)]);
+        assert_eq!(
+            sp.entries().collect::<Vec<_>>(),
+            vec![(1, 0), (0, 1), (2, 1)]
+        );
         assert_eq!(sp.position(2, 1), Some(2));
         assert_eq!(sp.position(0, 0), None);
         let mut dense = [0.0; 6];

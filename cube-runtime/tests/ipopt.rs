@@ -718,8 +718,13 @@ fn unavailable_linear_solver_returns_the_starting_point() {
 
 #[test]
 fn cpu_time_limit_reports_the_point_without_values() {
-    let mut problem = Hs071 { spin_in_objective: true, ..Hs071::default() };
-    let r = IpoptSolver::new(IpoptSettings::default().max_cpu_time(1e-9)).solve(&mut problem, None).expect("valid problem");
+    let mut problem = Hs071 {
+        spin_in_objective: true,
+        ..Hs071::default()
+    };
+    let r = IpoptSolver::new(IpoptSettings::default().max_cpu_time(1e-9))
+        .solve(&mut problem, None)
+        .expect("valid problem");
     assert_eq!(r.status, ApplicationStatus::MaximumCpuTimeExceeded);
     assert!(r.point_reported && !r.values_reported);
     assert_eq!(r.x.len(), 4);

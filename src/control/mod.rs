@@ -102,6 +102,10 @@ impl Default for BalanceSettings {
 /// The model pinned at A around the upright, reduced to (angle, rate, wheel rate).
 pub struct BalanceModel {
     pub lin: PinnedLinearization,
+    /// Inverse of the angle rows of the basis: (dtheta, dalpha) -> z.
+    angle_map: [[f64; 2]; 2],
+    /// Which reduced coordinate moves the cube (the other moves the wheel).
+    angle_index: usize,
     pub a: Mat,
     pub b: Mat,
     /// Contact force (lt, ln) = force0 + force_x x + force_u u on the reduced state.
@@ -137,7 +141,10 @@ impl BalanceModel {
         let (a, b) = discretize_zoh(&ac, &bc, dt);
         let force_x = pick(&lin.force_x, &[0, 1], &keep);
         let force_u = lin.force_u.clone();
-        Ok(BalanceModel { lin, a, b, force_x, force_u })
+        let zz = Mat::from_rows(&[&[z[(2, 0)], z[(2, 1)]], &[z[(3, 0)], z[(3, 1)]]]);
+        let inv = zz.inverse().ok_or("the angles do not parametrize the pinned motion")?;
+        let angle_map = [[inv[(0, 0)], inv[(0, 1)]], [inv[(1, 0)], inv[(1, 1)]]];
+        Ok(BalanceModel { lin, angle_map, angle_index: angle, a, b, force_x, force_u })
     }
 
     /// Reduced (angle, rate, wheel rate) of a full state.
@@ -146,14 +153,11 @@ impl BalanceModel {
     /// controller does not care where on the ground corner A sits: a
     /// pinned motion is `dq = Z z`, so `(dtheta, dalpha) = Z[2..4, :] z`.
     pub fn reduce(&self, state: &[f64; NX]) -> [f64; 3] {
-        let z = &self.lin.basis;
-        let zz = Mat::from_rows(&[&[z[(2, 0)], z[(2, 1)]], &[z[(3, 0)], z[(3, 1)]]]);
-        let inv = zz.inverse().expect("angles parametrize the pinned motion");
-        let dq = [state[2] - self.lin.q0[2], 0.0];
-        let dv = [state[6], state[7]];
-        let zq = inv.mul_vec(&dq);
-        let zv = inv.mul_vec(&dv);
-        let angle = if z[(2, 0)].abs() > z[(2, 1)].abs() { 0 } else { 1 };
+        let m = &self.angle_map;
+        let apply = |a: f64, b: f64| [m[0][0] * a + m[0][1] * b, m[1][0] * a + m[1][1] * b];
+        let zq = apply(state[2] - self.lin.q0[2], 0.0);
+        let zv = apply(state[6], state[7]);
+        let angle = self.angle_index;
         [zq[angle], zv[angle], zv[1 - angle]]
     }
 }
