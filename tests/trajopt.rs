@@ -120,3 +120,23 @@ fn trajectory_csv_round_trips_and_rejects_bad_lines() {
     assert_eq!(resampled.knots(), 20);
     assert!((resampled.duration() - traj.duration()).abs() < 1e-12);
 }
+
+#[test]
+fn a_previous_trajectory_file_seeds_a_faster_solve_and_results_are_deterministic() {
+    let cfg = config(ProblemKind::Roll, Preset::Strict, 40, Friction::Cone);
+    let (_, first) = solve(&cfg, None);
+    assert!(first.success);
+    // Through the file format, as `--guess` does.
+    let csv = output::trajectory_csv(&first.trajectory);
+    let guess = output::resample(&output::parse_trajectory_csv(&csv).unwrap(), 40);
+    let mut t = trajopt::Transcription::build(&cfg).unwrap();
+    t.set_guess(&guess);
+    let again = trajopt::solve(&mut t, None, None);
+    assert!(again.success, "{:?}", again.stages);
+    assert!(again.iterations < first.iterations, "{} vs {}", again.iterations, first.iterations);
+    assert!((again.objective - first.objective).abs() < 1e-6 * first.objective.max(1.0));
+    // Same inputs, bit-identical outputs.
+    let (_, repeat) = solve(&cfg, None);
+    assert_eq!(repeat.trajectory, first.trajectory);
+    assert_eq!(repeat.iterations, first.iterations);
+}
