@@ -8,3 +8,5 @@ pub mod model;
 pub use cube_runtime as runtime;
 pub mod trajopt;
 pub mod control;
+pub mod animate;
+pub mod plot;

@@ -30,6 +30,28 @@ enum Command {
     TrajoptGrid(GridArgs),
     /// Scaling benchmark: solve time, iterations, time per iteration, evaluation share vs N.
     TrajoptBench(BenchArgs),
+    /// Figures (PNG + SVG) of a run folder or trajectory.csv: torque, contact forces, states, MPC solve time.
+    Plot {
+        /// A run folder (with trajectory.csv) or a trajectory CSV file.
+        input: PathBuf,
+        /// Output folder (default: the run folder).
+        #[arg(short = 'o', long = "out")]
+        out: Option<PathBuf>,
+    },
+    /// A self-contained HTML animation (canvas, play/pause, time slider, speed) of a run folder or trajectory.csv.
+    Animate {
+        /// A run folder (with trajectory.csv) or a trajectory CSV file.
+        input: PathBuf,
+        /// Output HTML file.
+        #[arg(short = 'o', long = "out")]
+        out: PathBuf,
+    },
+    /// The one-command demo: trajectory-optimization swing-up, MPC swing-up and balance on the
+    /// simulator, with figures and animations in out/demo/.
+    Demo {
+        #[arg(long, default_value = "out/demo")]
+        out: PathBuf,
+    },
     /// Closed-loop control on the exact-contact simulator.
     Mpc {
         #[command(subcommand)]
@@ -47,6 +69,14 @@ enum MpcAction {
     Sweep {
         #[arg(long, default_value = "out/mpc-sweep.csv")]
         out: PathBuf,
+    },
+    /// Soak: a long balance with pushes every few seconds; reports QP failures and memory.
+    Soak {
+        /// Simulated minutes.
+        #[arg(long, default_value_t = 10.0)]
+        minutes: f64,
+        #[arg(long, default_value_t = 3.0)]
+        push_every: f64,
     },
     /// Per-step controller time at several horizons.
     Bench {
@@ -120,7 +150,10 @@ fn write_loop(dir: &std::path::Path, cfg_toml: &str, r: &inertia_cube::control::
     use inertia_cube::control::closed_loop::records_csv;
     let tmp = dir.with_extension("tmp");
     let _ = std::fs::remove_dir_all(&tmp);
-    std::fs::create_dir_all(&tmp).map_err(|e| e.to_string())?;
+    std::fs::create_dir_all(&tmp).map_err(|e| format!("cannot create {}: {e}", tmp.display()))?;
+    if dir.exists() && !dir.is_dir() {
+        return Err(format!("{} exists and is not a folder", dir.display()));
+    }
     std::fs::write(tmp.join("config.toml"), cfg_toml).map_err(|e| e.to_string())?;
     std::fs::write(tmp.join("trajectory.csv"), records_csv(&r.records)).map_err(|e| e.to_string())?;
     let mut summary = serde_json::to_value(&r.metrics).map_err(|e| e.to_string())?;
@@ -146,12 +179,107 @@ fn print_metrics(what: &str, m: &inertia_cube::control::closed_loop::Metrics) {
     );
 }
 
+fn run_demo(out: &std::path::Path) -> Result<bool, String> {
+    use inertia_cube::control::runs;
+    let started = std::time::Instant::now();
+    std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
+    let p = inertia_cube::model::Params::default();
+    let mut rows: Vec<(String, bool, String)> = vec![];
+
+    eprintln!("[1/3] trajectory optimization: strict swing-up, |u| <= 8, minimum effort ...");
+    let cfg = runs::swing_up_reference_config(&p)?;
+    let mut t = trajopt::Transcription::build(&cfg).map_err(|e| e.to_string())?;
+    let sol = trajopt::solve(&mut t, None, None);
+    let dir = out.join("trajopt-swing-up");
+    output::write_run(&dir, &cfg, &sol)?;
+    rows.push((
+        "trajopt swing-up (strict)".into(),
+        sol.success,
+        format!(
+            "T = {:.2} s, peak |u| = {:.2}, {} iterations, {:.1} s, max defect {:.1e}",
+            sol.trajectory.duration(),
+            sol.trajectory.inputs.iter().fold(0.0f64, |m, u| m.max(u.abs())),
+            sol.iterations,
+            sol.solve_seconds,
+            sol.residuals.defect
+        ),
+    ));
+    let mut dirs = vec![dir];
+
+    eprintln!("[2/3] MPC swing-up on the simulator, tracking it ...");
+    let cfg_mpc = runs::MpcConfig::default();
+    let (r, handover) = runs::swing_up(&cfg_mpc, &sol.trajectory)?;
+    let dir = out.join("mpc-swing-up");
+    write_loop(&dir, &toml::to_string(&cfg_mpc).unwrap(), &r, serde_json::json!({"handover_time": handover}))?;
+    let m = &r.metrics;
+    rows.push(("MPC swing-up (simulator)".into(), m.success, format!(
+        "settled at {:.2} s, max |u| = {:.2}, corner A slip {:.1e} m, solve median {:.2} ms",
+        m.settle_time.unwrap_or(f64::NAN), m.max_abs_u, m.corner_slip, 1e3 * m.solve_median)));
+    dirs.push(dir);
+
+    eprintln!("[3/3] MPC balance from 0.3 rad ...");
+    let cfg_b = runs::MpcConfig { offset: 0.3, ..runs::MpcConfig::default() };
+    let r = runs::balance(&cfg_b)?;
+    let dir = out.join("mpc-balance");
+    write_loop(&dir, &toml::to_string(&cfg_b).unwrap(), &r, serde_json::json!({}))?;
+    let m = &r.metrics;
+    rows.push(("MPC balance from 0.3 rad (simulator)".into(), m.success, format!(
+        "settled at {:.2} s, max |u| = {:.2}, corner A slip {:.1e} m, solve median {:.2} ms",
+        m.settle_time.unwrap_or(f64::NAN), m.max_abs_u, m.corner_slip, 1e3 * m.solve_median)));
+    dirs.push(dir);
+
+    let mut figures = vec![];
+    for d in &dirs {
+        figures.extend(inertia_cube::plot::plot_run(d, None)?);
+        let html = d.join("animation.html");
+        inertia_cube::animate::animate_run(d, &html)?;
+        figures.push(html);
+    }
+    println!("| run | success | result |");
+    println!("|---|---|---|");
+    for (name, ok, what) in &rows {
+        println!("| {name} | {ok} | {what} |");
+    }
+    println!();
+    println!("figures and animations ({:.0} s in all):", started.elapsed().as_secs_f64());
+    for f in figures {
+        println!("  {}", f.display());
+    }
+    println!("open an animation.html in a browser (it needs no network)");
+    Ok(rows.iter().all(|r| r.1))
+}
+
+/// A progress bar on stderr when it is a terminal; nothing otherwise.
+fn progress_bar(what: &'static str) -> impl FnMut(f64, f64) {
+    use std::io::IsTerminal;
+    let tty = std::io::stderr().is_terminal();
+    move |done: f64, total: f64| {
+        if tty {
+            let frac = (done / total).clamp(0.0, 1.0);
+            let width = 30;
+            let filled = (frac * width as f64).round() as usize;
+            eprint!("\r\x1b[2K{what} [{}{}] {done:.1}/{total:.1}", "#".repeat(filled), " ".repeat(width - filled));
+            if done >= total {
+                eprintln!();
+            }
+        }
+    }
+}
+
+fn clear_progress() {
+    use std::io::IsTerminal;
+    if std::io::stderr().is_terminal() {
+        eprint!("\r\x1b[2K");
+    }
+}
+
 fn run_mpc(action: MpcAction) -> Result<bool, String> {
     use inertia_cube::control::runs;
     match action {
         MpcAction::Balance(a) => {
             let cfg = mpc_config(&a)?;
-            let r = runs::balance(&cfg)?;
+            let r = runs::balance_with_progress(&cfg, &mut progress_bar("simulated s"))?;
+            clear_progress();
             print_metrics(&format!("balance {:?} offset {:+.3}", cfg.controller, cfg.offset), &r.metrics);
             write_loop(&a.out, &toml::to_string(&cfg).unwrap(), &r, serde_json::json!({}))?;
             println!("  wrote {}", a.out.display());
@@ -170,7 +298,8 @@ fn run_mpc(action: MpcAction) -> Result<bool, String> {
                     runs::swing_up_reference(&model_p)?
                 }
             };
-            let (r, handover) = runs::swing_up(&cfg, &reference)?;
+            let (r, handover) = runs::swing_up_with_progress(&cfg, &reference, &mut progress_bar("simulated s"))?;
+            clear_progress();
             print_metrics("mpc swing-up", &r.metrics);
             println!("  reference {:.2} s, handover to balance at {:?} s", reference.duration(), handover);
             write_loop(&a.common.out, &toml::to_string(&cfg).unwrap(), &r, serde_json::json!({"handover_time": handover, "reference_duration": reference.duration()}))?;
@@ -181,8 +310,9 @@ fn run_mpc(action: MpcAction) -> Result<bool, String> {
         MpcAction::Sweep { out } => {
             use runs::ControllerKind::*;
             let controllers = [Mpc, Lqr, Pd];
-            let rows = runs::sweep(&controllers, &mut |done, total| eprint!("\rsweep {done}/{total}   "))?;
-            eprintln!();
+            let mut bar = progress_bar("sweep cases");
+            let rows = runs::sweep(&controllers, &mut |done, total| bar(done as f64, total as f64))?;
+            clear_progress();
             print!("{}", runs::sweep_table(&rows, &controllers));
             if let Some(parent) = out.parent() {
                 std::fs::create_dir_all(parent).map_err(|e| e.to_string())?;
@@ -190,6 +320,21 @@ fn run_mpc(action: MpcAction) -> Result<bool, String> {
             std::fs::write(&out, runs::sweep_csv(&rows)).map_err(|e| e.to_string())?;
             eprintln!("wrote {}", out.display());
             Ok(true)
+        }
+        MpcAction::Soak { minutes, push_every } => {
+            if !(minutes > 0.0 && minutes <= 600.0) || !(push_every > 0.2) {
+                return Err(format!("invalid `minutes` {minutes} (allowed (0, 600]) or `push-every` {push_every} (allowed > 0.2 s)"));
+            }
+            let (r, memory) = runs::soak(60.0 * minutes, push_every, 1)?;
+            let m = &r.metrics;
+            let ok = m.fallbacks == 0 && m.error.is_none() && m.corner_slip <= 1e-2 && m.corner_lift <= 1e-3 && (m.final_theta - std::f64::consts::FRAC_PI_4).abs() < 0.02;
+            println!(
+                "soak {minutes} min, push every {push_every} s: {} ({} control steps, {} failed QPs, slip {:.1e} m, lift {:.1e} m, final |theta - pi/4| {:.1e}, solve median/p99/max {:.2}/{:.2}/{:.2} ms, resident memory {})",
+                if ok { "ok" } else { "FAILED" }, m.control_steps, m.fallbacks, m.corner_slip, m.corner_lift,
+                (m.final_theta - std::f64::consts::FRAC_PI_4).abs(), 1e3 * m.solve_median, 1e3 * m.solve_p99, 1e3 * m.solve_max,
+                memory.map_or("unknown".to_string(), |(a, b)| format!("{a} -> {b} KiB"))
+            );
+            Ok(ok)
         }
         MpcAction::Bench { horizons } => {
             use inertia_cube::control::Formulation;
@@ -453,16 +598,37 @@ fn run_trajopt(a: TrajoptArgs) -> Result<bool, String> {
     }
     t.set_guess(&guess);
     let quiet = a.quiet;
-    let progress: Option<trajopt::ProgressFn> = if quiet {
-        None
-    } else {
-        Some(std::sync::Arc::new(|pr: &trajopt::Progress| {
-            eprint!("\rstage {}/{} eps {:.0e}  iter {:4}  obj {:+.4e}  inf_pr {:.1e}   ", pr.stage + 1, pr.stages, pr.eps, pr.iteration, pr.objective, pr.inf_pr);
+    use std::io::IsTerminal;
+    // One updating line, on a terminal only: piped output stays clean.
+    let interactive = !quiet && !a.verbose && std::io::stderr().is_terminal();
+    let progress: Option<trajopt::ProgressFn> = if interactive {
+        let last = std::sync::Mutex::new(std::time::Instant::now() - std::time::Duration::from_secs(1));
+        Some(std::sync::Arc::new(move |pr: &trajopt::Progress| {
+            let mut last = last.lock().unwrap_or_else(|e| e.into_inner());
+            if last.elapsed() >= std::time::Duration::from_millis(100) {
+                *last = std::time::Instant::now();
+                eprint!(
+                    "\r\x1b[2Kstage {}/{} (eps {:.0e})  iteration {:4}  objective {:+.4e}  constraint violation {:.1e}",
+                    pr.stage + 1, pr.stages, pr.eps, pr.iteration, pr.objective, pr.inf_pr
+                );
+            }
         }))
+    } else {
+        None
     };
-    let outcome = trajopt::solve(&mut t, None, progress);
-    if !quiet {
+    // Ctrl-C stops the solve through Ipopt's intermediate callback; the last
+    // iterate is still written, marked as not converged.
+    let cancel = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    {
+        let cancel = cancel.clone();
+        let _ = ctrlc::set_handler(move || cancel.store(true, std::sync::atomic::Ordering::Relaxed));
+    }
+    let outcome = trajopt::solve(&mut t, Some(cancel.clone()), progress);
+    if interactive {
         eprintln!();
+    }
+    if cancel.load(std::sync::atomic::Ordering::Relaxed) {
+        eprintln!("interrupted: writing the last iterate (not converged)");
     }
     let dir = output::write_run(&a.out, &cfg, &outcome)?;
     let r = &outcome.residuals;
@@ -503,6 +669,24 @@ enum ModelAction {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
+        Command::Animate { input, out } => match inertia_cube::animate::animate_run(&input, &out) {
+            Ok(()) => {
+                println!("wrote {}", out.display());
+                ExitCode::SUCCESS
+            }
+            Err(e) => {
+                eprintln!("error: {e}");
+                ExitCode::FAILURE
+            }
+        },
+        Command::Demo { out } => match run_demo(&out) {
+            Ok(true) => ExitCode::SUCCESS,
+            Ok(false) => ExitCode::from(2),
+            Err(e) => {
+                eprintln!("error: {e}");
+                ExitCode::FAILURE
+            }
+        },
         Command::Mpc { action } => match run_mpc(action) {
             Ok(true) => ExitCode::SUCCESS,
             Ok(false) => ExitCode::from(2),
@@ -514,6 +698,16 @@ fn main() -> ExitCode {
         Command::TrajoptGrid(args) => match run_grid(args) {
             Ok(true) => ExitCode::SUCCESS,
             Ok(false) => ExitCode::from(2),
+            Err(e) => {
+                eprintln!("error: {e}");
+                ExitCode::FAILURE
+            }
+        },
+        Command::Plot { input, out } => match inertia_cube::plot::plot_run(&input, out.as_deref()) {
+            Ok(files) => {
+                print!("{}", inertia_cube::plot::describe(&files));
+                ExitCode::SUCCESS
+            }
             Err(e) => {
                 eprintln!("error: {e}");
                 ExitCode::FAILURE

@@ -97,6 +97,19 @@ pub fn run(
     settings: &LoopSettings,
     settle_deadline: f64,
 ) -> LoopResult {
+    run_with_progress(plant, controller, params, initial, settings, settle_deadline, &mut |_, _| {})
+}
+
+/// [`run`], reporting (simulated time, duration) about every simulated 0.1 s.
+pub fn run_with_progress(
+    plant: &mut dyn Plant,
+    controller: &mut dyn Controller,
+    params: &Params,
+    initial: &[f64; NX],
+    settings: &LoopSettings,
+    settle_deadline: f64,
+    progress: &mut dyn FnMut(f64, f64),
+) -> LoopResult {
     let mut records = vec![];
     let mut metrics = Metrics { solve_min: f64::INFINITY, ..Metrics::default() };
     let mut solve_times = vec![];
@@ -123,8 +136,12 @@ pub fn run(
     pushes.sort_by(|a, b| a.time.total_cmp(&b.time));
     let mut next_push = 0;
     let mut forces = [0.0; N_FORCES];
+    let report_every = ((0.1 / dt).round() as usize).max(1);
     for k in 0..steps {
         let t = k as f64 * dt;
+        if k % report_every == 0 {
+            progress(t, settings.duration);
+        }
         let state = plant.state();
         let mut solve = f64::NAN;
         if k % per_control == 0 {

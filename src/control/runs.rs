@@ -7,7 +7,7 @@ use std::fmt::Write as _;
 
 use serde::{Deserialize, Serialize};
 
-use super::closed_loop::{run, LoopResult, LoopSettings, Push, SimPlant};
+use super::closed_loop::{run, run_with_progress, LoopResult, LoopSettings, Push, SimPlant};
 use super::swingup::{SwingUpMpc, SwingUpSettings};
 use super::{on_corner_a, BalanceMpc, BalanceSettings, Controller, Lqr, PdBaseline};
 use crate::model::{Params, NX};
@@ -172,19 +172,35 @@ impl MpcConfig {
 /// Balance from `theta = pi/4 + offset` at rest, corner A on the ground;
 /// success as in FORMULATION.md (settled within 5 s).
 pub fn balance(cfg: &MpcConfig) -> Result<LoopResult, String> {
+    balance_with_progress(cfg, &mut |_, _| {})
+}
+
+/// [`balance`] with a progress report (simulated time, duration).
+pub fn balance_with_progress(cfg: &MpcConfig, progress: &mut dyn FnMut(f64, f64)) -> Result<LoopResult, String> {
     cfg.validate()?;
     let plant_p = params(&cfg.plant_params, "plant_params")?;
     let model_p = params(&cfg.model_params, "model_params")?;
     let mut plant = SimPlant::new(&plant_p, cfg.sim_dt)?;
     let mut controller = cfg.controller(&model_p)?;
     let x0 = on_corner_a(&plant_p, FRAC_PI_4 + cfg.offset);
-    Ok(run(&mut plant, controller.as_mut(), &plant_p, &x0, &cfg.loop_settings(), 5.0))
+    Ok(run_with_progress(&mut plant, controller.as_mut(), &plant_p, &x0, &cfg.loop_settings(), 5.0, progress))
 }
 
 /// The reference the MPC swing-up tracks: a strict swing-up under |u| <= 8
 /// (margin to the MPC's 10), minimum effort in T in [3, 8] s, planned with
 /// mu = 0.07 so it stays inside the real cone (0.1) with margin.
 pub fn swing_up_reference(model: &Params) -> Result<Trajectory, String> {
+    let cfg = swing_up_reference_config(model)?;
+    let mut t = trajopt::Transcription::build(&cfg).map_err(|e| e.to_string())?;
+    let out = trajopt::solve(&mut t, None, None);
+    if !out.success {
+        return Err(format!("the swing-up reference did not converge: {} {:?}", out.status, out.residuals));
+    }
+    Ok(out.trajectory)
+}
+
+/// The settings of [`swing_up_reference`].
+pub fn swing_up_reference_config(model: &Params) -> Result<trajopt::TrajoptConfig, String> {
     let mut raw = trajopt::RawConfig {
         problem: Some(trajopt::ProblemKind::SwingUp),
         objective: Some(trajopt::Objective::Effort),
@@ -199,18 +215,17 @@ pub fn swing_up_reference(model: &Params) -> Result<Trajectory, String> {
         raw.params.insert(name.to_string(), model.get(name).unwrap());
     }
     raw.params.insert("mu".into(), 0.7 * model.mu);
-    let cfg = raw.resolve().map_err(|e| e.to_string())?;
-    let mut t = trajopt::Transcription::build(&cfg).map_err(|e| e.to_string())?;
-    let out = trajopt::solve(&mut t, None, None);
-    if !out.success {
-        return Err(format!("the swing-up reference did not converge: {} {:?}", out.status, out.residuals));
-    }
-    Ok(out.trajectory)
+    raw.resolve().map_err(|e| e.to_string())
 }
 
 /// MPC swing-up from lying flat on face AB; success: the balance criteria
 /// hold from some time within 10 s on, corner A never slides by 1e-2.
 pub fn swing_up(cfg: &MpcConfig, reference: &Trajectory) -> Result<(LoopResult, Option<f64>), String> {
+    swing_up_with_progress(cfg, reference, &mut |_, _| {})
+}
+
+/// [`swing_up`] with a progress report (simulated time, duration).
+pub fn swing_up_with_progress(cfg: &MpcConfig, reference: &Trajectory, progress: &mut dyn FnMut(f64, f64)) -> Result<(LoopResult, Option<f64>), String> {
     cfg.validate()?;
     let plant_p = params(&cfg.plant_params, "plant_params")?;
     let model_p = params(&cfg.model_params, "model_params")?;
@@ -220,7 +235,7 @@ pub fn swing_up(cfg: &MpcConfig, reference: &Trajectory) -> Result<(LoopResult, 
     let x0 = reference.states[0];
     let mut loop_settings = cfg.loop_settings();
     loop_settings.duration = cfg.duration.max(12.0);
-    let r = run(&mut plant, &mut controller, &plant_p, &x0, &loop_settings, 10.0);
+    let r = run_with_progress(&mut plant, &mut controller, &plant_p, &x0, &loop_settings, 10.0, progress);
     Ok((r, controller.handover_time))
 }
 
@@ -325,4 +340,35 @@ pub fn sweep_csv(rows: &[SweepRow]) -> String {
         );
     }
     out
+}
+
+/// Long closed-loop balance with a push every `push_every` seconds
+/// (alternating sides, 0.05-0.1 N s over 0.1 s): the soak of the
+/// reliability checks. Returns the loop result and the resident memory
+/// (KiB) before and after, where the platform tells it.
+pub fn soak(duration: f64, push_every: f64, seed: u64) -> Result<(LoopResult, Option<(u64, u64)>), String> {
+    let p = Params::default();
+    let mut rng = cube_runtime::rng::SplitMix64::new(seed);
+    let n = (duration / push_every).floor() as usize;
+    let pushes = (1..=n)
+        .map(|k| {
+            let side = if k % 2 == 0 { 1.0 } else { -1.0 };
+            Push { time: push_every * k as f64, impulse: [side * rng.uniform(0.05, 0.1), 0.0, 0.0, 0.0], duration: 0.1 }
+        })
+        .collect();
+    let mut plant = SimPlant::new(&p, 1e-3)?;
+    let mut mpc = BalanceMpc::new(&p, BalanceSettings::default())?;
+    let x0 = on_corner_a(&p, FRAC_PI_4 + 0.05);
+    let settings = LoopSettings { duration, pushes, record_every: 1000, seed, ..LoopSettings::default() };
+    let before = resident_kib();
+    let r = run(&mut plant, &mut mpc, &p, &x0, &settings, duration);
+    let after = resident_kib();
+    Ok((r, before.zip(after)))
+}
+
+/// Resident set size of this process in KiB (Linux), for memory checks.
+pub fn resident_kib() -> Option<u64> {
+    let statm = std::fs::read_to_string("/proc/self/statm").ok()?;
+    let pages: u64 = statm.split_whitespace().nth(1)?.parse().ok()?;
+    Some(pages * 4)
 }

@@ -1,0 +1,130 @@
+//! Reliability: arbitrary text into the parsers, solver failures, threads,
+//! states far from the linearization, and a (short) soak.
+
+use std::f64::consts::FRAC_PI_4;
+
+use inertia_cube::control::closed_loop::{run, LoopSettings, Plant, SimPlant};
+use inertia_cube::control::runs::{self, MpcConfig};
+use inertia_cube::control::{on_corner_a, BalanceMpc, BalanceSettings, Controller};
+use inertia_cube::model::Params;
+use inertia_cube::trajopt::{self, output, Friction, ProblemKind, RawConfig};
+use proptest::prelude::*;
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 400, .. ProptestConfig::default() })]
+
+    /// Any text: a parse error or a config, never a panic; a config that
+    /// resolves is valid.
+    #[test]
+    fn toml_parser_never_panics(text in "\\PC{0,200}") {
+        if let Ok(raw) = RawConfig::from_toml(&text) {
+            if let Ok(cfg) = raw.resolve() {
+                prop_assert!(cfg.validate().is_ok());
+            }
+        }
+    }
+
+    /// Plausible problem files with arbitrary values: errors name a field.
+    #[test]
+    fn toml_values_are_validated(knots in any::<i64>(), u_max in any::<f64>(), mu in any::<f64>(), t_min in any::<f64>()) {
+        let text = format!("problem = \"roll\"\nknots = {knots}\nu_max = {u_max:?}\nt_min = {t_min:?}\n[params]\nmu = {mu:?}\n");
+        match RawConfig::from_toml(&text).and_then(|r| r.resolve()) {
+            Ok(cfg) => prop_assert!(cfg.validate().is_ok()),
+            Err(e) => prop_assert!(!e.field.is_empty()),
+        }
+    }
+
+    /// Any text into the trajectory reader: an error naming a line, or a trajectory.
+    #[test]
+    fn csv_reader_never_panics(body in "[0-9eE+\\-.,\\n a-z]{0,400}") {
+        let text = format!("{}\n{}", output::LEADING_COLUMNS.join(","), body);
+        match output::parse_trajectory_csv(&text) {
+            Ok(t) => prop_assert!(t.h > 0.0 && t.states.len() >= 2),
+            Err(e) => prop_assert!(!e.is_empty()),
+        }
+    }
+
+    /// The MPC never returns a non-finite or out-of-limit torque, whatever the state.
+    #[test]
+    fn mpc_output_is_finite_and_limited(theta in -10.0f64..10.0, rates in prop::array::uniform3(-100.0f64..100.0)) {
+        let p = Params::default();
+        let mut mpc = BalanceMpc::new(&p, BalanceSettings::default()).unwrap();
+        let mut s = on_corner_a(&p, theta);
+        s[5] = rates[0];
+        s[6] = rates[1];
+        s[7] = rates[2];
+        let out = mpc.control(0.0, &s);
+        prop_assert!(out.u.is_finite() && out.u.abs() <= 10.0);
+    }
+}
+
+#[test]
+fn a_failed_solve_returns_its_last_iterate_marked_not_converged() {
+    let mut raw = RawConfig { problem: Some(ProblemKind::SwingUp), knots: Some(30), ..RawConfig::default() };
+    raw.ipopt.max_iter = Some(5);
+    let cfg = raw.resolve().unwrap();
+    let mut t = trajopt::Transcription::build(&cfg).unwrap();
+    let out = trajopt::solve(&mut t, None, None);
+    assert!(!out.success);
+    assert_eq!(out.status, inertia_cube::runtime::ipopt::ApplicationStatus::MaximumIterationsExceeded);
+    assert_eq!(out.trajectory.knots(), 30);
+    assert!(out.trajectory.states.iter().flatten().all(|v| v.is_finite()));
+    let dir = std::env::temp_dir().join(format!("ic-failed-{}", std::process::id()));
+    output::write_run(&dir, &cfg, &out).unwrap();
+    let summary = std::fs::read_to_string(dir.join("summary.json")).unwrap();
+    assert!(summary.contains("\"success\": false") && summary.contains("Maximum_Iterations_Exceeded"));
+    assert!(dir.join("trajectory.csv").exists());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn cancellation_stops_a_solve_cleanly() {
+    let cfg = RawConfig { problem: Some(ProblemKind::SwingUp), knots: Some(60), ..RawConfig::default() }.resolve().unwrap();
+    let mut t = trajopt::Transcription::build(&cfg).unwrap();
+    let cancel = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(true));
+    let out = trajopt::solve(&mut t, Some(cancel), None);
+    assert!(!out.success);
+    assert_eq!(out.status, inertia_cube::runtime::ipopt::ApplicationStatus::UserRequestedStop);
+    assert_eq!(out.stages.len(), 1, "a cancelled stage is not retried");
+}
+
+#[test]
+fn solves_and_controllers_on_threads_match_solo_runs() {
+    let cfg = RawConfig { problem: Some(ProblemKind::Roll), knots: Some(30), friction: Some(Friction::Cone), ..RawConfig::default() }.resolve().unwrap();
+    let solo = || {
+        let mut t = trajopt::Transcription::build(&cfg).unwrap();
+        trajopt::solve(&mut t, None, None).trajectory
+    };
+    let balance = |d: f64| runs::balance(&MpcConfig { offset: d, duration: 2.0, ..MpcConfig::default() }).unwrap().records.last().unwrap().state;
+    let (traj, b1, b2) = (solo(), balance(0.1), balance(-0.15));
+    std::thread::scope(|s| {
+        let handles: Vec<_> = (0..3).map(|_| s.spawn(solo)).collect();
+        let h1 = s.spawn(|| balance(0.1));
+        let h2 = s.spawn(|| balance(-0.15));
+        for h in handles {
+            assert_eq!(h.join().unwrap(), traj);
+        }
+        assert_eq!(h1.join().unwrap(), b1);
+        assert_eq!(h2.join().unwrap(), b2);
+    });
+}
+
+#[test]
+fn far_from_the_linearization_the_loop_reports_failure_not_nan() {
+    let p = Params::default();
+    // Lying on another face, spinning wheel, large offsets.
+    let mut lying_on_bc = on_corner_a(&p, 0.0);
+    lying_on_bc[2] = std::f64::consts::FRAC_PI_2;
+    let mut spinning = on_corner_a(&p, FRAC_PI_4 + 0.05);
+    spinning[7] = 200.0;
+    for (name, x0) in [("offset 0.7", on_corner_a(&p, FRAC_PI_4 + 0.7)), ("on face DA", lying_on_bc), ("wheel at 200 rad/s", spinning)] {
+        let mut plant = SimPlant::new(&p, 1e-3).unwrap();
+        let mut mpc = BalanceMpc::new(&p, BalanceSettings::default()).unwrap();
+        let r = run(&mut plant, &mut mpc, &p, &x0, &LoopSettings { duration: 2.0, ..LoopSettings::default() }, 5.0);
+        assert!(r.metrics.error.is_none(), "{name}: {:?}", r.metrics.error);
+        assert!(r.records.iter().all(|rec| rec.state.iter().all(|v| v.is_finite())), "{name}: NaN state");
+        assert!(r.metrics.max_abs_u <= 10.0 + 1e-12, "{name}");
+        assert!(plant.state().iter().all(|v| v.is_finite()));
+    }
+}
+
