@@ -11,7 +11,7 @@
 //! `fonts-dejavu-core` (`/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf`) or
 //! a few other usual places — and registered with plotters' `ab_glyph`
 //! feature for text metrics; the PNG glyphs are rasterized with `ab_glyph` by
-//! [`GlyphText`] (correct side bearings). The SVGs name the `sans-serif`
+//! `GlyphText` (correct side bearings). The SVGs name the `sans-serif`
 //! family and leave the glyphs to the viewer.
 //!
 //! The reader is deliberately tolerant: any extra columns are ignored, empty

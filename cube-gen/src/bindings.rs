@@ -18,6 +18,11 @@ pub(crate) fn camel_case(s: &str) -> String {
         .collect()
 }
 
+/// Manifest text as rustdoc text: brackets such as `[kg]` are not links.
+fn doc_text(s: &str) -> String {
+    s.replace('[', "\\[").replace(']', "\\]")
+}
+
 fn ident(s: &str) -> Ident {
     Ident::new(s, Span::call_site())
 }
@@ -61,6 +66,7 @@ fn function_module(rt: &TokenStream, f: &Function) -> TokenStream {
     let name = &f.name;
     let role = &f.role;
     let doc = &f.doc;
+    let doc_rendered = doc_text(&f.doc);
     let wrt: Vec<&String> = f.wrt.iter().flatten().collect();
     let of = f.of.clone().unwrap_or_default();
     let kind = match f.kind.as_str() {
@@ -111,7 +117,7 @@ fn function_module(rt: &TokenStream, f: &Function) -> TokenStream {
     let struct_doc = format!("Evaluator of `{name}` with its own work buffers (not shared between threads).");
 
     quote! {
-        #[doc = #doc]
+        #[doc = #doc_rendered]
         #[allow(non_snake_case)]
         pub mod #module {
             use super::ffi;
@@ -203,7 +209,7 @@ pub(crate) fn generate(m: &Manifest, runtime_path: &str) -> Result<TokenStream, 
 
     let param_fields: Vec<Ident> = m.params.iter().map(|p| ident(&p.name)).collect();
     let param_names: Vec<&String> = m.params.iter().map(|p| &p.name).collect();
-    let param_docs: Vec<String> = m.params.iter().map(|p| format!("{} (default {}).", p.doc, p.default)).collect();
+    let param_docs: Vec<String> = m.params.iter().map(|p| doc_text(&format!("{} (default {}).", p.doc, p.default))).collect();
     let param_defaults: Vec<TokenStream> = m.params.iter().map(|p| f64_lit(p.default)).collect();
     let param_specs: Vec<TokenStream> = m
         .params

@@ -124,10 +124,10 @@ pub const LCP_ATTEMPTS: usize = 4;
 /// Simulator settings (Clarabel style: `SimSettings::default().dt(5e-4)`).
 #[derive(Clone, Debug, PartialEq)]
 pub struct SimSettings {
-    /// Time step [s]. Default 1e-3.
+    /// Time step (s). Default 1e-3.
     pub dt: f64,
     /// Contacts whose gap, now and predicted one step ahead without contact,
-    /// is above this [m] are left out of the LCP (they are still checked
+    /// is above this (m) are left out of the LCP (they are still checked
     /// after the solve). `f64::INFINITY` puts every contact in every LCP.
     /// Default 1e-2.
     pub contact_margin: f64,
