@@ -128,3 +128,14 @@ fn far_from_the_linearization_the_loop_reports_failure_not_nan() {
     }
 }
 
+
+#[test]
+fn an_option_ipopt_refuses_is_a_failed_solve_not_a_panic() {
+    let mut raw = RawConfig { problem: Some(ProblemKind::Roll), knots: Some(10), ..RawConfig::default() };
+    raw.ipopt.options.insert("bogus_option".into(), toml::Value::Integer(1));
+    let cfg = raw.resolve().unwrap();
+    let mut t = trajopt::Transcription::build(&cfg).unwrap();
+    let out = trajopt::solve(&mut t, None, None);
+    assert!(!out.success);
+    assert!(out.stages[0].status.contains("bogus_option"), "{:?}", out.stages);
+}

@@ -70,6 +70,10 @@ pub struct BalanceSettings {
     /// Least normal force the MPC keeps on the pivot, as a fraction of m g.
     pub min_normal_fraction: f64,
     pub formulation: Formulation,
+    /// Wall-clock limit of one QP solve, s; a late solve falls back to the
+    /// saturated LQR. Embedders who need bit-reproducible torques on a
+    /// loaded machine can raise it.
+    pub qp_time_limit: f64,
 }
 
 /// How the balance QP is posed to Clarabel.
@@ -95,6 +99,7 @@ impl Default for BalanceSettings {
             friction_margin: 0.7,
             min_normal_fraction: 0.2,
             formulation: Formulation::Sparse,
+            qp_time_limit: 0.05,
         }
     }
 }
@@ -219,7 +224,7 @@ impl BalanceMpc {
         let ln_min = settings.min_normal_fraction * f0[1];
         let g = vec![mu * f0[1] - f0[0], mu * f0[1] + f0[0], f0[1] - ln_min];
         let stage = StageModel { a: model.a.clone(), b: model.b.clone(), c: vec![0.0; 3], gx, gu, g };
-        let mpc_settings = MpcSettings { horizon: settings.horizon, ..MpcSettings::default() };
+        let mpc_settings = MpcSettings { horizon: settings.horizon, time_limit: settings.qp_time_limit, ..MpcSettings::default() };
         let cost = MpcCost { q, r, p: p_term };
         let (stage_kept, cost_kept) = (stage.clone(), cost.clone());
         let (lo, hi) = (vec![-settings.u_max], vec![settings.u_max]);

@@ -42,6 +42,8 @@ pub struct MpcConfig {
     pub r_torque: f64,
     pub friction_margin: f64,
     pub formulation: super::Formulation,
+    /// Wall-clock limit of one QP solve, s.
+    pub qp_time_limit: f64,
     /// Parameters of the simulated plant (defaults: the model's).
     pub plant_params: BTreeMap<String, f64>,
     /// Parameters the controller believes.
@@ -70,6 +72,7 @@ impl Default for MpcConfig {
             r_torque: b.r_torque,
             friction_margin: b.friction_margin,
             formulation: b.formulation,
+            qp_time_limit: b.qp_time_limit,
             plant_params: BTreeMap::new(),
             model_params: BTreeMap::new(),
             pushes: vec![],
@@ -115,6 +118,7 @@ impl MpcConfig {
         }
         check("r_torque", self.r_torque, 1e-9, 1e9)?;
         check("friction_margin", self.friction_margin, 0.0, 1.0)?;
+        check("qp_time_limit", self.qp_time_limit, 1e-4, 10.0)?;
         check("torque_noise_std", self.torque_noise_std, 0.0, 100.0)?;
         check("angle_noise_std", self.angle_noise_std, 0.0, 1.0)?;
         check("rate_noise_std", self.rate_noise_std, 0.0, 10.0)?;
@@ -140,6 +144,7 @@ impl MpcConfig {
             r_torque: self.r_torque,
             friction_margin: self.friction_margin,
             formulation: self.formulation,
+            qp_time_limit: self.qp_time_limit,
             ..BalanceSettings::default()
         }
     }

@@ -610,7 +610,25 @@ pub fn solve(t: &mut Transcription, cancel: Option<Arc<AtomicBool>>, progress: O
             }
         }
     }
-    let (result, stopped) = last.expect("at least one stage ran");
+    let Some((result, stopped)) = last else {
+        // Ipopt refused the set-up (e.g. an invalid option) before any
+        // iterate: report it as a failed solve at the guess.
+        let trajectory = t.trajectory(t.nlp.guess());
+        let residuals = Residuals::compute(t, &trajectory);
+        return SolveOutcome {
+            success: false,
+            residuals,
+            status: ApplicationStatus::InvalidOption,
+            objective: objective_value(&cfg, &trajectory),
+            trajectory,
+            stages,
+            iterations: 0,
+            solve_seconds: started.elapsed().as_secs_f64(),
+            ipopt_seconds: 0.0,
+            eval_seconds: 0.0,
+            stopping_rule: "not started",
+        };
+    };
     let trajectory = t.trajectory(&result.x);
     let residuals = Residuals::compute(t, &trajectory);
     let converged_stages = stages.iter().filter(|s| !s.retry).count() == schedule.len();

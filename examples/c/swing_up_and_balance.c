@@ -1,0 +1,130 @@
+/*
+ * The inertia-cube C API end to end: a strict contact-implicit swing-up
+ * (N = 50), then balancing on corner A in the simulator with the MPC, from
+ * theta = pi/4 + 0.1, for 5 s at 1 kHz with a new torque every 20 ms.
+ *
+ * Build (from the repository root, after `cargo build --release -p inertia-cube-capi`):
+ *   cc -std=c11 -Icapi/include examples/c/swing_up_and_balance.c \
+ *      -Ltarget/release -linertia_cube_c -Wl,-rpath,$PWD/target/release -lm -o swing_up_and_balance
+ * or statically:
+ *   cc -std=c11 -Icapi/include examples/c/swing_up_and_balance.c target/release/libinertia_cube_c.a \
+ *      -lipopt -lstdc++ -lgcc_s -lutil -lrt -lpthread -lm -ldl -lc -o swing_up_and_balance
+ *
+ * Exit code 0 only when both parts succeed.
+ */
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+
+#include "inertia_cube.h"
+
+static const double QUARTER_PI = 0.78539816339744830962;
+
+/* Prints the call's error and fails when status is not IC_OK. */
+static int check(ic_status status, const void *handle, const char *what) {
+    if (status == IC_OK) {
+        return 1;
+    }
+    fprintf(stderr, "%s: status %d: %s\n", what, (int)status, ic_last_error(handle));
+    return 0;
+}
+
+static int swing_up(void) {
+    ic_trajopt *problem = ic_trajopt_new("swing-up");
+    if (problem == NULL) {
+        fprintf(stderr, "ic_trajopt_new: %s\n", ic_last_error(NULL));
+        return 0;
+    }
+    int ok = check(ic_trajopt_set_preset(problem, "strict"), problem, "set_preset") &&
+             check(ic_trajopt_set_knots(problem, 50), problem, "set_knots");
+    size_t n = ic_trajopt_knots(problem);
+    double *times = malloc((n + 1) * sizeof *times);
+    double *states = malloc((n + 1) * IC_NX * sizeof *states);
+    double *inputs = malloc(n * sizeof *inputs);
+    double *forces = malloc(n * IC_N_FORCES * sizeof *forces);
+    ic_trajopt_summary summary;
+    if (ok && times && states && inputs && forces) {
+        ic_status status = ic_trajopt_solve(problem, times, n + 1, states, (n + 1) * IC_NX, inputs, n,
+                                            forces, n * IC_N_FORCES, &summary);
+        ok = check(status, problem, "ic_trajopt_solve");
+        const double *last = states + n * IC_NX;
+        const ic_residuals *r = &summary.residuals;
+        double worst = fmax(fmax(fmax(r->defect, r->complementarity), fmax(r->friction, r->penetration)),
+                            fmax(r->bounds, r->pin));
+        double rates = fmax(fmax(fabs(last[4]), fabs(last[5])), fmax(fabs(last[6]), fabs(last[7])));
+        printf("swing-up: status %d, success %d, N = %zu, T = %.3f s, %zu iterations, peak |u| = %.2f N m, "
+               "worst residual %.1e\n",
+               (int)status, (int)summary.success, summary.knots, times[n], summary.iterations,
+               summary.peak_torque, worst);
+        printf("swing-up: final theta = %.9f (pi/4 = %.9f), final max |rate| = %.1e\n", last[2], QUARTER_PI,
+               rates);
+        if (ok && !(fabs(last[2] - QUARTER_PI) < 1e-6 && rates < 1e-6 && worst <= 1e-6)) {
+            fprintf(stderr, "swing-up: the final state is not upright at rest\n");
+            ok = 0;
+        }
+    } else if (ok) {
+        fprintf(stderr, "out of memory\n");
+        ok = 0;
+    }
+    free(times);
+    free(states);
+    free(inputs);
+    free(forces);
+    ic_trajopt_free(problem);
+    return ok;
+}
+
+static int balance(void) {
+    const double sim_dt = 0.001, duration = 5.0, offset = 0.1;
+    ic_sim *sim = ic_sim_new(sim_dt, NULL, NULL, 0);
+    if (sim == NULL) {
+        fprintf(stderr, "ic_sim_new: %s\n", ic_last_error(NULL));
+        return 0;
+    }
+    ic_mpc_options options = ic_mpc_default_options();
+    options.dt = 0.02;
+    ic_mpc *mpc = ic_mpc_new(&options, NULL, NULL, 0);
+    if (mpc == NULL) {
+        fprintf(stderr, "ic_mpc_new: %s\n", ic_last_error(NULL));
+        ic_sim_free(sim);
+        return 0;
+    }
+    double state[IC_NX], forces[IC_N_FORCES];
+    int ok = check(ic_state_on_corner_a(QUARTER_PI + offset, 1.0, state), NULL, "ic_state_on_corner_a") &&
+             check(ic_sim_reset(sim, state), sim, "ic_sim_reset");
+    int steps = (int)lround(duration / sim_dt), per_control = (int)lround(ic_mpc_period(mpc) / sim_dt);
+    double u = 0.0, max_u = 0.0, max_solve = 0.0, min_normal_a = INFINITY;
+    for (int k = 0; ok && k < steps; k++) {
+        if (k % per_control == 0) {
+            double solve_seconds = 0.0;
+            ok = check(ic_mpc_step(mpc, state, &u, &solve_seconds), mpc, "ic_mpc_step");
+            max_u = fmax(max_u, fabs(u));
+            max_solve = fmax(max_solve, solve_seconds);
+        }
+        ok = ok && check(ic_sim_step(sim, u, state, forces), sim, "ic_sim_step");
+        if (k > 0) {
+            min_normal_a = fmin(min_normal_a, forces[1]);
+        }
+    }
+    double error = fabs(state[2] - QUARTER_PI);
+    printf("balance: from theta = pi/4 + %.2f, t = %.3f s, %d MPC steps, %zu fallbacks, max |u| = %.3f N m, "
+           "max MPC solve %.3f ms, min ln_A = %.3f N\n",
+           offset, ic_sim_time(sim), steps / per_control, ic_mpc_fallbacks(mpc), max_u, 1e3 * max_solve,
+           min_normal_a);
+    printf("balance: final |theta - pi/4| = %.3e, thetad = %.3e\n", error, state[6]);
+    if (ok && !(error < 0.01)) {
+        fprintf(stderr, "balance: not upright at the end\n");
+        ok = 0;
+    }
+    ic_mpc_free(mpc);
+    ic_sim_free(sim);
+    return ok;
+}
+
+int main(void) {
+    printf("inertia_cube %s\n", ic_version());
+    int ok = swing_up();
+    ok = balance() && ok;
+    printf("%s\n", ok ? "result: OK" : "result: FAILED");
+    return ok ? 0 : 1;
+}

@@ -1,0 +1,185 @@
+#!/usr/bin/env python3
+"""The inertia-cube C API from Python (ctypes, standard library only).
+
+A strict contact-implicit swing-up (N = 50), then balancing on corner A in
+the simulator with the MPC, from theta = pi/4 + 0.1, for 5 s at 1 kHz with a
+new torque every 20 ms. Exit code 0 only when both parts succeed.
+
+    cargo build --release -p inertia-cube-capi
+    python3 examples/python/swing_up_and_balance.py [path/to/libinertia_cube_c.so]
+
+The library is the first argument, else $INERTIA_CUBE_LIB, else
+target/release/libinertia_cube_c.so of this repository.
+"""
+
+import ctypes
+import math
+import os
+import sys
+from ctypes import POINTER, Structure, byref, c_bool, c_char_p, c_double, c_int, c_int32, c_size_t, c_void_p
+
+IC_OK, IC_NULL_POINTER, IC_INVALID_ARGUMENT, IC_SOLVE_FAILED, IC_INTERNAL = range(5)
+NX, N_FORCES = 8, 8
+
+
+class Residuals(Structure):
+    _fields_ = [(name, c_double) for name in
+                ("defect", "complementarity", "friction", "penetration", "bounds", "pin", "periodicity")]
+
+
+class TrajoptSummary(Structure):
+    _fields_ = [
+        ("success", c_bool),
+        ("ipopt_status", c_int32),
+        ("iterations", c_size_t),
+        ("stages", c_size_t),
+        ("knots", c_size_t),
+        ("h", c_double),
+        ("duration", c_double),
+        ("objective", c_double),
+        ("peak_torque", c_double),
+        ("solve_seconds", c_double),
+        ("residuals", Residuals),
+    ]
+
+
+class MpcOptions(Structure):
+    _fields_ = [
+        ("horizon", c_size_t),
+        ("dt", c_double),
+        ("u_max", c_double),
+        ("q_angle", c_double),
+        ("q_rate", c_double),
+        ("q_wheel_rate", c_double),
+        ("r_torque", c_double),
+        ("friction_margin", c_double),
+        ("formulation", c_int32),
+    ]
+
+
+def load(path):
+    lib = ctypes.CDLL(path)
+    dp, sz = POINTER(c_double), c_size_t
+    names = POINTER(c_char_p)
+    signatures = {
+        "ic_version": (c_char_p, []),
+        "ic_last_error": (c_char_p, [c_void_p]),
+        "ic_state_on_corner_a": (c_int, [c_double, c_double, dp]),
+        "ic_trajopt_new": (c_void_p, [c_char_p]),
+        "ic_trajopt_free": (None, [c_void_p]),
+        "ic_trajopt_set_preset": (c_int, [c_void_p, c_char_p]),
+        "ic_trajopt_set_knots": (c_int, [c_void_p, sz]),
+        "ic_trajopt_knots": (sz, [c_void_p]),
+        "ic_trajopt_solve": (c_int, [c_void_p, dp, sz, dp, sz, dp, sz, dp, sz, POINTER(TrajoptSummary)]),
+        "ic_mpc_default_options": (MpcOptions, []),
+        "ic_mpc_new": (c_void_p, [POINTER(MpcOptions), names, dp, sz]),
+        "ic_mpc_free": (None, [c_void_p]),
+        "ic_mpc_step": (c_int, [c_void_p, dp, dp, dp]),
+        "ic_mpc_period": (c_double, [c_void_p]),
+        "ic_mpc_fallbacks": (sz, [c_void_p]),
+        "ic_sim_new": (c_void_p, [c_double, names, dp, sz]),
+        "ic_sim_free": (None, [c_void_p]),
+        "ic_sim_reset": (c_int, [c_void_p, dp]),
+        "ic_sim_step": (c_int, [c_void_p, c_double, dp, dp]),
+        "ic_sim_time": (c_double, [c_void_p]),
+    }
+    for name, (restype, argtypes) in signatures.items():
+        f = getattr(lib, name)
+        f.restype, f.argtypes = restype, argtypes
+    return lib
+
+
+class IcError(RuntimeError):
+    pass
+
+
+def check(lib, status, handle, what):
+    if status != IC_OK:
+        raise IcError(f"{what}: status {status}: {lib.ic_last_error(handle).decode()}")
+
+
+def swing_up(lib):
+    problem = lib.ic_trajopt_new(b"swing-up")
+    if not problem:
+        raise IcError("ic_trajopt_new: " + lib.ic_last_error(None).decode())
+    try:
+        check(lib, lib.ic_trajopt_set_preset(problem, b"strict"), problem, "set_preset")
+        check(lib, lib.ic_trajopt_set_knots(problem, 50), problem, "set_knots")
+        n = lib.ic_trajopt_knots(problem)
+        times = (c_double * (n + 1))()
+        states = (c_double * ((n + 1) * NX))()
+        inputs = (c_double * n)()
+        forces = (c_double * (n * N_FORCES))()
+        summary = TrajoptSummary()
+        status = lib.ic_trajopt_solve(problem, times, len(times), states, len(states), inputs, len(inputs),
+                                      forces, len(forces), byref(summary))
+        last = states[n * NX:(n + 1) * NX]
+        r = summary.residuals
+        worst = max(r.defect, r.complementarity, r.friction, r.penetration, r.bounds, r.pin)
+        rates = max(abs(v) for v in last[4:])
+        print(f"swing-up: status {status}, success {int(summary.success)}, N = {summary.knots}, "
+              f"T = {times[n]:.3f} s, {summary.iterations} iterations, peak |u| = {summary.peak_torque:.2f} N m, "
+              f"worst residual {worst:.1e}")
+        print(f"swing-up: final theta = {last[2]:.9f} (pi/4 = {math.pi / 4:.9f}), final max |rate| = {rates:.1e}")
+        check(lib, status, problem, "ic_trajopt_solve")
+        if not (abs(last[2] - math.pi / 4) < 1e-6 and rates < 1e-6 and worst <= 1e-6):
+            raise IcError("swing-up: the final state is not upright at rest")
+    finally:
+        lib.ic_trajopt_free(problem)
+
+
+def balance(lib, offset=0.1, duration=5.0, sim_dt=1e-3):
+    sim = lib.ic_sim_new(sim_dt, None, None, 0)
+    if not sim:
+        raise IcError("ic_sim_new: " + lib.ic_last_error(None).decode())
+    options = lib.ic_mpc_default_options()
+    options.dt = 0.02
+    mpc = lib.ic_mpc_new(byref(options), None, None, 0)
+    if not mpc:
+        lib.ic_sim_free(sim)
+        raise IcError("ic_mpc_new: " + lib.ic_last_error(None).decode())
+    try:
+        state = (c_double * NX)()
+        forces = (c_double * N_FORCES)()
+        check(lib, lib.ic_state_on_corner_a(math.pi / 4 + offset, 1.0, state), None, "ic_state_on_corner_a")
+        check(lib, lib.ic_sim_reset(sim, state), sim, "ic_sim_reset")
+        steps = round(duration / sim_dt)
+        per_control = round(lib.ic_mpc_period(mpc) / sim_dt)
+        u, solve = c_double(0.0), c_double(0.0)
+        max_u = max_solve = 0.0
+        for k in range(steps):
+            if k % per_control == 0:
+                check(lib, lib.ic_mpc_step(mpc, state, byref(u), byref(solve)), mpc, "ic_mpc_step")
+                max_u, max_solve = max(max_u, abs(u.value)), max(max_solve, solve.value)
+            check(lib, lib.ic_sim_step(sim, u.value, state, forces), sim, "ic_sim_step")
+        error = abs(state[2] - math.pi / 4)
+        print(f"balance: from theta = pi/4 + {offset:.2f}, t = {lib.ic_sim_time(sim):.3f} s, "
+              f"{steps // per_control} MPC steps, {lib.ic_mpc_fallbacks(mpc)} fallbacks, max |u| = {max_u:.3f} N m, "
+              f"max MPC solve {1e3 * max_solve:.3f} ms")
+        print(f"balance: final |theta - pi/4| = {error:.3e}, thetad = {state[6]:.3e}")
+        if not error < 0.01:
+            raise IcError("balance: not upright at the end")
+    finally:
+        lib.ic_mpc_free(mpc)
+        lib.ic_sim_free(sim)
+
+
+def main():
+    here = os.path.dirname(os.path.abspath(__file__))
+    default = os.path.join(here, "..", "..", "target", "release", "libinertia_cube_c.so")
+    path = sys.argv[1] if len(sys.argv) > 1 else os.environ.get("INERTIA_CUBE_LIB", default)
+    lib = load(path)
+    print("inertia_cube", lib.ic_version().decode())
+    ok = True
+    for part in (swing_up, balance):
+        try:
+            part(lib)
+        except IcError as e:
+            print(e, file=sys.stderr)
+            ok = False
+    print("result: OK" if ok else "result: FAILED")
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
