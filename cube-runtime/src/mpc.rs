@@ -231,7 +231,7 @@ fn condense(stages: &[StageModel], cost: &MpcCost, u_min: &[f64], u_max: &[f64])
 
 fn check_bounds(u_min: &[f64], u_max: &[f64], nu: usize, h: usize) -> Result<(), MpcError> {
     let len_ok = u_min.len() == u_max.len() && (u_min.len() == nu || u_min.len() == nu * h);
-    if !len_ok || u_min.iter().zip(u_max).any(|(l, u)| !(l <= u)) {
+    if !len_ok || u_min.iter().zip(u_max).any(|(l, u)| l.is_nan() || u.is_nan() || l > u) {
         return Err(MpcError::Dimensions(
             "input bounds: need u_min <= u_max, one per input or per stage and input".into(),
         ));

@@ -322,7 +322,9 @@ fn run_mpc(action: MpcAction) -> Result<bool, String> {
             Ok(true)
         }
         MpcAction::Soak { minutes, push_every } => {
-            if !(minutes > 0.0 && minutes <= 600.0) || !(push_every > 0.2) {
+            let minutes_ok = minutes > 0.0 && minutes <= 600.0;
+            let push_ok = push_every > 0.2;
+            if !minutes_ok || !push_ok {
                 return Err(format!("invalid `minutes` {minutes} (allowed (0, 600]) or `push-every` {push_every} (allowed > 0.2 s)"));
             }
             let (r, memory) = runs::soak(60.0 * minutes, push_every, 1)?;

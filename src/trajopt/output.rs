@@ -102,7 +102,7 @@ pub fn parse_trajectory_csv(text: &str) -> Result<Trajectory, String> {
     }
     let n = states.len() - 1;
     let h = (times[n] - times[0]) / n as f64;
-    if !(h > 0.0) {
+    if h.is_nan() || h <= 0.0 {
         return Err("time column must increase".into());
     }
     Ok(Trajectory { h, states, inputs, forces, slacks })
