@@ -5,7 +5,9 @@
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 
+use inertia_cube::control::swingup::{PinnedDynamics, SwingUpMpc, SwingUpSettings};
 use inertia_cube::control::{on_corner_a, BalanceMpc, BalanceSettings, Controller};
+use inertia_cube::trajopt::Trajectory;
 use inertia_cube::model::Params;
 use inertia_cube::runtime::ipopt::NlpProblem;
 use inertia_cube::trajopt::{self, Friction, ProblemKind, RawConfig};
@@ -86,4 +88,21 @@ fn nlp_callbacks_and_mpc_steps_do_not_allocate() {
     // call for its internal timers (`Timers::start_as_current`, 404 bytes,
     // found with a backtrace in this allocator), which no setting turns off.
     assert!(n <= 20, "MPC control steps allocated {n} times in 20 steps (Clarabel's timer: at most 1 per step)");
+
+    // The time-varying swing-up MPC rewrites its QP every step, in place.
+    let pinned = PinnedDynamics::new(&p);
+    let knots = 50;
+    let (th0, th1, h) = (0.4, std::f64::consts::FRAC_PI_4, 0.05);
+    let rate = (th1 - th0) / (knots as f64 * h);
+    let states = (0..=knots).map(|k| pinned.full_state(&[th0 + rate * h * k as f64, rate, 0.0])).collect();
+    let reference = Trajectory { h, states, inputs: vec![0.0; knots], forces: vec![[0.0; 8]; knots], slacks: vec![] };
+    let mut swing = SwingUpMpc::new(&p, &reference, SwingUpSettings::default(), BalanceSettings::default()).unwrap();
+    swing.control(0.0, &reference.states[0]);
+    let n = allocations_during(|| {
+        for k in 1..21 {
+            let out = swing.control(0.02 * k as f64, &reference.states[k]);
+            assert!(out.u.is_finite());
+        }
+    });
+    assert!(n <= 20, "swing-up MPC steps allocated {n} times in 20 steps (Clarabel's timer: at most 1 per step)");
 }

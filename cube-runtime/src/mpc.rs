@@ -418,15 +418,21 @@ impl CondensedMpc {
     }
 }
 
-/// The sparse (non-condensed) formulation of the same fixed-stage MPC:
-/// variables `(u_0, x_1, u_1, x_2, ..., u_{H-1}, x_H)`, dynamics as
-/// equality rows. Its KKT system is banded, so Clarabel's sparse LDL costs
-/// grow linearly with the horizon, where the condensed QP's dense KKT grows
-/// with its cube. Only `b` depends on the measured state.
+/// The sparse (non-condensed) formulation: variables
+/// `(u_0, x_1, u_1, x_2, ..., u_{H-1}, x_H)`, dynamics as equality rows. Its
+/// KKT system is banded, so Clarabel's sparse LDL costs grow linearly with
+/// the horizon, where the condensed QP's dense KKT grows with its cube.
+/// Stages may differ (time-varying MPC): [`SparseMpc::update_stages`]
+/// rewrites the constraint values in place through index maps made at
+/// set-up, so a step allocates nothing even when the model changes.
 pub struct SparseMpc {
     nx: usize,
     nu: usize,
+    ng: usize,
     horizon: usize,
+    /// CSC position of every constraint entry, in generation order.
+    a_pos: Vec<usize>,
+    a_values: Vec<f64>,
     /// b = b_const + b_x * x0 (column-major b_x).
     b_const: Vec<f64>,
     b_x: Vec<f64>,
@@ -435,7 +441,7 @@ pub struct SparseMpc {
     u0: Vec<f64>,
 }
 
-/// The sparse QP of a fixed-stage MPC, for Clarabel or any other QP solver:
+/// The sparse QP of an MPC, for Clarabel or any other QP solver:
 /// `min 1/2 z'Pz  s.t.  A z + s = b(x0)`, the first `m_eq` rows equalities
 /// (s = 0), the rest inequalities (s >= 0); `b(x0) = b_const + b_x x0`.
 pub struct SparseQp {
@@ -449,30 +455,97 @@ pub struct SparseQp {
     pub b_x: Vec<f64>,
 }
 
-pub fn sparse_qp(
-    stage: &StageModel,
-    cost: &MpcCost,
-    u_min: &[f64],
-    u_max: &[f64],
-    horizon: usize,
-) -> Result<SparseQp, MpcError> {
-    let h = horizon;
-    let (nx, nu, ng) = (stage.a.rows, stage.b.cols, stage.g.len());
-    if h == 0
-        || stage.a.cols != nx
-        || stage.b.rows != nx
-        || stage.gx.cols != nx
-        || stage.gu.cols != nu
-        || stage.c.len() != nx
-    {
-        return Err(MpcError::Dimensions("inconsistent stage matrices".into()));
+fn check_stages(stages: &[StageModel]) -> Result<(usize, usize, usize), MpcError> {
+    let first = stages.first().ok_or_else(|| MpcError::Dimensions("no stages".into()))?;
+    let (nx, nu, ng) = (first.a.rows, first.b.cols, first.g.len());
+    for (k, s) in stages.iter().enumerate() {
+        let ok = s.a.rows == nx && s.a.cols == nx && s.b.rows == nx && s.b.cols == nu && s.c.len() == nx
+            && s.gx.rows == ng && s.gx.cols == nx && s.gu.rows == ng && s.gu.cols == nu && s.g.len() == ng;
+        if !ok {
+            return Err(MpcError::Dimensions(format!("stage {k} has inconsistent matrix sizes")));
+        }
     }
-    check_bounds(u_min, u_max, nu, h)?;
+    Ok((nx, nu, ng))
+}
+
+/// Every entry of A, in a fixed order: `f(row, col, value)`.
+fn for_each_a_entry(stages: &[StageModel], mut f: impl FnMut(usize, usize, f64)) {
+    let h = stages.len();
+    let (nx, nu, ng) = (stages[0].a.rows, stages[0].b.cols, stages[0].g.len());
     let block = nu + nx;
-    let n = h * block;
     let u_at = |k: usize| k * block;
     let x_at = |k: usize| k * block + nu; // x_{k+1}
-                                          // Cost (upper triangle), block diagonal.
+    let m_eq = h * nx;
+    for (k, st) in stages.iter().enumerate() {
+        for i in 0..nx {
+            let row = k * nx + i;
+            f(row, x_at(k) + i, 1.0);
+            for j in 0..nu {
+                f(row, u_at(k) + j, -st.b[(i, j)]);
+            }
+            if k > 0 {
+                for j in 0..nx {
+                    f(row, x_at(k - 1) + j, -st.a[(i, j)]);
+                }
+            }
+        }
+        for r in 0..ng {
+            let row = m_eq + k * ng + r;
+            for j in 0..nu {
+                f(row, u_at(k) + j, st.gu[(r, j)]);
+            }
+            if k > 0 {
+                for j in 0..nx {
+                    f(row, x_at(k - 1) + j, st.gx[(r, j)]);
+                }
+            }
+        }
+        for j in 0..nu {
+            let row = m_eq + h * ng + 2 * (k * nu + j);
+            f(row, u_at(k) + j, 1.0);
+            f(row + 1, u_at(k) + j, -1.0);
+        }
+    }
+}
+
+/// The right-hand side: constant part and the map from the measured state.
+fn fill_b(stages: &[StageModel], u_min: &[f64], u_max: &[f64], b_const: &mut [f64], b_x: &mut [f64]) {
+    let h = stages.len();
+    let (nx, nu, ng) = (stages[0].a.rows, stages[0].b.cols, stages[0].g.len());
+    let m_eq = h * nx;
+    let m = b_const.len();
+    b_x.fill(0.0);
+    for (k, st) in stages.iter().enumerate() {
+        for i in 0..nx {
+            let row = k * nx + i;
+            b_const[row] = st.c[i];
+            if k == 0 {
+                for j in 0..nx {
+                    b_x[j * m + row] = st.a[(i, j)];
+                }
+            }
+        }
+        for r in 0..ng {
+            let row = m_eq + k * ng + r;
+            b_const[row] = st.g[r];
+            if k == 0 {
+                for j in 0..nx {
+                    b_x[j * m + row] = -st.gx[(r, j)];
+                }
+            }
+        }
+        for j in 0..nu {
+            let at = if u_max.len() == nu { j } else { k * nu + j };
+            let row = m_eq + h * ng + 2 * (k * nu + j);
+            b_const[row] = u_max[at];
+            b_const[row + 1] = -u_min[at];
+        }
+    }
+}
+
+fn cost_matrix(h: usize, nx: usize, nu: usize, cost: &MpcCost) -> CscMatrix<f64> {
+    let block = nu + nx;
+    let n = h * block;
     let mut pt = (vec![], vec![], vec![]);
     let mut push_p = |i: usize, j: usize, v: f64| {
         if i <= j {
@@ -484,110 +557,92 @@ pub fn sparse_qp(
     for k in 0..h {
         for i in 0..nu {
             for j in 0..nu {
-                push_p(u_at(k) + i, u_at(k) + j, cost.r[(i, j)]);
+                push_p(k * block + i, k * block + j, cost.r[(i, j)]);
             }
         }
         let w = if k + 1 == h { &cost.p } else { &cost.q };
         for i in 0..nx {
             for j in 0..nx {
-                push_p(x_at(k) + i, x_at(k) + j, w[(i, j)]);
+                push_p(k * block + nu + i, k * block + nu + j, w[(i, j)]);
             }
         }
     }
-    let p = CscMatrix::new_from_triplets(n, n, pt.0, pt.1, pt.2);
-    // Constraints: dynamics (zero cone), stage rows, input bounds.
+    CscMatrix::new_from_triplets(n, n, pt.0, pt.1, pt.2)
+}
+
+/// Constraint matrix in CSC with the CSC position of every generated entry.
+fn constraint_matrix(stages: &[StageModel], m: usize, n: usize) -> (CscMatrix<f64>, Vec<usize>) {
+    let mut entries = vec![];
+    for_each_a_entry(stages, |r, c, v| entries.push((r, c, v)));
+    let mut order: Vec<usize> = (0..entries.len()).collect();
+    order.sort_by_key(|&t| (entries[t].1, entries[t].0));
+    let mut pos = vec![0; entries.len()];
+    let mut colptr = vec![0; n + 1];
+    let mut rowval = Vec::with_capacity(entries.len());
+    let mut nzval = Vec::with_capacity(entries.len());
+    for (k, &t) in order.iter().enumerate() {
+        let (r, c, v) = entries[t];
+        pos[t] = k;
+        rowval.push(r);
+        nzval.push(v);
+        colptr[c + 1] += 1;
+    }
+    for c in 0..n {
+        colptr[c + 1] += colptr[c];
+    }
+    (CscMatrix::new(m, n, colptr, rowval, nzval), pos)
+}
+
+/// The sparse QP of an MPC with these stages (one per horizon step).
+pub fn sparse_qp_stages(stages: &[StageModel], cost: &MpcCost, u_min: &[f64], u_max: &[f64]) -> Result<SparseQp, MpcError> {
+    let (nx, nu, ng) = check_stages(stages)?;
+    let h = stages.len();
+    check_bounds(u_min, u_max, nu, h)?;
+    let n = h * (nu + nx);
     let m_eq = h * nx;
     let m = m_eq + h * ng + 2 * h * nu;
-    let (mut ai, mut aj, mut av) = (vec![], vec![], vec![]);
+    let p = cost_matrix(h, nx, nu, cost);
+    let (a, _) = constraint_matrix(stages, m, n);
     let mut b_const = vec![0.0; m];
     let mut b_x = vec![0.0; m * nx];
-    for k in 0..h {
-        for i in 0..nx {
-            let row = k * nx + i;
-            ai.push(row);
-            aj.push(x_at(k) + i);
-            av.push(1.0);
-            for j in 0..nu {
-                ai.push(row);
-                aj.push(u_at(k) + j);
-                av.push(-stage.b[(i, j)]);
-            }
-            if k > 0 {
-                for j in 0..nx {
-                    ai.push(row);
-                    aj.push(x_at(k - 1) + j);
-                    av.push(-stage.a[(i, j)]);
-                }
-            } else {
-                for j in 0..nx {
-                    b_x[j * m + row] = stage.a[(i, j)];
-                }
-            }
-            b_const[row] = stage.c[i];
-        }
-        for r in 0..ng {
-            let row = m_eq + k * ng + r;
-            for j in 0..nu {
-                ai.push(row);
-                aj.push(u_at(k) + j);
-                av.push(stage.gu[(r, j)]);
-            }
-            if k > 0 {
-                for j in 0..nx {
-                    ai.push(row);
-                    aj.push(x_at(k - 1) + j);
-                    av.push(stage.gx[(r, j)]);
-                }
-            } else {
-                for j in 0..nx {
-                    b_x[j * m + row] = -stage.gx[(r, j)];
-                }
-            }
-            b_const[row] = stage.g[r];
-        }
-        for j in 0..nu {
-            let at = if u_max.len() == nu { j } else { k * nu + j };
-            let row = m_eq + h * ng + 2 * (k * nu + j);
-            ai.push(row);
-            aj.push(u_at(k) + j);
-            av.push(1.0);
-            b_const[row] = u_max[at];
-            ai.push(row + 1);
-            aj.push(u_at(k) + j);
-            av.push(-1.0);
-            b_const[row + 1] = -u_min[at];
-        }
+    fill_b(stages, u_min, u_max, &mut b_const, &mut b_x);
+    Ok(SparseQp { n, m_eq, p, a, b_const, b_x })
+}
+
+/// The sparse QP of a fixed-stage MPC over `horizon` steps.
+pub fn sparse_qp(stage: &StageModel, cost: &MpcCost, u_min: &[f64], u_max: &[f64], horizon: usize) -> Result<SparseQp, MpcError> {
+    if horizon == 0 {
+        return Err(MpcError::Dimensions("horizon 0".into()));
     }
-    let a = CscMatrix::new_from_triplets(m, n, ai, aj, av);
-    Ok(SparseQp {
-        n,
-        m_eq,
-        p,
-        a,
-        b_const,
-        b_x,
-    })
+    sparse_qp_stages(&vec![stage.clone(); horizon], cost, u_min, u_max)
 }
 
 impl SparseMpc {
-    pub fn new(
-        stage: StageModel,
-        cost: MpcCost,
-        u_min: Vec<f64>,
-        u_max: Vec<f64>,
-        settings: &MpcSettings,
-    ) -> Result<Self, MpcError> {
-        let (nx, nu) = (stage.a.rows, stage.b.cols);
-        let h = settings.horizon;
-        let SparseQp {
-            n,
-            m_eq,
-            p,
-            a,
-            b_const,
-            b_x,
-        } = sparse_qp(&stage, &cost, &u_min, &u_max, h)?;
-        let m = b_const.len();
+    /// Fixed stages.
+    pub fn new(stage: StageModel, cost: MpcCost, u_min: Vec<f64>, u_max: Vec<f64>, settings: &MpcSettings) -> Result<Self, MpcError> {
+        if settings.horizon == 0 {
+            return Err(MpcError::Dimensions("horizon 0".into()));
+        }
+        Self::new_time_varying(&vec![stage; settings.horizon], cost, &u_min, &u_max, settings)
+    }
+
+    /// One stage model per horizon step; change them later with
+    /// [`SparseMpc::update_stages`].
+    pub fn new_time_varying(stages: &[StageModel], cost: MpcCost, u_min: &[f64], u_max: &[f64], settings: &MpcSettings) -> Result<Self, MpcError> {
+        let (nx, nu, ng) = check_stages(stages)?;
+        let h = stages.len();
+        if h != settings.horizon {
+            return Err(MpcError::Dimensions(format!("{h} stages for horizon {}", settings.horizon)));
+        }
+        check_bounds(u_min, u_max, nu, h)?;
+        let n = h * (nu + nx);
+        let m_eq = h * nx;
+        let m = m_eq + h * ng + 2 * h * nu;
+        let p = cost_matrix(h, nx, nu, &cost);
+        let (a, a_pos) = constraint_matrix(stages, m, n);
+        let mut b_const = vec![0.0; m];
+        let mut b_x = vec![0.0; m * nx];
+        fill_b(stages, u_min, u_max, &mut b_const, &mut b_x);
         let settings_cl: DefaultSettings<f64> = DefaultSettingsBuilder::default()
             .verbose(false)
             .presolve_enable(false)
@@ -599,36 +654,40 @@ impl SparseMpc {
             .tol_feas(settings.tol)
             .build()
             .map_err(|e| MpcError::Setup(format!("{e:?}")))?;
-        let cones = [
-            SupportedConeT::ZeroConeT(m_eq),
-            SupportedConeT::NonnegativeConeT(m - m_eq),
-        ];
+        let cones = [SupportedConeT::ZeroConeT(m_eq), SupportedConeT::NonnegativeConeT(m - m_eq)];
         let q = vec![0.0; n];
-        let solver = DefaultSolver::new(&p, &q, &a, &b_const, &cones, settings_cl)
-            .map_err(|e| MpcError::Setup(format!("{e:?}")))?;
-        Ok(SparseMpc {
-            nx,
-            nu,
-            horizon: h,
-            b: b_const.clone(),
-            b_const,
-            b_x,
-            solver,
-            u0: vec![0.0; nu],
-        })
+        let a_values = a.nzval.clone();
+        let solver = DefaultSolver::new(&p, &q, &a, &b_const, &cones, settings_cl).map_err(|e| MpcError::Setup(format!("{e:?}")))?;
+        Ok(SparseMpc { nx, nu, ng, horizon: h, a_pos, a_values, b: b_const.clone(), b_const, b_x, solver, u0: vec![0.0; nu] })
     }
 
     pub fn horizon(&self) -> usize {
         self.horizon
     }
 
+    /// New stage models and input bounds (same sizes): values are written in
+    /// place into the set-up's pattern, without allocation.
+    pub fn update_stages(&mut self, stages: &[StageModel], u_min: &[f64], u_max: &[f64]) -> Result<(), MpcError> {
+        let (nx, nu, ng) = check_stages(stages)?;
+        if stages.len() != self.horizon || (nx, nu, ng) != (self.nx, self.nu, self.ng) {
+            return Err(MpcError::Dimensions("stages do not match the set-up".into()));
+        }
+        check_bounds(u_min, u_max, nu, self.horizon)?;
+        let mut t = 0;
+        let (pos, values) = (&self.a_pos, &mut self.a_values);
+        for_each_a_entry(stages, |_, _, v| {
+            values[pos[t]] = v;
+            t += 1;
+        });
+        fill_b(stages, u_min, u_max, &mut self.b_const, &mut self.b_x);
+        self.solver.update_A(&self.a_values).map_err(|e| MpcError::Update(format!("{e:?}")))?;
+        Ok(())
+    }
+
     pub fn step(&mut self, x0: &[f64]) -> Result<MpcStep, MpcError> {
         let start = Instant::now();
         if x0.len() != self.nx || x0.iter().any(|v| !v.is_finite()) {
-            return Err(MpcError::Dimensions(format!(
-                "state must have {} finite entries",
-                self.nx
-            )));
+            return Err(MpcError::Dimensions(format!("state must have {} finite entries", self.nx)));
         }
         let m = self.b.len();
         self.b.copy_from_slice(&self.b_const);
@@ -637,24 +696,14 @@ impl SparseMpc {
                 self.b[i] += self.b_x[j * m + i] * x;
             }
         }
-        self.solver
-            .update_b(&self.b)
-            .map_err(|e| MpcError::Update(format!("{e:?}")))?;
+        self.solver.update_b(&self.b).map_err(|e| MpcError::Update(format!("{e:?}")))?;
         self.solver.solve();
         let sol = &self.solver.solution;
-        let solved = matches!(
-            sol.status,
-            SolverStatus::Solved | SolverStatus::AlmostSolved
-        ) && sol.x.iter().all(|v| v.is_finite());
+        let solved = matches!(sol.status, SolverStatus::Solved | SolverStatus::AlmostSolved) && sol.x.iter().all(|v| v.is_finite());
         if solved {
             self.u0.copy_from_slice(&sol.x[..self.nu]);
         }
-        Ok(MpcStep {
-            solved,
-            status: sol.status,
-            iterations: sol.iterations,
-            seconds: start.elapsed().as_secs_f64(),
-        })
+        Ok(MpcStep { solved, status: sol.status, iterations: sol.iterations, seconds: start.elapsed().as_secs_f64() })
     }
 
     pub fn input(&self) -> &[f64] {

@@ -11,7 +11,7 @@
 //! exact map (the NLP's derivatives are exact; this one only schedules gains).
 
 use cube_runtime::dense::{discretize_zoh, Mat};
-use cube_runtime::mpc::{CondensedMpc, MpcCost, MpcSettings, StageModel};
+use cube_runtime::mpc::{MpcCost, MpcSettings, SparseMpc, StageModel};
 use cube_runtime::Evaluator;
 
 use super::{BalanceMpc, BalanceSettings, ControlOutput, Controller};
@@ -154,12 +154,13 @@ impl Default for SwingUpSettings {
 pub struct SwingUpMpc {
     reference: Vec<RefPoint>,
     ref_dt: f64,
-    mpc: CondensedMpc,
+    mpc: SparseMpc,
     balance: BalanceMpc,
     settings: SwingUpSettings,
     mu: f64,
-    cost: MpcCost,
     stages: Vec<StageModel>,
+    u_lo: Vec<f64>,
+    u_hi: Vec<f64>,
     pub handover_time: Option<f64>,
     pub fallbacks: usize,
 }
@@ -189,21 +190,23 @@ impl SwingUpMpc {
         }
         let cost = MpcCost { q: Mat::diag(&settings.q), r: Mat::diag(&[settings.r]), p: Mat::diag(&settings.q).scale(10.0) };
         let mu = p.mu * settings.friction_margin;
+        let qp_settings = MpcSettings { horizon: settings.horizon, time_limit: balance.qp_time_limit, ..MpcSettings::default() };
         let mut me = SwingUpMpc {
             reference: points,
             ref_dt: settings.dt,
-            mpc: CondensedMpc::new(
-                vec![Self::dummy_stage(); settings.horizon],
-                cost.clone(),
-                vec![-settings.u_max],
-                vec![settings.u_max],
-                &MpcSettings { horizon: settings.horizon, ..MpcSettings::default() },
+            mpc: SparseMpc::new_time_varying(
+                &vec![Self::dummy_stage(); settings.horizon],
+                cost,
+                &vec![-settings.u_max; settings.horizon],
+                &vec![settings.u_max; settings.horizon],
+                &qp_settings,
             )
             .map_err(|e| e.to_string())?,
             balance: BalanceMpc::new(p, balance)?,
             mu,
-            cost,
             stages: vec![Self::dummy_stage(); settings.horizon],
+            u_lo: vec![-settings.u_max; settings.horizon],
+            u_hi: vec![settings.u_max; settings.horizon],
             settings,
             handover_time: None,
             fallbacks: 0,
@@ -238,9 +241,12 @@ impl SwingUpMpc {
             st.gu[(2, 0)] = -fu[(1, 0)];
             // A reference that itself sits on the cone's edge must stay feasible.
             let slack = 0.05 * f0[1].abs();
-            st.g = vec![(mu * f0[1] - f0[0]).max(0.0) + slack, (mu * f0[1] + f0[0]).max(0.0) + slack, 0.8 * f0[1]];
-            st.a = r.a.clone();
-            st.b = r.b.clone();
+            st.g[0] = (mu * f0[1] - f0[0]).max(0.0) + slack;
+            st.g[1] = (mu * f0[1] + f0[0]).max(0.0) + slack;
+            st.g[2] = 0.8 * f0[1];
+            // Copies into the preallocated stages: no allocation per step.
+            st.a.data.copy_from_slice(&r.a.data);
+            st.b.data.copy_from_slice(&r.b.data);
         }
     }
 }
@@ -272,17 +278,16 @@ impl Controller for SwingUpMpc {
         let last = self.reference.len() - 1;
         let u_ref = self.reference[k0].u;
         let horizon = self.stages.len();
-        let (mut lo, mut hi) = (vec![0.0; horizon], vec![0.0; horizon]);
         for k in 0..horizon {
             let uk = self.reference[(k0 + k).min(last)].u;
-            lo[k] = -self.settings.u_max - uk;
-            hi[k] = self.settings.u_max - uk;
+            self.u_lo[k] = -self.settings.u_max - uk;
+            self.u_hi[k] = self.settings.u_max - uk;
         }
         let r = &self.reference[k0];
         let dx = [state[2] - r.x[0], state[6] - r.x[1], state[7] - r.x[2]];
         let solved = self
             .mpc
-            .update_stages(&self.stages, &self.cost, &lo, &hi)
+            .update_stages(&self.stages, &self.u_lo, &self.u_hi)
             .ok()
             .and_then(|_| self.mpc.step(&dx).ok())
             .filter(|s| s.solved)
