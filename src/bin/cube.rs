@@ -669,6 +669,12 @@ enum ModelAction {
 }
 
 fn main() -> ExitCode {
+    // Behave like a Unix tool when the reader of a pipe goes away (`cube ... | head`):
+    // end quietly instead of panicking on a failed print.
+    // SAFETY: restoring the default disposition of SIGPIPE before any thread starts.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let cli = Cli::parse();
     match cli.command {
         Command::Animate { input, out } => match inertia_cube::animate::animate_run(&input, &out) {
