@@ -139,3 +139,22 @@ fn an_option_ipopt_refuses_is_a_failed_solve_not_a_panic() {
     assert!(!out.success);
     assert!(out.stages[0].status.contains("bogus_option"), "{:?}", out.stages);
 }
+
+#[test]
+fn a_closed_stdout_pipe_ends_the_cli_quietly() {
+    use std::io::{BufRead, BufReader};
+    use std::process::{Command, Stdio};
+    let mut child = Command::new(env!("CARGO_BIN_EXE_cube"))
+        .args(["mpc", "bench", "--horizons", "10"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut first = String::new();
+    BufReader::new(child.stdout.take().unwrap()).read_line(&mut first).unwrap();
+    assert!(first.starts_with("| formulation"), "{first}");
+    // The reader is gone now; the next print must not panic.
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!stderr.contains("panicked"), "{stderr}");
+}
