@@ -279,6 +279,11 @@ impl TrajoptConfig {
         if let Some(tol) = self.ipopt.constr_viol_tol {
             check_range("ipopt.constr_viol_tol", tol, 0.0, 1.0, false)?;
         }
+        if let Some(m) = &self.ipopt.mu_strategy {
+            if m != "adaptive" && m != "monotone" {
+                return Err(err("ipopt.mu_strategy", format!("{m:?} is not one of \"adaptive\", \"monotone\"")));
+            }
+        }
         for (name, value) in &self.ipopt.options {
             if !matches!(value, toml::Value::Integer(_) | toml::Value::Float(_) | toml::Value::String(_)) {
                 return Err(err(&format!("ipopt.options.{name}"), "must be an integer, a float or a string"));
