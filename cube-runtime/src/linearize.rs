@@ -37,7 +37,8 @@ pub struct PinnedLinearization {
     pub force_u: Mat,
 }
 
-fn dense_output(ev: &mut Evaluator, inputs: &[&[f64]]) -> Result<Mat, String> {
+/// Evaluate a single-output function and return its output as a dense matrix.
+pub fn dense_output(ev: &mut Evaluator, inputs: &[&[f64]]) -> Result<Mat, String> {
     let spec = ev.spec();
     let sp = spec.outputs[0].sparsity;
     let mut nz = vec![0.0; sp.nnz()];

@@ -229,6 +229,40 @@ fn condense(stages: &[StageModel], cost: &MpcCost, u_min: &[f64], u_max: &[f64])
     }
 }
 
+/// Clarabel set up for data updates: presolve off and structural zeros
+/// kept, so every later change keeps the pattern.
+fn clarabel_settings(settings: &MpcSettings) -> Result<DefaultSettings<f64>, MpcError> {
+    DefaultSettingsBuilder::default()
+        .verbose(false)
+        .presolve_enable(false)
+        .input_sparse_dropzeros(false)
+        .max_iter(settings.max_iter)
+        .time_limit(settings.time_limit)
+        .tol_gap_abs(settings.tol)
+        .tol_gap_rel(settings.tol)
+        .tol_feas(settings.tol)
+        .build()
+        .map_err(|e| MpcError::Setup(format!("{e:?}")))
+}
+
+fn check_state(x0: &[f64], nx: usize) -> Result<(), MpcError> {
+    if x0.len() != nx || x0.iter().any(|v| !v.is_finite()) {
+        return Err(MpcError::Dimensions(format!("state must have {nx} finite entries")));
+    }
+    Ok(())
+}
+
+/// Solve and keep the first input of a usable plan in `u0`.
+fn solve_and_read(solver: &mut DefaultSolver<f64>, u0: &mut [f64], start: Instant) -> MpcStep {
+    solver.solve();
+    let sol = &solver.solution;
+    let solved = matches!(sol.status, SolverStatus::Solved | SolverStatus::AlmostSolved) && sol.x.iter().all(|v| v.is_finite());
+    if solved {
+        u0.copy_from_slice(&sol.x[..u0.len()]);
+    }
+    MpcStep { solved, status: sol.status, iterations: sol.iterations, seconds: start.elapsed().as_secs_f64() }
+}
+
 fn check_bounds(u_min: &[f64], u_max: &[f64], nu: usize, h: usize) -> Result<(), MpcError> {
     let len_ok = u_min.len() == u_max.len() && (u_min.len() == nu || u_min.len() == nu * h);
     if !len_ok || u_min.iter().zip(u_max).any(|(l, u)| l.is_nan() || u.is_nan() || l > u) {
@@ -270,43 +304,14 @@ impl CondensedMpc {
                 settings.horizon
             )));
         }
-        let nx = stages[0].a.rows;
-        let nu = stages[0].b.cols;
-        let ng = stages[0].g.len();
-        for (k, s) in stages.iter().enumerate() {
-            let ok = s.a.rows == nx
-                && s.a.cols == nx
-                && s.b.rows == nx
-                && s.b.cols == nu
-                && s.c.len() == nx
-                && s.gx.rows == ng
-                && s.gx.cols == nx
-                && s.gu.rows == ng
-                && s.gu.cols == nu
-                && s.g.len() == ng;
-            if !ok {
-                return Err(MpcError::Dimensions(format!(
-                    "stage {k} has inconsistent matrix sizes"
-                )));
-            }
-        }
+        let (nx, nu, ng) = check_stages(&stages)?;
         check_bounds(&u_min, &u_max, nu, h)?;
         let cd = condense(&stages, &cost, &u_min, &u_max);
         let n = h * nu;
         let m = cd.bc.len();
         let p = dense_upper_pattern(n, cd.p_upper);
         let a = dense_pattern(m, n, cd.a_dense);
-        let settings_cl: DefaultSettings<f64> = DefaultSettingsBuilder::default()
-            .verbose(false)
-            .presolve_enable(false)
-            .input_sparse_dropzeros(false)
-            .max_iter(settings.max_iter)
-            .time_limit(settings.time_limit)
-            .tol_gap_abs(settings.tol)
-            .tol_gap_rel(settings.tol)
-            .tol_feas(settings.tol)
-            .build()
-            .map_err(|e| MpcError::Setup(format!("{e:?}")))?;
+        let settings_cl = clarabel_settings(settings)?;
         let cones = [SupportedConeT::NonnegativeConeT(m)];
         let solver = DefaultSolver::new(&p, &cd.qc, &a, &cd.bc, &cones, settings_cl)
             .map_err(|e| MpcError::Setup(format!("{e:?}")))?;
@@ -366,12 +371,7 @@ impl CondensedMpc {
     /// Solve for the measured state `x0`; the first input is in [`Self::input`].
     pub fn step(&mut self, x0: &[f64]) -> Result<MpcStep, MpcError> {
         let start = Instant::now();
-        if x0.len() != self.nx || x0.iter().any(|v| !v.is_finite()) {
-            return Err(MpcError::Dimensions(format!(
-                "state must have {} finite entries",
-                self.nx
-            )));
-        }
+        check_state(x0, self.nx)?;
         let n = self.q.len();
         let m = self.b.len();
         self.q.copy_from_slice(&self.qc);
@@ -390,21 +390,7 @@ impl CondensedMpc {
         self.solver
             .update_b(&self.b)
             .map_err(|e| MpcError::Update(format!("{e:?}")))?;
-        self.solver.solve();
-        let sol = &self.solver.solution;
-        let solved = matches!(
-            sol.status,
-            SolverStatus::Solved | SolverStatus::AlmostSolved
-        ) && sol.x.iter().all(|v| v.is_finite());
-        if solved {
-            self.u0.copy_from_slice(&sol.x[..self.nu]);
-        }
-        Ok(MpcStep {
-            solved,
-            status: sol.status,
-            iterations: sol.iterations,
-            seconds: start.elapsed().as_secs_f64(),
-        })
+        Ok(solve_and_read(&mut self.solver, &mut self.u0, start))
     }
 
     /// The first input of the last solved plan.
@@ -643,17 +629,7 @@ impl SparseMpc {
         let mut b_const = vec![0.0; m];
         let mut b_x = vec![0.0; m * nx];
         fill_b(stages, u_min, u_max, &mut b_const, &mut b_x);
-        let settings_cl: DefaultSettings<f64> = DefaultSettingsBuilder::default()
-            .verbose(false)
-            .presolve_enable(false)
-            .input_sparse_dropzeros(false)
-            .max_iter(settings.max_iter)
-            .time_limit(settings.time_limit)
-            .tol_gap_abs(settings.tol)
-            .tol_gap_rel(settings.tol)
-            .tol_feas(settings.tol)
-            .build()
-            .map_err(|e| MpcError::Setup(format!("{e:?}")))?;
+        let settings_cl = clarabel_settings(settings)?;
         let cones = [SupportedConeT::ZeroConeT(m_eq), SupportedConeT::NonnegativeConeT(m - m_eq)];
         let q = vec![0.0; n];
         let a_values = a.nzval.clone();
@@ -686,9 +662,7 @@ impl SparseMpc {
 
     pub fn step(&mut self, x0: &[f64]) -> Result<MpcStep, MpcError> {
         let start = Instant::now();
-        if x0.len() != self.nx || x0.iter().any(|v| !v.is_finite()) {
-            return Err(MpcError::Dimensions(format!("state must have {} finite entries", self.nx)));
-        }
+        check_state(x0, self.nx)?;
         let m = self.b.len();
         self.b.copy_from_slice(&self.b_const);
         for (j, &x) in x0.iter().enumerate() {
@@ -697,13 +671,7 @@ impl SparseMpc {
             }
         }
         self.solver.update_b(&self.b).map_err(|e| MpcError::Update(format!("{e:?}")))?;
-        self.solver.solve();
-        let sol = &self.solver.solution;
-        let solved = matches!(sol.status, SolverStatus::Solved | SolverStatus::AlmostSolved) && sol.x.iter().all(|v| v.is_finite());
-        if solved {
-            self.u0.copy_from_slice(&sol.x[..self.nu]);
-        }
-        Ok(MpcStep { solved, status: sol.status, iterations: sol.iterations, seconds: start.elapsed().as_secs_f64() })
+        Ok(solve_and_read(&mut self.solver, &mut self.u0, start))
     }
 
     pub fn input(&self) -> &[f64] {

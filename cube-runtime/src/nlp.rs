@@ -220,6 +220,23 @@ impl EvaluatorPool {
     }
 }
 
+/// Global variable (or `None` for a constant argument) of each column of
+/// the Jacobian `jac` of `value`, i.e. of each entry of vertcat(wrt).
+fn wrt_variables(value: &FunctionSpec, jac: &FunctionSpec, args: &[Arg]) -> Vec<Option<usize>> {
+    let FunctionKind::Jacobian { wrt, .. } = jac.kind else {
+        unreachable!("looked up as a Jacobian")
+    };
+    let mut var_of = Vec::new();
+    for w in wrt {
+        let k = value.input_index(w).expect("manifest checked wrt");
+        match &args[k] {
+            Arg::Vars(idx) => var_of.extend(idx.iter().map(|&i| Some(i))),
+            Arg::Const(v) => var_of.extend(std::iter::repeat(None).take(v.len())),
+        }
+    }
+    var_of
+}
+
 /// Builds a [`Nlp`]; see the module docs.
 pub struct NlpBuilder {
     model: &'static ModelInfo,
@@ -473,20 +490,8 @@ impl NlpBuilder {
 
         let mut layout = |inst: &mut Instance, with_jac: bool| {
             let jspec = specs[inst.jac_evaluator];
-            let wrt = match jspec.kind {
-                FunctionKind::Jacobian { wrt, .. } => wrt,
-                _ => unreachable!("looked up as a Jacobian"),
-            };
             let value_spec = specs[inst.evaluator];
-            // Global variable (or None for constants) of each column of w.
-            let mut var_of: Vec<Option<usize>> = Vec::new();
-            for w in wrt {
-                let k = value_spec.input_index(w).expect("manifest checked wrt");
-                match &inst.args[k] {
-                    Arg::Vars(idx) => var_of.extend(idx.iter().map(|&i| Some(i))),
-                    Arg::Const(v) => var_of.extend(std::iter::repeat(None).take(v.len())),
-                }
-            }
+            let var_of = wrt_variables(value_spec, jspec, &inst.args);
             // Output nonzero k -> local row index.
             let out_sp = value_spec.outputs[0].sparsity;
             let out_row_to_nz: Vec<Option<usize>> = {
@@ -535,18 +540,7 @@ impl NlpBuilder {
         let mut cost_grad_cols = Vec::new();
         for inst in &self.costs {
             let jspec = specs[inst.jac_evaluator];
-            let FunctionKind::Jacobian { wrt, .. } = jspec.kind else {
-                unreachable!()
-            };
-            let value_spec = specs[inst.evaluator];
-            let mut var_of: Vec<Option<usize>> = Vec::new();
-            for w in wrt {
-                let k = value_spec.input_index(w).expect("manifest checked wrt");
-                match &inst.args[k] {
-                    Arg::Vars(idx) => var_of.extend(idx.iter().map(|&i| Some(i))),
-                    Arg::Const(v) => var_of.extend(std::iter::repeat(None).take(v.len())),
-                }
-            }
+            let var_of = wrt_variables(specs[inst.evaluator], jspec, &inst.args);
             cost_grad_cols.push(
                 jspec.outputs[0]
                     .sparsity

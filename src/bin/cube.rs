@@ -146,25 +146,24 @@ fn mpc_config(a: &MpcArgs) -> Result<inertia_cube::control::runs::MpcConfig, Str
     Ok(c)
 }
 
-fn write_loop(dir: &std::path::Path, cfg_toml: &str, r: &inertia_cube::control::closed_loop::LoopResult, extra: serde_json::Value) -> Result<(), String> {
+/// A closed-loop run folder: config, trajectory, summary (with `extra`
+/// fields) and any `more_files`, written atomically.
+fn write_loop(
+    dir: &std::path::Path,
+    cfg_toml: &str,
+    r: &inertia_cube::control::closed_loop::LoopResult,
+    extra: serde_json::Value,
+    more_files: Vec<(&str, String)>,
+) -> Result<(), String> {
     use inertia_cube::control::closed_loop::records_csv;
-    let tmp = dir.with_extension("tmp");
-    let _ = std::fs::remove_dir_all(&tmp);
-    std::fs::create_dir_all(&tmp).map_err(|e| format!("cannot create {}: {e}", tmp.display()))?;
-    if dir.exists() && !dir.is_dir() {
-        return Err(format!("{} exists and is not a folder", dir.display()));
-    }
-    std::fs::write(tmp.join("config.toml"), cfg_toml).map_err(|e| e.to_string())?;
-    std::fs::write(tmp.join("trajectory.csv"), records_csv(&r.records)).map_err(|e| e.to_string())?;
     let mut summary = serde_json::to_value(&r.metrics).map_err(|e| e.to_string())?;
     if let (Some(obj), serde_json::Value::Object(more)) = (summary.as_object_mut(), extra) {
         obj.extend(more);
     }
-    std::fs::write(tmp.join("summary.json"), serde_json::to_string_pretty(&summary).unwrap() + "\n").map_err(|e| e.to_string())?;
-    if dir.exists() {
-        std::fs::remove_dir_all(dir).map_err(|e| e.to_string())?;
-    }
-    std::fs::rename(&tmp, dir).map_err(|e| e.to_string())?;
+    let json = serde_json::to_string_pretty(&summary).map_err(|e| e.to_string())? + "\n";
+    let mut files = vec![("config.toml", cfg_toml.to_string()), ("trajectory.csv", records_csv(&r.records)), ("summary.json", json)];
+    files.extend(more_files);
+    output::write_folder(dir, &files)?;
     Ok(())
 }
 
@@ -210,7 +209,7 @@ fn run_demo(out: &std::path::Path) -> Result<bool, String> {
     let cfg_mpc = runs::MpcConfig::default();
     let (r, handover) = runs::swing_up(&cfg_mpc, &sol.trajectory)?;
     let dir = out.join("mpc-swing-up");
-    write_loop(&dir, &toml::to_string(&cfg_mpc).unwrap(), &r, serde_json::json!({"handover_time": handover}))?;
+    write_loop(&dir, &toml::to_string(&cfg_mpc).unwrap(), &r, serde_json::json!({"handover_time": handover}), vec![])?;
     let m = &r.metrics;
     rows.push(("MPC swing-up (simulator)".into(), m.success, format!(
         "settled at {:.2} s, max |u| = {:.2}, corner A slip {:.1e} m, solve median {:.2} ms",
@@ -221,7 +220,7 @@ fn run_demo(out: &std::path::Path) -> Result<bool, String> {
     let cfg_b = runs::MpcConfig { offset: 0.3, ..runs::MpcConfig::default() };
     let r = runs::balance(&cfg_b)?;
     let dir = out.join("mpc-balance");
-    write_loop(&dir, &toml::to_string(&cfg_b).unwrap(), &r, serde_json::json!({}))?;
+    write_loop(&dir, &toml::to_string(&cfg_b).unwrap(), &r, serde_json::json!({}), vec![])?;
     let m = &r.metrics;
     rows.push(("MPC balance from 0.3 rad (simulator)".into(), m.success, format!(
         "settled at {:.2} s, max |u| = {:.2}, corner A slip {:.1e} m, solve median {:.2} ms",
@@ -281,7 +280,7 @@ fn run_mpc(action: MpcAction) -> Result<bool, String> {
             let r = runs::balance_with_progress(&cfg, &mut progress_bar("simulated s"))?;
             clear_progress();
             print_metrics(&format!("balance {:?} offset {:+.3}", cfg.controller, cfg.offset), &r.metrics);
-            write_loop(&a.out, &toml::to_string(&cfg).unwrap(), &r, serde_json::json!({}))?;
+            write_loop(&a.out, &toml::to_string(&cfg).unwrap(), &r, serde_json::json!({}), vec![])?;
             println!("  wrote {}", a.out.display());
             Ok(r.metrics.success)
         }
@@ -302,8 +301,13 @@ fn run_mpc(action: MpcAction) -> Result<bool, String> {
             clear_progress();
             print_metrics("mpc swing-up", &r.metrics);
             println!("  reference {:.2} s, handover to balance at {:?} s", reference.duration(), handover);
-            write_loop(&a.common.out, &toml::to_string(&cfg).unwrap(), &r, serde_json::json!({"handover_time": handover, "reference_duration": reference.duration()}))?;
-            std::fs::write(a.common.out.join("reference.csv"), output::trajectory_csv(&reference)).map_err(|e| e.to_string())?;
+            write_loop(
+                &a.common.out,
+                &toml::to_string(&cfg).unwrap(),
+                &r,
+                serde_json::json!({"handover_time": handover, "reference_duration": reference.duration()}),
+                vec![("reference.csv", output::trajectory_csv(&reference))],
+            )?;
             println!("  wrote {}", a.common.out.display());
             Ok(r.metrics.success)
         }
@@ -668,6 +672,19 @@ enum ModelAction {
     },
 }
 
+/// 0 on success, 2 when the run finished but did not succeed (e.g. a solve
+/// that did not converge), 1 with the message on an error.
+fn exit_code(result: Result<bool, String>) -> ExitCode {
+    match result {
+        Ok(true) => ExitCode::SUCCESS,
+        Ok(false) => ExitCode::from(2),
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
 fn main() -> ExitCode {
     // Behave like a Unix tool when the reader of a pipe goes away (`cube ... | head`):
     // end quietly instead of panicking on a failed print.
@@ -677,65 +694,19 @@ fn main() -> ExitCode {
     }
     let cli = Cli::parse();
     match cli.command {
-        Command::Animate { input, out } => match inertia_cube::animate::animate_run(&input, &out) {
-            Ok(()) => {
-                println!("wrote {}", out.display());
-                ExitCode::SUCCESS
-            }
-            Err(e) => {
-                eprintln!("error: {e}");
-                ExitCode::FAILURE
-            }
-        },
-        Command::Demo { out } => match run_demo(&out) {
-            Ok(true) => ExitCode::SUCCESS,
-            Ok(false) => ExitCode::from(2),
-            Err(e) => {
-                eprintln!("error: {e}");
-                ExitCode::FAILURE
-            }
-        },
-        Command::Mpc { action } => match run_mpc(action) {
-            Ok(true) => ExitCode::SUCCESS,
-            Ok(false) => ExitCode::from(2),
-            Err(e) => {
-                eprintln!("error: {e}");
-                ExitCode::FAILURE
-            }
-        },
-        Command::TrajoptGrid(args) => match run_grid(args) {
-            Ok(true) => ExitCode::SUCCESS,
-            Ok(false) => ExitCode::from(2),
-            Err(e) => {
-                eprintln!("error: {e}");
-                ExitCode::FAILURE
-            }
-        },
-        Command::Plot { input, out } => match inertia_cube::plot::plot_run(&input, out.as_deref()) {
-            Ok(files) => {
-                print!("{}", inertia_cube::plot::describe(&files));
-                ExitCode::SUCCESS
-            }
-            Err(e) => {
-                eprintln!("error: {e}");
-                ExitCode::FAILURE
-            }
-        },
-        Command::TrajoptBench(args) => match run_bench(args) {
-            Ok(_) => ExitCode::SUCCESS,
-            Err(e) => {
-                eprintln!("error: {e}");
-                ExitCode::FAILURE
-            }
-        },
-        Command::Trajopt(args) => match run_trajopt(args) {
-            Ok(true) => ExitCode::SUCCESS,
-            Ok(false) => ExitCode::from(2),
-            Err(e) => {
-                eprintln!("error: {e}");
-                ExitCode::FAILURE
-            }
-        },
+        Command::Animate { input, out } => exit_code(inertia_cube::animate::animate_run(&input, &out).map(|()| {
+            println!("wrote {}", out.display());
+            true
+        })),
+        Command::Demo { out } => exit_code(run_demo(&out)),
+        Command::Mpc { action } => exit_code(run_mpc(action)),
+        Command::TrajoptGrid(args) => exit_code(run_grid(args)),
+        Command::Plot { input, out } => exit_code(inertia_cube::plot::plot_run(&input, out.as_deref()).map(|files| {
+            print!("{}", inertia_cube::plot::describe(&files));
+            true
+        })),
+        Command::TrajoptBench(args) => exit_code(run_bench(args)),
+        Command::Trajopt(args) => exit_code(run_trajopt(args)),
         Command::Model { action: ModelAction::Info } => {
             let m = &MODEL_INFO;
             println!("model {} (CasADi {}, sources {})", m.name, m.casadi_version, m.source_hash);

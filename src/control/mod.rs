@@ -167,6 +167,23 @@ impl BalanceModel {
     }
 }
 
+/// The pivot-force rows of an MPC stage, with the force affine in the
+/// reduced state and the input, `lambda = f0 + fx x + fu u`: rows
+/// `lt - mu ln`, `-lt - mu ln`, `-ln` (each bounded above by the stage's g).
+/// Written in place, so time-varying stages need no allocation.
+pub(crate) fn cone_rows(fx: &Mat, fu: &Mat, mu: f64, gx: &mut Mat, gu: &mut Mat) {
+    for j in 0..fx.cols {
+        gx[(0, j)] = fx[(0, j)] - mu * fx[(1, j)];
+        gx[(1, j)] = -fx[(0, j)] - mu * fx[(1, j)];
+        gx[(2, j)] = -fx[(1, j)];
+    }
+    for j in 0..fu.cols {
+        gu[(0, j)] = fu[(0, j)] - mu * fu[(1, j)];
+        gu[(1, j)] = -fu[(0, j)] - mu * fu[(1, j)];
+        gu[(2, j)] = -fu[(1, j)];
+    }
+}
+
 fn weights(s: &BalanceSettings) -> (Mat, Mat) {
     (Mat::diag(&[s.q_angle, s.q_rate, s.q_wheel_rate]), Mat::diag(&[s.r_torque]))
 }
@@ -210,17 +227,9 @@ impl BalanceMpc {
         let (p_term, k) = dare(&model.a, &model.b, &q, &r).ok_or("Riccati iteration did not converge")?;
         let mu = p.mu * settings.friction_margin;
         let (f0, fx, fu) = (model.lin.force0, &model.force_x, &model.force_u);
-        // Rows: lt - mu ln <= 0, -lt - mu ln <= 0, -ln <= -ln_min.
         let mut gx = Mat::zeros(3, 3);
         let mut gu = Mat::zeros(3, 1);
-        for j in 0..3 {
-            gx[(0, j)] = fx[(0, j)] - mu * fx[(1, j)];
-            gx[(1, j)] = -fx[(0, j)] - mu * fx[(1, j)];
-            gx[(2, j)] = -fx[(1, j)];
-        }
-        gu[(0, 0)] = fu[(0, 0)] - mu * fu[(1, 0)];
-        gu[(1, 0)] = -fu[(0, 0)] - mu * fu[(1, 0)];
-        gu[(2, 0)] = -fu[(1, 0)];
+        cone_rows(fx, fu, mu, &mut gx, &mut gu);
         let ln_min = settings.min_normal_fraction * f0[1];
         let g = vec![mu * f0[1] - f0[0], mu * f0[1] + f0[0], f0[1] - ln_min];
         let stage = StageModel { a: model.a.clone(), b: model.b.clone(), c: vec![0.0; 3], gx, gu, g };

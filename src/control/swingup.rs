@@ -11,6 +11,7 @@
 //! exact map (the NLP's derivatives are exact; this one only schedules gains).
 
 use cube_runtime::dense::{discretize_zoh, Mat};
+use cube_runtime::linearize::dense_output;
 use cube_runtime::mpc::{MpcCost, MpcSettings, SparseMpc, StageModel};
 use cube_runtime::Evaluator;
 
@@ -58,12 +59,7 @@ impl PinnedDynamics {
     }
 
     fn dense(ev: &mut Evaluator, inputs: &[&[f64]]) -> Mat {
-        let sp = ev.spec().outputs[0].sparsity;
-        let mut nz = vec![0.0; sp.nnz()];
-        ev.eval(inputs, &mut [&mut nz]).expect("generated function");
-        let mut d = vec![0.0; sp.numel()];
-        sp.to_dense_column_major(&nz, &mut d);
-        Mat::from_column_major(sp.nrow, sp.ncol, &d)
+        dense_output(ev, inputs).expect("generated function")
     }
 
     pub fn accel(&mut self, x: &[f64; 3], u: f64) -> PinnedAccel {
@@ -231,14 +227,7 @@ impl SwingUpMpc {
             let (fx, fu, f0) = (&r.fx, &r.fu, r.force);
             let mu = self.mu;
             // lambda = f0 + fx dx + fu du: |lt| <= mu ln, ln >= 0.2 f0n.
-            for j in 0..3 {
-                st.gx[(0, j)] = fx[(0, j)] - mu * fx[(1, j)];
-                st.gx[(1, j)] = -fx[(0, j)] - mu * fx[(1, j)];
-                st.gx[(2, j)] = -fx[(1, j)];
-            }
-            st.gu[(0, 0)] = fu[(0, 0)] - mu * fu[(1, 0)];
-            st.gu[(1, 0)] = -fu[(0, 0)] - mu * fu[(1, 0)];
-            st.gu[(2, 0)] = -fu[(1, 0)];
+            super::cone_rows(fx, fu, mu, &mut st.gx, &mut st.gu);
             // A reference that itself sits on the cone's edge must stay feasible.
             let slack = 0.05 * f0[1].abs();
             st.g[0] = (mu * f0[1] - f0[0]).max(0.0) + slack;

@@ -395,8 +395,15 @@ impl Residuals {
         let mut points = model::ContactPoints::new();
         let n = traj.knots();
         let q = |k: usize| -> [f64; NQ] { traj.states[k][..NQ].try_into().unwrap() };
-        let mut p0 = [0.0; 2 * N_CONTACTS];
-        points.eval(&q(0), &p, &mut p0).unwrap();
+        // Corner positions once per knot: the pin and the sliding velocities use them.
+        let pts: Vec<[f64; 2 * N_CONTACTS]> = (0..=n)
+            .map(|k| {
+                let mut out = [0.0; 2 * N_CONTACTS];
+                points.eval(&q(k), &p, &mut out).unwrap();
+                out
+            })
+            .collect();
+        let p0 = pts[0];
         for k in 0..n {
             let mut next = [0.0; NX];
             step.eval(&[&traj.states[k], &[traj.inputs[k]], &traj.forces[k], &[traj.h], &p], &mut [&mut next]).unwrap();
@@ -413,10 +420,7 @@ impl Residuals {
                 r.friction = r.friction.max(lt.abs() - t.params.mu * ln);
             }
             if let Some(sl) = traj.slacks.get(k) {
-                let mut prev = [0.0; 2 * N_CONTACTS];
-                let mut next_pts = [0.0; 2 * N_CONTACTS];
-                points.eval(&q(k), &p, &mut prev).unwrap();
-                points.eval(&q(k + 1), &p, &mut next_pts).unwrap();
+                let (prev, next_pts) = (&pts[k], &pts[k + 1]);
                 for c in 0..N_CONTACTS {
                     let (lp, lm, gamma) = (sl[c], sl[N_CONTACTS + c], sl[2 * N_CONTACTS + c]);
                     let psi = (next_pts[2 * c] - prev[2 * c]) / traj.h;
@@ -425,8 +429,7 @@ impl Residuals {
                     r.complementarity = r.complementarity.max(lp * plus).max(lm * minus).max(gamma * cone);
                 }
             }
-            let mut pk = [0.0; 2 * N_CONTACTS];
-            points.eval(&q(k + 1), &p, &mut pk).unwrap();
+            let pk = &pts[k + 1];
             r.pin = r.pin.max((pk[0] - p0[0]).abs()).max((pk[1] - p0[1]).abs());
         }
         let mut x = t.nlp.guess().to_vec();

@@ -185,17 +185,29 @@ pub fn summary<'a>(cfg: &TrajoptConfig, out: &'a SolveOutcome) -> Summary<'a> {
 /// first into a sibling temporary folder, then renamed, so a failed or
 /// interrupted run never leaves a complete-looking half.
 pub fn write_run(dir: &Path, cfg: &TrajoptConfig, out: &SolveOutcome) -> Result<PathBuf, String> {
+    let json = serde_json::to_string_pretty(&summary(cfg, out)).map_err(|e| e.to_string())?;
+    write_folder(
+        dir,
+        &[("problem.toml", cfg.to_toml()), ("trajectory.csv", trajectory_csv(&out.trajectory)), ("summary.json", json + "\n")],
+    )
+}
+
+/// Write `files` (name, contents) as the folder `dir`: into a hidden
+/// sibling first, then renamed over `dir`, so a failed or interrupted run
+/// never leaves a complete-looking half. Used by every run folder.
+pub fn write_folder(dir: &Path, files: &[(&str, String)]) -> Result<PathBuf, String> {
+    if dir.exists() && !dir.is_dir() {
+        return Err(format!("{} exists and is not a folder", dir.display()));
+    }
     let parent = dir.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
     fs::create_dir_all(parent).map_err(|e| format!("cannot create {}: {e}", parent.display()))?;
     let name = dir.file_name().ok_or_else(|| format!("{} is not a folder name", dir.display()))?;
     let tmp = parent.join(format!(".{}.tmp-{}", name.to_string_lossy(), std::process::id()));
     let _ = fs::remove_dir_all(&tmp);
     fs::create_dir_all(&tmp).map_err(|e| format!("cannot create {}: {e}", tmp.display()))?;
-    let write = |file: &str, text: &str| fs::write(tmp.join(file), text).map_err(|e| format!("cannot write {file}: {e}"));
-    write("problem.toml", &cfg.to_toml())?;
-    write("trajectory.csv", &trajectory_csv(&out.trajectory))?;
-    let json = serde_json::to_string_pretty(&summary(cfg, out)).map_err(|e| e.to_string())?;
-    write("summary.json", &(json + "\n"))?;
+    for (file, text) in files {
+        fs::write(tmp.join(file), text).map_err(|e| format!("cannot write {file}: {e}"))?;
+    }
     if dir.exists() {
         fs::remove_dir_all(dir).map_err(|e| format!("cannot replace {}: {e}", dir.display()))?;
     }
