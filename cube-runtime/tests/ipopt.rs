@@ -755,6 +755,25 @@ fn unknown_option_is_an_error_naming_it() {
 }
 
 #[test]
+fn missing_hsl_solvers_fail_as_options_and_keep_the_process_alive() {
+    // Ipopt 3.11 exits the process when MA97's library cannot be loaded; the
+    // layer must turn that into an error. If this test binary dies, it failed.
+    for solver in ["ma27", "ma57", "ma77", "ma86", "ma97"] {
+        match IpoptSolver::new(IpoptSettings::default().linear_solver(solver))
+            .solve(&mut Hs071::default(), None)
+        {
+            Err(IpoptError::InvalidOption { name, value, .. }) => {
+                assert_eq!((name.as_str(), value.as_str()), ("linear_solver", solver));
+            }
+            Ok(r) if r.status == ApplicationStatus::InvalidOption => {}
+            // A machine with HSL installed solves HS071.
+            Ok(r) => assert!(r.status.is_success(), "{solver}: {:?}", r.status),
+            Err(other) => panic!("{solver}: unexpected error {other:?}"),
+        }
+    }
+}
+
+#[test]
 fn mistyped_or_out_of_range_options_are_errors() {
     // `tol` is numeric: an integer is rejected by Ipopt.
     let err = IpoptSolver::new(IpoptSettings::default().option("tol", 1))

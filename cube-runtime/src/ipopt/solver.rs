@@ -592,6 +592,7 @@ fn create_status_message(status: ffi::CNLP_CreateProblemStatus) -> String {
 }
 
 fn set_option(problem: ffi::CNLP_ProblemPtr, option: &COption) -> Result<(), IpoptError> {
+    refuse_process_exiting_solver(option)?;
     // SAFETY: `problem` is live; the strings are NUL-terminated CStrings that
     // outlive the call (Ipopt copies them).
     let accepted = unsafe {
@@ -724,4 +725,42 @@ fn run_ipopt<P: NlpProblem + ?Sized>(
         _ => None,
     };
     Ok(RawOutcome { status, point })
+}
+
+/// Ipopt 3.11's MA97 interface loads `libhsl.so` when the option is applied
+/// and calls `exit()` if that fails: no status, no last iterate, the caller's
+/// process is gone. Probe the library first so the choice fails as an option
+/// error instead. (MA27/57/77/86 and the others report a missing library as
+/// an invalid option on their own.)
+fn refuse_process_exiting_solver(option: &COption) -> Result<(), IpoptError> {
+    let CValue::Str(value) = &option.value else {
+        return Ok(());
+    };
+    if option.name != "linear_solver" || !value.to_bytes().eq_ignore_ascii_case(b"ma97") {
+        return Ok(());
+    }
+    if hsl_library_loads() {
+        Ok(())
+    } else {
+        Err(IpoptError::InvalidOption {
+            name: option.name.clone(),
+            value: option.shown.clone(),
+            reason: "needs the HSL library libhsl.so, which cannot be loaded \
+                     (this Ipopt would exit the process); use mumps",
+        })
+    }
+}
+
+fn hsl_library_loads() -> bool {
+    // SAFETY: dlopen with a NUL-terminated name; a handle it returns is only
+    // released again (the library's initializers are all it runs).
+    unsafe {
+        let handle = libc::dlopen(c"libhsl.so".as_ptr(), libc::RTLD_LAZY | libc::RTLD_LOCAL);
+        if handle.is_null() {
+            false
+        } else {
+            libc::dlclose(handle);
+            true
+        }
+    }
 }
