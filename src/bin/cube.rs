@@ -637,6 +637,11 @@ fn run_trajopt(a: TrajoptArgs) -> Result<bool, String> {
         eprintln!("interrupted: writing the last iterate (not converged)");
     }
     let dir = output::write_run(&a.out, &cfg, &outcome)?;
+    // A solve Ipopt refused to start has no log line of its own; its reason
+    // (e.g. an invalid --ipopt option) is the stage's status.
+    if let Some(refusal) = outcome.stages.last().and_then(|s| s.status.strip_prefix("error: ")) {
+        eprintln!("error: {refusal}");
+    }
     let r = &outcome.residuals;
     if !quiet {
         println!(
