@@ -88,6 +88,9 @@ fn invalid_settings_name_the_field() {
     let mut raw = base();
     raw.ipopt.mu_strategy = Some("fast".into());
     assert_eq!(raw.resolve().unwrap_err().field, "ipopt.mu_strategy");
+    let mut raw = base();
+    raw.ipopt.options.insert("max_soc".into(), toml::Value::Integer(1 << 40));
+    assert_eq!(raw.resolve().unwrap_err().field, "ipopt.options.max_soc");
     let e = RawConfig::from_toml("problem = \"swing-up\"\nknots = \"many\"").unwrap_err();
     assert!(e.to_string().contains("knots"), "{e}");
     let e = RawConfig::from_toml("problem = \"swing-up\"\nknotz = 3").unwrap_err();

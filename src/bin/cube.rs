@@ -1,5 +1,6 @@
 //! `cube`: the command-line front end of inertia-cube.
 
+use std::collections::BTreeMap;
 use std::process::ExitCode;
 
 use std::path::PathBuf;
@@ -384,6 +385,9 @@ struct GridArgs {
     /// Where to write the per-solve CSV.
     #[arg(long, default_value = "out/trajopt-grid.csv")]
     out: PathBuf,
+    /// Any Ipopt option for every solve, NAME=VALUE (repeatable).
+    #[arg(long = "ipopt", value_parser = parse_ipopt_option)]
+    ipopt_options: Vec<(String, toml::Value)>,
 }
 
 #[derive(Args)]
@@ -399,17 +403,21 @@ struct BenchArgs {
     /// Python with casadi==3.8.2 (default: modelgen/.venv/bin/python, made by modelgen/regenerate.sh).
     #[arg(long, default_value = "modelgen/.venv/bin/python")]
     python: PathBuf,
+    /// Any Ipopt option for our solves, NAME=VALUE (repeatable); the reference keeps its own.
+    #[arg(long = "ipopt", value_parser = parse_ipopt_option)]
+    ipopt_options: Vec<(String, toml::Value)>,
 }
 
 fn run_grid(a: GridArgs) -> Result<bool, String> {
     use inertia_cube::trajopt::grid;
+    let ipopt_options: BTreeMap<String, toml::Value> = a.ipopt_options.into_iter().collect();
     let mut results = vec![];
     for &p in &a.problems {
         for &f in &a.frictions {
             for &n in &a.knots {
                 for k in 0..a.count {
                     let seed = if k == 0 { None } else { Some(k) };
-                    let r = grid::run_case(p, a.preset, n, f, seed);
+                    let r = grid::run_case(p, a.preset, n, f, seed, &ipopt_options)?;
                     eprintln!("{:?} {:?} N={} guess {}: {} ({}, {} it, {:.2} s)", p, f, n, seed.map_or("naive".into(), |s| format!("seed {s}")),
                         if r.success { "ok" } else { "FAILED" }, r.status, r.iterations, r.solve_seconds);
                     results.push(r);
@@ -429,6 +437,7 @@ fn run_grid(a: GridArgs) -> Result<bool, String> {
 fn run_bench(a: BenchArgs) -> Result<bool, String> {
     use inertia_cube::trajopt::grid;
     use inertia_cube::trajopt::reference;
+    let ipopt_options: BTreeMap<String, toml::Value> = a.ipopt_options.iter().cloned().collect();
     if a.reference {
         println!("| problem | N | success | solve s | iterations | ms / iteration | evaluation share | reference success | reference s | reference iterations | time ratio (ours/ref) | iteration ratio |");
         println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
@@ -438,7 +447,7 @@ fn run_bench(a: BenchArgs) -> Result<bool, String> {
     }
     for &p in &a.problems {
         for &n in &a.knots {
-            let r = grid::run_case(p, Preset::Strict, n, Friction::Cone, None);
+            let r = grid::run_case(p, Preset::Strict, n, Friction::Cone, None, &ipopt_options)?;
             let mut line = format!(
                 "| {:?} | {} | {} | {:.2} | {} | {:.2} | {:.1} % |",
                 p, n, r.success, r.solve_seconds, r.iterations,

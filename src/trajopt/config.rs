@@ -288,6 +288,14 @@ impl TrajoptConfig {
             if !matches!(value, toml::Value::Integer(_) | toml::Value::Float(_) | toml::Value::String(_)) {
                 return Err(err(&format!("ipopt.options.{name}"), "must be an integer, a float or a string"));
             }
+            if let toml::Value::Integer(i) = value {
+                if i32::try_from(*i).is_err() {
+                    return Err(err(
+                        &format!("ipopt.options.{name}"),
+                        format!("{i} is outside Ipopt's integer range [{}, {}]", i32::MIN, i32::MAX),
+                    ));
+                }
+            }
         }
         if self.ipopt.max_iter == Some(0) {
             return Err(err("ipopt.max_iter", "0 is outside the allowed range [1, inf)"));

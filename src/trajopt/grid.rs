@@ -1,6 +1,7 @@
 //! The convergence grid and the scaling benchmark: many solves from the
 //! naive guess and seeded perturbations of it, judged on recomputed residuals.
 
+use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
 use serde::Serialize;
@@ -26,18 +27,28 @@ pub struct CaseResult {
     pub max_complementarity: f64,
 }
 
-pub fn run_case(problem: ProblemKind, preset: Preset, knots: usize, friction: Friction, seed: Option<u64>) -> CaseResult {
-    let cfg = RawConfig { problem: Some(problem), preset: Some(preset), knots: Some(knots), friction: Some(friction), ..RawConfig::default() }
-        .resolve()
-        .expect("grid settings are valid");
-    let mut t = Transcription::build(&cfg).expect("transcription builds");
+/// One solve from the naive guess (`seed` None) or a perturbation of it.
+/// `ipopt_options` pass through to Ipopt as in a problem file's
+/// `[ipopt.options]`.
+pub fn run_case(
+    problem: ProblemKind,
+    preset: Preset,
+    knots: usize,
+    friction: Friction,
+    seed: Option<u64>,
+    ipopt_options: &BTreeMap<String, toml::Value>,
+) -> Result<CaseResult, String> {
+    let mut raw = RawConfig { problem: Some(problem), preset: Some(preset), knots: Some(knots), friction: Some(friction), ..RawConfig::default() };
+    raw.ipopt.options = ipopt_options.clone();
+    let cfg = raw.resolve().map_err(|e| e.to_string())?;
+    let mut t = Transcription::build(&cfg).map_err(|e| e.to_string())?;
     let mut guess = naive_guess(&cfg, &t.params);
     if let Some(s) = seed {
         guess = perturb(&guess, s, 1.0);
     }
     t.set_guess(&guess);
     let out = solve(&mut t, None, None);
-    CaseResult {
+    Ok(CaseResult {
         problem,
         knots,
         friction,
@@ -51,7 +62,7 @@ pub fn run_case(problem: ProblemKind, preset: Preset, knots: usize, friction: Fr
         duration: out.trajectory.duration(),
         max_defect: out.residuals.defect,
         max_complementarity: out.residuals.complementarity,
-    }
+    })
 }
 
 /// Success count and medians per configuration, as a Markdown table.

@@ -542,7 +542,8 @@ pub fn solve(t: &mut Transcription, cancel: Option<Arc<AtomicBool>>, progress: O
             }
             for (name, value) in &cfg.ipopt.options {
                 settings = match value {
-                    toml::Value::Integer(i) => settings.option(name.clone(), *i as i32),
+                    // The range was checked when the configuration was resolved.
+                    toml::Value::Integer(i) => settings.option(name.clone(), i32::try_from(*i).unwrap_or(i32::MAX)),
                     toml::Value::Float(f) => settings.option(name.clone(), *f),
                     toml::Value::String(s) => settings.option(name.clone(), s.clone()),
                     _ => settings,
