@@ -20,6 +20,8 @@
 
 use std::path::{Path, PathBuf};
 
+use crate::csv_table::CsvTable;
+
 /// The columns the animation reads; any other column is ignored.
 const STATE_COLUMNS: [&str; 5] = ["t", "x", "y", "theta", "alpha"];
 const FORCE_COLUMNS: [&str; 8] = ["lt_A", "ln_A", "lt_B", "ln_B", "lt_C", "ln_C", "lt_D", "ln_D"];
@@ -38,95 +40,52 @@ pub struct Frames {
 
 /// Reads a `trajectory.csv` (trajectory-optimizer or closed-loop run).
 ///
-/// Columns are found by name in the header, so extra columns (slacks,
-/// `solve_seconds`, ...) in any position are ignored. `t, x, y, theta, alpha`
-/// are required in every row; `u` and the eight force columns may be empty
-/// (the last row of a run leaves them empty) or absent. Blank lines and lines
-/// starting with `#` are skipped. Errors name the 1-based line.
+/// Columns are found by name in the header (see [`CsvTable`]), so extra
+/// columns (slacks, `solve_seconds`, ...) in any position are ignored.
+/// `t, x, y, theta, alpha` are required and finite in every row, with `t`
+/// non-decreasing; `u` and the eight force columns may be empty (the last
+/// row of a run leaves them empty) or absent, but a row gives all eight
+/// forces or none. Errors name the 1-based line.
 pub fn read_trajectory_csv(text: &str) -> Result<Frames, String> {
-    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
-    let mut lines = text.lines().enumerate().map(|(i, l)| (i + 1, l.trim_end_matches('\r')));
-    let skip = |l: &str| l.trim().is_empty() || l.trim_start().starts_with('#');
-    let (header_line, header) = loop {
-        match lines.next() {
-            Some((n, l)) if !skip(l) => break (n, l),
-            Some(_) => continue,
-            None => return Err("the CSV is empty (no header line)".into()),
-        }
-    };
-    let names: Vec<String> = header.split(',').map(|s| s.trim().trim_matches('"').to_string()).collect();
-    let find = |name: &str| names.iter().position(|n| n == name);
-    let mut state_idx = [0usize; 5];
-    for (k, name) in STATE_COLUMNS.iter().enumerate() {
-        state_idx[k] = find(name).ok_or_else(|| {
-            format!("line {header_line}: the header has no column {name:?} (it has {})", names.join(","))
-        })?;
-    }
-    let u_idx = find("u");
-    let force_idx: Vec<Option<usize>> = FORCE_COLUMNS.iter().map(|n| find(n)).collect();
-
+    let table = CsvTable::parse(text)?;
+    let state_idx = table.require(&STATE_COLUMNS)?;
+    let u_idx = table.index("u");
+    let force_idx: Vec<Option<usize>> = FORCE_COLUMNS.iter().map(|n| table.index(n)).collect();
     let mut frames = Frames { t: vec![], q: vec![], u: vec![], forces: vec![] };
-    for (line_no, line) in lines {
-        if skip(line) {
-            continue;
-        }
-        let fields: Vec<&str> = line.split(',').map(|s| s.trim()).collect();
-        if fields.len() > names.len() {
-            return Err(format!("line {line_no}: {} fields, but the header (line {header_line}) has {}", fields.len(), names.len()));
-        }
-        let field = |i: usize| fields.get(i).copied().unwrap_or("");
-        let number = |i: usize| -> Result<Option<f64>, String> {
-            let s = field(i);
-            if s.is_empty() {
-                return Ok(None);
-            }
-            match s.parse::<f64>() {
-                Ok(v) if v.is_finite() => Ok(Some(v)),
-                Ok(_) => Err(format!("line {line_no}: column {:?} is not finite ({s:?})", names[i])),
-                Err(_) => Err(format!("line {line_no}: column {:?}: {s:?} is not a number", names[i])),
+    for (row, &line_no) in table.row_lines.iter().enumerate() {
+        let finite = |i: usize| -> Result<Option<f64>, String> {
+            match table.values[i][row] {
+                Some(v) if !v.is_finite() => Err(format!("line {line_no}: column {:?} is not finite ({v})", table.columns[i])),
+                v => Ok(v),
             }
         };
         let mut s = [0.0; 5];
         for (k, &i) in state_idx.iter().enumerate() {
-            s[k] = number(i)?.ok_or_else(|| format!("line {line_no}: column {:?} is empty", names[i]))?;
+            s[k] = finite(i)?.ok_or_else(|| format!("line {line_no}: column {:?} is empty", table.columns[i]))?;
         }
         if let Some(&prev) = frames.t.last() {
             if s[0] < prev {
                 return Err(format!("line {line_no}: time {} is before the previous row's {prev}", s[0]));
             }
         }
-        let u = match u_idx {
-            Some(i) => number(i)?,
-            None => None,
-        };
+        let u = u_idx.map(finite).transpose()?.flatten();
         let mut f = [0.0; 8];
-        let mut present = 0;
+        let mut missing = vec![];
         for (k, idx) in force_idx.iter().enumerate() {
-            if let Some(v) = idx.map(|i| number(i)).transpose()?.flatten() {
-                f[k] = v;
-                present += 1;
+            match idx.map(finite).transpose()?.flatten() {
+                Some(v) => f[k] = v,
+                None => missing.push(FORCE_COLUMNS[k]),
             }
         }
-        let forces = match present {
-            0 => None,
-            8 => Some(f),
-            _ => {
-                let missing: Vec<&str> = FORCE_COLUMNS
-                    .iter()
-                    .zip(&force_idx)
-                    .filter(|(_, idx)| idx.map_or(true, |i| field(i).is_empty()))
-                    .map(|(n, _)| *n)
-                    .collect();
-                return Err(format!("line {line_no}: some contact forces are given but {} missing", missing.join(", ")));
-            }
+        let forces = match missing.len() {
+            0 => Some(f),
+            8 => None,
+            _ => return Err(format!("line {line_no}: some contact forces are given but {} missing", missing.join(", "))),
         };
         frames.t.push(s[0]);
         frames.q.push([s[1], s[2], s[3], s[4]]);
         frames.u.push(u);
         frames.forces.push(forces);
-    }
-    if frames.t.is_empty() {
-        return Err(format!("no data rows after the header (line {header_line})"));
     }
     Ok(frames)
 }

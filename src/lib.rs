@@ -66,6 +66,7 @@
 pub mod animate;
 pub mod checks;
 pub mod control;
+pub mod csv_table;
 pub mod model;
 pub mod plot;
 pub mod trajopt;

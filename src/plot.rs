@@ -18,7 +18,6 @@
 //! cells (the trajectory optimizer's last row, the closed loop's rows between
 //! controller steps) are skipped, and a malformed line is reported by number.
 
-use std::collections::HashMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
@@ -28,6 +27,8 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 use plotters::style::{register_font, FontStyle, RGBColor};
+
+use crate::csv_table::CsvTable;
 
 /// The columns a trajectory CSV must start with (any order is accepted).
 pub const REQUIRED_COLUMNS: [&str; 18] = [
@@ -56,52 +57,18 @@ pub struct TrajectoryTable {
 }
 
 impl TrajectoryTable {
-    /// Parses the text; `what` names the source in error messages.
+    /// Parses the text; `what` names the source in error messages. Every
+    /// column of [`REQUIRED_COLUMNS`] must be present and `t` set in every
+    /// row; a non-finite number is drawn as a gap, like an empty cell.
     pub fn parse(text: &str, what: &str) -> Result<Self, String> {
-        let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty());
-        let (_, header) = lines.next().ok_or_else(|| format!("{what}: empty file (no header line)"))?;
-        let columns: Vec<String> = header.trim_start_matches('\u{feff}').split(',').map(|c| c.trim().to_string()).collect();
-        let mut seen = HashMap::new();
-        for (i, c) in columns.iter().enumerate() {
-            if c.is_empty() {
-                return Err(format!("{what}: line 1: column {} has an empty name", i + 1));
-            }
-            if seen.insert(c.as_str(), i).is_some() {
-                return Err(format!("{what}: line 1: column {c:?} appears twice"));
-            }
+        let in_source = |e: String| format!("{what}: {e}");
+        let table = CsvTable::parse(text).map_err(in_source)?;
+        table.require(&REQUIRED_COLUMNS).map_err(in_source)?;
+        if let Some(row) = table.column("t").and_then(|t| t.iter().position(|v| !v.is_some_and(f64::is_finite))) {
+            return Err(in_source(format!("line {}: the time t is empty or not finite", table.row_lines[row])));
         }
-        let missing: Vec<&str> = REQUIRED_COLUMNS.iter().copied().filter(|c| !seen.contains_key(c)).collect();
-        if !missing.is_empty() {
-            return Err(format!("{what}: line 1: header lacks the column(s) {} (expected t,x,y,theta,alpha,xd,yd,thetad,alphad,u,lt_A,...,ln_D)", missing.join(", ")));
-        }
-        let mut values = vec![Vec::new(); columns.len()];
-        for (i, line) in lines {
-            let n = i + 1;
-            let cells: Vec<&str> = line.split(',').collect();
-            if cells.len() != columns.len() {
-                return Err(format!("{what}: line {n}: expected {} comma-separated fields (as in the header), found {}", columns.len(), cells.len()));
-            }
-            for (j, cell) in cells.iter().enumerate() {
-                let cell = cell.trim();
-                let v = if cell.is_empty() {
-                    None
-                } else {
-                    match cell.parse::<f64>() {
-                        Ok(v) if v.is_finite() => Some(v),
-                        Ok(_) => None,
-                        Err(_) => return Err(format!("{what}: line {n}: column {}: {cell:?} is not a number", columns[j])),
-                    }
-                };
-                values[j].push(v);
-            }
-            if values[seen["t"]].last().unwrap().is_none() {
-                return Err(format!("{what}: line {n}: the time t is empty"));
-            }
-        }
-        if values[0].is_empty() {
-            return Err(format!("{what}: no data rows after the header"));
-        }
-        Ok(Self { columns, values })
+        let values = table.values.into_iter().map(|c| c.into_iter().map(|v| v.filter(|x| x.is_finite())).collect()).collect();
+        Ok(Self { columns: table.columns, values })
     }
 
     pub fn rows(&self) -> usize {

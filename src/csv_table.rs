@@ -1,0 +1,124 @@
+//! The CSV files of run folders (`trajectory.csv`, `reference.csv`), read
+//! once for both `cube plot` and `cube animate`.
+//!
+//! People edit and concatenate these files, so the reader is tolerant where
+//! it costs nothing (a byte-order mark, CRLF line ends, blank lines, `#`
+//! comment lines, quoted column names, columns in any order, extra columns)
+//! and strict where a silent guess would draw the wrong thing (a cell that is
+//! not a number, a row with a different number of fields). Errors name the
+//! 1-based line and, where there is one, the column.
+
+/// A header of unique column names, then rows of numbers or empty cells.
+#[derive(Debug, Clone)]
+pub struct CsvTable {
+    pub columns: Vec<String>,
+    /// `values[column][row]`; `None` for an empty cell. Non-finite numbers
+    /// (`inf`, `NaN`) are kept: whether they are an error is the reader's call.
+    pub values: Vec<Vec<Option<f64>>>,
+    /// The line of the header.
+    pub header_line: usize,
+    /// The line of each row.
+    pub row_lines: Vec<usize>,
+}
+
+impl CsvTable {
+    pub fn parse(text: &str) -> Result<Self, String> {
+        let text = text.strip_prefix('\u{feff}').unwrap_or(text);
+        let skip = |l: &str| l.trim().is_empty() || l.trim_start().starts_with('#');
+        let mut lines = text.lines().enumerate().map(|(i, l)| (i + 1, l.trim_end_matches('\r'))).filter(|(_, l)| !skip(l));
+        let (header_line, header) = lines.next().ok_or("the CSV is empty (no header line)")?;
+        let columns: Vec<String> = header.split(',').map(|c| c.trim().trim_matches('"').to_string()).collect();
+        for (i, c) in columns.iter().enumerate() {
+            if c.is_empty() {
+                return Err(format!("line {header_line}: column {} has an empty name", i + 1));
+            }
+            if columns[..i].contains(c) {
+                return Err(format!("line {header_line}: column {c:?} appears twice"));
+            }
+        }
+        let mut values = vec![Vec::new(); columns.len()];
+        let mut row_lines = vec![];
+        for (n, line) in lines {
+            let cells: Vec<&str> = line.split(',').map(str::trim).collect();
+            if cells.len() != columns.len() {
+                return Err(format!("line {n}: {} fields, but the header (line {header_line}) has {}", cells.len(), columns.len()));
+            }
+            for (j, cell) in cells.iter().enumerate() {
+                let v = if cell.is_empty() {
+                    None
+                } else {
+                    Some(cell.parse::<f64>().map_err(|_| format!("line {n}: column {:?}: {cell:?} is not a number", columns[j]))?)
+                };
+                values[j].push(v);
+            }
+            row_lines.push(n);
+        }
+        if row_lines.is_empty() {
+            return Err(format!("no data rows after the header (line {header_line})"));
+        }
+        Ok(Self { columns, values, header_line, row_lines })
+    }
+
+    pub fn rows(&self) -> usize {
+        self.row_lines.len()
+    }
+
+    pub fn index(&self, name: &str) -> Option<usize> {
+        self.columns.iter().position(|c| c == name)
+    }
+
+    pub fn column(&self, name: &str) -> Option<&[Option<f64>]> {
+        self.index(name).map(|i| self.values[i].as_slice())
+    }
+
+    /// The indices of `names`, or an error listing every missing one.
+    pub fn require(&self, names: &[&str]) -> Result<Vec<usize>, String> {
+        let found: Vec<Option<usize>> = names.iter().map(|n| self.index(n)).collect();
+        let missing: Vec<&str> = names.iter().zip(&found).filter(|(_, i)| i.is_none()).map(|(n, _)| *n).collect();
+        if !missing.is_empty() {
+            return Err(format!(
+                "line {}: the header lacks the column(s) {} (it has {})",
+                self.header_line,
+                missing.join(", "),
+                self.columns.join(",")
+            ));
+        }
+        Ok(found.into_iter().flatten().collect())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::CsvTable;
+
+    #[test]
+    fn tolerates_what_editors_and_spreadsheets_add() {
+        let text = "\u{feff}# a comment\r\n\"t\",x , y\r\n\r\n0,1,\r\n# between rows\n0.5,inf,2\n";
+        let t = CsvTable::parse(text).unwrap();
+        assert_eq!(t.columns, ["t", "x", "y"]);
+        assert_eq!((t.header_line, t.row_lines.clone()), (2, vec![4, 6]));
+        assert_eq!(t.column("y").unwrap(), [None, Some(2.0)]);
+        assert!(t.column("x").unwrap()[1].is_some_and(f64::is_infinite));
+        assert_eq!(t.require(&["y", "t"]).unwrap(), [2, 0]);
+    }
+
+    #[test]
+    fn errors_name_the_line_and_column() {
+        for (text, needles) in [
+            ("", &["empty"][..]),
+            ("t,x\n", &["no data rows", "line 1"]),
+            ("t,,x\n0,1,2\n", &["line 1", "column 2", "empty name"]),
+            ("t,x,t\n0,1,2\n", &["line 1", "\"t\"", "twice"]),
+            ("t,x\n0,1\n\n0.1,2,3\n", &["line 4", "3 fields", "has 2"]),
+            ("t,x\n0,1\n0.1,1e\n", &["line 3", "\"x\"", "\"1e\""]),
+        ] {
+            let e = CsvTable::parse(text).unwrap_err();
+            for n in needles {
+                assert!(e.contains(n), "{text:?}: {e:?} lacks {n:?}");
+            }
+        }
+        let t = CsvTable::parse("t,x\n0,1\n").unwrap();
+        let e = t.require(&["t", "y", "z"]).unwrap_err();
+        assert!(e.contains("line 1") && e.contains("y, z") && e.contains("it has t,x"), "{e}");
+    }
+}
