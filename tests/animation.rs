@@ -531,15 +531,18 @@ fn animation_in_a_real_browser() {
     let err_mid = corner_error(&state, interpolate(&csv, t_mid));
     let err_mid_exact = corner_error(&state, [centre(theta_of(t_mid)).0, centre(theta_of(t_mid)).1, theta_of(t_mid), 0.0]);
 
-    // 4. the controls: speed and play advance the time, pause stops it
-    driver.script("document.getElementById('speed').value = '2'; document.getElementById('speed').dispatchEvent(new Event('change')); document.getElementById('play').click(); return null;");
-    std::thread::sleep(Duration::from_millis(600));
+    // 4. the controls: speed and play advance the time, pause stops it.
+    // Play from t = 0: the animation stops by itself at its end (2 s), and
+    // on a loaded machine the wall time between the clicks can be well above
+    // the sleep, so leave that much margin.
+    driver.script("window.cubeAnimation.setTime(0); document.getElementById('speed').value = '2'; document.getElementById('speed').dispatchEvent(new Event('change')); document.getElementById('play').click(); return null;");
+    std::thread::sleep(Duration::from_millis(300));
     let playing = driver.script("return window.cubeAnimation.state();");
     driver.script("document.getElementById('play').click(); return null;");
     let t_play = playing["t"].as_f64().unwrap();
     assert_eq!(playing["playing"], json!(true));
     assert_eq!(playing["speed"].as_f64(), Some(2.0));
-    assert!(t_play > t_mid + 0.1, "playing at 2x for 0.6 s moved the time only from {t_mid} to {t_play}");
+    assert!(t_play > 0.1, "playing at 2x for 0.3 s moved the time only from 0 to {t_play}");
     let paused = driver.script("return window.cubeAnimation.state();");
     assert_eq!(paused["playing"], json!(false));
     // the slider drives the time
