@@ -146,3 +146,24 @@ fn a_previous_trajectory_file_seeds_a_faster_solve_and_results_are_deterministic
     assert_eq!(repeat.trajectory, first.trajectory);
     assert_eq!(repeat.iterations, first.iterations);
 }
+
+#[test]
+fn solves_are_deterministic_where_mumps_orders_with_scotch() {
+    // Coulomb friction at N = 100 gives a KKT matrix (n = 10706) for which
+    // Debian's MUMPS picks the SCOTCH ordering; SCOTCH's threads and random
+    // generator used to make repeated solves in one process (and across
+    // processes) take different paths. A short, cut-off solve shows it.
+    let mut raw = RawConfig {
+        problem: Some(ProblemKind::Roll),
+        knots: Some(100),
+        friction: Some(Friction::Coulomb),
+        ..RawConfig::default()
+    };
+    raw.ipopt.max_iter = Some(40);
+    let cfg = raw.resolve().unwrap();
+    let (_, first) = solve(&cfg, Some(4));
+    let (_, second) = solve(&cfg, Some(4));
+    assert!(first.iterations >= 40, "the cut-off should bind: {:?}", first.stages);
+    assert_eq!(first.iterations, second.iterations);
+    assert_eq!(first.trajectory, second.trajectory);
+}

@@ -8,6 +8,7 @@ use std::ptr;
 use std::slice;
 use std::sync::atomic::AtomicBool;
 use std::sync::{Arc, Mutex, PoisonError};
+use std::sync::Once;
 use std::time::{Duration, Instant};
 
 use ipopt_sys as ffi;
@@ -20,6 +21,40 @@ use super::{BoundKind, IpoptError, IpoptSettings, NlpProblem};
 /// Serializes every Ipopt solve in the process: MUMPS keeps global state and
 /// is not thread-safe.
 static IPOPT_LOCK: Mutex<()> = Mutex::new(());
+
+/// Makes MUMPS's fill-reducing ordering the same on every solve.
+///
+/// MUMPS's automatic ordering picks SCOTCH for larger KKT systems (here from
+/// about n = 10 000, e.g. roll with Coulomb friction at N = 100). SCOTCH 7
+/// orders with several threads and a process-wide random generator, so the
+/// same matrix got different orderings run to run and solve to solve, hence
+/// different round-off and, on the degenerate complementarity problems,
+/// different iterates and even different outcomes. One thread and a reset
+/// generator before every solve make the solve a function of its inputs.
+/// Called under [`IPOPT_LOCK`]; a build without SCOTCH skips it.
+fn deterministic_orderings() {
+    static ONE_THREAD: Once = Once::new();
+    ONE_THREAD.call_once(|| {
+        // SCOTCH reads this when it orders; a value the user set is kept.
+        if std::env::var_os("SCOTCH_PTHREAD_NUMBER").is_none() {
+            std::env::set_var("SCOTCH_PTHREAD_NUMBER", "1");
+        }
+    });
+    // SAFETY: dlsym on the global scope with NUL-terminated names; the
+    // symbols, when present, are SCOTCH's `void SCOTCH_randomSeed(SCOTCH_Num)`
+    // and `void SCOTCH_randomReset(void)`. SCOTCH_Num is 32 or 64 bits by
+    // build; a small seed passed as i64 reads the same either way.
+    unsafe {
+        let seed = libc::dlsym(libc::RTLD_DEFAULT, c"SCOTCH_randomSeed".as_ptr());
+        let reset = libc::dlsym(libc::RTLD_DEFAULT, c"SCOTCH_randomReset".as_ptr());
+        if !seed.is_null() && !reset.is_null() {
+            let seed: extern "C" fn(i64) = std::mem::transmute(seed);
+            let reset: extern "C" fn() = std::mem::transmute(reset);
+            seed(1);
+            reset();
+        }
+    }
+}
 
 /// The per-iteration callback: return `false` to stop the solve
 /// (status [`ApplicationStatus::UserRequestedStop`]).
@@ -309,6 +344,7 @@ impl IpoptSolver {
         // the lock protects no data of ours, so carry on.
         let lock = IPOPT_LOCK.lock().unwrap_or_else(PoisonError::into_inner);
         let lock_wait = wait_start.elapsed();
+        deterministic_orderings();
         let solve_start = Instant::now();
         let raw = run_ipopt(&mut session, &options);
         let solve_time = solve_start.elapsed();
