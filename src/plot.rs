@@ -89,50 +89,36 @@ impl TrajectoryTable {
 
     /// (t, value) polylines of a column, split where a cell is empty.
     fn segments(&self, name: &str, scale: f64) -> Vec<Vec<(f64, f64)>> {
-        let t = self.times();
-        let col = self.column(name).unwrap_or(&[]);
-        let mut out: Vec<Vec<(f64, f64)>> = vec![];
-        let mut cur = vec![];
-        for (ti, v) in t.iter().zip(col) {
-            match v {
-                Some(v) => cur.push((*ti, v * scale)),
-                None => {
-                    if !cur.is_empty() {
-                        out.push(std::mem::take(&mut cur));
-                    }
-                }
-            }
-        }
-        if !cur.is_empty() {
-            out.push(cur);
-        }
-        out
+        self.polylines(name, |t, k, v, line| line.push((t[k], v * scale)))
     }
 
     /// Zero-order-hold polylines: the value of row k holds until row k + 1's
     /// time (u and forces belong to the interval starting at their row).
     fn steps(&self, name: &str) -> Vec<Vec<(f64, f64)>> {
+        self.polylines(name, |t, k, v, line| {
+            line.push((t[k], v));
+            if let Some(&next) = t.get(k + 1) {
+                line.push((next, v));
+            }
+        })
+    }
+
+    /// Polylines of a column, broken at every empty cell; `points` adds the
+    /// vertices of row `k` (times `t`, value `v`) to the current line.
+    fn polylines(&self, name: &str, points: impl Fn(&[f64], usize, f64, &mut Vec<(f64, f64)>)) -> Vec<Vec<(f64, f64)>> {
         let t = self.times();
         let col = self.column(name).unwrap_or(&[]);
-        let mut out: Vec<Vec<(f64, f64)>> = vec![];
-        let mut cur = vec![];
-        for k in 0..t.len() {
-            match col[k] {
-                Some(v) => {
-                    cur.push((t[k], v));
-                    if k + 1 < t.len() {
-                        cur.push((t[k + 1], v));
-                    }
-                }
-                None => {
-                    if !cur.is_empty() {
-                        out.push(std::mem::take(&mut cur));
-                    }
-                }
+        let mut out = vec![];
+        let mut line = vec![];
+        for (k, v) in col.iter().enumerate() {
+            match v {
+                Some(v) => points(&t, k, *v, &mut line),
+                None if !line.is_empty() => out.push(std::mem::take(&mut line)),
+                None => {}
             }
         }
-        if !cur.is_empty() {
-            out.push(cur);
+        if !line.is_empty() {
+            out.push(line);
         }
         out
     }
