@@ -13,8 +13,9 @@ directly in CasADi's Python API and solved with CasADi's bundled Ipopt:
   row bounds, the same objective;
 - the same naive initial guess, the same eps continuation 1e-2 .. 1e-7 with
   primal-dual warm starts, the same Ipopt options, the same stop on primal
-  feasibility for a problem without objective and the same one retry of a
-  failed stage.
+  feasibility for a problem without objective, the same one retry of a
+  failed stage and the same inserted relaxation after a stage that fails
+  twice.
 
 The model is typed in from FORMULATION.md section 1 (constant mass matrix,
 closed-form tau and corner kinematics); CasADi derives the contact Jacobian,
@@ -73,6 +74,7 @@ IPOPT_BASE = {
     "option_file_name": "",
 }
 WARM_PUSH = 1e-6
+MAX_INSERTED_STAGES = 2  # relaxations inserted after failed stages, per solve
 
 
 def eps_schedule():
@@ -381,7 +383,7 @@ class FeasibilityStop(ca.Callback):
 SUCCESS = {"Solve_Succeeded", "Solved_To_Acceptable_Level", "Feasible_Point_Found"}
 
 
-def solve(prob, print_level=0, log=None):
+def solve(prob, print_level=0, log=None, max_iter=IPOPT_BASE["max_iter"]):
     feasibility = not prob.has_objective
     viol_tol = IPOPT_BASE["constr_viol_tol"]
 
@@ -392,7 +394,7 @@ def solve(prob, print_level=0, log=None):
         """kind: cold (first stage), warm (later stages), retry."""
         if kind in solvers:
             return solvers[kind]
-        ipopt = dict(IPOPT_BASE, print_level=print_level)
+        ipopt = dict(IPOPT_BASE, print_level=print_level, max_iter=max_iter)
         if kind == "retry":
             ipopt.update(mu_strategy="monotone", mu_init=1e-2)
         else:
@@ -428,7 +430,14 @@ def solve(prob, print_level=0, log=None):
     warm = False
     stages, iters, solve_seconds = [], 0, 0.0
     last = None
-    for eps in schedule:
+    # As the Rust side: a stage that fails after its retry sends the
+    # continuation back to the last converged stage, with sqrt(eps_ok * eps)
+    # inserted before the failed eps (at most MAX_INSERTED_STAGES times).
+    pending = [(eps, False) for eps in schedule]
+    converged = None
+    insertions = 0
+    while pending:
+        eps, inserted = pending.pop(0)
         for r in prob.comp_rows:
             ubg[r] = eps
         for attempt in range(2):
@@ -458,23 +467,29 @@ def solve(prob, print_level=0, log=None):
             inf_pr = st.get("iterations", {}).get("inf_pr", [float("nan")])[-1]
             stages.append({"eps": eps, "status": status, "iterations": n_it,
                            "objective": float(sol["f"]), "inf_pr": inf_pr, "seconds": dt,
-                           "stopped_on_feasibility": stopped, "retry": retry})
+                           "stopped_on_feasibility": stopped, "retry": retry,
+                           "inserted": inserted})
             if log:
                 log(f"eps {eps:.0e} {'retry ' if retry else ''}{status} iter {n_it} "
                     f"inf_pr {inf_pr:.2e} f {float(sol['f']):.6g} {dt:.3f} s")
             x0 = sol["x"].nonzeros()
             if ok:
                 lam_x0, lam_g0, warm = sol["lam_x"], sol["lam_g"], True
+                converged = (eps, x0, lam_x0, lam_g0)
             last = (status, stopped, ok)
             if ok or retry:
                 break
         if not last[2]:
-            break
+            if converged is None or insertions >= MAX_INSERTED_STAGES or converged[0] <= eps:
+                break
+            insertions += 1
+            eps_ok, x0, lam_x0, lam_g0 = converged
+            pending[:0] = [(math.sqrt(eps_ok * eps), True), (eps, False)]
 
     w = x0
     res = prob.residuals(w)
-    converged_stages = sum(1 for s in stages if not s["retry"]) == len(schedule)
-    success = converged_stages and last[2] and prob.accept(res)
+    finished = last[2] and not pending
+    success = finished and prob.accept(res)
     _, inputs, _, _, h = prob.split(w)
     objective = sum(h * u * u for u in inputs) if prob.has_objective else 0.0
     return {
@@ -516,17 +531,20 @@ def main(argv=None):
     ap.add_argument("--knots", type=int, default=100, help="number of intervals N")
     ap.add_argument("--friction", choices=["cone", "coulomb"], default="cone")
     ap.add_argument("--print-level", type=int, default=0, help="Ipopt print_level (output on stdout)")
+    ap.add_argument("--max-iter", type=int, default=IPOPT_BASE["max_iter"], help="Ipopt max_iter per stage")
     ap.add_argument("--verbose", action="store_true", help="one line per stage on stderr")
     a = ap.parse_args(argv)
     if a.knots < 1:
         ap.error("--knots must be at least 1")
+    if a.max_iter < 1:
+        ap.error("--max-iter must be at least 1")
 
     t0 = time.perf_counter()
     model = Cube(PARAMS)
     prob = Problem(a.problem, a.knots, a.friction, model)
     model_seconds = time.perf_counter() - t0
     log = (lambda msg: print(msg, file=sys.stderr, flush=True)) if a.verbose else None
-    out = solve(prob, print_level=a.print_level, log=log)
+    out = solve(prob, print_level=a.print_level, log=log, max_iter=a.max_iter)
     out["build_seconds"] += model_seconds
     result = {
         "problem": a.problem,

@@ -167,3 +167,30 @@ fn solves_are_deterministic_where_mumps_orders_with_scotch() {
     assert_eq!(first.iterations, second.iterations);
     assert_eq!(first.trajectory, second.trajectory);
 }
+
+#[test]
+fn a_stage_that_fails_twice_is_approached_through_an_inserted_relaxation() {
+    // swing-up N=50 needs 250 iterations at eps = 1e-3 from the 1e-2 stage;
+    // a cap of 150 makes that stage and its retry fail, so the continuation
+    // goes back to the 1e-2 point and inserts sqrt(1e-2 * 1e-3).
+    let mut cfg = config(ProblemKind::SwingUp, Preset::Strict, 50, Friction::Cone);
+    cfg.ipopt.max_iter = Some(150);
+    let (t, out) = solve(&cfg, None);
+    assert_strict_solution(&t, &out);
+    let failed = out.stages.iter().position(|s| s.retry && s.status != "Solve_Succeeded").expect("a stage failed twice");
+    assert_eq!(out.stages[failed - 1].eps, out.stages[failed].eps, "retry of the same relaxation");
+    let before = &out.stages[failed - 2];
+    assert!(before.stopped_on_feasibility || before.status == "Solve_Succeeded", "{before:?}");
+    let inserted = &out.stages[failed + 1];
+    assert!(inserted.inserted, "{:?}", out.stages);
+    assert!((inserted.eps - (before.eps * out.stages[failed].eps).sqrt()).abs() < 1e-15);
+    assert_eq!(out.stages.last().unwrap().eps, cfg.eps);
+
+    // A cap too small for every relaxation: after two insertions the
+    // continuation gives up and reports the failure, not a success.
+    cfg.ipopt.max_iter = Some(60);
+    let (_, out) = solve(&cfg, None);
+    assert!(!out.success);
+    assert_eq!(out.stages.iter().filter(|s| s.inserted && !s.retry).count(), trajopt::MAX_INSERTED_STAGES);
+    assert!(out.stages.last().unwrap().eps > cfg.eps);
+}

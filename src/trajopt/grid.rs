@@ -19,6 +19,10 @@ pub struct CaseResult {
     pub success: bool,
     pub status: String,
     pub iterations: usize,
+    /// Stages that failed once and were retried.
+    pub retries: usize,
+    /// Relaxations inserted after a failed retry.
+    pub inserted: usize,
     pub solve_seconds: f64,
     pub eval_seconds: f64,
     pub objective: f64,
@@ -56,6 +60,8 @@ pub fn run_case(
         success: out.success,
         status: out.status.to_string(),
         iterations: out.iterations,
+        retries: out.stages.iter().filter(|s| s.retry).count(),
+        inserted: out.stages.iter().filter(|s| s.inserted && !s.retry).count(),
         solve_seconds: out.solve_seconds,
         eval_seconds: out.eval_seconds,
         objective: out.objective,
@@ -90,11 +96,11 @@ pub fn table(results: &[CaseResult]) -> String {
 }
 
 pub fn csv(results: &[CaseResult]) -> String {
-    let mut out = String::from("problem,knots,friction,seed,success,status,iterations,solve_seconds,eval_seconds,objective,duration,max_defect,max_complementarity\n");
+    let mut out = String::from("problem,knots,friction,seed,success,status,iterations,retries,inserted,solve_seconds,eval_seconds,objective,duration,max_defect,max_complementarity\n");
     for r in results {
         let _ = writeln!(
             out,
-            "{:?},{},{:?},{},{},{},{},{:.4},{:.4},{:.6},{:.4},{:.3e},{:.3e}",
+            "{:?},{},{:?},{},{},{},{},{},{},{:.4},{:.4},{:.6},{:.4},{:.3e},{:.3e}",
             r.problem,
             r.knots,
             r.friction,
@@ -102,6 +108,8 @@ pub fn csv(results: &[CaseResult]) -> String {
             r.success,
             r.status,
             r.iterations,
+            r.retries,
+            r.inserted,
             r.solve_seconds,
             r.eval_seconds,
             r.objective,

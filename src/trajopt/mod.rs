@@ -7,6 +7,7 @@ pub mod grid;
 pub mod output;
 pub mod reference;
 
+use std::collections::VecDeque;
 use std::f64::consts::{FRAC_PI_2, FRAC_PI_4, SQRT_2};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -469,6 +470,9 @@ pub struct StageReport {
     pub stopped_on_feasibility: bool,
     /// A second attempt after a failure of this stage.
     pub retry: bool,
+    /// A relaxation between the last converged one and one that failed,
+    /// inserted by the continuation after that failure.
+    pub inserted: bool,
 }
 
 /// Progress of a running solve, for a display.
@@ -503,6 +507,10 @@ pub struct SolveOutcome {
 
 pub const ACCEPT_TOL: f64 = 1e-6;
 
+/// How many relaxations the continuation may insert after failed stages in
+/// one solve: each failure can cost two full `max_iter` runs.
+pub const MAX_INSERTED_STAGES: usize = 2;
+
 /// Run the eps continuation from the transcription's guess.
 /// A progress display; called from inside Ipopt's intermediate callback.
 pub type ProgressFn = Arc<dyn Fn(&Progress) + Send + Sync>;
@@ -517,8 +525,17 @@ pub fn solve(t: &mut Transcription, cancel: Option<Arc<AtomicBool>>, progress: O
     let started = Instant::now();
     let (mut ipopt_s, mut eval_s, mut iters) = (0.0, 0.0, 0);
     let mut last = None;
-    'stages: for (stage, &eps) in schedule.iter().enumerate() {
+    // A stage that still fails after its retry sends the continuation back
+    // to the last converged stage, with a relaxation halfway (geometrically)
+    // to the failed one inserted before it: measured on the grid, a factor-10
+    // step in eps can be too long near eps = 1e-6 (roll Coulomb N=200).
+    let mut pending: VecDeque<(f64, bool)> = schedule.iter().map(|&e| (e, false)).collect();
+    let mut converged: Option<(f64, WarmStart)> = None;
+    let mut insertions = 0;
+    let mut stage = 0;
+    'stages: while let Some((eps, inserted)) = pending.pop_front() {
         t.set_eps(eps);
+        let stages_n = stage + 1 + pending.len();
         // A stage that fails (typically Restoration_Failed on a degenerate
         // complementarity point) is retried once from its own last iterate,
         // primal only, with the monotone barrier strategy: measured on the
@@ -558,7 +575,6 @@ pub fn solve(t: &mut Transcription, cancel: Option<Arc<AtomicBool>>, progress: O
             if let Some(c) = &cancel {
                 solver.set_cancel_token(c.clone());
             }
-            let stages_n = schedule.len();
             let stopped_flag = Arc::new(AtomicBool::new(false));
             let stopped_in_cb = stopped_flag.clone();
             let progress_cb = progress.clone();
@@ -579,7 +595,7 @@ pub fn solve(t: &mut Transcription, cancel: Option<Arc<AtomicBool>>, progress: O
             let result = match solver.solve(&mut t.nlp, warm.as_ref()) {
                 Ok(r) => r,
                 Err(e) => {
-                    stages.push(StageReport { eps, status: format!("error: {e}"), iterations: 0, objective: f64::NAN, inf_pr: f64::NAN, seconds: 0.0, stopped_on_feasibility: false, retry });
+                    stages.push(StageReport { eps, status: format!("error: {e}"), iterations: 0, objective: f64::NAN, inf_pr: f64::NAN, seconds: 0.0, stopped_on_feasibility: false, retry, inserted });
                     break 'stages;
                 }
             };
@@ -597,24 +613,41 @@ pub fn solve(t: &mut Transcription, cancel: Option<Arc<AtomicBool>>, progress: O
                 seconds: stage_start.elapsed().as_secs_f64(),
                 stopped_on_feasibility: stopped,
                 retry,
+                inserted,
             });
             let ok = result.is_success() || (stopped && result.status == ApplicationStatus::UserRequestedStop);
             let cancelled = result.cancelled;
             if ok {
-                warm = Some(result.warm_start());
+                let w = result.warm_start();
+                converged = Some((eps, w.clone()));
+                warm = Some(w);
             } else if !retry {
                 warm = Some(WarmStart::primal(result.x.clone()));
             }
-            last = Some((result, stopped));
-            if cancelled || (!ok && retry) {
+            last = Some((result, ok));
+            if cancelled {
                 break 'stages;
             }
             if ok {
+                stage += 1;
                 continue 'stages;
+            }
+            if retry {
+                match &converged {
+                    Some((eps_ok, w)) if insertions < MAX_INSERTED_STAGES && *eps_ok > eps => {
+                        insertions += 1;
+                        pending.push_front((eps, false));
+                        pending.push_front(((eps_ok * eps).sqrt(), true));
+                        warm = Some(w.clone());
+                        stage += 1;
+                        continue 'stages;
+                    }
+                    _ => break 'stages,
+                }
             }
         }
     }
-    let Some((result, stopped)) = last else {
+    let Some((result, last_ok)) = last else {
         // Ipopt refused the set-up (e.g. an invalid option) before any
         // iterate: report it as a failed solve at the guess.
         let trajectory = t.trajectory(t.nlp.guess());
@@ -635,10 +668,10 @@ pub fn solve(t: &mut Transcription, cancel: Option<Arc<AtomicBool>>, progress: O
     };
     let trajectory = t.trajectory(&result.x);
     let residuals = Residuals::compute(t, &trajectory);
-    let converged_stages = stages.iter().filter(|s| !s.retry).count() == schedule.len();
-    let status_ok = result.is_success() || (stopped && result.status == ApplicationStatus::UserRequestedStop);
+    // Converged through the final relaxation: nothing left of the schedule.
+    let finished = last_ok && pending.is_empty();
     SolveOutcome {
-        success: converged_stages && status_ok && residuals.accept(&cfg, ACCEPT_TOL),
+        success: finished && residuals.accept(&cfg, ACCEPT_TOL),
         residuals,
         status: result.status,
         objective: objective_value(&cfg, &trajectory),
