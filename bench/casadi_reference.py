@@ -60,6 +60,8 @@ T_MIN, T_MAX, T_GUESS = 0.5, 15.0, 2.0
 U_MAX, F_MAX = 1000.0, 100.0
 PEN_MAX, DEFECT_TOL = 0.0, 0.0
 EPS_START, EPS_END, EPS_FACTOR = 1e-2, 1e-7, 0.1
+# A converged stage at eps <= EPS_ACCEPT is the answer if the later ones fail.
+EPS_ACCEPT = 1e-6
 ACCEPT_TOL = 1e-6
 
 IPOPT_BASE = {
@@ -319,9 +321,9 @@ class Problem:
                 r["periodicity"] = max(r["periodicity"], abs(states[N][i] - states[0][i]))
         return r
 
-    def accept(self, r):
+    def accept(self, r, eps):
         return (r["defect"] <= DEFECT_TOL + ACCEPT_TOL
-                and r["complementarity"] <= EPS_END + ACCEPT_TOL
+                and r["complementarity"] <= eps + ACCEPT_TOL
                 and r["friction"] <= ACCEPT_TOL
                 and r["penetration"] <= PEN_MAX + ACCEPT_TOL
                 and r["bounds"] <= ACCEPT_TOL
@@ -435,6 +437,7 @@ def solve(prob, print_level=0, log=None, max_iter=IPOPT_BASE["max_iter"]):
     # inserted before the failed eps (at most MAX_INSERTED_STAGES times).
     pending = [(eps, False) for eps in schedule]
     converged = None
+    acceptable = None
     insertions = 0
     while pending:
         eps, inserted = pending.pop(0)
@@ -476,7 +479,9 @@ def solve(prob, print_level=0, log=None, max_iter=IPOPT_BASE["max_iter"]):
             if ok:
                 lam_x0, lam_g0, warm = sol["lam_x"], sol["lam_g"], True
                 converged = (eps, x0, lam_x0, lam_g0)
-            last = (status, stopped, ok)
+                if eps <= EPS_ACCEPT * (1.0 + 1e-9):
+                    acceptable = (status, stopped, eps, x0)
+            last = (status, stopped, ok, eps)
             if ok or retry:
                 break
         if not last[2]:
@@ -486,15 +491,22 @@ def solve(prob, print_level=0, log=None, max_iter=IPOPT_BASE["max_iter"]):
             eps_ok, x0, lam_x0, lam_g0 = converged
             pending[:0] = [(math.sqrt(eps_ok * eps), True), (eps, False)]
 
-    w = x0
-    res = prob.residuals(w)
     finished = last[2] and not pending
-    success = finished and prob.accept(res)
+    from_earlier_stage = not finished and acceptable is not None
+    if from_earlier_stage:
+        status, stopped, eps, w = acceptable
+        last = (status, stopped, True, eps)
+    else:
+        w = x0
+    res = prob.residuals(w)
+    success = (finished or from_earlier_stage) and prob.accept(res, last[3])
     _, inputs, _, _, h = prob.split(w)
     objective = sum(h * u * u for u in inputs) if prob.has_objective else 0.0
     return {
         "success": bool(success),
         "status": last[0],
+        "eps": last[3],
+        "from_earlier_stage": from_earlier_stage,
         "stopping_rule": "primal feasibility (no objective)" if feasibility else "ipopt convergence",
         "iterations": iters,
         "solve_seconds": solve_seconds,

@@ -79,6 +79,7 @@ fn invalid_settings_name_the_field() {
         (RawConfig { params: [("mu".to_string(), -0.1)].into(), ..base() }, "params.mu"),
         (RawConfig { objective: Some(Objective::Speed), ..base() }, "objective"),
         (RawConfig { problem: None, ..base() }, "problem"),
+        (RawConfig { eps_accept: Some(1e-8), ..base() }, "eps_accept"),
     ];
     for (raw, field) in cases {
         let e = raw.resolve().unwrap_err();
@@ -91,6 +92,9 @@ fn invalid_settings_name_the_field() {
     let mut raw = base();
     raw.ipopt.options.insert("max_soc".into(), toml::Value::Integer(1 << 40));
     assert_eq!(raw.resolve().unwrap_err().field, "ipopt.options.max_soc");
+    // FORMULATION.md's strict bound, unless the user names a relaxation.
+    assert_eq!(base().resolve().unwrap().eps_accept, 1e-6);
+    assert_eq!(RawConfig { eps: Some(1e-8), ..base() }.resolve().unwrap().eps_accept, 1e-8);
     let e = RawConfig::from_toml("problem = \"swing-up\"\nknots = \"many\"").unwrap_err();
     assert!(e.to_string().contains("knots"), "{e}");
     let e = RawConfig::from_toml("problem = \"swing-up\"\nknotz = 3").unwrap_err();
@@ -193,4 +197,25 @@ fn a_stage_that_fails_twice_is_approached_through_an_inserted_relaxation() {
     assert!(!out.success);
     assert_eq!(out.stages.iter().filter(|s| s.inserted && !s.retry).count(), trajopt::MAX_INSERTED_STAGES);
     assert!(out.stages.last().unwrap().eps > cfg.eps);
+}
+
+#[test]
+fn a_converged_stage_within_eps_accept_is_returned_when_later_stages_fail() {
+    // With a cap of 60 iterations every stage after eps = 1e-2 fails (see
+    // above); allowing 1e-2 as the answer returns that stage's point.
+    let mut cfg = config(ProblemKind::SwingUp, Preset::Strict, 50, Friction::Cone);
+    cfg.ipopt.max_iter = Some(60);
+    cfg.eps_accept = 1e-2;
+    let (t, out) = solve(&cfg, None);
+    assert!(out.success, "{:?}", out.stages);
+    assert!(out.from_earlier_stage);
+    assert_eq!(out.eps, 1e-2);
+    let r = Residuals::compute(&t, &out.trajectory);
+    assert!(r.defect <= 1e-6 && r.penetration <= 1e-6 && r.bounds <= 1e-6 && r.pin <= 1e-6, "{r:?}");
+    assert!(r.complementarity <= 1e-2 + 1e-6, "{r:?}");
+    assert!(out.stages.last().unwrap().status.starts_with("Maximum_Iterations"), "the later stages failed");
+    // The strict default (1e-6) does not take a 1e-2 point.
+    cfg.eps_accept = 1e-6;
+    let (_, out) = solve(&cfg, None);
+    assert!(!out.success && !out.from_earlier_stage);
 }

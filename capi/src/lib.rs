@@ -947,11 +947,11 @@ pub unsafe extern "C" fn ic_trajopt_solve(
                 ),
                 None => "no stage ran".into(),
             };
-            let ran = outcome.stages.iter().filter(|st| !st.retry).count();
+            let ran = outcome.stages.len();
             Err(Error::new(
                 IC_SOLVE_FAILED,
                 format!(
-                    "the solve failed ({ran} of {} continuation stages run): {stage}; residuals: defect {:.1e}, \
+                    "the solve failed ({ran} stage solves for a continuation of {} relaxations): {stage}; residuals: defect {:.1e}, \
                      complementarity {:.1e}, friction {:.1e}, penetration {:.1e}, bounds {:.1e}, pin {:.1e}, \
                      periodicity {:.1e} (accepted: {:.0e} beyond the preset's); the arrays hold the last iterate",
                     cfg.eps_schedule().len(),

@@ -511,6 +511,10 @@ struct TrajoptArgs {
     eps_start: Option<f64>,
     #[arg(long)]
     eps_factor: Option<f64>,
+    /// Largest relaxation accepted as the answer when later stages fail
+    /// (strict: 1e-6; eps itself when --eps is given).
+    #[arg(long)]
+    eps_accept: Option<f64>,
     #[arg(long)]
     feasibility_stop: Option<FeasibilityStop>,
     /// A previous trajectory.csv as initial guess (resampled to N).
@@ -582,6 +586,7 @@ fn run_trajopt(a: TrajoptArgs) -> Result<bool, String> {
         eps: a.eps,
         eps_start: a.eps_start,
         eps_factor: a.eps_factor,
+        eps_accept: a.eps_accept,
         feasibility_stop: a.feasibility_stop,
         guess: a.guess.clone(),
         perturbation_seed: a.seed,
@@ -659,6 +664,13 @@ fn run_trajopt(a: TrajoptArgs) -> Result<bool, String> {
             if outcome.success { "success" } else { "FAILED" }, outcome.status, outcome.iterations,
             outcome.solve_seconds, outcome.ipopt_seconds, outcome.eval_seconds
         );
+        if outcome.from_earlier_stage {
+            let failed = outcome.stages.last().map_or(f64::NAN, |s| s.eps);
+            println!(
+                "  the stages down to eps = {failed:.0e} failed; returned the converged eps = {:.0e} stage (eps_accept = {:.0e})",
+                outcome.eps, cfg.eps_accept
+            );
+        }
         println!(
             "  T = {:.4} s, h = {:.5}, effort = {:.4}, peak |u| = {:.3}",
             outcome.trajectory.duration(), outcome.trajectory.h, trajopt::effort(&outcome.trajectory),

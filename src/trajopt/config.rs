@@ -104,6 +104,7 @@ pub struct RawConfig {
     pub eps: Option<f64>,
     pub eps_start: Option<f64>,
     pub eps_factor: Option<f64>,
+    pub eps_accept: Option<f64>,
     pub feasibility_stop: Option<FeasibilityStop>,
     pub guess: Option<PathBuf>,
     pub perturbation_seed: Option<u64>,
@@ -138,6 +139,10 @@ pub struct TrajoptConfig {
     pub eps_start: f64,
     /// Ratio between consecutive relaxations.
     pub eps_factor: f64,
+    /// The largest relaxation whose converged stage is an acceptable answer
+    /// when the stages after it fail (strict: 1e-6, FORMULATION.md's "eps <=
+    /// 1e-6 at the end"; the continuation goes on to `eps` for margin).
+    pub eps_accept: f64,
     pub feasibility_stop: FeasibilityStop,
     pub guess: Option<PathBuf>,
     /// Perturb the naive guess with this seed (none: the naive guess itself).
@@ -188,7 +193,7 @@ impl RawConfig {
             ($($f:ident),*) => { $( if other.$f.is_some() { self.$f = other.$f; } )* };
         }
         take!(problem, preset, knots, objective, friction, integrator, t_min, t_max, t_guess, u_max, f_max, pen_max, defect_tol,
-              eps, eps_start, eps_factor, feasibility_stop, guess, perturbation_seed, perturbation_scale);
+              eps, eps_start, eps_factor, eps_accept, feasibility_stop, guess, perturbation_seed, perturbation_scale);
         self.params.extend(other.params);
         let (a, b) = (&mut self.ipopt, other.ipopt);
         macro_rules! take_ipopt {
@@ -202,9 +207,9 @@ impl RawConfig {
     pub fn resolve(self) -> Result<TrajoptConfig, ConfigError> {
         let problem = self.problem.ok_or_else(|| err("problem", "missing (swing-up or roll)"))?;
         let preset = self.preset.unwrap_or(Preset::Strict);
-        let (pen_max, defect_tol, eps, eps_start): (f64, f64, f64, f64) = match preset {
-            Preset::Paper => (0.1, 0.01, 0.01, 0.01),
-            Preset::Strict => (0.0, 0.0, 1e-7, 1e-2),
+        let (pen_max, defect_tol, eps, eps_start, eps_accept): (f64, f64, f64, f64, f64) = match preset {
+            Preset::Paper => (0.1, 0.01, 0.01, 0.01, 0.01),
+            Preset::Strict => (0.0, 0.0, 1e-7, 1e-2, 1e-6),
         };
         let objective_default = match (problem, preset) {
             (ProblemKind::Roll, _) => Objective::Effort,
@@ -217,6 +222,8 @@ impl RawConfig {
             ProblemKind::SwingUp => 2.0,
             ProblemKind::Roll => 2.0,
         };
+        // A relaxation the user chose is the one to be met, not the preset's.
+        let eps_accept = self.eps_accept.or(self.eps).unwrap_or(eps_accept);
         let eps = self.eps.unwrap_or(eps);
         let c = TrajoptConfig {
             problem,
@@ -235,6 +242,7 @@ impl RawConfig {
             eps,
             eps_start: self.eps_start.unwrap_or(eps_start.max(eps)),
             eps_factor: self.eps_factor.unwrap_or(0.1),
+            eps_accept,
             feasibility_stop: self.feasibility_stop.unwrap_or(FeasibilityStop::Primal),
             guess: self.guess,
             perturbation_seed: self.perturbation_seed,
@@ -265,6 +273,7 @@ impl TrajoptConfig {
         check_range("eps", self.eps, 0.0, f64::INFINITY, true)?;
         check_range("eps_start", self.eps_start, self.eps, f64::INFINITY, true)?;
         check_range("eps_factor", self.eps_factor, 0.0, 1.0, false)?;
+        check_range("eps_accept", self.eps_accept, self.eps, f64::INFINITY, true)?;
         if self.eps_factor == 1.0 && self.eps_start > self.eps {
             return Err(err("eps_factor", "must be below 1 for a continuation from eps_start to eps"));
         }

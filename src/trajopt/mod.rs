@@ -445,10 +445,10 @@ impl Residuals {
     }
 
     /// The strict acceptance test of the issue: every residual <= `tol`
-    /// beyond what the problem allows.
-    pub fn accept(&self, cfg: &TrajoptConfig, tol: f64) -> bool {
+    /// beyond what the problem allows, for a point solved at relaxation `eps`.
+    pub fn accept(&self, cfg: &TrajoptConfig, eps: f64, tol: f64) -> bool {
         self.defect <= cfg.defect_tol + tol
-            && self.complementarity <= cfg.eps.max(0.0) + tol
+            && self.complementarity <= eps.max(0.0) + tol
             && self.friction <= tol
             && self.penetration <= cfg.pen_max + tol
             && self.bounds <= tol
@@ -493,8 +493,13 @@ pub struct SolveOutcome {
     pub residuals: Residuals,
     /// Residuals within 1e-6 of what the problem allows.
     pub success: bool,
-    /// Ipopt's status of the last stage.
+    /// Ipopt's status of the stage whose point is returned.
     pub status: ApplicationStatus,
+    /// The relaxation the returned point was solved at: `eps`, or at most
+    /// `eps_accept` when the stages after that one failed.
+    pub eps: f64,
+    /// The returned point is an earlier converged stage's, not the last one's.
+    pub from_earlier_stage: bool,
     pub stages: Vec<StageReport>,
     pub iterations: usize,
     pub objective: f64,
@@ -531,6 +536,9 @@ pub fn solve(t: &mut Transcription, cancel: Option<Arc<AtomicBool>>, progress: O
     // step in eps can be too long near eps = 1e-6 (roll Coulomb N=200).
     let mut pending: VecDeque<(f64, bool)> = schedule.iter().map(|&e| (e, false)).collect();
     let mut converged: Option<(f64, WarmStart)> = None;
+    // The last converged stage that already meets `eps_accept`.
+    let mut acceptable: Option<(ApplicationStatus, f64, Vec<f64>)> = None;
+    let mut cancelled = false;
     let mut insertions = 0;
     let mut stage = 0;
     'stages: while let Some((eps, inserted)) = pending.pop_front() {
@@ -616,15 +624,18 @@ pub fn solve(t: &mut Transcription, cancel: Option<Arc<AtomicBool>>, progress: O
                 inserted,
             });
             let ok = result.is_success() || (stopped && result.status == ApplicationStatus::UserRequestedStop);
-            let cancelled = result.cancelled;
+            cancelled = result.cancelled;
             if ok {
+                if eps <= cfg.eps_accept * (1.0 + 1e-9) {
+                    acceptable = Some((result.status, eps, result.x.clone()));
+                }
                 let w = result.warm_start();
                 converged = Some((eps, w.clone()));
                 warm = Some(w);
             } else if !retry {
                 warm = Some(WarmStart::primal(result.x.clone()));
             }
-            last = Some((result, ok));
+            last = Some((result, ok, eps));
             if cancelled {
                 break 'stages;
             }
@@ -647,7 +658,7 @@ pub fn solve(t: &mut Transcription, cancel: Option<Arc<AtomicBool>>, progress: O
             }
         }
     }
-    let Some((result, last_ok)) = last else {
+    let Some((result, last_ok, last_eps)) = last else {
         // Ipopt refused the set-up (e.g. an invalid option) before any
         // iterate: report it as a failed solve at the guess.
         let trajectory = t.trajectory(t.nlp.guess());
@@ -656,6 +667,8 @@ pub fn solve(t: &mut Transcription, cancel: Option<Arc<AtomicBool>>, progress: O
             success: false,
             residuals,
             status: ApplicationStatus::InvalidOption,
+            eps: f64::NAN,
+            from_earlier_stage: false,
             objective: objective_value(&cfg, &trajectory),
             trajectory,
             stages,
@@ -666,14 +679,20 @@ pub fn solve(t: &mut Transcription, cancel: Option<Arc<AtomicBool>>, progress: O
             stopping_rule: "not started",
         };
     };
-    let trajectory = t.trajectory(&result.x);
-    let residuals = Residuals::compute(t, &trajectory);
     // Converged through the final relaxation: nothing left of the schedule.
     let finished = last_ok && pending.is_empty();
+    let (status, eps, x, from_earlier_stage) = match acceptable {
+        Some((status, eps, x)) if !finished && !cancelled => (status, eps, x, true),
+        _ => (result.status, last_eps, result.x, false),
+    };
+    let trajectory = t.trajectory(&x);
+    let residuals = Residuals::compute(t, &trajectory);
     SolveOutcome {
-        success: finished && residuals.accept(&cfg, ACCEPT_TOL),
+        success: (finished || from_earlier_stage) && residuals.accept(&cfg, eps, ACCEPT_TOL),
         residuals,
-        status: result.status,
+        status,
+        eps,
+        from_earlier_stage,
         objective: objective_value(&cfg, &trajectory),
         trajectory,
         stages,

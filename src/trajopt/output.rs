@@ -144,6 +144,11 @@ pub struct Summary<'a> {
     pub success: bool,
     pub status: String,
     pub stopping_rule: &'a str,
+    /// The relaxation the returned point was solved at.
+    pub eps: f64,
+    /// The point is an earlier converged stage's (at eps <= eps_accept)
+    /// because the stages after it failed.
+    pub from_earlier_stage: bool,
     pub iterations: usize,
     pub solve_seconds: f64,
     pub ipopt_seconds: f64,
@@ -166,6 +171,8 @@ pub fn summary<'a>(cfg: &TrajoptConfig, out: &'a SolveOutcome) -> Summary<'a> {
         success: out.success,
         status: out.status.to_string(),
         stopping_rule: out.stopping_rule,
+        eps: out.eps,
+        from_earlier_stage: out.from_earlier_stage,
         iterations: out.iterations,
         solve_seconds: out.solve_seconds,
         ipopt_seconds: out.ipopt_seconds,
