@@ -371,10 +371,13 @@ fn run_mpc(action: MpcAction) -> Result<bool, String> {
 
 #[derive(Args)]
 struct GridArgs {
+    /// Comma-separated, e.g. `swing-up,roll`.
     #[arg(long, value_delimiter = ',', default_values = ["swing-up", "roll"])]
     problems: Vec<ProblemKind>,
+    /// Comma-separated numbers of intervals, e.g. `50,100,200`.
     #[arg(long, value_delimiter = ',', default_values_t = [50usize, 100, 200])]
     knots: Vec<usize>,
+    /// Comma-separated, e.g. `cone,coulomb`.
     #[arg(long, value_delimiter = ',', default_values = ["cone", "coulomb"])]
     frictions: Vec<Friction>,
     /// Guesses per configuration: the naive one and (count - 1) perturbations.
@@ -392,8 +395,10 @@ struct GridArgs {
 
 #[derive(Args)]
 struct BenchArgs {
+    /// Comma-separated, e.g. `swing-up,roll`.
     #[arg(long, value_delimiter = ',', default_values = ["swing-up", "roll"])]
     problems: Vec<ProblemKind>,
+    /// Comma-separated numbers of intervals, e.g. `50,100,200,400`.
     #[arg(long, value_delimiter = ',', default_values_t = [50usize, 100, 200, 400])]
     knots: Vec<usize>,
     /// Also solve each problem with the CasADi-Python reference (bench/casadi_reference.py)
