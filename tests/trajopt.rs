@@ -109,6 +109,14 @@ fn toml_round_trips_and_flags_override() {
     assert_eq!(cfg.model_params().unwrap().mu, 0.2);
     let back: TrajoptConfig = toml::from_str(&cfg.to_toml()).unwrap();
     assert_eq!(back, cfg);
+    // MUMPS orders with SCOTCH unless the user chooses (or picks another solver).
+    assert_eq!(cfg.ipopt.options["mumps_pivot_order"], toml::Value::Integer(3));
+    let mut raw = RawConfig { problem: Some(ProblemKind::Roll), ..RawConfig::default() };
+    raw.ipopt.options.insert("mumps_pivot_order".into(), toml::Value::Integer(5));
+    assert_eq!(raw.clone().resolve().unwrap().ipopt.options["mumps_pivot_order"], toml::Value::Integer(5));
+    raw.ipopt.options.clear();
+    raw.ipopt.linear_solver = Some("ma57".into());
+    assert!(!raw.resolve().unwrap().ipopt.options.contains_key("mumps_pivot_order"));
 }
 
 #[test]
@@ -174,9 +182,9 @@ fn solves_are_deterministic_where_mumps_orders_with_scotch() {
 
 #[test]
 fn a_stage_that_fails_twice_is_approached_through_an_inserted_relaxation() {
-    // swing-up N=50 needs 250 iterations at eps = 1e-3 from the 1e-2 stage;
-    // a cap of 150 makes that stage and its retry fail, so the continuation
-    // goes back to the 1e-2 point and inserts sqrt(1e-2 * 1e-3).
+    // swing-up N=50 needs about 570 iterations at eps = 1e-3 from the 1e-2
+    // stage; a cap of 150 makes that stage and its retry fail, so the
+    // continuation goes back to the 1e-2 point and inserts sqrt(1e-2 * 1e-3).
     let mut cfg = config(ProblemKind::SwingUp, Preset::Strict, 50, Friction::Cone);
     cfg.ipopt.max_iter = Some(150);
     let (t, out) = solve(&cfg, None);
@@ -192,7 +200,7 @@ fn a_stage_that_fails_twice_is_approached_through_an_inserted_relaxation() {
 
     // A cap too small for every relaxation: after two insertions the
     // continuation gives up and reports the failure, not a success.
-    cfg.ipopt.max_iter = Some(60);
+    cfg.ipopt.max_iter = Some(40);
     let (_, out) = solve(&cfg, None);
     assert!(!out.success);
     assert_eq!(out.stages.iter().filter(|s| s.inserted && !s.retry).count(), trajopt::MAX_INSERTED_STAGES);
@@ -201,18 +209,22 @@ fn a_stage_that_fails_twice_is_approached_through_an_inserted_relaxation() {
 
 #[test]
 fn a_converged_stage_within_eps_accept_is_returned_when_later_stages_fail() {
-    // With a cap of 60 iterations every stage after eps = 1e-2 fails (see
-    // above); allowing 1e-2 as the answer returns that stage's point.
+    // With a cap of 40 iterations the continuation never gets below
+    // eps = 1e-3 (see above); allowing 1e-2 as the answer returns the last
+    // converged stage's point.
     let mut cfg = config(ProblemKind::SwingUp, Preset::Strict, 50, Friction::Cone);
-    cfg.ipopt.max_iter = Some(60);
+    cfg.ipopt.max_iter = Some(40);
     cfg.eps_accept = 1e-2;
     let (t, out) = solve(&cfg, None);
     assert!(out.success, "{:?}", out.stages);
     assert!(out.from_earlier_stage);
-    assert_eq!(out.eps, 1e-2);
+    let converged = |s: &&trajopt::StageReport| s.stopped_on_feasibility || s.status == "Solve_Succeeded";
+    let last_converged = out.stages.iter().filter(converged).last().unwrap();
+    assert_eq!(out.eps, last_converged.eps);
+    assert!(out.eps <= 1e-2 && out.eps > 1e-3, "{}", out.eps);
     let r = Residuals::compute(&t, &out.trajectory);
     assert!(r.defect <= 1e-6 && r.penetration <= 1e-6 && r.bounds <= 1e-6 && r.pin <= 1e-6, "{r:?}");
-    assert!(r.complementarity <= 1e-2 + 1e-6, "{r:?}");
+    assert!(r.complementarity <= out.eps + 1e-6, "{r:?}");
     assert!(out.stages.last().unwrap().status.starts_with("Maximum_Iterations"), "the later stages failed");
     // The strict default (1e-6) does not take a 1e-2 point.
     cfg.eps_accept = 1e-6;

@@ -84,6 +84,22 @@ pub struct IpoptConfig {
     pub options: BTreeMap<String, toml::Value>,
 }
 
+/// MUMPS's ordering unless the user picks one: SCOTCH (3). Measured with
+/// Debian's MUMPS 5.5 (README, "Trajectory optimization"): below about
+/// N = 200 the automatic choice is 1.4-2x slower per iteration, from there
+/// on it picks SCOTCH itself (identical solves), and the grid stays 10/10.
+pub const DEFAULT_MUMPS_PIVOT_ORDER: i64 = 3;
+
+impl IpoptConfig {
+    fn with_problem_defaults(mut self) -> Self {
+        let mumps = self.linear_solver.as_deref().is_none_or(|s| s == "mumps");
+        if mumps {
+            self.options.entry("mumps_pivot_order".into()).or_insert(toml::Value::Integer(DEFAULT_MUMPS_PIVOT_ORDER));
+        }
+        self
+    }
+}
+
 /// A problem as a user writes it: anything left out comes from the preset.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -248,7 +264,7 @@ impl RawConfig {
             perturbation_seed: self.perturbation_seed,
             perturbation_scale: self.perturbation_scale.unwrap_or(1.0),
             params: self.params,
-            ipopt: self.ipopt,
+            ipopt: self.ipopt.with_problem_defaults(),
         };
         c.validate()?;
         Ok(c)
