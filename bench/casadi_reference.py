@@ -436,8 +436,8 @@ def solve(prob, print_level=0, log=None, max_iter=IPOPT_BASE["max_iter"]):
     # continuation back to the last converged stage, with sqrt(eps_ok * eps)
     # inserted before the failed eps (at most MAX_INSERTED_STAGES times).
     pending = [(eps, False) for eps in schedule]
+    # The last converged stage; its eps is the smallest converged so far.
     converged = None
-    acceptable = None
     insertions = 0
     while pending:
         eps, inserted = pending.pop(0)
@@ -478,9 +478,7 @@ def solve(prob, print_level=0, log=None, max_iter=IPOPT_BASE["max_iter"]):
             x0 = sol["x"].nonzeros()
             if ok:
                 lam_x0, lam_g0, warm = sol["lam_x"], sol["lam_g"], True
-                converged = (eps, x0, lam_x0, lam_g0)
-                if eps <= EPS_ACCEPT * (1.0 + 1e-9):
-                    acceptable = (status, stopped, eps, x0)
+                converged = (eps, x0, lam_x0, lam_g0, status, stopped)
             last = (status, stopped, ok, eps)
             if ok or retry:
                 break
@@ -488,13 +486,14 @@ def solve(prob, print_level=0, log=None, max_iter=IPOPT_BASE["max_iter"]):
             if converged is None or insertions >= MAX_INSERTED_STAGES or converged[0] <= eps:
                 break
             insertions += 1
-            eps_ok, x0, lam_x0, lam_g0 = converged
+            eps_ok, x0, lam_x0, lam_g0 = converged[:4]
             pending[:0] = [(math.sqrt(eps_ok * eps), True), (eps, False)]
 
     finished = last[2] and not pending
-    from_earlier_stage = not finished and acceptable is not None
+    from_earlier_stage = (not finished and converged is not None
+                          and converged[0] <= EPS_ACCEPT * (1.0 + 1e-9))
     if from_earlier_stage:
-        status, stopped, eps, w = acceptable
+        eps, w, _, _, status, stopped = converged
         last = (status, stopped, True, eps)
     else:
         w = x0

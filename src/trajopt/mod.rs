@@ -516,10 +516,17 @@ pub const ACCEPT_TOL: f64 = 1e-6;
 /// one solve: each failure can cost two full `max_iter` runs.
 pub const MAX_INSERTED_STAGES: usize = 2;
 
-/// Run the eps continuation from the transcription's guess.
 /// A progress display; called from inside Ipopt's intermediate callback.
 pub type ProgressFn = Arc<dyn Fn(&Progress) + Send + Sync>;
 
+/// A stage of the continuation that converged, kept to return to.
+struct ConvergedStage {
+    eps: f64,
+    status: ApplicationStatus,
+    warm: WarmStart,
+}
+
+/// Run the eps continuation from the transcription's guess.
 pub fn solve(t: &mut Transcription, cancel: Option<Arc<AtomicBool>>, progress: Option<ProgressFn>) -> SolveOutcome {
     let cfg = t.config.clone();
     let schedule = cfg.eps_schedule();
@@ -535,9 +542,9 @@ pub fn solve(t: &mut Transcription, cancel: Option<Arc<AtomicBool>>, progress: O
     // to the failed one inserted before it: measured on the grid, a factor-10
     // step in eps can be too long near eps = 1e-6 (roll Coulomb N=200).
     let mut pending: VecDeque<(f64, bool)> = schedule.iter().map(|&e| (e, false)).collect();
-    let mut converged: Option<(f64, WarmStart)> = None;
-    // The last converged stage that already meets `eps_accept`.
-    let mut acceptable: Option<(ApplicationStatus, f64, Vec<f64>)> = None;
+    // The last converged stage. Its eps is the smallest converged so far: the
+    // schedule decreases and an inserted eps lies between its neighbours.
+    let mut converged: Option<ConvergedStage> = None;
     let mut cancelled = false;
     let mut insertions = 0;
     let mut stage = 0;
@@ -626,11 +633,8 @@ pub fn solve(t: &mut Transcription, cancel: Option<Arc<AtomicBool>>, progress: O
             let ok = result.is_success() || (stopped && result.status == ApplicationStatus::UserRequestedStop);
             cancelled = result.cancelled;
             if ok {
-                if eps <= cfg.eps_accept * (1.0 + 1e-9) {
-                    acceptable = Some((result.status, eps, result.x.clone()));
-                }
                 let w = result.warm_start();
-                converged = Some((eps, w.clone()));
+                converged = Some(ConvergedStage { eps, status: result.status, warm: w.clone() });
                 warm = Some(w);
             } else if !retry {
                 warm = Some(WarmStart::primal(result.x.clone()));
@@ -645,11 +649,11 @@ pub fn solve(t: &mut Transcription, cancel: Option<Arc<AtomicBool>>, progress: O
             }
             if retry {
                 match &converged {
-                    Some((eps_ok, w)) if insertions < MAX_INSERTED_STAGES && *eps_ok > eps => {
+                    Some(c) if insertions < MAX_INSERTED_STAGES && c.eps > eps => {
                         insertions += 1;
                         pending.push_front((eps, false));
-                        pending.push_front(((eps_ok * eps).sqrt(), true));
-                        warm = Some(w.clone());
+                        pending.push_front(((c.eps * eps).sqrt(), true));
+                        warm = Some(c.warm.clone());
                         stage += 1;
                         continue 'stages;
                     }
@@ -681,8 +685,8 @@ pub fn solve(t: &mut Transcription, cancel: Option<Arc<AtomicBool>>, progress: O
     };
     // Converged through the final relaxation: nothing left of the schedule.
     let finished = last_ok && pending.is_empty();
-    let (status, eps, x, from_earlier_stage) = match acceptable {
-        Some((status, eps, x)) if !finished && !cancelled => (status, eps, x, true),
+    let (status, eps, x, from_earlier_stage) = match converged {
+        Some(c) if !finished && !cancelled && c.eps <= cfg.eps_accept * (1.0 + 1e-9) => (c.status, c.eps, c.warm.x, true),
         _ => (result.status, last_eps, result.x, false),
     };
     let trajectory = t.trajectory(&x);
