@@ -8,7 +8,7 @@ use std::ptr;
 use std::slice;
 use std::sync::atomic::AtomicBool;
 use std::sync::{Arc, Mutex, PoisonError};
-use std::sync::Once;
+use std::sync::OnceLock;
 use std::time::{Duration, Instant};
 
 use ipopt_sys as ffi;
@@ -33,26 +33,30 @@ static IPOPT_LOCK: Mutex<()> = Mutex::new(());
 /// generator before every solve make the solve a function of its inputs.
 /// Called under [`IPOPT_LOCK`]; a build without SCOTCH skips it.
 fn deterministic_orderings() {
-    static ONE_THREAD: Once = Once::new();
-    ONE_THREAD.call_once(|| {
+    type ScotchReset = (extern "C" fn(i64), extern "C" fn());
+    static SCOTCH: OnceLock<Option<ScotchReset>> = OnceLock::new();
+    let scotch = SCOTCH.get_or_init(|| {
         // SCOTCH reads this when it orders; a value the user set is kept.
         if std::env::var_os("SCOTCH_PTHREAD_NUMBER").is_none() {
             std::env::set_var("SCOTCH_PTHREAD_NUMBER", "1");
         }
-    });
-    // SAFETY: dlsym on the global scope with NUL-terminated names; the
-    // symbols, when present, are SCOTCH's `void SCOTCH_randomSeed(SCOTCH_Num)`
-    // and `void SCOTCH_randomReset(void)`. SCOTCH_Num is 32 or 64 bits by
-    // build; a small seed passed as i64 reads the same either way.
-    unsafe {
-        let seed = libc::dlsym(libc::RTLD_DEFAULT, c"SCOTCH_randomSeed".as_ptr());
-        let reset = libc::dlsym(libc::RTLD_DEFAULT, c"SCOTCH_randomReset".as_ptr());
-        if !seed.is_null() && !reset.is_null() {
-            let seed: extern "C" fn(i64) = std::mem::transmute(seed);
-            let reset: extern "C" fn() = std::mem::transmute(reset);
-            seed(1);
-            reset();
+        // SAFETY: dlsym on the global scope with NUL-terminated names; the
+        // symbols, when present, are SCOTCH's `void SCOTCH_randomSeed(SCOTCH_Num)`
+        // and `void SCOTCH_randomReset(void)`. SCOTCH_Num is 32 or 64 bits by
+        // build; a small seed passed as i64 reads the same either way.
+        unsafe {
+            let seed = libc::dlsym(libc::RTLD_DEFAULT, c"SCOTCH_randomSeed".as_ptr());
+            let reset = libc::dlsym(libc::RTLD_DEFAULT, c"SCOTCH_randomReset".as_ptr());
+            (!seed.is_null() && !reset.is_null()).then(|| {
+                let seed: extern "C" fn(i64) = std::mem::transmute(seed);
+                let reset: extern "C" fn() = std::mem::transmute(reset);
+                (seed, reset)
+            })
         }
+    });
+    if let Some((seed, reset)) = scotch {
+        seed(1);
+        reset();
     }
 }
 
