@@ -117,7 +117,10 @@ pub fn side_length(dir: &Path) -> Result<f64, String> {
 /// Writes the HTML animation of `input` (a run folder holding
 /// `trajectory.csv`, or a CSV file; the side length comes from the folder's
 /// `problem.toml` / `config.toml`) to `out_html`, atomically.
-pub fn animate_run(input: &Path, out_html: &Path) -> Result<(), String> {
+/// An existing file is only replaced when this project wrote it (or
+/// `overwrite`), see [`cube_runtime::run_folder::write_owned_file`].
+pub fn animate_run(input: &Path, out_html: &Path, overwrite: bool) -> Result<(), String> {
+    cube_runtime::run_folder::check_owned_file(out_html, overwrite).map_err(|e| e.to_string())?;
     let (csv_path, dir): (PathBuf, PathBuf) = if input.is_dir() {
         (input.join("trajectory.csv"), input.to_path_buf())
     } else {
@@ -129,7 +132,7 @@ pub fn animate_run(input: &Path, out_html: &Path) -> Result<(), String> {
     let l = side_length(&dir)?;
     let title = run_title(input);
     let html = render_html(&frames, l, &title);
-    write_atomically(out_html, html.as_bytes())
+    cube_runtime::run_folder::write_owned_file(out_html, html.as_bytes(), overwrite).map_err(|e| e.to_string())
 }
 
 fn run_title(input: &Path) -> String {
@@ -142,18 +145,6 @@ fn run_title(input: &Path) -> String {
             _ => input.display().to_string(),
         }
     }
-}
-
-fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), String> {
-    let parent = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    std::fs::create_dir_all(parent).map_err(|e| format!("cannot create {}: {e}", parent.display()))?;
-    let file_name = path.file_name().ok_or_else(|| format!("{} is not a file path", path.display()))?;
-    let tmp = parent.join(format!(".{}.tmp-{}", file_name.to_string_lossy(), std::process::id()));
-    std::fs::write(&tmp, bytes).map_err(|e| format!("cannot write {}: {e}", tmp.display()))?;
-    std::fs::rename(&tmp, path).map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        format!("cannot rename {} to {}: {e}", tmp.display(), path.display())
-    })
 }
 
 fn html_escape(s: &str) -> String {

@@ -29,6 +29,7 @@ use plotters::style::text_anchor::{HPos, Pos, VPos};
 use plotters::style::{register_font, FontStyle, RGBColor};
 
 use crate::csv_table::CsvTable;
+use cube_runtime::run_folder;
 
 /// The columns a trajectory CSV must start with (any order is accepted).
 pub const REQUIRED_COLUMNS: [&str; 18] = [
@@ -652,7 +653,9 @@ fn markers_from_summary(dir: &Path) -> Vec<(f64, String)> {
 /// column, `solve_time`, each as `.png` and `.svg`. A CSV not named
 /// `trajectory.csv` plotted into its own folder gets its stem as a file-name
 /// prefix (`reference_torque.png`), so it cannot overwrite the run's figures.
-pub fn plot_run(input: &Path, out_dir: Option<&Path>) -> Result<Vec<PathBuf>, String> {
+/// An existing file is only replaced when this project wrote it (or
+/// `overwrite`), see [`cube_runtime::run_folder::write_owned_file`].
+pub fn plot_run(input: &Path, out_dir: Option<&Path>, overwrite: bool) -> Result<Vec<PathBuf>, String> {
     let csv = if input.is_dir() { input.join("trajectory.csv") } else { input.to_path_buf() };
     if !csv.exists() {
         return Err(if input.is_dir() {
@@ -687,16 +690,31 @@ pub fn plot_run(input: &Path, out_dir: Option<&Path>) -> Result<Vec<PathBuf>, St
         None => (0.0, 1.0),
     };
     let markers = markers_from_summary(&run_dir);
+    let figs = figures(&table, &run_name, &markers);
+    let paths = |fig: &Figure| (out.join(format!("{prefix}{}.png", fig.name)), out.join(format!("{prefix}{}.svg", fig.name)));
+    // Every target is checked before anything is drawn.
+    for fig in &figs {
+        let (png, svg) = paths(fig);
+        for f in [&png, &svg] {
+            run_folder::check_owned_file(f, overwrite).map_err(|e| e.to_string())?;
+        }
+    }
     let mut written = vec![];
-    for fig in figures(&table, &run_name, &markers) {
-        let png = out.join(format!("{prefix}{}.png", fig.name));
-        let svg = out.join(format!("{prefix}{}.svg", fig.name));
-        let raster = GlyphText { inner: BitMapBackend::new(&png, fig.size), faces: faces.clone() };
-        draw_figure(raster.into_drawing_area(), &fig, t_range)
-            .map_err(|e| format!("{}: {e}", png.display()))?;
+    for fig in &figs {
+        let (png, svg) = paths(fig);
+        // plotters encodes PNG only into a file: drawn beside, then moved
+        // into place by the owned-file rules.
+        let scratch = out.join(format!(".{prefix}{}.drawing-{}.png", fig.name, std::process::id()));
+        let raster = GlyphText { inner: BitMapBackend::new(&scratch, fig.size), faces: faces.clone() };
+        let drawn = draw_figure(raster.into_drawing_area(), fig, t_range).and_then(|()| std::fs::read(&scratch).map_err(|e| e.to_string()));
+        let _ = std::fs::remove_file(&scratch);
+        let bytes = drawn.map_err(|e| format!("{}: {e}", png.display()))?;
+        run_folder::write_owned_file(&png, &bytes, overwrite).map_err(|e| e.to_string())?;
         written.push(png);
-        draw_figure(SVGBackend::new(&svg, fig.size).into_drawing_area(), &fig, t_range)
+        let mut text = String::new();
+        draw_figure(SVGBackend::with_string(&mut text, fig.size).into_drawing_area(), fig, t_range)
             .map_err(|e| format!("{}: {e}", svg.display()))?;
+        run_folder::write_owned_file(&svg, text.as_bytes(), overwrite).map_err(|e| e.to_string())?;
         written.push(svg);
     }
     Ok(written)

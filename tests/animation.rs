@@ -134,7 +134,7 @@ fn page_is_self_contained() {
     let dir = temp_dir("anim-page");
     write_run(&dir);
     let out = dir.join("sub").join("anim.html");
-    animate_run(&dir, &out).unwrap();
+    animate_run(&dir, &out, false).unwrap();
     let html = std::fs::read_to_string(&out).unwrap();
     assert!(html.starts_with("<!DOCTYPE html>"));
     for needle in ["<canvas", "id=\"play\"", "id=\"slider\"", "id=\"speed\"", "window.cubeAnimation", "\"L\":0.8"] {
@@ -144,12 +144,17 @@ fn page_is_self_contained() {
         assert!(!html.contains(remote), "page refers to something outside itself: {remote}");
     }
     // a CSV path works too, and errors name the file and line
-    animate_run(&dir.join("trajectory.csv"), &out).unwrap();
+    animate_run(&dir.join("trajectory.csv"), &out, false).unwrap();
     std::fs::write(dir.join("bad.csv"), "t,x,y,theta,alpha\n0,0,0.5,0,0\n0.1,0,0.5,0,x\n").unwrap();
-    let err = animate_run(&dir.join("bad.csv"), &dir.join("bad.html")).unwrap_err();
+    let err = animate_run(&dir.join("bad.csv"), &dir.join("bad.html"), false).unwrap_err();
     assert!(err.contains("bad.csv") && err.contains("line 3"), "{err}");
     assert!(!dir.join("bad.html").exists());
-    let leftovers: Vec<_> = std::fs::read_dir(dir.join("sub")).unwrap().map(|e| e.unwrap().file_name()).collect();
+    // The folder's record of what was written there, and the page.
+    let leftovers: Vec<_> = std::fs::read_dir(dir.join("sub"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .filter(|n| n != inertia_cube::runtime::run_folder::RECORD_FILE)
+        .collect();
     assert_eq!(leftovers.len(), 1, "temporary files left: {leftovers:?}");
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -380,7 +385,7 @@ fn animation_in_a_real_browser() {
     let dir = temp_dir("anim-browser");
     write_run(&dir);
     let html = dir.join("anim.html");
-    animate_run(&dir, &html).unwrap();
+    animate_run(&dir, &html, false).unwrap();
     let csv = synthetic_csv();
     let url = format!("file://{}", html.canonicalize().unwrap().display());
 

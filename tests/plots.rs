@@ -102,7 +102,7 @@ fn names(files: &[PathBuf]) -> Vec<String> {
 fn trajectory_optimizer_run_folder() {
     let dir = scratch("trajopt");
     std::fs::write(dir.join("trajectory.csv"), synthetic_csv(false)).unwrap();
-    let files = plot_run(&dir, None).unwrap();
+    let files = plot_run(&dir, None, false).unwrap();
     assert_eq!(names(&files), ["torque.png", "torque.svg", "forces.png", "forces.svg", "states.png", "states.svg"]);
     for f in &files {
         assert!(f.exists() && f.starts_with(&dir), "{}", f.display());
@@ -123,7 +123,7 @@ fn closed_loop_csv_with_solve_time_into_other_folder() {
     let csv = dir.join("run.csv");
     std::fs::write(&csv, synthetic_csv(true)).unwrap();
     let out = dir.join("figures");
-    let files = plot_run(&csv, Some(&out)).unwrap();
+    let files = plot_run(&csv, Some(&out), false).unwrap();
     assert_eq!(files.len(), 8);
     assert!(files.iter().all(|f| f.starts_with(&out) && f.exists()));
     check_png(&out.join("solve_time.png"), (900, 500));
@@ -144,28 +144,28 @@ fn malformed_and_missing_input_are_named() {
     bad[3] = cells.join(",");
     let path = dir.join("bad_number.csv");
     std::fs::write(&path, bad.join("\n")).unwrap();
-    let e = plot_run(&path, None).unwrap_err();
+    let e = plot_run(&path, None, false).unwrap_err();
     assert!(e.contains("line 4") && e.contains("theta") && e.contains("0.7x"), "{e}");
 
     // A truncated row on line 7.
     lines[6] = lines[6].split(',').take(5).collect::<Vec<_>>().join(",");
     let path = dir.join("short_row.csv");
     std::fs::write(&path, lines.join("\n")).unwrap();
-    let e = plot_run(&path, None).unwrap_err();
+    let e = plot_run(&path, None, false).unwrap_err();
     assert!(e.contains("line 7"), "{e}");
 
     // A header without the force columns.
     let path = dir.join("no_forces.csv");
     std::fs::write(&path, "t,x,y,theta,alpha,xd,yd,thetad,alphad,u\n0,0,0,0,0,0,0,0,0,0\n").unwrap();
-    let e = plot_run(&path, None).unwrap_err();
+    let e = plot_run(&path, None, false).unwrap_err();
     assert!(e.contains("line 1") && e.contains("lt_A"), "{e}");
 
     // Missing file, and a folder without trajectory.csv.
-    let e = plot_run(&dir.join("nope.csv"), None).unwrap_err();
+    let e = plot_run(&dir.join("nope.csv"), None, false).unwrap_err();
     assert!(e.contains("nope.csv"), "{e}");
     let empty = dir.join("empty-run");
     std::fs::create_dir_all(&empty).unwrap();
-    let e = plot_run(&empty, None).unwrap_err();
+    let e = plot_run(&empty, None, false).unwrap_err();
     assert!(e.contains("trajectory.csv"), "{e}");
     std::fs::remove_dir_all(&dir).unwrap();
 }

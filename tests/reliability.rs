@@ -70,7 +70,8 @@ fn a_failed_solve_returns_its_last_iterate_marked_not_converged() {
     assert_eq!(out.trajectory.knots(), 30);
     assert!(out.trajectory.states.iter().flatten().all(|v| v.is_finite()));
     let dir = std::env::temp_dir().join(format!("ic-failed-{}", std::process::id()));
-    output::write_run(&dir, &cfg, &out).unwrap();
+    let folder = inertia_cube::runtime::run_folder::RunFolder::prepare(&dir, Default::default()).unwrap();
+    output::write_run(folder, &cfg, &out).unwrap();
     let summary = std::fs::read_to_string(dir.join("summary.json")).unwrap();
     assert!(summary.contains("\"success\": false") && summary.contains("Maximum_Iterations_Exceeded"));
     assert!(dir.join("trajectory.csv").exists());
@@ -132,7 +133,7 @@ fn far_from_the_linearization_the_loop_reports_failure_not_nan() {
 #[test]
 fn an_option_ipopt_refuses_is_a_failed_solve_not_a_panic() {
     let mut raw = RawConfig { problem: Some(ProblemKind::Roll), knots: Some(10), ..RawConfig::default() };
-    raw.ipopt.options.insert("bogus_option".into(), toml::Value::Integer(1));
+    raw.ipopt.options.insert("bogus_option".into(), inertia_cube::trajopt::config::ConfigValue::Integer(1));
     let cfg = raw.resolve().unwrap();
     let mut t = trajopt::Transcription::build(&cfg).unwrap();
     let out = trajopt::solve(&mut t, None, None);

@@ -90,7 +90,7 @@ fn invalid_settings_name_the_field() {
     raw.ipopt.mu_strategy = Some("fast".into());
     assert_eq!(raw.resolve().unwrap_err().field, "ipopt.mu_strategy");
     let mut raw = base();
-    raw.ipopt.options.insert("max_soc".into(), toml::Value::Integer(1 << 40));
+    raw.ipopt.options.insert("max_soc".into(), inertia_cube::trajopt::config::ConfigValue::Integer(1 << 40));
     assert_eq!(raw.resolve().unwrap_err().field, "ipopt.options.max_soc");
     // FORMULATION.md's strict bound, unless the user names a relaxation.
     assert_eq!(base().resolve().unwrap().eps_accept, 1e-6);
@@ -110,10 +110,10 @@ fn toml_round_trips_and_flags_override() {
     let back: TrajoptConfig = toml::from_str(&cfg.to_toml()).unwrap();
     assert_eq!(back, cfg);
     // MUMPS orders with SCOTCH unless the user chooses (or picks another solver).
-    assert_eq!(cfg.ipopt.options["mumps_pivot_order"], toml::Value::Integer(3));
+    assert_eq!(cfg.ipopt.options["mumps_pivot_order"], inertia_cube::trajopt::config::ConfigValue::Integer(3));
     let mut raw = RawConfig { problem: Some(ProblemKind::Roll), ..RawConfig::default() };
-    raw.ipopt.options.insert("mumps_pivot_order".into(), toml::Value::Integer(5));
-    assert_eq!(raw.clone().resolve().unwrap().ipopt.options["mumps_pivot_order"], toml::Value::Integer(5));
+    raw.ipopt.options.insert("mumps_pivot_order".into(), inertia_cube::trajopt::config::ConfigValue::Integer(5));
+    assert_eq!(raw.clone().resolve().unwrap().ipopt.options["mumps_pivot_order"], inertia_cube::trajopt::config::ConfigValue::Integer(5));
     raw.ipopt.options.clear();
     raw.ipopt.linear_solver = Some("ma57".into());
     assert!(!raw.resolve().unwrap().ipopt.options.contains_key("mumps_pivot_order"));

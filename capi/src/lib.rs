@@ -41,7 +41,6 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 use cube::control::runs::MpcConfig;
 use cube::control::{BalanceMpc, Controller, Formulation};
 use cube::model::{Params, MODEL_INFO};
-use cube::runtime::ipopt::{ApplicationStatus, EvalError, IpoptSettings, IpoptSolver, NlpProblem};
 use cube::runtime::sim::{SimSettings, Simulator};
 use cube::trajopt::{self, output, ConfigError, Friction, RawConfig, Trajectory, TrajoptConfig, Transcription};
 use serde::de::{DeserializeOwned, IntoDeserializer};
@@ -564,92 +563,11 @@ impl TrajoptState {
     }
 }
 
-/// One variable, no constraints: min (x - 1)^2. Lets Ipopt judge the
-/// problem's `[ipopt]` settings in a few microseconds before the real solve.
-struct OptionProbe;
-
-impl NlpProblem for OptionProbe {
-    fn num_variables(&self) -> usize {
-        1
-    }
-    fn num_constraints(&self) -> usize {
-        0
-    }
-    fn bounds(&self, x_l: &mut [f64], x_u: &mut [f64], _: &mut [f64], _: &mut [f64]) {
-        x_l[0] = f64::NEG_INFINITY;
-        x_u[0] = f64::INFINITY;
-    }
-    fn initial_point(&self, x: &mut [f64]) {
-        x[0] = 0.0;
-    }
-    fn jacobian_nnz(&self) -> usize {
-        0
-    }
-    fn jacobian_structure(&self, _: &mut [i32], _: &mut [i32]) {}
-    fn hessian_nnz(&self) -> usize {
-        1
-    }
-    fn hessian_structure(&self, rows: &mut [i32], cols: &mut [i32]) {
-        rows[0] = 0;
-        cols[0] = 0;
-    }
-    fn objective(&mut self, x: &[f64], _: bool) -> Result<f64, EvalError> {
-        Ok((x[0] - 1.0).powi(2))
-    }
-    fn gradient(&mut self, x: &[f64], _: bool, grad: &mut [f64]) -> Result<(), EvalError> {
-        grad[0] = 2.0 * (x[0] - 1.0);
-        Ok(())
-    }
-    fn constraints(&mut self, _: &[f64], _: bool, _: &mut [f64]) -> Result<(), EvalError> {
-        Ok(())
-    }
-    fn jacobian_values(&mut self, _: &[f64], _: bool, _: &mut [f64]) -> Result<(), EvalError> {
-        Ok(())
-    }
-    fn hessian_values(&mut self, _: &[f64], _: bool, obj_factor: f64, _: &[f64], _: bool, values: &mut [f64]) -> Result<(), EvalError> {
-        values[0] = 2.0 * obj_factor;
-        Ok(())
-    }
-}
-
-/// The `[ipopt]` settings of a problem as the solve passes them, judged by
-/// Ipopt on [`OptionProbe`] (an unknown option or a value out of range would
-/// otherwise stop the first stage before it starts).
+/// The `[ipopt]` settings of a problem, judged by Ipopt before any solve
+/// (an unknown option or a value out of range would otherwise stop the first
+/// stage before it starts).
 fn check_ipopt_settings(cfg: &TrajoptConfig) -> Result<(), Error> {
-    let ip = &cfg.ipopt;
-    if let Some(level) = ip.print_level {
-        if !(0..=12).contains(&level) {
-            return Err(Error::invalid("ipopt.print_level", format!("{level} is outside the allowed range [0, 12]")));
-        }
-    }
-    let mut settings = IpoptSettings::default();
-    if let Some(tol) = ip.tol {
-        settings = settings.tol(tol);
-    }
-    if let Some(tol) = ip.constr_viol_tol {
-        settings = settings.constr_viol_tol(tol).option("acceptable_constr_viol_tol", tol);
-    }
-    if let Some(ls) = &ip.linear_solver {
-        settings = settings.linear_solver(ls.clone());
-    }
-    for (name, value) in &ip.options {
-        settings = match value {
-            toml::Value::Integer(i) => settings.option(name.clone(), *i as i32),
-            toml::Value::Float(f) => settings.option(name.clone(), *f),
-            toml::Value::String(s) => settings.option(name.clone(), s.clone()),
-            _ => settings,
-        };
-    }
-    // Quiet and without iterations, whatever the options say.
-    let settings = settings.option("print_level", 0).option("max_iter", 0);
-    let refused = |what: String| Error::invalid("ipopt", format!("Ipopt refused the settings: {what}"));
-    let result = IpoptSolver::new(settings).solve(&mut OptionProbe, None).map_err(|e| refused(e.to_string()))?;
-    match result.status {
-        ApplicationStatus::InvalidOption => {
-            Err(refused(format!("status {} before the first iteration (e.g. a linear_solver that is not installed)", result.status)))
-        }
-        _ => Ok(()),
-    }
+    cfg.ipopt.check_with_ipopt().map_err(|e| Error::invalid(&e.field, e.message))
 }
 
 unsafe fn trajopt_set(problem: *mut ic_trajopt, func: &str, change: impl FnOnce() -> Result<RawConfig, Error>) -> ic_status {
@@ -780,7 +698,7 @@ pub unsafe extern "C" fn ic_trajopt_set_max_iter(problem: *mut ic_trajopt, max_i
     unsafe {
         trajopt_set(problem, "ic_trajopt_set_max_iter", || {
             let mut raw = RawConfig::default();
-            raw.ipopt.max_iter = Some(max_iter);
+            raw.ipopt.max_iter = Some(u64::try_from(max_iter).unwrap_or(u64::MAX));
             Ok(raw)
         })
     }

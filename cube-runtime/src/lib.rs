@@ -14,6 +14,7 @@ pub mod model;
 pub mod mpc;
 pub mod nlp;
 pub mod rng;
+pub mod run_folder;
 pub mod sim;
 pub mod sparsity;
 
@@ -22,3 +23,14 @@ pub use function::{
 };
 pub use model::{Dimensions, Model, ModelInfo, ParamError, ParamSpec, UnknownFunction};
 pub use sparsity::Sparsity;
+
+/// A number as error messages show it: short, never hundreds of digits
+/// (`1e308`, not the 309-digit expansion).
+pub fn fmt_number(x: f64) -> String {
+    let a = x.abs();
+    if x == 0.0 || !x.is_finite() || (1e-4..1e6).contains(&a) {
+        format!("{x}")
+    } else {
+        format!("{x:e}")
+    }
+}

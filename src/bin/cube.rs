@@ -6,10 +6,11 @@ use std::process::ExitCode;
 use std::path::PathBuf;
 
 use clap::{Args, Parser, Subcommand};
-use inertia_cube::trajopt::{self, config::FeasibilityStop, output, Friction, Integrator, Objective, Preset, ProblemKind, RawConfig};
+use inertia_cube::trajopt::{self, config::{ConfigValue, FeasibilityStop}, output, Friction, Integrator, Objective, Preset, ProblemKind, RawConfig};
 use inertia_cube::checks::check_all_derivatives;
 use inertia_cube::model::{self, MODEL_INFO};
 use inertia_cube::runtime::derivcheck::CheckSettings;
+use inertia_cube::runtime::run_folder::{self, Committed, Replace, RunFolder};
 
 #[derive(Parser)]
 #[command(name = "cube", version, about = "Trajectory optimization and MPC for the reaction-wheel cube")]
@@ -38,6 +39,9 @@ enum Command {
         /// Output folder (default: the run folder).
         #[arg(short = 'o', long = "out")]
         out: Option<PathBuf>,
+        /// Replace existing figure files that this project did not write.
+        #[arg(long)]
+        overwrite: bool,
     },
     /// A self-contained HTML animation (canvas, play/pause, time slider, speed) of a run folder or trajectory.csv.
     Animate {
@@ -46,12 +50,18 @@ enum Command {
         /// Output HTML file.
         #[arg(short = 'o', long = "out")]
         out: PathBuf,
+        /// Replace an existing file that this project did not write.
+        #[arg(long)]
+        overwrite: bool,
     },
     /// The one-command demo: trajectory-optimization swing-up, MPC swing-up and balance on the
     /// simulator, with figures and animations in out/demo/.
     Demo {
         #[arg(long, default_value = "out/demo")]
         out: PathBuf,
+        /// Let an unsuccessful run replace a successful one.
+        #[arg(long)]
+        overwrite: bool,
     },
     /// Closed-loop control on the exact-contact simulator.
     Mpc {
@@ -70,6 +80,9 @@ enum MpcAction {
     Sweep {
         #[arg(long, default_value = "out/mpc-sweep.csv")]
         out: PathBuf,
+        /// Replace an existing file that this project did not write.
+        #[arg(long)]
+        overwrite: bool,
     },
     /// Soak: a long balance with pushes every few seconds; reports QP failures and memory.
     Soak {
@@ -115,8 +128,12 @@ struct MpcArgs {
     /// Plant parameter override NAME=VALUE (repeatable): model mismatch.
     #[arg(long = "plant-param", value_parser = parse_param)]
     plant_params: Vec<(String, f64)>,
+    /// Output folder: new, empty, or an earlier run folder.
     #[arg(long, default_value = "out/mpc")]
     out: PathBuf,
+    /// Let an unsuccessful run replace a successful one in `--out`.
+    #[arg(long)]
+    overwrite: bool,
 }
 
 #[derive(Args)]
@@ -148,14 +165,14 @@ fn mpc_config(a: &MpcArgs) -> Result<inertia_cube::control::runs::MpcConfig, Str
 }
 
 /// A closed-loop run folder: config, trajectory, summary (with `extra`
-/// fields) and any `more_files`, written atomically.
+/// fields) and any `more_files`, committed into the prepared `folder`.
 fn write_loop(
-    dir: &std::path::Path,
+    folder: RunFolder,
     cfg_toml: &str,
     r: &inertia_cube::control::closed_loop::LoopResult,
     extra: serde_json::Value,
     more_files: Vec<(&str, String)>,
-) -> Result<(), String> {
+) -> Result<Committed, String> {
     use inertia_cube::control::closed_loop::records_csv;
     let mut summary = serde_json::to_value(&r.metrics).map_err(|e| e.to_string())?;
     if let (Some(obj), serde_json::Value::Object(more)) = (summary.as_object_mut(), extra) {
@@ -164,8 +181,24 @@ fn write_loop(
     let json = serde_json::to_string_pretty(&summary).map_err(|e| e.to_string())? + "\n";
     let mut files = vec![("config.toml", cfg_toml.to_string()), ("trajectory.csv", records_csv(&r.records)), ("summary.json", json)];
     files.extend(more_files);
-    output::write_folder(dir, &files)?;
-    Ok(())
+    let borrowed: Vec<(&str, &[u8])> = files.iter().map(|(n, t)| (*n, t.as_bytes())).collect();
+    folder.commit("closed-loop", r.metrics.success, &borrowed).map_err(|e| e.to_string())
+}
+
+/// Say where a run went when it did not go where it was asked to.
+fn report_committed(c: &Committed, asked: &std::path::Path) {
+    if c.beside {
+        eprintln!(
+            "note: {} holds a successful run, which was kept; this unsuccessful run was written to {} (pass --overwrite to replace it)",
+            asked.display(),
+            c.path.display()
+        );
+    }
+}
+
+fn prepare(out: &std::path::Path, overwrite: bool) -> Result<RunFolder, String> {
+    let replace = if overwrite { Replace::Always } else { Replace::UnlessItWouldReplaceASuccess };
+    RunFolder::prepare(out, replace).map_err(|e| e.to_string())
 }
 
 fn print_metrics(what: &str, m: &inertia_cube::control::closed_loop::Metrics) {
@@ -179,10 +212,16 @@ fn print_metrics(what: &str, m: &inertia_cube::control::closed_loop::Metrics) {
     );
 }
 
-fn run_demo(out: &std::path::Path) -> Result<bool, String> {
+fn run_demo(out: &std::path::Path, overwrite: bool) -> Result<bool, String> {
     use inertia_cube::control::runs;
     let started = std::time::Instant::now();
-    std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
+    // Every output is checked before any work.
+    let swing_dir = out.join("trajopt-swing-up");
+    let mpc_swing_dir = out.join("mpc-swing-up");
+    let balance_dir = out.join("mpc-balance");
+    let swing_folder = prepare(&swing_dir, overwrite)?;
+    let mpc_swing_folder = prepare(&mpc_swing_dir, overwrite)?;
+    let balance_folder = prepare(&balance_dir, overwrite)?;
     let p = inertia_cube::model::Params::default();
     let mut rows: Vec<(String, bool, String)> = vec![];
 
@@ -190,8 +229,7 @@ fn run_demo(out: &std::path::Path) -> Result<bool, String> {
     let cfg = runs::swing_up_reference_config(&p)?;
     let mut t = trajopt::Transcription::build(&cfg).map_err(|e| e.to_string())?;
     let sol = trajopt::solve(&mut t, None, None);
-    let dir = out.join("trajopt-swing-up");
-    output::write_run(&dir, &cfg, &sol)?;
+    let dir = output::write_run(swing_folder, &cfg, &sol)?.path;
     rows.push((
         "trajopt swing-up (strict)".into(),
         sol.success,
@@ -209,8 +247,7 @@ fn run_demo(out: &std::path::Path) -> Result<bool, String> {
     eprintln!("[2/3] MPC swing-up on the simulator, tracking it ...");
     let cfg_mpc = runs::MpcConfig::default();
     let (r, handover) = runs::swing_up(&cfg_mpc, &sol.trajectory)?;
-    let dir = out.join("mpc-swing-up");
-    write_loop(&dir, &toml::to_string(&cfg_mpc).unwrap(), &r, serde_json::json!({"handover_time": handover}), vec![])?;
+    let dir = write_loop(mpc_swing_folder, &toml::to_string(&cfg_mpc).unwrap(), &r, serde_json::json!({"handover_time": handover}), vec![])?.path;
     let m = &r.metrics;
     rows.push(("MPC swing-up (simulator)".into(), m.success, format!(
         "settled at {:.2} s, max |u| = {:.2}, corner A slip {:.1e} m, solve median {:.2} ms",
@@ -220,8 +257,7 @@ fn run_demo(out: &std::path::Path) -> Result<bool, String> {
     eprintln!("[3/3] MPC balance from 0.3 rad ...");
     let cfg_b = runs::MpcConfig { offset: 0.3, ..runs::MpcConfig::default() };
     let r = runs::balance(&cfg_b)?;
-    let dir = out.join("mpc-balance");
-    write_loop(&dir, &toml::to_string(&cfg_b).unwrap(), &r, serde_json::json!({}), vec![])?;
+    let dir = write_loop(balance_folder, &toml::to_string(&cfg_b).unwrap(), &r, serde_json::json!({}), vec![])?.path;
     let m = &r.metrics;
     rows.push(("MPC balance from 0.3 rad (simulator)".into(), m.success, format!(
         "settled at {:.2} s, max |u| = {:.2}, corner A slip {:.1e} m, solve median {:.2} ms",
@@ -230,9 +266,9 @@ fn run_demo(out: &std::path::Path) -> Result<bool, String> {
 
     let mut figures = vec![];
     for d in &dirs {
-        figures.extend(inertia_cube::plot::plot_run(d, None)?);
+        figures.extend(inertia_cube::plot::plot_run(d, None, false)?);
         let html = d.join("animation.html");
-        inertia_cube::animate::animate_run(d, &html)?;
+        inertia_cube::animate::animate_run(d, &html, false)?;
         figures.push(html);
     }
     println!("| run | success | result |");
@@ -278,15 +314,18 @@ fn run_mpc(action: MpcAction) -> Result<bool, String> {
     match action {
         MpcAction::Balance(a) => {
             let cfg = mpc_config(&a)?;
+            let folder = prepare(&a.out, a.overwrite)?;
             let r = runs::balance_with_progress(&cfg, &mut progress_bar("simulated s"))?;
             clear_progress();
             print_metrics(&format!("balance {:?} offset {:+.3}", cfg.controller, cfg.offset), &r.metrics);
-            write_loop(&a.out, &toml::to_string(&cfg).unwrap(), &r, serde_json::json!({}), vec![])?;
-            println!("  wrote {}", a.out.display());
+            let c = write_loop(folder, &toml::to_string(&cfg).unwrap(), &r, serde_json::json!({}), vec![])?;
+            report_committed(&c, &a.out);
+            println!("  wrote {}", c.path.display());
             Ok(r.metrics.success)
         }
         MpcAction::SwingUp(a) => {
             let cfg = mpc_config(&a.common)?;
+            let folder = prepare(&a.common.out, a.common.overwrite)?;
             let model_p = inertia_cube::model::Params::default();
             let reference = match &a.reference {
                 Some(p) => {
@@ -302,27 +341,26 @@ fn run_mpc(action: MpcAction) -> Result<bool, String> {
             clear_progress();
             print_metrics("mpc swing-up", &r.metrics);
             println!("  reference {:.2} s, handover to balance at {:?} s", reference.duration(), handover);
-            write_loop(
-                &a.common.out,
+            let c = write_loop(
+                folder,
                 &toml::to_string(&cfg).unwrap(),
                 &r,
                 serde_json::json!({"handover_time": handover, "reference_duration": reference.duration()}),
                 vec![("reference.csv", output::trajectory_csv(&reference))],
             )?;
-            println!("  wrote {}", a.common.out.display());
+            report_committed(&c, &a.common.out);
+            println!("  wrote {}", c.path.display());
             Ok(r.metrics.success)
         }
-        MpcAction::Sweep { out } => {
+        MpcAction::Sweep { out, overwrite } => {
             use runs::ControllerKind::*;
+            run_folder::check_owned_file(&out, overwrite).map_err(|e| e.to_string())?;
             let controllers = [Mpc, Lqr, Pd];
             let mut bar = progress_bar("sweep cases");
             let rows = runs::sweep(&controllers, &mut |done, total| bar(done as f64, total as f64))?;
             clear_progress();
             print!("{}", runs::sweep_table(&rows, &controllers));
-            if let Some(parent) = out.parent() {
-                std::fs::create_dir_all(parent).map_err(|e| e.to_string())?;
-            }
-            std::fs::write(&out, runs::sweep_csv(&rows)).map_err(|e| e.to_string())?;
+            run_folder::write_owned_file(&out, runs::sweep_csv(&rows).as_bytes(), overwrite).map_err(|e| e.to_string())?;
             eprintln!("wrote {}", out.display());
             Ok(true)
         }
@@ -388,9 +426,12 @@ struct GridArgs {
     /// Where to write the per-solve CSV.
     #[arg(long, default_value = "out/trajopt-grid.csv")]
     out: PathBuf,
+    /// Replace an existing file that this project did not write.
+    #[arg(long)]
+    overwrite: bool,
     /// Any Ipopt option for every solve, NAME=VALUE (repeatable).
     #[arg(long = "ipopt", value_parser = parse_ipopt_option)]
-    ipopt_options: Vec<(String, toml::Value)>,
+    ipopt_options: Vec<(String, ConfigValue)>,
 }
 
 #[derive(Args)]
@@ -410,12 +451,13 @@ struct BenchArgs {
     python: PathBuf,
     /// Any Ipopt option for our solves, NAME=VALUE (repeatable); the reference keeps its own.
     #[arg(long = "ipopt", value_parser = parse_ipopt_option)]
-    ipopt_options: Vec<(String, toml::Value)>,
+    ipopt_options: Vec<(String, ConfigValue)>,
 }
 
 fn run_grid(a: GridArgs) -> Result<bool, String> {
     use inertia_cube::trajopt::grid;
-    let ipopt_options: BTreeMap<String, toml::Value> = a.ipopt_options.into_iter().collect();
+    run_folder::check_owned_file(&a.out, a.overwrite).map_err(|e| e.to_string())?;
+    let ipopt_options: BTreeMap<String, ConfigValue> = a.ipopt_options.into_iter().collect();
     let mut results = vec![];
     for &p in &a.problems {
         for &f in &a.frictions {
@@ -431,10 +473,7 @@ fn run_grid(a: GridArgs) -> Result<bool, String> {
         }
     }
     print!("{}", grid::table(&results));
-    if let Some(parent) = a.out.parent() {
-        std::fs::create_dir_all(parent).map_err(|e| e.to_string())?;
-    }
-    std::fs::write(&a.out, grid::csv(&results)).map_err(|e| format!("cannot write {}: {e}", a.out.display()))?;
+    run_folder::write_owned_file(&a.out, grid::csv(&results).as_bytes(), a.overwrite).map_err(|e| e.to_string())?;
     eprintln!("wrote {}", a.out.display());
     Ok(results.iter().all(|r| r.success))
 }
@@ -442,7 +481,7 @@ fn run_grid(a: GridArgs) -> Result<bool, String> {
 fn run_bench(a: BenchArgs) -> Result<bool, String> {
     use inertia_cube::trajopt::grid;
     use inertia_cube::trajopt::reference;
-    let ipopt_options: BTreeMap<String, toml::Value> = a.ipopt_options.iter().cloned().collect();
+    let ipopt_options: BTreeMap<String, ConfigValue> = a.ipopt_options.iter().cloned().collect();
     if a.reference {
         println!("| problem | N | success | solve s | iterations | ms / iteration | evaluation share | reference success | reference s | reference iterations | time ratio (ours/ref) | iteration ratio |");
         println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
@@ -532,32 +571,27 @@ struct TrajoptArgs {
     #[arg(long = "param", value_parser = parse_param)]
     params: Vec<(String, f64)>,
     #[arg(long)]
-    max_iter: Option<usize>,
+    max_iter: Option<u64>,
     /// Any Ipopt option, NAME=VALUE (repeatable; integers, floats, else strings).
     #[arg(long = "ipopt", value_parser = parse_ipopt_option)]
-    ipopt_options: Vec<(String, toml::Value)>,
+    ipopt_options: Vec<(String, ConfigValue)>,
     /// Ipopt's own log (print_level 5).
     #[arg(long)]
     verbose: bool,
     /// Print nothing but errors.
     #[arg(long)]
     quiet: bool,
-    /// Output folder.
+    /// Output folder: new, empty, or an earlier run folder.
     #[arg(long, default_value = "out/trajopt")]
     out: PathBuf,
+    /// Let an unsuccessful run replace a successful one in `--out`.
+    #[arg(long)]
+    overwrite: bool,
 }
 
-fn parse_ipopt_option(s: &str) -> Result<(String, toml::Value), String> {
+fn parse_ipopt_option(s: &str) -> Result<(String, ConfigValue), String> {
     let (name, value) = s.split_once('=').ok_or_else(|| format!("expected NAME=VALUE, got {s:?}"))?;
-    let v = value.trim();
-    let parsed = if let Ok(i) = v.parse::<i64>() {
-        toml::Value::Integer(i)
-    } else if let Ok(f) = v.parse::<f64>() {
-        toml::Value::Float(f)
-    } else {
-        toml::Value::String(v.to_string())
-    };
-    Ok((name.trim().to_string(), parsed))
+    Ok((name.trim().to_string(), ConfigValue::parse(value)))
 }
 
 fn parse_param(s: &str) -> Result<(String, f64), String> {
@@ -599,12 +633,19 @@ fn run_trajopt(a: TrajoptArgs) -> Result<bool, String> {
     };
     flags.params = a.params.into_iter().collect();
     flags.ipopt.max_iter = a.max_iter;
-    flags.ipopt.options = a.ipopt_options.into_iter().collect();
+    for (name, value) in a.ipopt_options {
+        flags.ipopt.set_option(&name, value).map_err(|e| e.to_string())?;
+    }
+    if a.verbose && a.quiet {
+        return Err("--quiet and --verbose contradict each other; give one".into());
+    }
     if a.verbose {
         flags.ipopt.print_level = Some(5);
     }
     raw = raw.merged_with(flags);
     let cfg = raw.resolve().map_err(|e| e.to_string())?;
+    cfg.ipopt.check_with_ipopt().map_err(|e| e.to_string())?;
+    let folder = prepare(&a.out, a.overwrite)?;
     let mut t = trajopt::Transcription::build(&cfg).map_err(|e| e.to_string())?;
     let p = cfg.model_params().map_err(|e| e.to_string())?;
     let mut guess = match &cfg.guess {
@@ -646,7 +687,10 @@ fn run_trajopt(a: TrajoptArgs) -> Result<bool, String> {
     let cancel = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
     {
         let cancel = cancel.clone();
-        let _ = ctrlc::set_handler(move || cancel.store(true, std::sync::atomic::Ordering::Relaxed));
+        let _ = ctrlc::set_handler(move || {
+            INTERRUPTED.store(true, std::sync::atomic::Ordering::Relaxed);
+            cancel.store(true, std::sync::atomic::Ordering::Relaxed);
+        });
     }
     let outcome = trajopt::solve(&mut t, Some(cancel.clone()), progress);
     if interactive {
@@ -655,7 +699,9 @@ fn run_trajopt(a: TrajoptArgs) -> Result<bool, String> {
     if cancel.load(std::sync::atomic::Ordering::Relaxed) {
         eprintln!("interrupted: writing the last iterate (not converged)");
     }
-    let dir = output::write_run(&a.out, &cfg, &outcome)?;
+    let committed = output::write_run(folder, &cfg, &outcome)?;
+    report_committed(&committed, &a.out);
+    let dir = committed.path;
     // A solve Ipopt refused to start has no log line of its own; its reason
     // (e.g. an invalid --ipopt option) is the stage's status.
     if let Some(refusal) = outcome.stages.last().and_then(|s| s.status.strip_prefix("error: ")) {
@@ -703,12 +749,23 @@ enum ModelAction {
     },
 }
 
-/// 0 on success, 2 when the run finished but did not succeed (e.g. a solve
-/// that did not converge), 1 with the message on an error.
+/// Set by the Ctrl-C / SIGTERM handler.
+static INTERRUPTED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// The exit codes (README, "Reliability"): 0 success; 1 an error (bad input,
+/// a refused output folder, a failed build of the problem); 2 a usage error
+/// (clap's own); 3 the work finished but did not succeed (e.g. a solve that
+/// did not converge); 130 interrupted by Ctrl-C or SIGTERM.
 fn exit_code(result: Result<bool, String>) -> ExitCode {
+    if INTERRUPTED.load(std::sync::atomic::Ordering::Relaxed) {
+        if let Err(e) = &result {
+            eprintln!("error: {e}");
+        }
+        return ExitCode::from(130);
+    }
     match result {
         Ok(true) => ExitCode::SUCCESS,
-        Ok(false) => ExitCode::from(2),
+        Ok(false) => ExitCode::from(3),
         Err(e) => {
             eprintln!("error: {e}");
             ExitCode::FAILURE
@@ -725,14 +782,14 @@ fn main() -> ExitCode {
     }
     let cli = Cli::parse();
     match cli.command {
-        Command::Animate { input, out } => exit_code(inertia_cube::animate::animate_run(&input, &out).map(|()| {
+        Command::Animate { input, out, overwrite } => exit_code(inertia_cube::animate::animate_run(&input, &out, overwrite).map(|()| {
             println!("wrote {}", out.display());
             true
         })),
-        Command::Demo { out } => exit_code(run_demo(&out)),
+        Command::Demo { out, overwrite } => exit_code(run_demo(&out, overwrite)),
         Command::Mpc { action } => exit_code(run_mpc(action)),
         Command::TrajoptGrid(args) => exit_code(run_grid(args)),
-        Command::Plot { input, out } => exit_code(inertia_cube::plot::plot_run(&input, out.as_deref()).map(|files| {
+        Command::Plot { input, out, overwrite } => exit_code(inertia_cube::plot::plot_run(&input, out.as_deref(), overwrite).map(|files| {
             print!("{}", inertia_cube::plot::describe(&files));
             true
         })),

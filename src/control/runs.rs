@@ -122,6 +122,10 @@ impl MpcConfig {
         check("torque_noise_std", self.torque_noise_std, 0.0, 100.0)?;
         check("angle_noise_std", self.angle_noise_std, 0.0, 1.0)?;
         check("rate_noise_std", self.rate_noise_std, 0.0, 10.0)?;
+        if self.seed > i64::MAX as u64 {
+            // TOML integers are 64-bit signed: a larger seed could not be written back.
+            return Err(format!("invalid `seed`: {} is outside the allowed range [0, {}]", self.seed, i64::MAX));
+        }
         params(&self.plant_params, "plant_params")?;
         params(&self.model_params, "model_params")?;
         for (k, p) in self.pushes.iter().enumerate() {

@@ -68,37 +68,7 @@ pub enum FeasibilityStop {
     Regularize,
 }
 
-/// Ipopt settings a problem file may set.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct IpoptConfig {
-    pub tol: Option<f64>,
-    pub constr_viol_tol: Option<f64>,
-    pub max_iter: Option<usize>,
-    pub print_level: Option<i32>,
-    pub mu_strategy: Option<String>,
-    pub linear_solver: Option<String>,
-    /// Any other Ipopt option, passed through as it is typed (integer,
-    /// float or string), e.g. `mumps_pivot_order = 5`.
-    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
-    pub options: BTreeMap<String, toml::Value>,
-}
-
-/// MUMPS's ordering unless the user picks one: SCOTCH (3). Measured with
-/// Debian's MUMPS 5.5 (README, "Trajectory optimization"): below about
-/// N = 200 the automatic choice is 1.4-2x slower per iteration, from there
-/// on it picks SCOTCH itself (identical solves), and the grid stays 10/10.
-pub const DEFAULT_MUMPS_PIVOT_ORDER: i64 = 3;
-
-impl IpoptConfig {
-    fn with_problem_defaults(mut self) -> Self {
-        let mumps = self.linear_solver.as_deref().is_none_or(|s| s == "mumps");
-        if mumps {
-            self.options.entry("mumps_pivot_order".into()).or_insert(toml::Value::Integer(DEFAULT_MUMPS_PIVOT_ORDER));
-        }
-        self
-    }
-}
+pub use cube_runtime::ipopt::config::{ConfigValue, IpoptConfig, DEFAULT_MUMPS_PIVOT_ORDER};
 
 /// A problem as a user writes it: anything left out comes from the preset.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -211,12 +181,7 @@ impl RawConfig {
         take!(problem, preset, knots, objective, friction, integrator, t_min, t_max, t_guess, u_max, f_max, pen_max, defect_tol,
               eps, eps_start, eps_factor, eps_accept, feasibility_stop, guess, perturbation_seed, perturbation_scale);
         self.params.extend(other.params);
-        let (a, b) = (&mut self.ipopt, other.ipopt);
-        macro_rules! take_ipopt {
-            ($($f:ident),*) => { $( if b.$f.is_some() { a.$f = b.$f; } )* };
-        }
-        take_ipopt!(tol, constr_viol_tol, max_iter, print_level, mu_strategy, linear_solver);
-        a.options.extend(b.options);
+        self.ipopt = self.ipopt.merged_with(other.ipopt);
         self
     }
 
@@ -264,7 +229,7 @@ impl RawConfig {
             perturbation_seed: self.perturbation_seed,
             perturbation_scale: self.perturbation_scale.unwrap_or(1.0),
             params: self.params,
-            ipopt: self.ipopt.with_problem_defaults(),
+            ipopt: self.ipopt.with_defaults(),
         };
         c.validate()?;
         Ok(c)
@@ -294,37 +259,17 @@ impl TrajoptConfig {
             return Err(err("eps_factor", "must be below 1 for a continuation from eps_start to eps"));
         }
         check_range("perturbation_scale", self.perturbation_scale, 0.0, 100.0, true)?;
+        if let Some(seed) = self.perturbation_seed {
+            // TOML integers are 64-bit signed: a larger seed could not be written back.
+            if seed > i64::MAX as u64 {
+                return Err(err("perturbation_seed", format!("{seed} is outside the allowed range [0, {}]", i64::MAX)));
+            }
+        }
         if self.objective == Objective::Speed && self.problem != ProblemKind::Roll {
             return Err(err("objective", "speed is defined for the roll only"));
         }
         self.model_params().map(|_| ())?;
-        if let Some(tol) = self.ipopt.tol {
-            check_range("ipopt.tol", tol, 0.0, 1.0, false)?;
-        }
-        if let Some(tol) = self.ipopt.constr_viol_tol {
-            check_range("ipopt.constr_viol_tol", tol, 0.0, 1.0, false)?;
-        }
-        if let Some(m) = &self.ipopt.mu_strategy {
-            if m != "adaptive" && m != "monotone" {
-                return Err(err("ipopt.mu_strategy", format!("{m:?} is not one of \"adaptive\", \"monotone\"")));
-            }
-        }
-        for (name, value) in &self.ipopt.options {
-            if !matches!(value, toml::Value::Integer(_) | toml::Value::Float(_) | toml::Value::String(_)) {
-                return Err(err(&format!("ipopt.options.{name}"), "must be an integer, a float or a string"));
-            }
-            if let toml::Value::Integer(i) = value {
-                if i32::try_from(*i).is_err() {
-                    return Err(err(
-                        &format!("ipopt.options.{name}"),
-                        format!("{i} is outside Ipopt's integer range [{}, {}]", i32::MIN, i32::MAX),
-                    ));
-                }
-            }
-        }
-        if self.ipopt.max_iter == Some(0) {
-            return Err(err("ipopt.max_iter", "0 is outside the allowed range [1, inf)"));
-        }
+        self.ipopt.validate("ipopt").map_err(|e| err(&e.field, e.message))?;
         Ok(())
     }
 

@@ -6,6 +6,7 @@ use std::fmt::Write as _;
 
 use serde::Serialize;
 
+use super::config::ConfigValue;
 use super::{naive_guess, perturb, solve, Friction, Preset, ProblemKind, RawConfig, Transcription};
 
 /// One solve of the grid.
@@ -40,7 +41,7 @@ pub fn run_case(
     knots: usize,
     friction: Friction,
     seed: Option<u64>,
-    ipopt_options: &BTreeMap<String, toml::Value>,
+    ipopt_options: &BTreeMap<String, ConfigValue>,
 ) -> Result<CaseResult, String> {
     let mut raw = RawConfig { problem: Some(problem), preset: Some(preset), knots: Some(knots), friction: Some(friction), ..RawConfig::default() };
     raw.ipopt.options = ipopt_options.clone();

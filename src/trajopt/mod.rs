@@ -13,7 +13,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Instant;
 
-use cube_runtime::ipopt::{ApplicationStatus, IpoptSettings, IpoptSolver, IterationInfo, MuStrategy, NlpProblem, WarmStart};
+use cube_runtime::ipopt::{ApplicationStatus, IpoptSolver, IterationInfo, NlpProblem, StageKind, WarmStart};
 use cube_runtime::nlp::{Arg, BuildError, ConstraintRows, Nlp, NlpBuilder, VarBlock};
 use cube_runtime::rng::SplitMix64;
 use cube_runtime::Evaluator;
@@ -531,7 +531,7 @@ pub fn solve(t: &mut Transcription, cancel: Option<Arc<AtomicBool>>, progress: O
     let cfg = t.config.clone();
     let schedule = cfg.eps_schedule();
     let feasibility = cfg.objective == Objective::None && cfg.feasibility_stop == config::FeasibilityStop::Primal;
-    let viol_tol = cfg.ipopt.constr_viol_tol.unwrap_or(1e-9);
+    let viol_tol = cfg.ipopt.constraint_tolerance();
     let mut warm: Option<WarmStart> = None;
     let mut stages = vec![];
     let started = Instant::now();
@@ -557,35 +557,14 @@ pub fn solve(t: &mut Transcription, cancel: Option<Arc<AtomicBool>>, progress: O
         // grid, this rescues most such failures.
         for attempt in 0..2 {
             let retry = attempt == 1;
-            let mut settings = IpoptSettings::default()
-                .tol(cfg.ipopt.tol.unwrap_or(1e-8))
-                .constr_viol_tol(viol_tol)
-                .acceptable_tol(1e-5)
-                .acceptable_iter(15)
-                .max_iter(cfg.ipopt.max_iter.unwrap_or(3000))
-                .print_level(cfg.ipopt.print_level.unwrap_or(0))
-                .option("acceptable_constr_viol_tol", viol_tol);
-            settings = match (retry, cfg.ipopt.mu_strategy.as_deref()) {
-                (true, _) | (false, Some("monotone")) => settings.mu_strategy(MuStrategy::Monotone),
-                _ => settings.mu_strategy(MuStrategy::Adaptive),
-            };
-            if let Some(ls) = &cfg.ipopt.linear_solver {
-                settings = settings.linear_solver(ls.clone());
-            }
-            for (name, value) in &cfg.ipopt.options {
-                settings = match value {
-                    // The range was checked when the configuration was resolved.
-                    toml::Value::Integer(i) => settings.option(name.clone(), i32::try_from(*i).unwrap_or(i32::MAX)),
-                    toml::Value::Float(f) => settings.option(name.clone(), *f),
-                    toml::Value::String(s) => settings.option(name.clone(), s.clone()),
-                    _ => settings,
-                };
-            }
-            if retry {
-                settings = settings.mu_init(1e-2);
+            let stage_kind = if retry {
+                StageKind::Retry
             } else if warm.is_some() {
-                settings = settings.tight_warm_start(1e-6).mu_init(1e-6);
-            }
+                StageKind::Warm
+            } else {
+                StageKind::Cold
+            };
+            let settings = cfg.ipopt.stage_settings(stage_kind);
             let mut solver = IpoptSolver::new(settings);
             if let Some(c) = &cancel {
                 solver.set_cancel_token(c.clone());

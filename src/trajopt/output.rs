@@ -1,10 +1,11 @@
 //! Run folders: `trajectory.csv`, `summary.json`, `problem.toml`, written
-//! atomically (into a temporary folder, then renamed), and reading a
-//! trajectory back as an initial guess.
+//! through [`RunFolder`] (checked before the solve, moved into place
+//! atomically when complete), and reading a trajectory back as an initial
+//! guess.
 
 use std::fmt::Write as _;
-use std::fs;
-use std::path::{Path, PathBuf};
+
+use cube_runtime::run_folder::{Committed, RunFolder};
 
 use serde::Serialize;
 
@@ -188,36 +189,13 @@ pub fn summary<'a>(cfg: &TrajoptConfig, out: &'a SolveOutcome) -> Summary<'a> {
     }
 }
 
-/// Write `problem.toml`, `trajectory.csv` and `summary.json` into `dir`:
-/// first into a sibling temporary folder, then renamed, so a failed or
-/// interrupted run never leaves a complete-looking half.
-pub fn write_run(dir: &Path, cfg: &TrajoptConfig, out: &SolveOutcome) -> Result<PathBuf, String> {
-    let json = serde_json::to_string_pretty(&summary(cfg, out)).map_err(|e| e.to_string())?;
-    write_folder(
-        dir,
-        &[("problem.toml", cfg.to_toml()), ("trajectory.csv", trajectory_csv(&out.trajectory)), ("summary.json", json + "\n")],
-    )
-}
-
-/// Write `files` (name, contents) as the folder `dir`: into a hidden
-/// sibling first, then renamed over `dir`, so a failed or interrupted run
-/// never leaves a complete-looking half. Used by every run folder.
-pub fn write_folder(dir: &Path, files: &[(&str, String)]) -> Result<PathBuf, String> {
-    if dir.exists() && !dir.is_dir() {
-        return Err(format!("{} exists and is not a folder", dir.display()));
-    }
-    let parent = dir.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    fs::create_dir_all(parent).map_err(|e| format!("cannot create {}: {e}", parent.display()))?;
-    let name = dir.file_name().ok_or_else(|| format!("{} is not a folder name", dir.display()))?;
-    let tmp = parent.join(format!(".{}.tmp-{}", name.to_string_lossy(), std::process::id()));
-    let _ = fs::remove_dir_all(&tmp);
-    fs::create_dir_all(&tmp).map_err(|e| format!("cannot create {}: {e}", tmp.display()))?;
-    for (file, text) in files {
-        fs::write(tmp.join(file), text).map_err(|e| format!("cannot write {file}: {e}"))?;
-    }
-    if dir.exists() {
-        fs::remove_dir_all(dir).map_err(|e| format!("cannot replace {}: {e}", dir.display()))?;
-    }
-    fs::rename(&tmp, dir).map_err(|e| format!("cannot move results to {}: {e}", dir.display()))?;
-    Ok(dir.to_path_buf())
+/// Write `problem.toml`, `trajectory.csv` and `summary.json` into the
+/// prepared run folder (see [`RunFolder`] for what happens to an existing
+/// run there).
+pub fn write_run(folder: RunFolder, cfg: &TrajoptConfig, out: &SolveOutcome) -> Result<Committed, String> {
+    let json = serde_json::to_string_pretty(&summary(cfg, out)).map_err(|e| e.to_string())? + "\n";
+    let (toml, csv) = (cfg.to_toml(), trajectory_csv(&out.trajectory));
+    folder
+        .commit("trajopt", out.success, &[("problem.toml", toml.as_bytes()), ("trajectory.csv", csv.as_bytes()), ("summary.json", json.as_bytes())])
+        .map_err(|e| e.to_string())
 }

@@ -82,12 +82,14 @@
 //! ```
 
 mod callbacks;
+pub mod config;
 mod settings;
 mod solver;
 mod status;
 
 use std::fmt;
 
+pub use config::{ConfigValue, IpoptConfig, IpoptConfigError, StageKind};
 pub use settings::{IpoptSettings, MuStrategy, OptionValue};
 pub use solver::{EvalCounts, IntermediateCallback, IpoptSolver, SolveResult, WarmStart};
 pub use status::{AlgorithmMode, ApplicationStatus, IterationInfo};
