@@ -1,27 +1,40 @@
-"""Regenerate a model's C code and manifest.
+"""Regenerate models' C code and manifests.
 
-    python modelgen/generate.py [--model cube2d] [--out generated/cube2d]
+    python modelgen/generate.py --all [--out-root generated]
+    python modelgen/generate.py --model cube2d [--out generated/cube2d]
 
 Use `modelgen/regenerate.sh`, which creates the pinned virtual environment
-first. The output is deterministic: the same sources and CasADi version give
-byte-identical files.
+first. Every model is a file `models/NAME.py` whose `build()` returns a
+`MechanicalSystem`. The output is deterministic: the same sources and CasADi
+version give byte-identical files.
 """
 
 import argparse
 import importlib
+import math
 import os
 import sys
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 
-from mechgen import FunctionSet, add_stage_functions, source_hash  # noqa: E402
+from mechgen import FunctionSet, ModelError, add_stage_functions, source_hash  # noqa: E402
+
+GENERATOR = "modelgen/generate.py (mechgen)"
 
 
-def manifest_extra(system):
+def bound(value):
+    """JSON has no infinities: an unbounded side is written as null."""
+    return None if math.isinf(value) else value
+
+
+def manifest_extra(system, model_file):
     contacts = [c.name for c in system.contacts]
+    _, drawing = system.shape_values()
     return {
-        "source_hash": source_hash(HERE),
+        "generator": GENERATOR,
+        "model_file": model_file,
+        "source_hash": source_hash(HERE, system.name),
         "dimensions": {
             "nq": system.nq,
             "nx": system.nx,
@@ -32,37 +45,70 @@ def manifest_extra(system):
         },
         "names": {
             "q": list(system.coordinate_names),
-            "x": list(system.coordinate_names) + [n + "d" for n in system.coordinate_names],
+            "x": system.state_names(),
             "u": list(system.input_names),
             "contacts": contacts,
-            "forces": [f"{k}_{c}" for c in contacts for k in ("lt", "ln")],
-            "slacks": [f"{k}_{c}" for k in ("lp", "lm", "gamma") for c in contacts],
+            "forces": system.force_names(),
+            "slacks": system.slack_names(),
         },
         "params": [
             {
                 "name": prm.name,
                 "default": prm.default,
                 "doc": prm.doc,
-                "lower": prm.lower,
+                "lower": bound(prm.lower),
                 "lower_inclusive": prm.lower_inclusive,
-                "upper": None if prm.upper == float("inf") else prm.upper,
+                "upper": bound(prm.upper),
             }
             for prm in system.params
         ],
+        "friction_param": system.friction_param(),
+        "drawing": drawing,
     }
+
+
+def models():
+    return sorted(f[:-3] for f in os.listdir(os.path.join(HERE, "models"))
+                  if f.endswith(".py") and not f.startswith("_"))
+
+
+def generate(name, out):
+    model_file = f"modelgen/models/{name}.py"
+    module = importlib.import_module(f"models.{name}")
+    if not hasattr(module, "build"):
+        raise ModelError(f"{model_file}: has no build() function returning a MechanicalSystem")
+    system = module.build()
+    if system.name != name:
+        raise ModelError(f"{model_file}: the model is named {system.name!r}; it must be named after its file, {name!r}")
+    system.validate(model_file)
+    fs = FunctionSet(system.name)
+    add_stage_functions(fs, system)
+    fs.generate(out, manifest_extra(system, model_file))
+    print(f"wrote {len(fs.entries)} functions (+ derivatives) of {system.name} to {out}")
 
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--model", default="cube2d")
-    parser.add_argument("--out", default=None, help="output folder (default: generated/MODEL)")
+    which = parser.add_mutually_exclusive_group()
+    which.add_argument("--model", help="one model (a file models/MODEL.py)")
+    which.add_argument("--all", action="store_true", help="every model (the default)")
+    parser.add_argument("--out", default=None, help="output folder of --model (default: generated/MODEL)")
+    parser.add_argument("--out-root", default=None, help="output root of --all (default: generated)")
     args = parser.parse_args()
-    out = args.out or os.path.join(os.path.dirname(HERE), "generated", args.model)
-    system = importlib.import_module(f"models.{args.model}").build()
-    fs = FunctionSet(system.name)
-    add_stage_functions(fs, system)
-    fs.generate(out, manifest_extra(system))
-    print(f"wrote {len(fs.entries)} functions (+ derivatives) of {system.name} to {out}")
+    root = args.out_root or os.path.join(os.path.dirname(HERE), "generated")
+    try:
+        if args.model:
+            if args.model not in models():
+                raise ModelError(f"no model {args.model!r}: models/ has {', '.join(models())}")
+            generate(args.model, args.out or os.path.join(root, args.model))
+        else:
+            if args.out:
+                parser.error("--out needs --model; use --out-root with --all")
+            for name in models():
+                generate(name, os.path.join(root, name))
+    except ModelError as e:
+        print(f"modelgen: error: {e}", file=sys.stderr)
+        sys.exit(1)
 
 
 if __name__ == "__main__":

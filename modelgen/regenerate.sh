@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # Regenerate the committed model code: generated/<model>/{<model>.c,<model>.h,manifest.json}.
 #
-#   modelgen/regenerate.sh                  # all models into generated/
-#   modelgen/regenerate.sh --out DIR        # cube2d into DIR (CI compares it with generated/)
+#   modelgen/regenerate.sh                          # every model into generated/
+#   modelgen/regenerate.sh --out-root DIR           # every model into DIR/<model> (CI compares it with generated/)
+#   modelgen/regenerate.sh --model cube2d [--out DIR]
 #
 # Creates the pinned CasADi environment on first use (modelgen/.venv, or
 # $MODELGEN_VENV), from modelgen/requirements.txt.

@@ -68,6 +68,7 @@ pub mod checks;
 pub mod control;
 pub mod csv_table;
 pub mod model;
+pub mod models;
 pub mod plot;
 pub mod trajopt;
 

@@ -1,9 +1,4 @@
-//! The cube model: typed bindings to the committed generated C
-//! (`generated/cube2d/`), written by `cube-gen` at build time.
-//!
-//! Every function takes the physical parameters as input `p`
-//! ([`Params::to_array`]); changing a parameter needs no regeneration.
+//! The default model, the reaction-wheel cube `cube2d`: its typed bindings
+//! (see [`crate::models`] for every model).
 
-#![allow(clippy::all)]
-
-include!(concat!(env!("OUT_DIR"), "/cube2d.rs"));
+pub use crate::models::cube2d::*;

@@ -243,7 +243,12 @@ fn out_of_range_options_leave_the_settings_unchanged() {
             h,
             &["invalid `objective`: speed is defined for the roll only"],
         );
-        expect(ic_trajopt_set_max_iter(t, 0), IC_INVALID_ARGUMENT, h, &["`ipopt.max_iter`", "[1, inf)"]);
+        expect(ic_trajopt_set_max_iter(t, 0), IC_INVALID_ARGUMENT, h, &["`ipopt.max_iter`", "[1, 2147483647]"]);
+        // Finding 12: limits that Ipopt's 32-bit integers cannot hold are refused when set.
+        for too_many in [usize::MAX, 1 << 31] {
+            expect(ic_trajopt_set_max_iter(t, too_many), IC_INVALID_ARGUMENT, h, &["`ipopt.max_iter`", "[1, 2147483647]"]);
+        }
+        assert!(!ic_trajopt_to_toml(t).is_null(), "the handle stays usable");
         expect(ic_trajopt_merge_toml(t, c("knots = 30\nwobble = 1").as_ptr()), IC_INVALID_ARGUMENT, h, &["wobble"]);
         assert_eq!(ic_trajopt_knots(t), 100, "a refused TOML fragment changes nothing");
         assert_eq!(ic_trajopt_merge_toml(t, c("knots = 30\nfriction = \"coulomb\"").as_ptr()), IC_OK);

@@ -129,22 +129,27 @@ fn function_module(rt: &TokenStream, f: &Function) -> TokenStream {
             #[doc = #out_doc]
             pub const OUTPUT_SPARSITY: #rt::Sparsity = #out_sparsity;
 
-            pub static SPEC: #rt::FunctionSpec = #rt::FunctionSpec {
-                name: #name,
-                role: #role,
-                doc: #doc,
-                kind: #kind,
-                inputs: &[#(#inputs),*],
-                outputs: &[#(#outputs),*],
-                work: #rt::WorkSizes { sz_arg: #sz_arg, sz_res: #sz_res, sz_iw: #sz_iw, sz_w: #sz_w },
-                c: #rt::CEntryPoints {
-                    eval: ffi::#eval,
-                    work: ffi::#work,
-                    n_in: ffi::#n_in,
-                    n_out: ffi::#n_out,
-                    sparsity_in: ffi::#sp_in,
-                    sparsity_out: ffi::#sp_out,
-                },
+            // SAFETY: the manifest this was generated from describes these
+            // entry points of the generated C (work sizes and patterns);
+            // `MODEL_INFO.verify()` checks it against the compiled code.
+            pub static SPEC: #rt::FunctionSpec = unsafe {
+                #rt::FunctionSpec::new(
+                    #name,
+                    #role,
+                    #doc,
+                    #kind,
+                    &[#(#inputs),*],
+                    &[#(#outputs),*],
+                    #rt::WorkSizes { sz_arg: #sz_arg, sz_res: #sz_res, sz_iw: #sz_iw, sz_w: #sz_w },
+                    #rt::CEntryPoints {
+                        eval: ffi::#eval,
+                        work: ffi::#work,
+                        n_in: ffi::#n_in,
+                        n_out: ffi::#n_out,
+                        sparsity_in: ffi::#sp_in,
+                        sparsity_out: ffi::#sp_out,
+                    },
+                )
             };
 
             #[doc = #struct_doc]
@@ -203,9 +208,27 @@ pub(crate) fn generate(m: &Manifest, runtime_path: &str) -> Result<TokenStream, 
     let contact_names = str_array(&m.names.contacts);
     let force_names = str_array(&m.names.forces);
     let slack_names = str_array(&m.names.slacks);
-    if m.names.x.len() != d.nx || m.names.u.len() != d.nu || m.names.forces.len() != d.n_forces {
-        return Err("names do not match dimensions".into());
-    }
+    let friction_param = m
+        .params
+        .iter()
+        .position(|p| p.name == m.friction_param)
+        .map(Literal::usize_unsuffixed)
+        .ok_or("friction_param names no parameter")?;
+    let model_file = &m.model_file;
+    let shapes: Vec<TokenStream> = m
+        .drawing
+        .iter()
+        .map(|s| {
+            let name = &s.name;
+            let kind = match s.kind.as_str() {
+                "polygon" => quote!(#rt::ShapeKind::Polygon),
+                "line" => quote!(#rt::ShapeKind::Line),
+                _ => quote!(#rt::ShapeKind::Circle),
+            };
+            let (points, offset) = (Literal::usize_unsuffixed(s.points), Literal::usize_unsuffixed(s.offset));
+            quote!(#rt::Shape { name: #name, kind: #kind, points: #points, offset: #offset })
+        })
+        .collect();
 
     let param_fields: Vec<Ident> = m.params.iter().map(|p| ident(&p.name)).collect();
     let param_names: Vec<&String> = m.params.iter().map(|p| &p.name).collect();
@@ -217,7 +240,7 @@ pub(crate) fn generate(m: &Manifest, runtime_path: &str) -> Result<TokenStream, 
         .map(|p| {
             let (name, doc) = (&p.name, &p.doc);
             let default = f64_lit(p.default);
-            let lower = f64_lit(p.lower);
+            let lower = f64_lit(p.lower.unwrap_or(f64::NEG_INFINITY));
             let incl = p.lower_inclusive;
             let upper = f64_lit(p.upper.unwrap_or(f64::INFINITY));
             quote!(#rt::ParamSpec { name: #name, default: #default, doc: #doc, lower: #lower, lower_inclusive: #incl, upper: #upper })
@@ -335,6 +358,9 @@ pub(crate) fn generate(m: &Manifest, runtime_path: &str) -> Result<TokenStream, 
 
         pub static MODEL_INFO: #rt::ModelInfo = #rt::ModelInfo {
             name: #model_name,
+            model_file: #model_file,
+            friction_param: #friction_param,
+            drawing: &[#(#shapes),*],
             casadi_version: #casadi_version,
             source_hash: #source_hash,
             dims: #rt::Dimensions { nq: NQ, nx: NX, nu: NU, n_contacts: N_CONTACTS, n_forces: N_FORCES, n_slacks: N_SLACKS },

@@ -87,10 +87,12 @@ impl Builder {
     }
 }
 
-/// The generator sources `modelgen` hashes into the manifest: every `*.py`
-/// and `requirements.txt` below `root`, skipping hidden folders and
-/// `__pycache__`, as sorted relative POSIX paths.
-pub fn source_files(root: &Path) -> Vec<(String, PathBuf)> {
+/// The generator sources `modelgen` hashes into `model`'s manifest:
+/// `requirements.txt` and every `*.py` below `root` except other models'
+/// files (`models/OTHER.py`) and the tests (`tests/`), skipping hidden
+/// folders and `__pycache__`, as sorted relative POSIX paths. Editing one
+/// model's file therefore marks only that model stale.
+pub fn source_files(root: &Path, model: &str) -> Vec<(String, PathBuf)> {
     fn walk(root: &Path, dir: &Path, out: &mut Vec<(String, PathBuf)>) {
         let Ok(entries) = fs::read_dir(dir) else { return };
         for entry in entries.flatten() {
@@ -100,24 +102,37 @@ pub fn source_files(root: &Path) -> Vec<(String, PathBuf)> {
                 if !name.starts_with('.') && name != "__pycache__" {
                     walk(root, &path, out);
                 }
-            } else if name.ends_with(".py") || name == "requirements.txt" {
+            } else {
                 let rel = path.strip_prefix(root).unwrap_or(&path);
                 let rel = rel.components().map(|c| c.as_os_str().to_string_lossy()).collect::<Vec<_>>().join("/");
                 out.push((rel, path));
             }
         }
     }
-    let mut out = Vec::new();
-    walk(root, root, &mut out);
+    let mut all = Vec::new();
+    walk(root, root, &mut all);
+    let own = format!("models/{model}.py");
+    let mut out: Vec<(String, PathBuf)> = all
+        .into_iter()
+        .filter(|(rel, _)| {
+            if rel == "requirements.txt" {
+                return true;
+            }
+            if !rel.ends_with(".py") || rel.starts_with("tests/") {
+                return false;
+            }
+            !rel.starts_with("models/") || rel == "models/__init__.py" || *rel == own
+        })
+        .collect();
     out.sort_by(|a, b| a.0.as_bytes().cmp(b.0.as_bytes()));
     out
 }
 
 /// The same hash `modelgen` writes as `source_hash`: sha256 over
-/// `path \n len \n bytes` of every source file.
-pub fn source_hash(root: &Path) -> Result<String, String> {
+/// `path \n len \n bytes` of every source file of `model`.
+pub fn source_hash(root: &Path, model: &str) -> Result<String, String> {
     let mut digest = Sha256::new();
-    let files = source_files(root);
+    let files = source_files(root, model);
     if files.is_empty() {
         return Err(format!("no generator sources below {}", root.display()));
     }

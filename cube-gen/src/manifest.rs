@@ -3,17 +3,31 @@
 use serde::Deserialize;
 
 /// Manifest format this crate understands.
-pub const SUPPORTED_FORMAT: u32 = 1;
+///
+/// Format 2 (documented in the README, "The generated functions"): as 1,
+/// plus `generator`, `model_file`, `friction_param` and `drawing`; a
+/// parameter bound that is infinite on either side is `null`.
+pub const SUPPORTED_FORMAT: u32 = 2;
 
 #[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
 pub struct Manifest {
     pub format: u32,
+    /// Who wrote the manifest, for error messages.
+    pub generator: String,
     pub model: String,
+    /// The model's source, relative to the project root (e.g. `modelgen/models/cube2d.py`).
+    pub model_file: String,
     pub casadi_version: String,
     pub source_hash: String,
     pub dimensions: Dimensions,
     pub names: Names,
     pub params: Vec<Param>,
+    /// Name of the parameter that is the ground's friction coefficient.
+    pub friction_param: String,
+    /// The shapes of the generated `drawing` function's output, in order.
+    #[serde(default)]
+    pub drawing: Vec<Shape>,
     pub c_source: String,
     pub c_header: String,
     pub codegen_options: serde_json::Map<String, serde_json::Value>,
@@ -21,6 +35,7 @@ pub struct Manifest {
 }
 
 #[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
 pub struct Dimensions {
     pub nq: usize,
     pub nx: usize,
@@ -31,6 +46,7 @@ pub struct Dimensions {
 }
 
 #[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
 pub struct Names {
     pub q: Vec<String>,
     pub x: Vec<String>,
@@ -41,16 +57,43 @@ pub struct Names {
 }
 
 #[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
 pub struct Param {
     pub name: String,
     pub default: f64,
     pub doc: String,
-    pub lower: f64,
+    /// `None`: unbounded below.
+    pub lower: Option<f64>,
     pub lower_inclusive: bool,
+    /// `None`: unbounded above.
     pub upper: Option<f64>,
 }
 
+/// One shape of the model's drawing: `points` (x, y) pairs from `offset`
+/// in the `drawing` output, then for a circle its radius and spoke angle.
 #[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Shape {
+    pub name: String,
+    /// `polygon`, `line` or `circle`.
+    pub kind: String,
+    pub points: usize,
+    pub offset: usize,
+}
+
+impl Shape {
+    /// Values this shape takes in the `drawing` output.
+    pub fn len(&self) -> usize {
+        2 * self.points + if self.kind == "circle" { 2 } else { 0 }
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
 pub struct Function {
     pub name: String,
     pub role: String,
@@ -66,6 +109,7 @@ pub struct Function {
 }
 
 #[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
 pub struct Io {
     pub name: String,
     pub nrow: usize,
@@ -81,6 +125,7 @@ impl Io {
 }
 
 #[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
 pub struct Work {
     pub sz_arg: usize,
     pub sz_res: usize,
@@ -89,9 +134,21 @@ pub struct Work {
 }
 
 impl Manifest {
+    /// Parse and check a manifest. Errors name the field (`params[3].lower`)
+    /// and the generator that writes manifests, never a bare position.
     pub fn from_json(text: &str) -> Result<Self, String> {
-        let m: Manifest = serde_json::from_str(text).map_err(|e| format!("malformed manifest: {e}"))?;
-        m.check()?;
+        let value: serde_json::Value = serde_json::from_str(text).map_err(|e| {
+            format!(
+                "malformed manifest: not valid JSON ({e}); manifests are written by modelgen/generate.py: regenerate the model"
+            )
+        })?;
+        let generator = value.get("generator").and_then(|g| g.as_str()).unwrap_or("an unknown generator").to_string();
+        let m: Manifest = serde_path_to_error::deserialize(value).map_err(|e| {
+            let path = e.path().to_string();
+            let field = if path == "." { "the top level".to_string() } else { format!("field `{path}`") };
+            format!("malformed manifest (written by {generator}): {field}: {}", e.inner())
+        })?;
+        m.check().map_err(|e| format!("{e} (manifest written by {})", m.generator))?;
         Ok(m)
     }
 
@@ -110,6 +167,44 @@ impl Manifest {
         }
         if !is_identifier(&self.model) {
             return Err(format!("model name {:?} is not an identifier", self.model));
+        }
+        for p in &self.params {
+            if !is_identifier(&p.name) || is_keyword(&p.name) {
+                return Err(format!("parameter {:?} of {} is not an identifier that Rust accepts as a field name", p.name, self.model_file));
+            }
+            let (lo, hi) = (p.lower.unwrap_or(f64::NEG_INFINITY), p.upper.unwrap_or(f64::INFINITY));
+            if !p.default.is_finite() || lo > hi || p.default < lo || p.default > hi {
+                return Err(format!("parameter {}: default {} is not inside [{lo}, {hi}] ({})", p.name, p.default, self.model_file));
+            }
+        }
+        if !self.params.iter().any(|p| p.name == self.friction_param) {
+            return Err(format!("friction_param {:?} is not a parameter of {}", self.friction_param, self.model_file));
+        }
+        let d = &self.dimensions;
+        if self.names.q.len() != d.nq
+            || self.names.x.len() != d.nx
+            || d.nx != 2 * d.nq
+            || self.names.u.len() != d.nu
+            || self.names.contacts.len() != d.n_contacts
+            || self.names.forces.len() != d.n_forces
+            || d.n_forces != 2 * d.n_contacts
+            || self.names.slacks.len() != d.n_slacks
+            || d.n_slacks != 3 * d.n_contacts
+        {
+            return Err("the names do not match the dimensions".into());
+        }
+        let mut end = 0;
+        for s in &self.drawing {
+            if !matches!(s.kind.as_str(), "polygon" | "line" | "circle") || s.offset != end {
+                return Err(format!("drawing: shape {:?} has an unknown kind {:?} or a wrong offset", s.name, s.kind));
+            }
+            end += s.len();
+        }
+        if !self.drawing.is_empty() {
+            let f = self.functions.iter().find(|f| f.role == "drawing").ok_or("drawing: there is no `drawing` function")?;
+            if f.outputs[0].nrow * f.outputs[0].ncol != end {
+                return Err(format!("drawing: the shapes take {end} values, the `drawing` function gives {}", f.outputs[0].nrow));
+            }
         }
         for f in &self.functions {
             if !is_identifier(&f.role) || f.name != format!("{}_{}", self.model, f.role) {
@@ -151,4 +246,15 @@ pub(crate) fn is_identifier(s: &str) -> bool {
     let mut chars = s.chars();
     matches!(chars.next(), Some(c) if c.is_ascii_alphabetic() || c == '_')
         && chars.all(|c| c.is_ascii_alphanumeric() || c == '_')
+}
+
+/// Words Rust does not take as a field name.
+pub(crate) fn is_keyword(s: &str) -> bool {
+    const KEYWORDS: &[&str] = &[
+        "as", "async", "await", "break", "const", "continue", "crate", "dyn", "else", "enum", "extern", "false", "fn", "for", "if", "impl",
+        "in", "let", "loop", "match", "mod", "move", "mut", "pub", "ref", "return", "self", "Self", "static", "struct", "super", "trait",
+        "true", "type", "unsafe", "use", "where", "while", "abstract", "become", "box", "do", "final", "gen", "macro", "override", "priv",
+        "try", "typeof", "unsized", "virtual", "yield",
+    ];
+    KEYWORDS.contains(&s)
 }

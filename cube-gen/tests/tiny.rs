@@ -39,7 +39,13 @@ fn tiny_manifest_renders_expected_bindings() {
 #[test]
 fn bad_manifests_are_rejected_by_name() {
     let cases = [
-        (r#""format": 1"#, r#""format": 7"#, "format 7"),
+        (r#""format": 2"#, r#""format": 7"#, "format 7"),
+        (r#""friction_param": "k""#, r#""friction_param": "mu""#, "friction_param"),
+        // A schema break names the field, and the generator that wrote it.
+        (r#""lower": null"#, r#""lower": "-inf""#, "field `params[1].lower`"),
+        (r#""lower": null"#, r#""lower": "-inf""#, "a hand-written test manifest"),
+        (r#""nq": 1"#, r#""nq": -1"#, "field `dimensions.nq`"),
+        (r#""name": "k""#, r#""name": "type""#, "\"type\""),
         (r#""casadi_int": "long long int""#, r#""casadi_int": "int""#, "casadi_int"),
         (r#""of": "tiny_energy""#, r#""of": "tiny_nothing""#, "tiny_nothing"),
         (r#""wrt": ["q"]"#, r#""wrt": ["x"]"#, "wrt x"),
@@ -52,6 +58,17 @@ fn bad_manifests_are_rejected_by_name() {
         assert!(err.contains(needle), "{err:?} should mention {needle:?}");
     }
     assert!(Manifest::from_json("{").unwrap_err().contains("malformed manifest"));
+    // What Python's json writes for an infinite bound is not JSON: said so, with who writes manifests.
+    let err = Manifest::from_json(&tiny().replacen(r#""lower": null"#, r#""lower": -Infinity"#, 1)).unwrap_err();
+    assert!(err.contains("not valid JSON") && err.contains("modelgen/generate.py"), "{err}");
+}
+
+#[test]
+fn an_unbounded_parameter_accepts_any_value() {
+    let manifest = Manifest::from_json(&tiny()).unwrap();
+    assert_eq!(manifest.params[1].lower, None);
+    let rendered = render(&manifest, "::cube_runtime").unwrap();
+    assert!(rendered.contains("lower: f64::NEG_INFINITY"), "the bound is rendered as -inf");
 }
 
 #[test]

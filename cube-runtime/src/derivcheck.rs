@@ -396,62 +396,22 @@ mod tests {
         sz_iw: 0,
         sz_w: 0,
     };
-    static F: FunctionSpec = FunctionSpec {
-        name: "f",
-        role: "f",
-        doc: "",
-        kind: FunctionKind::Value,
-        inputs: INPUTS,
-        outputs: &[IoSpec {
-            name: "y",
-            sparsity: DENSE2,
-        }],
-        work: W,
-        c: entry(f),
-    };
     const KIND: FunctionKind = FunctionKind::Jacobian {
         of: "f",
         wrt: &["x"],
     };
-    static RIGHT: FunctionSpec = FunctionSpec {
-        name: "f_jac",
-        role: "f_jac",
-        doc: "",
-        kind: KIND,
-        inputs: INPUTS,
-        outputs: &[IoSpec {
-            name: "J",
-            sparsity: JAC,
-        }],
-        work: W,
-        c: entry(jac_right),
-    };
-    static WRONG: FunctionSpec = FunctionSpec {
-        name: "f_bad",
-        role: "f_bad",
-        doc: "",
-        kind: KIND,
-        inputs: INPUTS,
-        outputs: &[IoSpec {
-            name: "J",
-            sparsity: JAC,
-        }],
-        work: W,
-        c: entry(jac_wrong),
-    };
-    static SPARSE: FunctionSpec = FunctionSpec {
-        name: "f_sparse",
-        role: "f_sparse",
-        doc: "",
-        kind: KIND,
-        inputs: INPUTS,
-        outputs: &[IoSpec {
-            name: "J",
-            sparsity: JAC_TOO_SPARSE,
-        }],
-        work: W,
-        c: entry(jac_sparse),
-    };
+    const fn out(name: &'static str, sparsity: Sparsity) -> [IoSpec; 1] {
+        [IoSpec { name, sparsity }]
+    }
+    const Y: [IoSpec; 1] = out("y", DENSE2);
+    const J: [IoSpec; 1] = out("J", JAC);
+    const J_SPARSE: [IoSpec; 1] = out("J", JAC_TOO_SPARSE);
+    // SAFETY (all four): the test functions above fill exactly these
+    // patterns and need no work space beyond `W`.
+    static F: FunctionSpec = unsafe { FunctionSpec::new("f", "f", "", FunctionKind::Value, INPUTS, &Y, W, entry(f)) };
+    static RIGHT: FunctionSpec = unsafe { FunctionSpec::new("f_jac", "f_jac", "", KIND, INPUTS, &J, W, entry(jac_right)) };
+    static WRONG: FunctionSpec = unsafe { FunctionSpec::new("f_bad", "f_bad", "", KIND, INPUTS, &J, W, entry(jac_wrong)) };
+    static SPARSE: FunctionSpec = unsafe { FunctionSpec::new("f_sparse", "f_sparse", "", KIND, INPUTS, &J_SPARSE, W, entry(jac_sparse)) };
 
     #[test]
     fn right_jacobian_passes_wrong_ones_fail() {

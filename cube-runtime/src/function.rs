@@ -86,6 +86,9 @@ pub enum FunctionKind {
 }
 
 /// Everything known at build time about one generated function.
+///
+/// Only [`FunctionSpec::new`], which is `unsafe`, makes one: an
+/// [`Evaluator`] trusts the sizes and patterns to be those of the C code.
 pub struct FunctionSpec {
     /// C symbol name, e.g. `cube2d_defect_sie`.
     pub name: &'static str,
@@ -96,7 +99,7 @@ pub struct FunctionSpec {
     pub inputs: &'static [IoSpec],
     pub outputs: &'static [IoSpec],
     pub work: WorkSizes,
-    pub c: CEntryPoints,
+    c: CEntryPoints,
 }
 
 impl fmt::Debug for FunctionSpec {
@@ -130,6 +133,27 @@ impl fmt::Display for SpecMismatch {
 impl std::error::Error for SpecMismatch {}
 
 impl FunctionSpec {
+    /// # Safety
+    ///
+    /// `work`, `inputs` and `outputs` must be the work sizes and the
+    /// sparsity patterns of the C function behind `c` (as `cube-gen` writes
+    /// them from the manifest of the same generation): [`Evaluator::eval`]
+    /// hands the C code buffers of exactly these sizes. [`FunctionSpec::verify`]
+    /// checks them against the compiled code.
+    #[allow(clippy::too_many_arguments)]
+    pub const unsafe fn new(
+        name: &'static str,
+        role: &'static str,
+        doc: &'static str,
+        kind: FunctionKind,
+        inputs: &'static [IoSpec],
+        outputs: &'static [IoSpec],
+        work: WorkSizes,
+        c: CEntryPoints,
+    ) -> FunctionSpec {
+        FunctionSpec { name, role, doc, kind, inputs, outputs, work, c }
+    }
+
     pub fn input_index(&self, name: &str) -> Option<usize> {
         self.inputs.iter().position(|io| io.name == name)
     }

@@ -21,7 +21,7 @@ pub mod sparsity;
 pub use function::{
     CEntryPoints, EvalError, Evaluator, FunctionKind, FunctionSpec, IoSpec, SpecMismatch, WorkSizes,
 };
-pub use model::{Dimensions, Model, ModelInfo, ParamError, ParamSpec, UnknownFunction};
+pub use model::{Dimensions, Model, ModelInfo, ParamError, ParamSpec, Shape, ShapeKind, UnknownFunction};
 pub use sparsity::Sparsity;
 
 /// A number as error messages show it: short, never hundreds of digits

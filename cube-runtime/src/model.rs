@@ -106,10 +106,50 @@ pub struct Dimensions {
     pub n_slacks: usize,
 }
 
+/// How a [`Shape`] of a model's drawing is drawn.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ShapeKind {
+    /// A closed outline through its points.
+    Polygon,
+    /// A segment from its first point to its second.
+    Line,
+    /// Centre (its one point), then radius and the world angle of a spoke.
+    Circle,
+}
+
+/// One shape of the generated `drawing` function's output, which stacks
+/// every shape's values: `points` (x, y) pairs from `offset`, then for a
+/// circle its radius and spoke angle.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Shape {
+    pub name: &'static str,
+    pub kind: ShapeKind,
+    pub points: usize,
+    pub offset: usize,
+}
+
+impl Shape {
+    /// Values the shape takes in the `drawing` output.
+    pub fn len(&self) -> usize {
+        2 * self.points + if self.kind == ShapeKind::Circle { 2 } else { 0 }
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
 /// Everything the runtime needs to know about a generated model.
 #[derive(Debug)]
 pub struct ModelInfo {
     pub name: &'static str,
+    /// The model's source, relative to the project root
+    /// (`modelgen/models/NAME.py`): where an edit happens.
+    pub model_file: &'static str,
+    /// Index of the parameter that is the ground friction coefficient.
+    pub friction_param: usize,
+    /// What `drawing` computes (empty: the model has no drawing).
+    pub drawing: &'static [Shape],
     pub casadi_version: &'static str,
     /// Hash of the generator sources the code was generated from.
     pub source_hash: &'static str,

@@ -69,6 +69,7 @@ extern "C" {
 #define casadi_f42 CASADI_PREFIX(f42)
 #define casadi_f43 CASADI_PREFIX(f43)
 #define casadi_f44 CASADI_PREFIX(f44)
+#define casadi_f45 CASADI_PREFIX(f45)
 #define casadi_f5 CASADI_PREFIX(f5)
 #define casadi_f6 CASADI_PREFIX(f6)
 #define casadi_f7 CASADI_PREFIX(f7)
@@ -7807,8 +7808,125 @@ CASADI_SYMBOL_EXPORT int cube2d_coulomb_hess_work_bytes(casadi_int *sz_arg, casa
   return 0;
 }
 
-/* cube2d_effort:(u,h)->(effort) */
+/* cube2d_drawing:(q[4],p[9])->(shapes[12]) */
 static int casadi_f39(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8, a9;
+  a0=arg[0]? arg[0][0] : 0;
+  a1=arg[0]? arg[0][2] : 0;
+  a2=sin(a1);
+  a3=arg[1]? arg[1][7] : 0;
+  a4=2.;
+  a4=(a3/a4);
+  a2=(a2*a4);
+  a5=cos(a1);
+  a5=(a5*a4);
+  a4=(a2-a5);
+  a6=(a0+a4);
+  if (res[0]!=0) res[0][0]=a6;
+  a6=arg[0]? arg[0][1] : 0;
+  a7=(a2+a5);
+  a8=(a6-a7);
+  if (res[0]!=0) res[0][1]=a8;
+  a8=(a5+a2);
+  a9=(a0+a8);
+  if (res[0]!=0) res[0][2]=a9;
+  a4=(a6+a4);
+  if (res[0]!=0) res[0][3]=a4;
+  a5=(a5-a2);
+  a2=(a0+a5);
+  if (res[0]!=0) res[0][4]=a2;
+  a7=(a6+a7);
+  if (res[0]!=0) res[0][5]=a7;
+  a8=(a0-a8);
+  if (res[0]!=0) res[0][6]=a8;
+  a5=(a6+a5);
+  if (res[0]!=0) res[0][7]=a5;
+  if (res[0]!=0) res[0][8]=a0;
+  if (res[0]!=0) res[0][9]=a6;
+  a6=2.9999999999999999e-01;
+  a6=(a6*a3);
+  if (res[0]!=0) res[0][10]=a6;
+  a6=arg[0]? arg[0][3] : 0;
+  a1=(a1+a6);
+  if (res[0]!=0) res[0][11]=a1;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int cube2d_drawing(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f39(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int cube2d_drawing_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void cube2d_drawing_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void cube2d_drawing_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void cube2d_drawing_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int cube2d_drawing_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int cube2d_drawing_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real cube2d_drawing_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* cube2d_drawing_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* cube2d_drawing_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "shapes";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* cube2d_drawing_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* cube2d_drawing_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s26;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int cube2d_drawing_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int cube2d_drawing_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* cube2d_effort:(u,h)->(effort) */
+static int casadi_f40(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1;
   a0=arg[1]? arg[1][0] : 0;
   a1=arg[0]? arg[0][0] : 0;
@@ -7819,7 +7937,7 @@ static int casadi_f39(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_effort(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f39(arg, res, iw, w, mem);
+  return casadi_f40(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_effort_checkout(void) {
@@ -7892,7 +8010,7 @@ CASADI_SYMBOL_EXPORT int cube2d_effort_work_bytes(casadi_int *sz_arg, casadi_int
 }
 
 /* cube2d_effort_jac:(u,h)->(deffort[1x2]) */
-static int casadi_f40(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f41(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2;
   a0=arg[1]? arg[1][0] : 0;
   a1=arg[0]? arg[0][0] : 0;
@@ -7905,7 +8023,7 @@ static int casadi_f40(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_effort_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f40(arg, res, iw, w, mem);
+  return casadi_f41(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_effort_jac_checkout(void) {
@@ -7978,7 +8096,7 @@ CASADI_SYMBOL_EXPORT int cube2d_effort_jac_work_bytes(casadi_int *sz_arg, casadi
 }
 
 /* cube2d_effort_hess:(u,h,weights)->(d2effort[2x2,2nz]) */
-static int casadi_f41(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f42(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1;
   a0=arg[1]? arg[1][0] : 0;
   a1=arg[2]? arg[2][0] : 0;
@@ -7993,7 +8111,7 @@ static int casadi_f41(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_effort_hess(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f41(arg, res, iw, w, mem);
+  return casadi_f42(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_effort_hess_checkout(void) {
@@ -8068,7 +8186,7 @@ CASADI_SYMBOL_EXPORT int cube2d_effort_hess_work_bytes(casadi_int *sz_arg, casad
 }
 
 /* cube2d_inverse_duration:(h,n_intervals)->(inverse_duration) */
-static int casadi_f42(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f43(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1;
   a0=arg[1]? arg[1][0] : 0;
   a1=arg[0]? arg[0][0] : 0;
@@ -8079,7 +8197,7 @@ static int casadi_f42(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_inverse_duration(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f42(arg, res, iw, w, mem);
+  return casadi_f43(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_inverse_duration_checkout(void) {
@@ -8152,7 +8270,7 @@ CASADI_SYMBOL_EXPORT int cube2d_inverse_duration_work_bytes(casadi_int *sz_arg, 
 }
 
 /* cube2d_inverse_duration_jac:(h,n_intervals)->(dinverse_duration) */
-static int casadi_f43(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f44(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2;
   a0=arg[1]? arg[1][0] : 0;
   a1=arg[0]? arg[0][0] : 0;
@@ -8166,7 +8284,7 @@ static int casadi_f43(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_inverse_duration_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f43(arg, res, iw, w, mem);
+  return casadi_f44(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_inverse_duration_jac_checkout(void) {
@@ -8239,7 +8357,7 @@ CASADI_SYMBOL_EXPORT int cube2d_inverse_duration_jac_work_bytes(casadi_int *sz_a
 }
 
 /* cube2d_inverse_duration_hess:(h,n_intervals,weights)->(d2inverse_duration) */
-static int casadi_f44(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f45(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3;
   a0=arg[1]? arg[1][0] : 0;
   a1=arg[2]? arg[2][0] : 0;
@@ -8258,7 +8376,7 @@ static int casadi_f44(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_inverse_duration_hess(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f44(arg, res, iw, w, mem);
+  return casadi_f45(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_inverse_duration_hess_checkout(void) {

@@ -719,6 +719,24 @@ int cube2d_coulomb_hess_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casad
 #define cube2d_coulomb_hess_SZ_RES 1
 #define cube2d_coulomb_hess_SZ_IW 0
 #define cube2d_coulomb_hess_SZ_W 0
+int cube2d_drawing(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int cube2d_drawing_checkout(void);
+void cube2d_drawing_release(int mem);
+void cube2d_drawing_incref(void);
+void cube2d_drawing_decref(void);
+casadi_int cube2d_drawing_n_in(void);
+casadi_int cube2d_drawing_n_out(void);
+casadi_real cube2d_drawing_default_in(casadi_int i);
+const char* cube2d_drawing_name_in(casadi_int i);
+const char* cube2d_drawing_name_out(casadi_int i);
+const casadi_int* cube2d_drawing_sparsity_in(casadi_int i);
+const casadi_int* cube2d_drawing_sparsity_out(casadi_int i);
+int cube2d_drawing_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int cube2d_drawing_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define cube2d_drawing_SZ_ARG 2
+#define cube2d_drawing_SZ_RES 1
+#define cube2d_drawing_SZ_IW 0
+#define cube2d_drawing_SZ_W 0
 int cube2d_effort(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int cube2d_effort_checkout(void);
 void cube2d_effort_release(int mem);

@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 
 import casadi as ca
 
-MANIFEST_FORMAT = 1
+MANIFEST_FORMAT = 2
 
 # Explicit so that a CasADi upgrade cannot silently change the ABI the Rust
 # bindings assume.
@@ -165,22 +165,34 @@ def _work_sizes_from_header(header):
     }
 
 
-def source_hash(modelgen_root):
-    """sha256 over the generator's sources; the Rust build computes the same.
-
-    Files: every *.py below modelgen/ and requirements.txt, by relative
-    POSIX path in byte order; each contributes `path\\n<len>\\n<bytes>`."""
+def source_files(modelgen_root, model):
+    """The generator sources that make up `model`: requirements.txt and every
+    *.py below modelgen/ except other models' files and the tests, as
+    (relative POSIX path, full path), sorted by the path's bytes."""
     files = []
     for dirpath, dirnames, filenames in os.walk(modelgen_root):
         dirnames[:] = [d for d in dirnames if not d.startswith(".") and d != "__pycache__"]
         for fn in filenames:
-            if fn.endswith(".py") or fn == "requirements.txt":
-                full = os.path.join(dirpath, fn)
-                rel = os.path.relpath(full, modelgen_root).replace(os.sep, "/")
-                files.append((rel.encode(), full))
+            full = os.path.join(dirpath, fn)
+            rel = os.path.relpath(full, modelgen_root).replace(os.sep, "/")
+            if fn == "requirements.txt" and rel == "requirements.txt":
+                pass
+            elif not fn.endswith(".py") or rel.startswith("tests/"):
+                continue
+            elif rel.startswith("models/") and rel not in ("models/__init__.py", f"models/{model}.py"):
+                continue
+            files.append((rel.encode(), full))
     files.sort()
+    return files
+
+
+def source_hash(modelgen_root, model):
+    """sha256 over the sources of one model; the Rust build computes the same.
+
+    Each file contributes `path\\n<len>\\n<bytes>`, in source_files' order,
+    so editing one model's file marks only that model stale."""
     digest = hashlib.sha256()
-    for rel, full in files:
+    for rel, full in source_files(modelgen_root, model):
         with open(full, "rb") as fh:
             data = fh.read()
         digest.update(rel + b"\n" + str(len(data)).encode() + b"\n" + data)

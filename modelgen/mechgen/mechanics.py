@@ -7,9 +7,39 @@ Euler-Lagrange forces with Coriolis terms, gaps, contact Jacobians,
 integrators) is derived here, symbolically, never typed in by hand.
 """
 
+import keyword
+import math
+import re
 from dataclasses import dataclass, field
 
 import casadi as ca
+
+
+class ModelError(ValueError):
+    """A model declaration that breaks a rule; the message names the model
+    file, the declaration and the rule."""
+
+
+# Names become Rust fields, CSV columns and C-visible strings: they must be
+# identifiers in all three and no keyword of any (README, "Add your own model").
+RUST_KEYWORDS = set("""as async await break const continue crate dyn else enum extern false fn for if impl in let loop
+match mod move mut pub ref return self Self static struct super trait true type unsafe use where while abstract become box
+do final gen macro override priv try typeof unsized virtual yield""".split())
+C_KEYWORDS = set("""auto break case char const continue default do double else enum extern float for goto if inline int
+long register restrict return short signed sizeof static struct switch typedef union unsigned void volatile while bool
+true false _Alignas _Alignof _Atomic _Bool _Complex _Generic _Imaginary _Noreturn _Static_assert _Thread_local""".split())
+IDENTIFIER = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+
+
+def check_name(kind, name):
+    """The reason `name` cannot be used, or None."""
+    if not isinstance(name, str) or not IDENTIFIER.match(name):
+        return f"{kind} name {name!r} is not an identifier (letters, digits and _, not starting with a digit)"
+    if name in RUST_KEYWORDS or name in C_KEYWORDS or keyword.iskeyword(name):
+        return f"{kind} name {name!r} is a keyword of Rust, C or Python; choose another name (e.g. {name}_)"
+    if name.startswith("__"):
+        return f"{kind} name {name!r} starts with two underscores (reserved in C and Rust)"
+    return None
 
 
 @dataclass
@@ -19,16 +49,65 @@ class Param:
     name: str
     default: float
     doc: str
-    # Allowed range, checked by the generated Rust `Params::validate`.
+    # Allowed range, checked by the generated Rust `Params::validate`:
+    # numbers or +-inf, lower <= upper.
     lower: float = 0.0
     lower_inclusive: bool = False
     upper: float = float("inf")
+
+    def problems(self):
+        """The rules this declaration breaks, as messages."""
+        out = []
+        bad = check_name("parameter", self.name)
+        if bad:
+            return [bad]
+        def number(v):
+            return isinstance(v, (int, float)) and not isinstance(v, bool) and not math.isnan(v)
+        for what in ("default", "lower", "upper"):
+            v = getattr(self, what)
+            if not number(v):
+                out.append(f"parameter {self.name!r}: {what} = {v!r} is not a number")
+        if out:
+            return out
+        if not math.isfinite(self.default):
+            out.append(f"parameter {self.name!r}: default {self.default} is not finite")
+        if self.lower > self.upper:
+            out.append(f"parameter {self.name!r}: lower bound {self.lower} is above the upper bound {self.upper}")
+        elif self.lower == self.upper and not self.lower_inclusive:
+            out.append(f"parameter {self.name!r}: the range ({self.lower}, {self.upper}] is empty")
+        below = self.default < self.lower or (self.default == self.lower and not self.lower_inclusive)
+        if math.isfinite(self.default) and (below or self.default > self.upper):
+            opening = "[" if self.lower_inclusive else "("
+            out.append(f"parameter {self.name!r}: default {self.default} is outside its range "
+                       f"{opening}{self.lower}, {self.upper}]")
+        return out
 
 
 @dataclass
 class ContactPoint:
     name: str
     position: ca.SX  # world position (2x1) as a function of q and p
+
+
+@dataclass
+class Shape:
+    """Something to draw, in world coordinates as a function of q and p.
+
+    kind "polygon": a closed outline through `points`; "line": a segment
+    from points[0] to points[1]; "circle": centre points[0], `radius`, and a
+    spoke at world angle `angle` (so a spinning wheel shows)."""
+
+    name: str
+    kind: str
+    points: list
+    radius: ca.SX = None
+    angle: ca.SX = None
+
+    def values(self):
+        out = [c for p in self.points for c in (p[0], p[1])]
+        if self.kind == "circle":
+            out += [self.radius, self.angle]
+        return out
 
 
 @dataclass
@@ -54,6 +133,7 @@ class MechanicalSystem:
     actuated_coordinates: list = field(init=False, default_factory=list)
     contacts: list = field(init=False, default_factory=list)
     friction_coefficient: ca.SX = field(init=False, default=None)
+    shapes: list = field(init=False, default_factory=list)
 
     def __post_init__(self):
         nq = len(self.coordinate_names)
@@ -70,7 +150,8 @@ class MechanicalSystem:
         for i, prm in enumerate(self.params):
             if prm.name == name:
                 return self.p[i]
-        raise KeyError(name)
+        raise ModelError(f"model {self.name}: no parameter named {name!r} "
+                         f"(declared: {', '.join(p.name for p in self.params)})")
 
     def coordinate(self, name):
         return self.q[self.coordinate_names.index(name)]
@@ -92,6 +173,120 @@ class MechanicalSystem:
 
     def add_contact(self, name, position):
         self.contacts.append(ContactPoint(name, position))
+
+    def set_friction(self, param_name):
+        """The ground friction coefficient: one of the declared parameters."""
+        self.friction_coefficient = self.param(param_name)
+
+    def draw_polygon(self, name, points):
+        """A closed outline through `points` (world positions, functions of q)."""
+        self.shapes.append(Shape(name, "polygon", list(points)))
+
+    def draw_line(self, name, start, end):
+        self.shapes.append(Shape(name, "line", [start, end]))
+
+    def draw_circle(self, name, centre, radius, angle):
+        """A circle with a spoke at world angle `angle` (e.g. a wheel's)."""
+        self.shapes.append(Shape(name, "circle", [centre], radius=radius, angle=angle))
+
+    # -- validation ------------------------------------------------------
+
+    def validate(self, source):
+        """Check every declaration; raise ModelError naming `source` (the
+        model file), the declaration and the rule it breaks."""
+        problems = []
+        bad = check_name("model", self.name)
+        if bad:
+            problems.append(bad)
+        for kind, names in (("coordinate", self.coordinate_names), ("input", self.input_names),
+                            ("contact", [c.name for c in self.contacts]), ("shape", [s.name for s in self.shapes])):
+            for n in names:
+                bad = check_name(kind, n)
+                if bad:
+                    problems.append(bad)
+            dupes = sorted({n for n in names if names.count(n) > 1})
+            if dupes:
+                problems.append(f"{kind} names must be unique: {', '.join(map(str, dupes))} appear more than once")
+        for prm in self.params:
+            problems.extend(prm.problems())
+        param_names = [p.name for p in self.params]
+        dupes = sorted({n for n in param_names if param_names.count(n) > 1})
+        if dupes:
+            problems.append(f"parameter names must be unique: {', '.join(dupes)} appear more than once")
+        if not problems:
+            # Every name is a column of trajectory.csv: they must not collide.
+            columns = ["t"] + self.state_names() + list(self.input_names) + self.force_names() + self.slack_names()
+            clash = sorted({c for c in columns if columns.count(c) > 1})
+            if clash:
+                problems.append(f"the names {', '.join(clash)} appear twice among the CSV columns "
+                                f"(t, states, velocities as NAMEd, inputs, forces lt_/ln_CONTACT, slacks)")
+        if self.kinetic is None or self.potential is None:
+            problems.append("no energies: call set_energies(kinetic=..., potential=...)")
+        for k, coord in enumerate(self.actuated_coordinates):
+            name = self.input_names[k]
+            if coord is None:
+                problems.append(f"input {name!r} acts on no coordinate: call actuate({name!r}, coordinate)")
+            elif not self._only_q_and_p(coord):
+                problems.append(f"input {name!r}: the coordinate it works on must depend on q only")
+            elif not ca.depends_on(coord, self.q):
+                problems.append(f"input {name!r}: the coordinate it works on does not depend on q")
+        if not self.contacts:
+            problems.append("no contact points: add_contact(name, position) at least once")
+        for c in self.contacts:
+            if c.position.shape != (2, 1):
+                problems.append(f"contact {c.name!r}: the position must be a 2x1 (x, y) expression")
+            elif not self._only_q_and_p(c.position):
+                problems.append(f"contact {c.name!r}: the position must depend on q (and parameters) only")
+        mu = self.friction_coefficient
+        if mu is None:
+            problems.append("no friction coefficient: call set_friction(PARAMETER_NAME)")
+        elif not (mu.is_symbolic() and any(ca.is_equal(mu, self.p[i]) for i in range(self.p.numel()))):
+            problems.append("the friction coefficient must be one declared parameter (set_friction(NAME))")
+        for shp in self.shapes:
+            if shp.kind not in ("polygon", "line", "circle"):
+                problems.append(f"shape {shp.name!r}: unknown kind {shp.kind!r}")
+                continue
+            if shp.kind == "polygon" and len(shp.points) < 3:
+                problems.append(f"shape {shp.name!r}: a polygon needs at least 3 points")
+            for v in shp.values():
+                if ca.SX(v).numel() != 1 or not self._only_q_and_p(ca.SX(v)):
+                    problems.append(f"shape {shp.name!r}: its points must be 2x1 and depend on q only")
+                    break
+        if problems:
+            raise ModelError(f"{source}: model {self.name!r}:\n  - " + "\n  - ".join(problems))
+
+    def _only_q_and_p(self, expr):
+        allowed = {self.q[i].name() for i in range(self.q.numel())} | {self.p[i].name() for i in range(self.p.numel())}
+        return all(s.name() in allowed and any(ca.is_equal(s, t) for t in self._q_and_p()) for s in ca.symvar(ca.SX(expr)))
+
+    def _q_and_p(self):
+        return [self.q[i] for i in range(self.q.numel())] + [self.p[i] for i in range(self.p.numel())]
+
+    def friction_param(self):
+        for i, prm in enumerate(self.params):
+            if ca.is_equal(self.friction_coefficient, self.p[i]):
+                return prm.name
+        raise ModelError("the friction coefficient is not a declared parameter")
+
+    # -- names -----------------------------------------------------------
+
+    def state_names(self):
+        return list(self.coordinate_names) + [n + "d" for n in self.coordinate_names]
+
+    def force_names(self):
+        return [f"{k}_{c.name}" for c in self.contacts for k in ("lt", "ln")]
+
+    def slack_names(self):
+        return [f"{k}_{c.name}" for k in ("lp", "lm", "gamma") for c in self.contacts]
+
+    def shape_values(self):
+        """The drawing's values, stacked, and their layout for the manifest."""
+        values, layout = [], []
+        for shp in self.shapes:
+            vals = shp.values()
+            layout.append({"name": shp.name, "kind": shp.kind, "points": len(shp.points), "offset": len(values)})
+            values += vals
+        return values, layout
 
     # -- derived quantities ----------------------------------------------
 
@@ -130,7 +325,7 @@ class MechanicalSystem:
         )
         for k, coord in enumerate(self.actuated_coordinates):
             if coord is None:
-                raise ValueError(f"input {self.input_names[k]} acts on no coordinate")
+                raise ModelError(f"input {self.input_names[k]} acts on no coordinate")
             tau = tau + ca.gradient(coord, self.q) * self.u[k]
         return tau
 

@@ -128,6 +128,13 @@ def add_stage_functions(fs: FunctionSet, system):
                "lp (gamma + psi) <= eps; lm (gamma - psi) <= eps; gamma (mu ln - lp - lm) <= eps], "
                "psi = chord sliding velocity of each point over the interval.")
 
+    # -- drawing ------------------------------------------------------------
+    shape_values, _ = system.shape_values()
+    if shape_values:
+        draw = ca.Function("draw", [system.q, system.p], [ca.vertcat(*shape_values)])
+        fs.add("drawing", [("q", q), ("p", p)], ("shapes", draw(q, p)),
+               doc="The model's shapes in world coordinates, stacked as the manifest's `drawing` lists them.")
+
     # -- objective terms ---------------------------------------------------
     fs.add("effort", [("u", u), ("h", h)], ("effort", h * ca.dot(u, u)), wrt=["u", "h"], hessian=True,
            doc="Control effort of one interval, h |u|^2.")

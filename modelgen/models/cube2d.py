@@ -58,7 +58,13 @@ def build():
     rotation = ca.vertcat(ca.horzcat(ca.cos(theta), -ca.sin(theta)),
                           ca.horzcat(ca.sin(theta), ca.cos(theta)))
     centre = ca.vertcat(x, y)
-    for name, (bx, by) in CORNERS.items():
-        cube.add_contact(name, centre + ca.mtimes(rotation, ca.vertcat(bx * a, by * a)))
-    cube.friction_coefficient = P("mu")
+    corners = [centre + ca.mtimes(rotation, ca.vertcat(bx * a, by * a)) for bx, by in CORNERS.values()]
+    for name, corner in zip(CORNERS, corners):
+        cube.add_contact(name, corner)
+    cube.set_friction("mu")
+
+    # What `cube plot` and `cube animate` draw: the outline and the wheel,
+    # with a spoke at the wheel's absolute angle.
+    cube.draw_polygon("body", corners)
+    cube.draw_circle("wheel", centre, 0.3 * P("L"), theta + alpha)
     return cube

@@ -16,7 +16,7 @@ pub const N_CONTACTS: usize = 1;
 pub const N_FORCES: usize = 2;
 /// Maximal-dissipation slacks (lp, lm, gamma) per contact.
 pub const N_SLACKS: usize = 3;
-pub const N_PARAMS: usize = 1;
+pub const N_PARAMS: usize = 2;
 pub const COORDINATE_NAMES: [&str; NQ] = ["z"];
 pub const STATE_NAMES: [&str; NX] = ["z", "zd"];
 pub const INPUT_NAMES: [&str; NU] = ["f"];
@@ -29,22 +29,27 @@ pub const SLACK_NAMES: [&str; N_SLACKS] = ["lp_P", "lm_P", "gamma_P"];
 pub struct Params {
     ///stiffness (default 2.5).
     pub k: f64,
+    ///may be negative (default -0.5).
+    pub offset: f64,
 }
 impl Default for Params {
     fn default() -> Self {
-        Params { k: 2.5 }
+        Params { k: 2.5, offset: -0.5 }
     }
 }
 impl Params {
-    pub const NAMES: [&'static str; N_PARAMS] = ["k"];
+    pub const NAMES: [&'static str; N_PARAMS] = ["k", "offset"];
     /// The vector passed as input `p` of the generated functions.
     pub fn to_array(&self) -> [f64; N_PARAMS] {
-        [self.k]
+        [self.k, self.offset]
     }
     /// From a `p` vector, validated.
     pub fn from_slice(values: &[f64]) -> Result<Self, ::cube_runtime::ParamError> {
         MODEL_INFO.validate_params(values)?;
-        Ok(Params { k: values[0] })
+        Ok(Params {
+            k: values[0],
+            offset: values[1],
+        })
     }
     /// Every value finite and inside its physical range.
     pub fn validate(&self) -> Result<(), ::cube_runtime::ParamError> {
@@ -53,6 +58,7 @@ impl Params {
     pub fn get(&self, name: &str) -> Option<f64> {
         match name {
             "k" => Some(self.k),
+            "offset" => Some(self.offset),
             _ => None,
         }
     }
@@ -66,6 +72,7 @@ impl Params {
         MODEL_INFO.params[index].check(value)?;
         match index {
             0 => self.k = value,
+            1 => self.offset = value,
             _ => unreachable!("param_index returned a known index"),
         }
         Ok(())
@@ -77,6 +84,14 @@ pub static PARAM_SPECS: [::cube_runtime::ParamSpec; N_PARAMS] = [
         default: 2.5,
         doc: "stiffness",
         lower: 0.0,
+        lower_inclusive: false,
+        upper: f64::INFINITY,
+    },
+    ::cube_runtime::ParamSpec {
+        name: "offset",
+        default: -0.5,
+        doc: "may be negative",
+        lower: f64::NEG_INFINITY,
         lower_inclusive: false,
         upper: f64::INFINITY,
     },
@@ -146,56 +161,58 @@ pub mod energy {
         colind: &[0, 1],
         row: &[0],
     };
-    pub static SPEC: ::cube_runtime::FunctionSpec = ::cube_runtime::FunctionSpec {
-        name: "tiny_energy",
-        role: "energy",
-        doc: "Spring energy.",
-        kind: ::cube_runtime::FunctionKind::Value,
-        inputs: &[
-            ::cube_runtime::IoSpec {
-                name: "q",
-                sparsity: ::cube_runtime::Sparsity {
-                    nrow: 1,
-                    ncol: 1,
-                    colind: &[0, 1],
-                    row: &[0],
+    pub static SPEC: ::cube_runtime::FunctionSpec = unsafe {
+        ::cube_runtime::FunctionSpec::new(
+            "tiny_energy",
+            "energy",
+            "Spring energy.",
+            ::cube_runtime::FunctionKind::Value,
+            &[
+                ::cube_runtime::IoSpec {
+                    name: "q",
+                    sparsity: ::cube_runtime::Sparsity {
+                        nrow: 1,
+                        ncol: 1,
+                        colind: &[0, 1],
+                        row: &[0],
+                    },
                 },
-            },
-            ::cube_runtime::IoSpec {
-                name: "p",
-                sparsity: ::cube_runtime::Sparsity {
-                    nrow: 1,
-                    ncol: 1,
-                    colind: &[0, 1],
-                    row: &[0],
+                ::cube_runtime::IoSpec {
+                    name: "p",
+                    sparsity: ::cube_runtime::Sparsity {
+                        nrow: 1,
+                        ncol: 1,
+                        colind: &[0, 1],
+                        row: &[0],
+                    },
                 },
-            },
-        ],
-        outputs: &[
-            ::cube_runtime::IoSpec {
-                name: "e",
-                sparsity: ::cube_runtime::Sparsity {
-                    nrow: 1,
-                    ncol: 1,
-                    colind: &[0, 1],
-                    row: &[0],
+            ],
+            &[
+                ::cube_runtime::IoSpec {
+                    name: "e",
+                    sparsity: ::cube_runtime::Sparsity {
+                        nrow: 1,
+                        ncol: 1,
+                        colind: &[0, 1],
+                        row: &[0],
+                    },
                 },
+            ],
+            ::cube_runtime::WorkSizes {
+                sz_arg: 2,
+                sz_res: 1,
+                sz_iw: 0,
+                sz_w: 0,
             },
-        ],
-        work: ::cube_runtime::WorkSizes {
-            sz_arg: 2,
-            sz_res: 1,
-            sz_iw: 0,
-            sz_w: 0,
-        },
-        c: ::cube_runtime::CEntryPoints {
-            eval: ffi::tiny_energy,
-            work: ffi::tiny_energy_work,
-            n_in: ffi::tiny_energy_n_in,
-            n_out: ffi::tiny_energy_n_out,
-            sparsity_in: ffi::tiny_energy_sparsity_in,
-            sparsity_out: ffi::tiny_energy_sparsity_out,
-        },
+            ::cube_runtime::CEntryPoints {
+                eval: ffi::tiny_energy,
+                work: ffi::tiny_energy_work,
+                n_in: ffi::tiny_energy_n_in,
+                n_out: ffi::tiny_energy_n_out,
+                sparsity_in: ffi::tiny_energy_sparsity_in,
+                sparsity_out: ffi::tiny_energy_sparsity_out,
+            },
+        )
     };
     ///Evaluator of `tiny_energy` with its own work buffers (not shared between threads).
     pub struct Energy(::cube_runtime::Evaluator);
@@ -241,59 +258,61 @@ pub mod energy_jac {
         colind: &[0, 1],
         row: &[0],
     };
-    pub static SPEC: ::cube_runtime::FunctionSpec = ::cube_runtime::FunctionSpec {
-        name: "tiny_energy_jac",
-        role: "energy_jac",
-        doc: "Jacobian of tiny_energy w.r.t. (q).",
-        kind: ::cube_runtime::FunctionKind::Jacobian {
-            of: "tiny_energy",
-            wrt: &["q"],
-        },
-        inputs: &[
-            ::cube_runtime::IoSpec {
-                name: "q",
-                sparsity: ::cube_runtime::Sparsity {
-                    nrow: 1,
-                    ncol: 1,
-                    colind: &[0, 1],
-                    row: &[0],
-                },
+    pub static SPEC: ::cube_runtime::FunctionSpec = unsafe {
+        ::cube_runtime::FunctionSpec::new(
+            "tiny_energy_jac",
+            "energy_jac",
+            "Jacobian of tiny_energy w.r.t. (q).",
+            ::cube_runtime::FunctionKind::Jacobian {
+                of: "tiny_energy",
+                wrt: &["q"],
             },
-            ::cube_runtime::IoSpec {
-                name: "p",
-                sparsity: ::cube_runtime::Sparsity {
-                    nrow: 1,
-                    ncol: 1,
-                    colind: &[0, 1],
-                    row: &[0],
+            &[
+                ::cube_runtime::IoSpec {
+                    name: "q",
+                    sparsity: ::cube_runtime::Sparsity {
+                        nrow: 1,
+                        ncol: 1,
+                        colind: &[0, 1],
+                        row: &[0],
+                    },
                 },
-            },
-        ],
-        outputs: &[
-            ::cube_runtime::IoSpec {
-                name: "de",
-                sparsity: ::cube_runtime::Sparsity {
-                    nrow: 1,
-                    ncol: 1,
-                    colind: &[0, 1],
-                    row: &[0],
+                ::cube_runtime::IoSpec {
+                    name: "p",
+                    sparsity: ::cube_runtime::Sparsity {
+                        nrow: 1,
+                        ncol: 1,
+                        colind: &[0, 1],
+                        row: &[0],
+                    },
                 },
+            ],
+            &[
+                ::cube_runtime::IoSpec {
+                    name: "de",
+                    sparsity: ::cube_runtime::Sparsity {
+                        nrow: 1,
+                        ncol: 1,
+                        colind: &[0, 1],
+                        row: &[0],
+                    },
+                },
+            ],
+            ::cube_runtime::WorkSizes {
+                sz_arg: 2,
+                sz_res: 1,
+                sz_iw: 0,
+                sz_w: 0,
             },
-        ],
-        work: ::cube_runtime::WorkSizes {
-            sz_arg: 2,
-            sz_res: 1,
-            sz_iw: 0,
-            sz_w: 0,
-        },
-        c: ::cube_runtime::CEntryPoints {
-            eval: ffi::tiny_energy_jac,
-            work: ffi::tiny_energy_jac_work,
-            n_in: ffi::tiny_energy_jac_n_in,
-            n_out: ffi::tiny_energy_jac_n_out,
-            sparsity_in: ffi::tiny_energy_jac_sparsity_in,
-            sparsity_out: ffi::tiny_energy_jac_sparsity_out,
-        },
+            ::cube_runtime::CEntryPoints {
+                eval: ffi::tiny_energy_jac,
+                work: ffi::tiny_energy_jac_work,
+                n_in: ffi::tiny_energy_jac_n_in,
+                n_out: ffi::tiny_energy_jac_n_out,
+                sparsity_in: ffi::tiny_energy_jac_sparsity_in,
+                sparsity_out: ffi::tiny_energy_jac_sparsity_out,
+            },
+        )
     };
     ///Evaluator of `tiny_energy_jac` with its own work buffers (not shared between threads).
     pub struct EnergyJac(::cube_runtime::Evaluator);
@@ -327,6 +346,9 @@ pub static FUNCTIONS: [&::cube_runtime::FunctionSpec; 2] = [
 ];
 pub static MODEL_INFO: ::cube_runtime::ModelInfo = ::cube_runtime::ModelInfo {
     name: "tiny",
+    model_file: "modelgen/models/tiny.py",
+    friction_param: 0,
+    drawing: &[],
     casadi_version: "3.8.2",
     source_hash: "sha256:00",
     dims: ::cube_runtime::Dimensions {

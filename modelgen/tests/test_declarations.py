@@ -1,0 +1,144 @@
+"""Every rule of a model declaration is checked where the model is built,
+with a message naming the model file and the declaration; what passes
+writes a manifest that is valid JSON.
+
+    modelgen/.venv/bin/python -m unittest discover -s modelgen/tests
+"""
+
+import json
+import math
+import os
+import sys
+import tempfile
+import unittest
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, os.path.dirname(HERE))
+
+import casadi as ca  # noqa: E402
+
+from generate import manifest_extra  # noqa: E402
+from mechgen import FunctionSet, MechanicalSystem, ModelError, Param, add_stage_functions  # noqa: E402
+
+SOURCE = "modelgen/models/point.py"
+
+
+def point_mass(params=None, name="point", friction="mu", coordinates=("x", "y"), inputs=("fx",),
+               contact=None, damping=True, actuate=True):
+    """A point mass on the ground, with one contact: the smallest model."""
+    params = params if params is not None else [Param("m", 1.0, "mass"), Param("mu", 0.5, "friction")]
+    sys_ = MechanicalSystem(name=name, coordinate_names=list(coordinates), input_names=list(inputs), params=params)
+    x, y = sys_.q[0], sys_.q[1]
+    xd, yd = sys_.v[0], sys_.v[1]
+    m = sys_.param("m") if any(p.name == "m" for p in params) else 1.0
+    sys_.set_energies(kinetic=0.5 * m * (xd**2 + yd**2), potential=9.81 * m * y)
+    if damping:
+        sys_.add_rayleigh_dissipation(0.5 * 0.1 * xd**2)
+    if actuate:
+        sys_.actuate(inputs[0], x)
+    sys_.add_contact("P", contact if contact is not None else ca.vertcat(x, y))
+    if friction:
+        sys_.set_friction(friction)
+    return sys_
+
+
+def generate(system):
+    system.validate(SOURCE)
+    out = tempfile.mkdtemp()
+    fs = FunctionSet(system.name)
+    add_stage_functions(fs, system)
+    fs.generate(out, manifest_extra(system, SOURCE))
+    with open(os.path.join(out, "manifest.json")) as fh:
+        text = fh.read()
+    # Strict JSON: no NaN or Infinity literals.
+    return json.loads(text, parse_constant=lambda c: (_ for _ in ()).throw(ValueError(f"not JSON: {c}"))), out
+
+
+class Rules(unittest.TestCase):
+    def refused(self, system, *needles):
+        with self.assertRaises(ModelError) as ctx:
+            system.validate(SOURCE)
+        message = str(ctx.exception)
+        self.assertIn(SOURCE, message)
+        for n in needles:
+            self.assertIn(n, message)
+        return message
+
+    def test_names_are_identifiers_and_not_keywords(self):
+        self.refused(point_mass(params=[Param("m", 1.0, ""), Param("mu", 0.5, ""), Param("type", 1.0, "")]),
+                     "parameter name 'type'", "keyword")
+        self.refused(point_mass(params=[Param("m", 1.0, ""), Param("mu", 0.5, ""), Param("int", 1.0, "")]), "'int'")
+        self.refused(point_mass(params=[Param("m", 1.0, ""), Param("mu", 0.5, ""), Param("2x", 1.0, "")]),
+                     "not an identifier")
+        self.refused(point_mass(coordinates=("x", "fn")), "coordinate name 'fn'")
+        self.refused(point_mass(inputs=("self",)), "input name 'self'")
+        self.refused(point_mass(params=[Param("m", 1.0, ""), Param("mu", 0.5, ""), Param("m", 2.0, "")]),
+                     "unique", "m")
+
+    def test_csv_columns_do_not_collide(self):
+        # Coordinate "x" has the velocity column "xd": an input named "xd" collides.
+        self.refused(point_mass(inputs=("xd",)), "xd", "CSV")
+
+    def test_defaults_are_finite_and_within_bounds(self):
+        for bad, needle in [(Param("k", float("nan"), ""), "not a number"), (Param("k", float("inf"), ""), "not finite"),
+                            (Param("k", -1.0, ""), "outside its range"), (Param("k", 5.0, "", upper=2.0), "outside"),
+                            (Param("k", 0.0, ""), "outside")]:
+            self.refused(point_mass(params=[Param("m", 1.0, ""), Param("mu", 0.5, ""), bad]), "parameter 'k'", needle)
+
+    def test_bounds_are_numbers_with_lower_below_upper(self):
+        self.refused(point_mass(params=[Param("m", 1.0, ""), Param("mu", 0.5, ""), Param("k", 1.0, "", lower=3.0, upper=2.0)]),
+                     "above the upper bound")
+        self.refused(point_mass(params=[Param("m", 1.0, ""), Param("mu", 0.5, ""), Param("k", 1.0, "", lower="0")]),
+                     "lower = '0' is not a number")
+
+    def test_a_contact_point_depends_only_on_q(self):
+        probe = point_mass()
+        self.refused(point_mass(contact=ca.vertcat(probe.q[0], ca.SX.sym("stray"))), "contact 'P'")
+        system = point_mass()
+        system.contacts[0].position = ca.vertcat(system.q[0], system.v[1])
+        self.refused(system, "contact 'P'", "depend on q")
+
+    def test_the_friction_coefficient_is_a_declared_parameter(self):
+        self.refused(point_mass(friction=None), "no friction coefficient")
+        system = point_mass()
+        system.friction_coefficient = 0.5 * system.param("mu")
+        self.refused(system, "one declared parameter")
+        with self.assertRaises(ModelError) as ctx:
+            point_mass(friction="friction")
+        self.assertIn("no parameter named 'friction'", str(ctx.exception))
+
+    def test_every_input_acts_on_a_coordinate(self):
+        self.refused(point_mass(actuate=False), "input 'fx' acts on no coordinate")
+        system = point_mass(actuate=False)
+        system.actuate("fx", system.v[0])
+        self.refused(system, "depend on q only")
+
+
+class Manifests(unittest.TestCase):
+    """Sensible declarations generate manifests that are valid JSON
+    (cube-gen/tests/generator.rs reads these same models back)."""
+
+    def test_unbounded_parameters_on_both_sides_are_null(self):
+        params = [Param("m", 1.0, ""), Param("mu", 0.5, ""),
+                  Param("offset", -0.2, "may be any number", lower=float("-inf")),
+                  Param("shift", 0.0, "", lower=float("-inf"), upper=float("inf"), lower_inclusive=True)]
+        manifest, _ = generate(point_mass(params=params))
+        by_name = {p["name"]: p for p in manifest["params"]}
+        self.assertIsNone(by_name["offset"]["lower"])
+        self.assertIsNone(by_name["offset"]["upper"])
+        self.assertIsNone(by_name["shift"]["lower"])
+        self.assertEqual(by_name["m"]["lower"], 0.0)
+        self.assertEqual(manifest["friction_param"], "mu")
+        self.assertEqual(manifest["model_file"], SOURCE)
+
+    def test_a_parameter_used_only_in_a_contact_point_and_no_damping(self):
+        params = [Param("m", 1.0, ""), Param("mu", 0.5, ""), Param("r", 0.1, "radius")]
+        probe = point_mass(params=params, damping=False)
+        probe.contacts[0].position = ca.vertcat(probe.q[0], probe.q[1] - probe.param("r"))
+        manifest, _ = generate(probe)
+        self.assertIn("r", [p["name"] for p in manifest["params"]])
+        self.assertTrue(math.isfinite(manifest["params"][2]["default"]))
+
+
+if __name__ == "__main__":
+    unittest.main()
