@@ -1,24 +1,25 @@
-//! MPC swing-up on the simulator from a trajectory file:
-//! `cargo run --release --example swing_up_mpc -- out/ref-swing/trajectory.csv`
-use inertia_cube::control::closed_loop::{run, LoopSettings, SimPlant};
-use inertia_cube::control::swingup::{SwingUpMpc, SwingUpSettings};
-use inertia_cube::control::BalanceSettings;
-use inertia_cube::model::Params;
-use inertia_cube::trajopt::output::parse_trajectory_csv;
+//! The tracking MPC on the simulator from a trajectory file (a swing-up of
+//! `cube trajopt`), printing the run every 50 ms:
+//! `cargo run --release --example swing_up_mpc -- out/ref-swing/trajectory.csv [MODEL]`
+use inertia_cube::control::runs::{self, MpcConfig};
+use inertia_cube::runtime::trajectory;
 
-fn main() {
-    let path = std::env::args().nth(1).expect("trajectory.csv");
-    let reference = parse_trajectory_csv(&std::fs::read_to_string(path).unwrap()).unwrap();
-    let p = Params::default();
-    let mut c = SwingUpMpc::new(&p, &reference, SwingUpSettings::default(), BalanceSettings::default()).unwrap();
-    let mut plant = SimPlant::new(&p, 1e-3).unwrap();
-    let x0 = reference.states[0];
-    let settings = LoopSettings { duration: 12.0, ..LoopSettings::default() };
-    let r = run(&mut plant, &mut c, &p, &x0, &settings, 10.0);
+fn main() -> Result<(), String> {
+    let mut args = std::env::args().skip(1);
+    let path = args.next().ok_or("usage: swing_up_mpc TRAJECTORY.csv [MODEL]")?;
+    let cfg = MpcConfig { model: args.next().unwrap_or_else(|| "cube2d".into()), ..MpcConfig::default() };
+    let model = inertia_cube::models::by_name(&cfg.model)?;
+    let text = std::fs::read_to_string(&path).map_err(|e| format!("{path}: {e}"))?;
+    let reference = trajectory::from_csv(model, &text)?;
+    let (r, handover) = runs::tracking(&cfg, &reference)?;
     let m = &r.metrics;
-    println!("success={} settle={:?} max_u={:.2} lift={:.2e} slip={:.2e} fallbacks={} handover={:?} final_theta={:.4} solve med {:.2e} p99 {:.2e} err={:?}",
-        m.success, m.settle_time, m.max_abs_u, m.corner_lift, m.corner_slip, m.fallbacks, c.handover_time, m.final_theta, m.solve_median, m.solve_p99, m.error);
-    for rec in r.records.iter().step_by(50) {
-        println!("t={:.2} theta={:.3} thd={:.3} ald={:.2} u={:.2} ltA={:.2} lnA={:.2} lnB={:.2}", rec.t, rec.state[2], rec.state[6], rec.state[7], rec.u, rec.forces[0], rec.forces[1], rec.forces[3]);
+    println!(
+        "success={} settle={:?} max_u={:.2} lift={:.2e} slip={:.2e} fallbacks={} handover={handover:?} solve med {:.2e} p99 {:.2e} err={:?}",
+        m.success, m.settle_time, m.max_abs_u, m.contact_lift, m.contact_slip, m.fallbacks, m.solve_median, m.solve_p99, m.error
+    );
+    for rec in r.records.iter().step_by(5) {
+        let named: Vec<String> = model.state_names.iter().zip(&rec.state).map(|(n, v)| format!("{n}={v:.3}")).collect();
+        println!("t={:.2} {} u={:?}", rec.t, named.join(" "), rec.u);
     }
+    Ok(())
 }

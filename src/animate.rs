@@ -20,7 +20,7 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::csv_table::CsvTable;
+use cube_runtime::csv_table::CsvTable;
 
 /// The columns the animation reads; any other column is ignored.
 const STATE_COLUMNS: [&str; 5] = ["t", "x", "y", "theta", "alpha"];

@@ -1,23 +1,29 @@
 //! inertia-cube: contact-implicit trajectory optimization and model
-//! predictive control for the reaction-wheel cube, on a CasADi-generated
-//! model with exact sparse derivatives.
+//! predictive control of contact-rich robots, on CasADi-generated models
+//! with exact sparse derivatives. The reaction-wheel cube `cube2d` is the
+//! default model; every model under `generated/` is built in.
 //!
-//! - [`model`]: the generated cube (typed evaluators, `Params`, dimensions).
-//! - [`trajopt`]: swing-up and roll as contact-implicit NLPs, solved by Ipopt.
-//! - [`control`]: balance and swing-up MPC (Clarabel), baselines, the closed
-//!   loop on [`runtime::sim`], the exact-contact simulator.
-//! - [`plot`], [`animate`]: figures and HTML animations of run folders.
+//! - [`models`]: the generated models (typed evaluators, `Params`,
+//!   dimensions), [`model`] the default one;
+//! - [`problems`]: each model's problem definitions (the cube's swing-up,
+//!   roll and balance task);
+//! - [`trajopt`]: those problems as contact-implicit NLPs, solved by Ipopt
+//!   (the generic transcription lives in [`runtime::trajopt`]);
+//! - [`control`]: balance and tracking MPC (Clarabel), baselines, closed
+//!   loops on the exact-contact simulator;
+//! - [`plot`], [`animate`]: figures and HTML animations of run folders,
+//!   drawn from the model's own geometry.
 //!
 //! # Trajectory optimization from code
 //!
 //! ```
-//! use inertia_cube::trajopt::{self, Friction, ProblemKind, RawConfig};
+//! use inertia_cube::trajopt::{self, Friction, RawConfig};
 //!
-//! // A problem is its settings; anything not given comes from the preset.
-//! let cfg = RawConfig { problem: Some(ProblemKind::Roll), knots: Some(30), friction: Some(Friction::Cone), ..RawConfig::default() }
-//!     .resolve()
-//!     .expect("valid settings");
-//! let mut t = trajopt::Transcription::build(&cfg).unwrap();
+//! // A problem is its settings; anything not given comes from the preset
+//! // and the problem's defaults (model: cube2d unless `model` says otherwise).
+//! let raw = RawConfig { problem: Some("roll".into()), knots: Some(30), friction: Some(Friction::Cone), ..RawConfig::default() };
+//! let cfg = trajopt::resolve(raw).expect("valid settings");
+//! let mut t = trajopt::build(&cfg).unwrap();
 //! let first = trajopt::solve(&mut t, None, None);
 //! assert!(first.success, "residuals {:?}", first.residuals);
 //!
@@ -26,25 +32,29 @@
 //! let again = trajopt::solve(&mut t, None, None);
 //! assert!(again.success && again.iterations <= first.iterations);
 //!
-//! // Read the trajectory: knots 0..=N, torque and forces per interval.
+//! // Read the trajectory: knots 0..=N, inputs and forces per interval. The
+//! // end pose is the model's (the next face down), computed from its contacts.
 //! let traj = &again.trajectory;
 //! let theta_end = traj.states[traj.knots()][2];
-//! assert!((theta_end - std::f64::consts::FRAC_PI_2).abs() < 1e-9);
-//! println!("T = {:.3} s, effort {:.3}", traj.duration(), trajopt::effort(traj));
+//! assert!((theta_end - t.spec.end[2].unwrap()).abs() < 1e-9);
+//! println!("T = {:.3} s, effort {:.3}", traj.duration(), traj.effort());
 //! ```
 //!
 //! # An MPC controller, stepped with a measured state
 //!
 //! ```
-//! use inertia_cube::control::{on_corner_a, BalanceMpc, BalanceSettings, Controller};
-//! use inertia_cube::model::Params;
+//! use inertia_cube::control::runs::MpcConfig;
+//! use inertia_cube::control::{BalanceMpc, Controller};
 //!
-//! let p = Params::default();
-//! let mut mpc = BalanceMpc::new(&p, BalanceSettings::default()).unwrap();
-//! let state = on_corner_a(&p, std::f64::consts::FRAC_PI_4 + 0.1); // 8 states
-//! let out = mpc.control(0.0, &state);
-//! assert!(out.u.abs() <= 10.0 && !out.fallback);
-//! println!("torque {:.3} N m in {:.3} ms", out.u, 1e3 * out.solve_seconds);
+//! // The model's balance task: the resting pose on corner A, computed from the model.
+//! let cfg = MpcConfig::default();
+//! let setup = cfg.setup().unwrap();
+//! let mut mpc = BalanceMpc::new(&setup.params, &setup.coords, &setup.rest, cfg.balance_settings(&setup)).unwrap();
+//! let state = setup.task.start(&setup.params, &setup.rest, 0.1).unwrap(); // 8 states, 0.1 rad off
+//! let mut u = [0.0];
+//! let out = mpc.control(0.0, &state, &mut u);
+//! assert!(u[0].abs() <= 10.0 && !out.fallback);
+//! println!("torque {:.3} N m in {:.3} ms", u[0], 1e3 * out.solve_seconds);
 //! ```
 //!
 //! # The simulator
@@ -66,10 +76,11 @@
 pub mod animate;
 pub mod checks;
 pub mod control;
-pub mod csv_table;
 pub mod model;
 pub mod models;
 pub mod plot;
+pub mod problems;
+pub mod progress;
 pub mod trajopt;
 
 pub use cube_runtime as runtime;

@@ -28,7 +28,7 @@ use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 use plotters::style::{register_font, FontStyle, RGBColor};
 
-use crate::csv_table::CsvTable;
+use cube_runtime::csv_table::CsvTable;
 use cube_runtime::run_folder;
 
 /// The columns a trajectory CSV must start with (any order is accepted).

@@ -1,25 +1,39 @@
 //! Closed loop on the exact-contact simulator (FORMULATION.md section 3):
-//! the controller chooses only the torque.
+//! the controller chooses only the torque. Targets come from the model (its
+//! resting pose on corner A), so these tests hold for edited models too.
 
 use std::f64::consts::FRAC_PI_4;
 
 use inertia_cube::control::runs::{self, ControllerKind, MpcConfig};
 
-fn balance(controller: ControllerKind, offset: f64) -> inertia_cube::control::closed_loop::Metrics {
+fn balance(controller: ControllerKind, offset: f64) -> inertia_cube::control::Metrics {
     runs::balance(&MpcConfig { controller, offset, ..MpcConfig::default() }).unwrap().metrics
+}
+
+/// The body's angle at rest on corner A, from the model.
+fn upright_theta() -> f64 {
+    let setup = MpcConfig::default().setup().unwrap();
+    setup.rest.q[setup.coords.independent[0]]
+}
+
+#[test]
+fn the_default_cubes_upright_is_a_quarter_turn() {
+    // The closed form of FORMULATION.md for the default cube only.
+    assert!((upright_theta() - FRAC_PI_4).abs() < 1e-12);
 }
 
 #[test]
 fn mpc_balances_from_every_offset_up_to_0_2_rad() {
+    let theta = upright_theta();
     for k in -4..=4 {
         let d = k as f64 * 0.05;
         let m = balance(ControllerKind::Mpc, d);
         assert!(m.success, "offset {d}: {m:?}");
         assert!(m.settle_time.unwrap() <= 5.0);
-        assert!(m.corner_lift <= 1e-3 && m.corner_slip <= 1e-2, "offset {d}: {m:?}");
+        assert!(m.contact_lift <= 1e-3 && m.contact_slip <= 1e-2, "offset {d}: {m:?}");
         assert!(m.max_abs_u <= 10.0 + 1e-12);
         assert_eq!(m.fallbacks, 0, "offset {d}");
-        assert!((m.final_theta - FRAC_PI_4).abs() < 0.01);
+        assert!((m.final_state[2] - theta).abs() < 0.01);
     }
 }
 
@@ -29,7 +43,7 @@ fn friction_cone_is_the_mpc_advantage_at_0_3_rad() {
     assert!(mpc.success, "{mpc:?}");
     // The unconstrained LQR with the same weights saturates and slides the pivot.
     let lqr = balance(ControllerKind::Lqr, 0.3);
-    assert!(!lqr.success && lqr.corner_slip > 1e-2, "{lqr:?}");
+    assert!(!lqr.success && lqr.contact_slip > 1e-2, "{lqr:?}");
 }
 
 #[test]
@@ -43,17 +57,23 @@ fn pd_baseline_runs_honestly_on_the_simulator() {
 
 #[test]
 fn mpc_swings_up_from_lying_flat_and_holds() {
-    let p = inertia_cube::model::Params::default();
-    let reference = runs::swing_up_reference(&p).unwrap();
-    assert!(reference.inputs.iter().all(|u| u.abs() <= 8.0 + 1e-9));
-    let (r, handover) = runs::swing_up(&MpcConfig::default(), &reference).unwrap();
+    let cfg = MpcConfig::default();
+    let reference = runs::tracking_reference(&cfg).unwrap();
+    assert!(reference.inputs.iter().all(|u| u[0].abs() <= 8.0 + 1e-9));
+    let (r, handover) = runs::tracking(&cfg, &reference).unwrap();
     let m = &r.metrics;
     assert!(m.success, "{m:?}");
     assert!(m.settle_time.unwrap() <= 10.0);
-    assert!(m.corner_slip <= 1e-2 && m.max_abs_u <= 10.0 + 1e-12, "{m:?}");
+    assert!(m.contact_slip <= 1e-2 && m.max_abs_u <= 10.0 + 1e-12, "{m:?}");
     assert!(handover.is_some());
     let last = r.records.last().unwrap();
-    assert!((last.state[2] - FRAC_PI_4).abs() < 0.01 && last.state[6].abs() < 0.05);
+    assert!((last.state[2] - upright_theta()).abs() < 0.01 && last.state[6].abs() < 0.05);
+    // A reference that is not a swing-up is refused (finding 18 of the adversarial pass).
+    let roll = inertia_cube::trajopt::resolve(inertia_cube::trajopt::RawConfig { problem: Some("roll".into()), knots: Some(20), ..Default::default() }).unwrap();
+    let mut t = inertia_cube::trajopt::build(&roll).unwrap();
+    let rolled = inertia_cube::trajopt::solve(&mut t, None, None).trajectory;
+    let e = runs::tracking(&cfg, &rolled).err().unwrap();
+    assert!(e.contains("does not end at the resting pose") || e.contains("does not start"), "{e}");
 }
 
 #[test]
@@ -65,4 +85,17 @@ fn bad_settings_are_named() {
     let mut c = MpcConfig::default();
     c.plant_params.insert("mu".into(), -1.0);
     assert!(runs::balance(&c).err().unwrap().contains("plant_params.mu"));
+}
+
+#[test]
+fn the_param_flag_sets_the_controllers_model() {
+    // `cube mpc balance --param mu=0.2`: the controller's model, recorded in the config.
+    let mut c = MpcConfig::default();
+    c.params.insert("mu".into(), 0.2);
+    let setup = c.setup().unwrap();
+    assert_eq!(setup.params.friction(), 0.2);
+    assert_eq!(setup.plant_params.friction(), 0.2, "the plant follows unless --plant-param says otherwise");
+    c.plant_params.insert("mu".into(), 0.1);
+    assert_eq!(c.setup().unwrap().plant_params.friction(), 0.1);
+    assert!(toml::to_string(&c).unwrap().contains("[params]\nmu = 0.2"));
 }

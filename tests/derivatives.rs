@@ -13,17 +13,19 @@ use inertia_cube::runtime::derivcheck::CheckSettings;
 use inertia_cube::runtime::FunctionKind;
 
 #[test]
-fn every_jacobian_and_hessian_matches_finite_differences() {
+fn every_jacobian_and_hessian_of_every_model_matches_finite_differences() {
     let settings = CheckSettings::default();
     assert_eq!(settings.tol, 1e-6);
-    let results = check_all_derivatives(12, &settings).unwrap_or_else(|(at, e)| panic!("{at}: {e}"));
-    for r in &results {
-        eprintln!("{:32} {:3} points, max scaled error {:.2e}", r.function, r.points, r.max_scaled_error);
-        assert_eq!(r.points, 48);
+    for m in inertia_cube::models::ALL {
+        let results = check_all_derivatives(m, 12, &settings).unwrap_or_else(|(at, e)| panic!("{}: {at}: {e}", m.name));
+        for r in &results {
+            eprintln!("{:32} {:3} points, max scaled error {:.2e}", r.function, r.points, r.max_scaled_error);
+            assert_eq!(r.points, 48);
+        }
+        let derivatives = m.functions.iter().filter(|f| f.kind != FunctionKind::Value).count();
+        assert_eq!(results.len(), derivatives, "{}: every derivative function is checked", m.name);
+        assert!(derivatives >= 22);
     }
-    let derivatives = model::FUNCTIONS.iter().filter(|f| f.kind != FunctionKind::Value).count();
-    assert_eq!(results.len(), derivatives, "every derivative function is checked");
-    assert!(derivatives >= 22);
 }
 
 #[test]

@@ -5,12 +5,12 @@
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 
-use inertia_cube::control::swingup::{PinnedDynamics, SwingUpMpc, SwingUpSettings};
-use inertia_cube::control::{on_corner_a, BalanceMpc, BalanceSettings, Controller};
-use inertia_cube::trajopt::Trajectory;
-use inertia_cube::model::Params;
+use inertia_cube::control::runs::MpcConfig;
+use inertia_cube::control::{BalanceMpc, Controller, TrackingMpc, TrackingSettings};
+use inertia_cube::runtime::control::pinned::PinnedDynamics;
 use inertia_cube::runtime::ipopt::NlpProblem;
-use inertia_cube::trajopt::{self, Friction, ProblemKind, RawConfig};
+use inertia_cube::runtime::trajectory::Trajectory;
+use inertia_cube::trajopt::{self, Friction, RawConfig};
 
 struct Counting;
 
@@ -50,8 +50,8 @@ fn allocations_during(f: impl FnOnce()) -> usize {
 fn nlp_callbacks_and_mpc_steps_do_not_allocate() {
     // One test function: the counter is global, so nothing else may run at once.
     for friction in [Friction::Cone, Friction::Coulomb] {
-        let cfg = RawConfig { problem: Some(ProblemKind::Roll), knots: Some(30), friction: Some(friction), ..RawConfig::default() }.resolve().unwrap();
-        let mut t = trajopt::Transcription::build(&cfg).unwrap();
+        let cfg = trajopt::resolve(RawConfig { problem: Some("roll".into()), knots: Some(30), friction: Some(friction), ..RawConfig::default() }).unwrap();
+        let mut t = trajopt::build(&cfg).unwrap();
         let nlp = &mut t.nlp;
         let x = nlp.guess().to_vec();
         let mut g = vec![0.0; nlp.num_constraints()];
@@ -71,16 +71,20 @@ fn nlp_callbacks_and_mpc_steps_do_not_allocate() {
         assert_eq!(n, 0, "{friction:?}: NLP callbacks allocated {n} times");
     }
 
-    let p = Params::default();
-    let mut mpc = BalanceMpc::new(&p, BalanceSettings::default()).unwrap();
-    let state = on_corner_a(&p, std::f64::consts::FRAC_PI_4 + 0.1);
-    mpc.control(0.0, &state); // the first solve may size internal buffers
+    let cfg = MpcConfig::default();
+    let su = cfg.setup().unwrap();
+    let settings = cfg.balance_settings(&su);
+    let mut mpc = BalanceMpc::new(&su.params, &su.coords, &su.rest, settings.clone()).unwrap();
+    let state = su.task.start(&su.params, &su.rest, 0.1).unwrap();
+    let mut u = [0.0];
+    mpc.control(0.0, &state, &mut u); // the first solve may size internal buffers
     let n = allocations_during(|| {
         for k in 0..20 {
-            let mut s = state;
+            let mut s = [0.0; 8];
+            s.copy_from_slice(&state);
             s[2] += 0.001 * k as f64;
-            let out = mpc.control(0.0, &s);
-            assert!(out.u.is_finite());
+            mpc.control(0.0, &s, &mut u);
+            assert!(u[0].is_finite());
         }
     });
     // Our side (state reduction, data update, fallback logic) allocates
@@ -89,20 +93,33 @@ fn nlp_callbacks_and_mpc_steps_do_not_allocate() {
     // found with a backtrace in this allocator), which no setting turns off.
     assert!(n <= 20, "MPC control steps allocated {n} times in 20 steps (Clarabel's timer: at most 1 per step)");
 
-    // The time-varying swing-up MPC rewrites its QP every step, in place.
-    let pinned = PinnedDynamics::new(&p);
+    // The time-varying tracking MPC rewrites its QP every step, in place.
+    let mut pinned = PinnedDynamics::new(&su.params, &su.coords, [0.0, 0.0]).unwrap();
     let knots = 50;
-    let (th0, th1, h) = (0.4, std::f64::consts::FRAC_PI_4, 0.05);
+    let (th0, th1, h) = (0.4, su.rest.q[2], 0.05);
     let rate = (th1 - th0) / (knots as f64 * h);
-    let states = (0..=knots).map(|k| pinned.full_state(&[th0 + rate * h * k as f64, rate, 0.0])).collect();
-    let reference = Trajectory { h, states, inputs: vec![0.0; knots], forces: vec![[0.0; 8]; knots], slacks: vec![] };
-    let mut swing = SwingUpMpc::new(&p, &reference, SwingUpSettings::default(), BalanceSettings::default()).unwrap();
-    swing.control(0.0, &reference.states[0]);
+    let states = (0..=knots).map(|k| pinned.full_state(&su.rest.q, &[th0 + rate * h * k as f64, 0.0], &[rate, 0.0]).unwrap()).collect();
+    let reference = Trajectory { h, states, inputs: vec![vec![0.0]; knots], forces: vec![vec![0.0; 8]; knots], slacks: vec![] };
+    let t = su.task.tracking().unwrap();
+    let tracking = TrackingSettings {
+        horizon: 30,
+        dt: 0.02,
+        input_limits: vec![(-10.0, 10.0)],
+        state_weights: t.state_weights,
+        input_weights: t.input_weights,
+        terminal_factor: t.terminal_factor,
+        friction_margin: t.friction_margin,
+        handover_tolerance: t.handover_tolerance,
+        qp_time_limit: 0.05,
+    };
+    let balance = BalanceMpc::new(&su.params, &su.coords, &su.rest, settings).unwrap();
+    let mut swing = TrackingMpc::new(&su.params, &su.coords, &reference, tracking, Box::new(balance), su.rest.q.clone()).unwrap();
+    swing.control(0.0, &reference.states[0], &mut u);
     let n = allocations_during(|| {
         for k in 1..21 {
-            let out = swing.control(0.02 * k as f64, &reference.states[k]);
-            assert!(out.u.is_finite());
+            swing.control(0.02 * k as f64, &reference.states[k], &mut u);
+            assert!(u[0].is_finite());
         }
     });
-    assert!(n <= 20, "swing-up MPC steps allocated {n} times in 20 steps (Clarabel's timer: at most 1 per step)");
+    assert!(n <= 20, "tracking MPC steps allocated {n} times in 20 steps (Clarabel's timer: at most 1 per step)");
 }

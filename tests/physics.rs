@@ -1,4 +1,7 @@
-//! The generated model against the closed forms of FORMULATION.md, section 1.
+//! The generated models' physics. Tests named `default_cube_*` check the
+//! default cube against the closed forms of FORMULATION.md, section 1 (an
+//! edit of `cube2d.py` may fail them, as it should); the others derive their
+//! expectations from each model's own functions and run on every model.
 
 use std::f64::consts::{FRAC_PI_4, SQRT_2};
 
@@ -14,12 +17,12 @@ fn params_array(p: &Params) -> [f64; model::N_PARAMS] {
 }
 
 #[test]
-fn mass_matrix_and_tau_equal_the_closed_forms() {
+fn default_cube_mass_matrix_and_tau_equal_the_closed_forms() {
     let mut mass = MassMatrix::new();
     let mut tau = Tau::new();
     for seed in 0..50 {
         let mut rng = SplitMix64::new(seed);
-        let pv = random_params(&mut rng, true);
+        let pv = random_params(&model::MODEL_INFO, &mut rng, true);
         let p = Params::from_slice(&pv).unwrap();
         let q = [rng.uniform(-1.0, 1.0), rng.uniform(0.0, 2.0), rng.uniform(-3.0, 3.0), rng.uniform(-9.0, 9.0)];
         let v = [rng.uniform(-3.0, 3.0), rng.uniform(-3.0, 3.0), rng.uniform(-3.0, 3.0), rng.uniform(-3.0, 3.0)];
@@ -57,7 +60,7 @@ fn upright(x_a: f64, alpha: f64) -> [f64; NX] {
 }
 
 #[test]
-fn upright_on_corner_a_is_an_equilibrium() {
+fn default_cube_upright_on_corner_a_is_an_equilibrium() {
     let p = Params::default();
     let pa = p.to_array();
     let s = upright(-0.5, 0.3);
@@ -87,7 +90,7 @@ fn upright_on_corner_a_is_an_equilibrium() {
 }
 
 #[test]
-fn free_fall_accelerates_at_g() {
+fn default_cube_free_fall_accelerates_at_g() {
     let mut fd = ForwardDynamics::new();
     for g in [9.81, 1.62] {
         let mut p = Params::default();
@@ -99,7 +102,7 @@ fn free_fall_accelerates_at_g() {
 }
 
 #[test]
-fn undamped_flight_conserves_angular_momentum_and_bounds_energy() {
+fn default_cube_undamped_flight_conserves_angular_momentum_and_bounds_energy() {
     let mut p = Params::default();
     p.b_c = 0.0;
     p.b_w = 0.0;
@@ -145,7 +148,7 @@ fn undamped_flight_conserves_angular_momentum_and_bounds_energy() {
 }
 
 #[test]
-fn parameters_are_runtime_inputs() {
+fn default_cube_parameters_are_runtime_inputs() {
     // A heavier cube falls at the same g but needs a larger normal force to stand.
     let mut p = Params::default();
     p.m_c = 2.0;
@@ -167,7 +170,64 @@ fn invalid_parameters_are_rejected_by_name() {
     assert!(err.contains("m_c") && err.contains("(0, inf)"), "{err}");
     let mut p = Params::default();
     assert!(p.set("mu", f64::NAN).unwrap_err().to_string().contains("mu"));
-    assert!(p.set("nope", 1.0).unwrap_err().to_string().contains("unknown parameter"));
+    let e = p.set("nope", 1.0).unwrap_err().to_string();
+    assert!(e.contains("has no parameter \"nope\"") && e.contains("modelgen/models/cube2d.py"), "{e}");
     p.set("b_c", 0.0).unwrap();
     assert_eq!(p.b_c, 0.0);
+}
+
+/// Every model with a balance task: its resting pose, computed from the
+/// model, is an equilibrium of its own forward dynamics under the contact
+/// force it reports, and a small tilt makes it accelerate.
+#[test]
+fn every_models_resting_pose_is_an_equilibrium_of_its_own_dynamics() {
+    use inertia_cube::runtime::ParamValues;
+    for m in inertia_cube::models::ALL {
+        let Ok(task) = inertia_cube::problems::balancing(m) else { continue };
+        let p = ParamValues::defaults(m);
+        let rest = task.rest(&p).unwrap_or_else(|e| panic!("{}: {e}", m.name));
+        let d = m.dims;
+        let mut lam = vec![0.0; d.n_forces];
+        lam[2 * rest.contact] = rest.force[0];
+        lam[2 * rest.contact + 1] = rest.force[1];
+        let mut fd = m.evaluator("forward_dynamics").unwrap();
+        let mut vdot = vec![0.0; d.nq];
+        let v0 = vec![0.0; d.nq];
+        fd.eval(&[&rest.q, &v0, &rest.u, &lam, p.as_slice()], &mut [&mut vdot]).unwrap();
+        assert!(vdot.iter().all(|a| a.abs() < 1e-10), "{}: {vdot:?}", m.name);
+        let coords = task.coordinates(m).unwrap();
+        let mut tipped = rest.q.clone();
+        tipped[coords.independent[0]] += 0.01;
+        fd.eval(&[&tipped, &v0, &rest.u, &lam, p.as_slice()], &mut [&mut vdot]).unwrap();
+        assert!(vdot.iter().any(|a| a.abs() > 1e-4), "{}: a tilt is not an equilibrium", m.name);
+        // The contact is on the ground and no other is below it.
+        let mut gap = m.evaluator("contact_gap").unwrap();
+        let mut phi = vec![0.0; d.n_contacts];
+        gap.eval(&[&rest.q, p.as_slice()], &mut [&mut phi]).unwrap();
+        assert!(phi[rest.contact].abs() < 1e-12 && phi.iter().all(|g| *g > -1e-12), "{}: {phi:?}", m.name);
+    }
+}
+
+/// Every model in free fall from rest: every contact point accelerates
+/// straight down at g (a uniform field moves a body at rest as a whole).
+#[test]
+fn every_model_falls_at_g_from_rest() {
+    use inertia_cube::runtime::ParamValues;
+    for m in inertia_cube::models::ALL {
+        let p = ParamValues::defaults(m);
+        let g = p.get("g").unwrap();
+        let d = m.dims;
+        let q: Vec<f64> = (0..d.nq).map(|i| 0.3 + 0.1 * i as f64).collect();
+        let s: Vec<f64> = q.iter().copied().chain(std::iter::repeat_n(0.0, d.nq)).collect();
+        let mut step = m.evaluator("step_sie").unwrap();
+        let mut next = vec![0.0; d.nx];
+        let h = 1e-4;
+        step.eval(&[&s, &vec![0.0; d.nu], &vec![0.0; d.n_forces], &[h], p.as_slice()], &mut [&mut next]).unwrap();
+        let mut cv = m.evaluator("contact_velocities").unwrap();
+        let mut vel = vec![0.0; 2 * d.n_contacts];
+        cv.eval(&[&next[..d.nq], &next[d.nq..], p.as_slice()], &mut [&mut vel]).unwrap();
+        for c in 0..d.n_contacts {
+            assert!(vel[2 * c].abs() < 1e-9 && (vel[2 * c + 1] + g * h).abs() < 1e-9, "{} contact {c}: {:?}", m.name, &vel[2 * c..2 * c + 2]);
+        }
+    }
 }

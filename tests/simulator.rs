@@ -8,7 +8,7 @@ use std::time::Instant;
 use inertia_cube::model::{ContactGap, Energy, MassMatrix, Params, MODEL_INFO, NQ, NX};
 use inertia_cube::runtime::rng::SplitMix64;
 use inertia_cube::runtime::sim::{
-    noisy_measurement, DisturbanceState, Disturbances, Push, SimError, SimSettings, Simulator,
+    SimError, SimSettings, Simulator,
 };
 
 fn simulator(p: &Params) -> Simulator {
@@ -314,64 +314,64 @@ fn pushes_and_noise_are_deterministic() {
     assert!(sim.apply_impulse(&[1.0, 2.0]).is_err());
     assert!(sim.apply_impulse(&[f64::NAN, 0.0, 0.0, 0.0]).is_err());
 
-    let run = |seed: u64| {
-        let d = Disturbances {
-            pushes: vec![
-                Push {
-                    time: 0.5,
-                    impulse: vec![0.5, 0.0, 0.0, 0.0],
-                },
-                Push {
-                    time: 0.2,
-                    impulse: vec![0.0, 0.0, 0.3, 0.0],
-                },
-            ],
-            torque_noise_std: 0.5,
-            seed,
-        };
-        let mut ds = DisturbanceState::new(&MODEL_INFO, d).unwrap();
-        let mut sim = simulator(&p);
-        sim.reset(&on_face(0.0)).unwrap();
-        let mut applied_at = Vec::new();
-        for _ in 0..1000 {
-            let before = ds.pushes_applied();
-            sim.step_with(&[0.0], &mut ds).unwrap();
-            if ds.pushes_applied() > before {
-                applied_at.push(sim.time() - sim.dt());
-            }
+}
+
+/// Pushes and input noise of the closed loop (the runtime's one way to
+/// disturb a run): deterministic for a seed, applied at their times, and
+/// validated (finding 16 of the adversarial pass: a negative, NaN or huge
+/// duration was accepted).
+#[test]
+fn pushes_and_noise_of_the_closed_loop() {
+    use inertia_cube::control::closed_loop::{run, Criteria, LoopSettings, Push, SimPlant};
+    use inertia_cube::control::{ControlOutput, Controller};
+    struct Zero;
+    impl Controller for Zero {
+        fn name(&self) -> &str {
+            "zero"
         }
-        (sim.state().to_vec(), applied_at)
+        fn period(&self) -> f64 {
+            0.01
+        }
+        fn control(&mut self, _: f64, _: &[f64], u: &mut [f64]) -> ControlOutput {
+            u.fill(0.0);
+            ControlOutput::default()
+        }
+    }
+    let p = Params::default().to_array();
+    let criteria = Criteria { settle: vec![], deadline: 1.0, contact: 0, max_lift: 1.0, max_slip: 10.0 };
+    let go = |seed: u64, pushes: Vec<Push>| {
+        let mut plant = SimPlant::new(&MODEL_INFO, &p, 1e-3).unwrap();
+        let mut settings = LoopSettings::new(&MODEL_INFO, 1.0);
+        settings.pushes = pushes;
+        settings.input_noise_std = 0.5;
+        settings.seed = seed;
+        let mut pushed_at = vec![];
+        let mut last_vx = 0.0;
+        let mut watch = |t: f64, s: &[f64], _: &[f64]| {
+            if (s[4] - last_vx).abs() > 0.05 {
+                pushed_at.push(t);
+            }
+            last_vx = s[4];
+        };
+        let r = run(&mut plant, &mut Zero, &p, &on_face(0.0), &settings, &criteria, &mut watch, &mut |_, _| {}, None);
+        (r, pushed_at)
     };
-    let (a, ta) = run(1);
-    let (b, _) = run(1);
-    let (c, _) = run(2);
-    eprintln!("pushes applied at t = {ta:?}; state after 1 s: {a:?}");
-    assert_eq!(a, b);
-    assert_ne!(a, c);
-    assert_eq!(ta.len(), 2);
-    assert!((ta[0] - 0.2).abs() < 1e-9 && (ta[1] - 0.5).abs() < 1e-9);
-    assert!(a[0] > 0.01, "the x push made it slide");
-
-    let bad = Disturbances {
-        pushes: vec![Push {
-            time: 0.1,
-            impulse: vec![1.0],
-        }],
-        ..Default::default()
-    };
-    assert!(DisturbanceState::new(&MODEL_INFO, bad).is_err());
-    let bad = Disturbances {
-        torque_noise_std: -1.0,
-        ..Default::default()
-    };
-    assert!(DisturbanceState::new(&MODEL_INFO, bad).is_err());
-
-    let s = on_face(0.0);
-    let std = [1e-3; NX];
-    let m1 = noisy_measurement(&s, &std, &mut SplitMix64::new(5));
-    let m2 = noisy_measurement(&s, &std, &mut SplitMix64::new(5));
-    assert_eq!(m1, m2);
-    assert!(m1.iter().zip(&s).all(|(x, y)| (x - y).abs() < 1e-2));
+    let pushes = vec![Push { time: 0.5, impulse: vec![0.5, 0.0, 0.0, 0.0], duration: 0.0 }, Push { time: 0.2, impulse: vec![0.0, 0.0, 0.3, 0.0], duration: 0.0 }];
+    let (a, ta) = go(1, pushes.clone());
+    let (b, _) = go(1, pushes.clone());
+    let (c, _) = go(2, pushes.clone());
+    assert!(a.metrics.error.is_none(), "{:?}", a.metrics.error);
+    assert_eq!(a.metrics.final_state, b.metrics.final_state);
+    assert_ne!(a.metrics.final_state, c.metrics.final_state);
+    assert!(ta.iter().any(|t| (t - 0.501).abs() < 1e-9), "the x push at 0.5 s: {ta:?}");
+    assert!(a.metrics.final_state[0] > 0.01, "the x push made it slide");
+    for (bad, field) in [(-1.0, "duration"), (f64::NAN, "duration"), (1e308, "duration")] {
+        let (r, _) = go(1, vec![Push { time: 0.1, impulse: vec![0.1, 0.0, 0.0, 0.0], duration: bad }]);
+        let e = r.metrics.error.unwrap();
+        assert!(e.contains(&format!("pushes[0].{field}")) && !e.contains("000000000"), "{e}");
+    }
+    let (r, _) = go(1, vec![Push { time: 0.1, impulse: vec![1.0], duration: 0.0 }]);
+    assert!(r.metrics.error.unwrap().contains("4 coordinates"));
 }
 
 #[test]

@@ -2,17 +2,18 @@
 //! (the full grid is `cube trajopt-grid`), judged on residuals recomputed
 //! from the model, plus configuration errors and trajectory files.
 
-use inertia_cube::trajopt::{self, output, Friction, Objective, Preset, ProblemKind, RawConfig, Residuals, TrajoptConfig};
+use inertia_cube::runtime::ipopt::ConfigValue;
+use inertia_cube::runtime::trajectory;
+use inertia_cube::trajopt::{self, Friction, Objective, Preset, RawConfig, Residuals, TrajoptConfig};
 
-fn config(problem: ProblemKind, preset: Preset, knots: usize, friction: Friction) -> TrajoptConfig {
-    RawConfig { problem: Some(problem), preset: Some(preset), knots: Some(knots), friction: Some(friction), ..RawConfig::default() }
-        .resolve()
+fn config(problem: &str, preset: Preset, knots: usize, friction: Friction) -> TrajoptConfig {
+    trajopt::resolve(RawConfig { problem: Some(problem.into()), preset: Some(preset), knots: Some(knots), friction: Some(friction), ..RawConfig::default() })
         .unwrap()
 }
 
 fn solve(cfg: &TrajoptConfig, seed: Option<u64>) -> (trajopt::Transcription, trajopt::SolveOutcome) {
-    let mut t = trajopt::Transcription::build(cfg).unwrap();
-    let mut guess = trajopt::naive_guess(cfg, &t.params);
+    let mut t = trajopt::build(cfg).unwrap();
+    let mut guess = trajopt::initial_guess(&t).unwrap();
     if let Some(s) = seed {
         guess = trajopt::perturb(&guess, s, 1.0);
     }
@@ -21,9 +22,18 @@ fn solve(cfg: &TrajoptConfig, seed: Option<u64>) -> (trajopt::Transcription, tra
     (t, out)
 }
 
+fn model() -> &'static inertia_cube::runtime::ModelInfo {
+    inertia_cube::models::by_name("cube2d").unwrap()
+}
+
+/// `cfg`'s problem's end value of state `i` (the model's upright, the next face).
+fn end_value(t: &trajopt::Transcription, i: usize) -> f64 {
+    t.spec.end[i].unwrap()
+}
+
 fn assert_strict_solution(t: &trajopt::Transcription, out: &trajopt::SolveOutcome) {
     // Recompute independently of the solver's own bookkeeping.
-    let r = Residuals::compute(t, &out.trajectory);
+    let r = Residuals::compute(t, &out.trajectory).unwrap();
     assert_eq!(r, out.residuals);
     assert!(r.defect <= 1e-6, "defect {r:?}");
     assert!(r.complementarity <= 1e-6, "complementarity {r:?}");
@@ -34,35 +44,37 @@ fn assert_strict_solution(t: &trajopt::Transcription, out: &trajopt::SolveOutcom
     let (t_min, t_max) = (t.config.t_min, t.config.t_max);
     let dur = out.trajectory.duration();
     assert!(dur >= t_min - 1e-9 && dur <= t_max + 1e-9);
-    assert!(out.trajectory.inputs.iter().all(|u| u.abs() <= t.config.u_max + 1e-9));
+    assert!(out.trajectory.inputs.iter().flatten().all(|u| u.abs() <= t.config.u_max + 1e-9));
 }
 
 #[test]
 fn swing_up_strict_cone_converges_from_naive_and_perturbed_guesses() {
-    let cfg = config(ProblemKind::SwingUp, Preset::Strict, 50, Friction::Cone);
+    let cfg = config("swing-up", Preset::Strict, 50, Friction::Cone);
     for seed in [None, Some(1)] {
         let (t, out) = solve(&cfg, seed);
         assert_strict_solution(&t, &out);
         let last = out.trajectory.states.last().unwrap();
-        assert!((last[2] - std::f64::consts::FRAC_PI_4).abs() < 1e-9, "ends upright");
+        assert!((last[2] - end_value(&t, 2)).abs() < 1e-9, "ends at the model's upright");
+        assert!((end_value(&t, 2) - std::f64::consts::FRAC_PI_4).abs() < 1e-12, "which for the default cube is pi/4");
         assert_eq!(out.stopping_rule, "primal feasibility (no objective)");
     }
 }
 
 #[test]
 fn roll_strict_effort_converges_and_is_periodic() {
-    let cfg = config(ProblemKind::Roll, Preset::Strict, 50, Friction::Cone);
+    let cfg = config("roll", Preset::Strict, 50, Friction::Cone);
     assert_eq!(cfg.objective, Objective::Effort);
     let (t, out) = solve(&cfg, None);
     assert_strict_solution(&t, &out);
     let traj = &out.trajectory;
-    assert!((traj.states[traj.knots()][2] - std::f64::consts::FRAC_PI_2).abs() < 1e-9);
-    assert!((out.objective - trajopt::effort(traj)).abs() < 1e-9);
+    assert!((traj.states[traj.knots()][2] - end_value(&t, 2)).abs() < 1e-9);
+    assert!((end_value(&t, 2) - std::f64::consts::FRAC_PI_2).abs() < 1e-12, "the default cube's next face is a quarter turn on");
+    assert!((out.objective - traj.effort()).abs() < 1e-9);
 }
 
 #[test]
 fn paper_preset_converges_within_its_slack() {
-    let cfg = config(ProblemKind::SwingUp, Preset::Paper, 50, Friction::Cone);
+    let cfg = config("swing-up", Preset::Paper, 50, Friction::Cone);
     let (_, out) = solve(&cfg, None);
     assert!(out.success, "{:?}", out.stages);
     assert!(out.residuals.defect <= 0.01 + 1e-6 && out.residuals.penetration <= 0.1 + 1e-6);
@@ -70,7 +82,7 @@ fn paper_preset_converges_within_its_slack() {
 
 #[test]
 fn invalid_settings_name_the_field() {
-    let base = || RawConfig { problem: Some(ProblemKind::SwingUp), ..RawConfig::default() };
+    let base = || RawConfig { problem: Some("swing-up".into()), ..RawConfig::default() };
     let cases: Vec<(RawConfig, &str)> = vec![
         (RawConfig { knots: Some(0), ..base() }, "knots"),
         (RawConfig { t_min: Some(5.0), t_max: Some(1.0), ..base() }, "t_min"),
@@ -82,19 +94,38 @@ fn invalid_settings_name_the_field() {
         (RawConfig { eps_accept: Some(1e-8), ..base() }, "eps_accept"),
     ];
     for (raw, field) in cases {
-        let e = raw.resolve().unwrap_err();
-        assert_eq!(e.field, field, "{e}");
-        assert!(e.to_string().contains(field));
+        let e = trajopt::resolve(raw).unwrap_err();
+        assert!(e.contains(&format!("invalid `{field}`")), "{field}: {e}");
     }
     let mut raw = base();
     raw.ipopt.mu_strategy = Some("fast".into());
-    assert_eq!(raw.resolve().unwrap_err().field, "ipopt.mu_strategy");
+    assert!(trajopt::resolve(raw).unwrap_err().contains("invalid `ipopt.mu_strategy`"));
     let mut raw = base();
-    raw.ipopt.options.insert("max_soc".into(), inertia_cube::trajopt::config::ConfigValue::Integer(1 << 40));
-    assert_eq!(raw.resolve().unwrap_err().field, "ipopt.options.max_soc");
+    raw.ipopt.options.insert("max_soc".into(), ConfigValue::Integer(1 << 40));
+    assert!(trajopt::resolve(raw).unwrap_err().contains("invalid `ipopt.options.max_soc`"));
+    // Findings 6 and 13 of the adversarial pass: a NaN tolerance through the
+    // pass-through options, and a factor that would need more stages than a
+    // continuation has, are refused, not run.
+    let mut raw = base();
+    raw.ipopt.set_option("tol", ConfigValue::Float(f64::NAN)).unwrap();
+    assert!(trajopt::resolve(raw).unwrap_err().contains("invalid `ipopt.tol`"));
+    let mut raw = base();
+    raw.ipopt.options.insert("bound_push".into(), ConfigValue::Float(f64::INFINITY));
+    assert!(trajopt::resolve(raw).unwrap_err().contains("invalid `ipopt.options.bound_push`"));
+    let e = trajopt::resolve(RawConfig { eps_factor: Some(0.99), ..base() }).unwrap_err();
+    assert!(e.contains("invalid `eps_factor`") && e.contains("stages"), "{e}");
+    let mut raw = base();
+    raw.ipopt.max_iter = Some(5);
+    assert!(raw.ipopt.set_option("max_iter", ConfigValue::Integer(7)).unwrap_err().to_string().contains("given twice"));
+    // Finding 10: a seed that TOML cannot write back is refused at once.
+    let e = trajopt::resolve(RawConfig { perturbation_seed: Some(u64::MAX), ..base() }).unwrap_err();
+    assert!(e.contains("invalid `perturbation_seed`"), "{e}");
+    // Finding 19: huge and tiny numbers are shown short.
+    let e = trajopt::resolve(RawConfig { u_max: Some(-1e308), ..base() }).unwrap_err();
+    assert!(e.contains("-1e308") && e.len() < 200, "{e}");
     // FORMULATION.md's strict bound, unless the user names a relaxation.
-    assert_eq!(base().resolve().unwrap().eps_accept, 1e-6);
-    assert_eq!(RawConfig { eps: Some(1e-8), ..base() }.resolve().unwrap().eps_accept, 1e-8);
+    assert_eq!(trajopt::resolve(base()).unwrap().eps_accept, 1e-6);
+    assert_eq!(trajopt::resolve(RawConfig { eps: Some(1e-8), ..base() }).unwrap().eps_accept, 1e-8);
     let e = RawConfig::from_toml("problem = \"swing-up\"\nknots = \"many\"").unwrap_err();
     assert!(e.to_string().contains("knots"), "{e}");
     let e = RawConfig::from_toml("problem = \"swing-up\"\nknotz = 3").unwrap_err();
@@ -104,50 +135,73 @@ fn invalid_settings_name_the_field() {
 #[test]
 fn toml_round_trips_and_flags_override() {
     let raw = RawConfig::from_toml("problem = \"roll\"\nknots = 40\nfriction = \"coulomb\"\n[params]\nmu = 0.2\n[ipopt]\nmax_iter = 500\n").unwrap();
-    let cfg = raw.clone().merged_with(RawConfig { knots: Some(60), ..RawConfig::default() }).resolve().unwrap();
+    let cfg = trajopt::resolve(raw.clone().merged_with(RawConfig { knots: Some(60), ..RawConfig::default() })).unwrap();
     assert_eq!((cfg.knots, cfg.friction, cfg.ipopt.max_iter), (60, Friction::Coulomb, Some(500)));
-    assert_eq!(cfg.model_params().unwrap().mu, 0.2);
+    assert_eq!(cfg.model_params(model()).unwrap().get("mu").unwrap(), 0.2);
+    assert_eq!(cfg.model, "cube2d", "the default model, written back");
     let back: TrajoptConfig = toml::from_str(&cfg.to_toml()).unwrap();
     assert_eq!(back, cfg);
     // MUMPS orders with SCOTCH unless the user chooses (or picks another solver).
-    assert_eq!(cfg.ipopt.options["mumps_pivot_order"], inertia_cube::trajopt::config::ConfigValue::Integer(3));
-    let mut raw = RawConfig { problem: Some(ProblemKind::Roll), ..RawConfig::default() };
-    raw.ipopt.options.insert("mumps_pivot_order".into(), inertia_cube::trajopt::config::ConfigValue::Integer(5));
-    assert_eq!(raw.clone().resolve().unwrap().ipopt.options["mumps_pivot_order"], inertia_cube::trajopt::config::ConfigValue::Integer(5));
+    assert_eq!(cfg.ipopt.options["mumps_pivot_order"], ConfigValue::Integer(3));
+    let mut raw = RawConfig { problem: Some("roll".into()), ..RawConfig::default() };
+    raw.ipopt.options.insert("mumps_pivot_order".into(), ConfigValue::Integer(5));
+    assert_eq!(trajopt::resolve(raw.clone()).unwrap().ipopt.options["mumps_pivot_order"], ConfigValue::Integer(5));
     raw.ipopt.options.clear();
     raw.ipopt.linear_solver = Some("ma57".into());
-    assert!(!raw.resolve().unwrap().ipopt.options.contains_key("mumps_pivot_order"));
+    assert!(!trajopt::resolve(raw).unwrap().ipopt.options.contains_key("mumps_pivot_order"));
 }
 
 #[test]
 fn trajectory_csv_round_trips_and_rejects_bad_lines() {
-    let cfg = config(ProblemKind::Roll, Preset::Strict, 10, Friction::Coulomb);
-    let p = cfg.model_params().unwrap();
-    let traj = trajopt::naive_guess(&cfg, &p);
-    let csv = output::trajectory_csv(&traj);
+    let cfg = config("roll", Preset::Strict, 10, Friction::Coulomb);
+    let t = trajopt::build(&cfg).unwrap();
+    let traj = trajopt::initial_guess(&t).unwrap();
+    let csv = trajectory::to_csv(model(), &traj);
     assert!(csv.starts_with("t,x,y,theta,alpha,xd,yd,thetad,alphad,u,lt_A,ln_A,lt_B,ln_B,lt_C,ln_C,lt_D,ln_D,lp_A"));
-    let back = output::parse_trajectory_csv(&csv).unwrap();
+    let back = trajectory::from_csv(model(), &csv).unwrap();
     assert_eq!(back.states, traj.states);
     assert_eq!(back.forces, traj.forces);
+    assert_eq!(back.slacks, traj.slacks);
     assert!((back.h - traj.h).abs() < 1e-15);
     let bad = csv.replacen("0.00000000000000000e0", "abc", 1);
-    assert!(output::parse_trajectory_csv(&bad).unwrap_err().starts_with("line 2"));
+    let e = trajectory::from_csv(model(), &bad).unwrap_err();
+    assert!(e.starts_with("line 2"), "{e}");
     let short: String = csv.lines().take(3).map(|l| l.to_string() + "\n").collect::<String>() + "1,2\n";
-    assert!(output::parse_trajectory_csv(&short).unwrap_err().contains("line 4"));
-    let resampled = output::resample(&traj, 20);
+    assert!(trajectory::from_csv(model(), &short).unwrap_err().contains("line 4"));
+    // Finding 11: part of the slack header is an error naming what is missing, not a panic.
+    let header = csv.lines().next().unwrap();
+    let partial_header = header.split(',').take_while(|c| *c != "lm_A").collect::<Vec<_>>().join(",");
+    let partial: String = std::iter::once(partial_header.clone())
+        .chain(csv.lines().skip(1).map(|l| l.split(',').take(partial_header.split(',').count()).collect::<Vec<_>>().join(",")))
+        .map(|l| l + "\n")
+        .collect();
+    let e = trajectory::from_csv(model(), &partial).unwrap_err();
+    assert!(e.contains("slack") && e.contains("lm_A"), "{e}");
+    // Finding 14: a middle time stamp off the uniform grid is refused.
+    let lines: Vec<String> = csv.lines().map(String::from).collect();
+    let mut skewed = lines.clone();
+    let mut cells: Vec<String> = skewed[3].split(',').map(String::from).collect();
+    cells[0] = "1000".into();
+    skewed[3] = cells.join(",");
+    let e = trajectory::from_csv(model(), &(skewed.join("\n") + "\n")).unwrap_err();
+    assert!(e.contains("line 4") && e.contains("uniform grid"), "{e}");
+    // Finding 22: a byte-order mark and comment lines are read as elsewhere.
+    let with_bom = format!("\u{feff}# written by a spreadsheet\n{csv}");
+    assert_eq!(trajectory::from_csv(model(), &with_bom).unwrap().states, traj.states);
+    let resampled = traj.resample(20);
     assert_eq!(resampled.knots(), 20);
     assert!((resampled.duration() - traj.duration()).abs() < 1e-12);
 }
 
 #[test]
 fn a_previous_trajectory_file_seeds_a_faster_solve_and_results_are_deterministic() {
-    let cfg = config(ProblemKind::Roll, Preset::Strict, 40, Friction::Cone);
+    let cfg = config("roll", Preset::Strict, 40, Friction::Cone);
     let (_, first) = solve(&cfg, None);
     assert!(first.success);
     // Through the file format, as `--guess` does.
-    let csv = output::trajectory_csv(&first.trajectory);
-    let guess = output::resample(&output::parse_trajectory_csv(&csv).unwrap(), 40);
-    let mut t = trajopt::Transcription::build(&cfg).unwrap();
+    let csv = trajectory::to_csv(model(), &first.trajectory);
+    let guess = trajectory::from_csv(model(), &csv).unwrap().resample(40);
+    let mut t = trajopt::build(&cfg).unwrap();
     t.set_guess(&guess);
     let again = trajopt::solve(&mut t, None, None);
     assert!(again.success, "{:?}", again.stages);
@@ -165,14 +219,9 @@ fn solves_are_deterministic_where_mumps_orders_with_scotch() {
     // Debian's MUMPS picks the SCOTCH ordering; SCOTCH's threads and random
     // generator used to make repeated solves in one process (and across
     // processes) take different paths. A short, cut-off solve shows it.
-    let mut raw = RawConfig {
-        problem: Some(ProblemKind::Roll),
-        knots: Some(100),
-        friction: Some(Friction::Coulomb),
-        ..RawConfig::default()
-    };
+    let mut raw = RawConfig { problem: Some("roll".into()), knots: Some(100), friction: Some(Friction::Coulomb), ..RawConfig::default() };
     raw.ipopt.max_iter = Some(40);
-    let cfg = raw.resolve().unwrap();
+    let cfg = trajopt::resolve(raw).unwrap();
     let (_, first) = solve(&cfg, Some(4));
     let (_, second) = solve(&cfg, Some(4));
     assert!(first.iterations >= 40, "the cut-off should bind: {:?}", first.stages);
@@ -185,7 +234,7 @@ fn a_stage_that_fails_twice_is_approached_through_an_inserted_relaxation() {
     // swing-up N=50 needs about 570 iterations at eps = 1e-3 from the 1e-2
     // stage; a cap of 150 makes that stage and its retry fail, so the
     // continuation goes back to the 1e-2 point and inserts sqrt(1e-2 * 1e-3).
-    let mut cfg = config(ProblemKind::SwingUp, Preset::Strict, 50, Friction::Cone);
+    let mut cfg = config("swing-up", Preset::Strict, 50, Friction::Cone);
     cfg.ipopt.max_iter = Some(150);
     let (t, out) = solve(&cfg, None);
     assert_strict_solution(&t, &out);
@@ -212,7 +261,7 @@ fn a_converged_stage_within_eps_accept_is_returned_when_later_stages_fail() {
     // With a cap of 40 iterations the continuation never gets below
     // eps = 1e-3 (see above); allowing 1e-2 as the answer returns the last
     // converged stage's point.
-    let mut cfg = config(ProblemKind::SwingUp, Preset::Strict, 50, Friction::Cone);
+    let mut cfg = config("swing-up", Preset::Strict, 50, Friction::Cone);
     cfg.ipopt.max_iter = Some(40);
     cfg.eps_accept = 1e-2;
     let (t, out) = solve(&cfg, None);
@@ -222,7 +271,7 @@ fn a_converged_stage_within_eps_accept_is_returned_when_later_stages_fail() {
     let last_converged = out.stages.iter().filter(converged).last().unwrap();
     assert_eq!(out.eps, last_converged.eps);
     assert!(out.eps <= 1e-2 && out.eps > 1e-3, "{}", out.eps);
-    let r = Residuals::compute(&t, &out.trajectory);
+    let r = Residuals::compute(&t, &out.trajectory).unwrap();
     assert!(r.defect <= 1e-6 && r.penetration <= 1e-6 && r.bounds <= 1e-6 && r.pin <= 1e-6, "{r:?}");
     assert!(r.complementarity <= out.eps + 1e-6, "{r:?}");
     assert!(out.stages.last().unwrap().status.starts_with("Maximum_Iterations"), "the later stages failed");

@@ -28,26 +28,6 @@
 #include <stdint.h>
 
 /**
- * Generalized coordinates `(x, y, theta, alpha)`.
- */
-#define IC_NQ 4
-
-/**
- * States: coordinates, then their rates.
- */
-#define IC_NX 8
-
-/**
- * Contact force components, `(lt, ln)` per corner A, B, C, D.
- */
-#define IC_N_FORCES 8
-
-/**
- * Physical parameters (`m_c, m_w, I_c, I_w, b_c, b_w, g, L, mu`).
- */
-#define IC_N_PARAMS 9
-
-/**
  * `ic_mpc_options.formulation`: states kept as QP variables (banded KKT, the default).
  */
 #define IC_FORMULATION_SPARSE 0
@@ -56,6 +36,11 @@
  * `ic_mpc_options.formulation`: states eliminated (dense KKT).
  */
 #define IC_FORMULATION_CONDENSED 1
+
+/**
+ * `ic_mpc_options.size` of this version of the header (`sizeof(ic_mpc_options)`).
+ */
+#define IC_MPC_OPTIONS_SIZE 64
 
 /**
  * What a call did.
@@ -86,12 +71,12 @@ typedef enum ic_status {
 } ic_status;
 
 /**
- * A balance MPC for the cube on corner A (opaque).
+ * A balance MPC on the model's balance contact (opaque).
  */
 typedef struct ic_mpc ic_mpc;
 
 /**
- * The exact-contact simulator of the cube (opaque).
+ * The exact-contact simulator of a model (opaque).
  */
 typedef struct ic_sim ic_sim;
 
@@ -99,6 +84,36 @@ typedef struct ic_sim ic_sim;
  * A trajectory-optimization problem and its solver (opaque).
  */
 typedef struct ic_trajopt ic_trajopt;
+
+/**
+ * The sizes of a model: every array of the API has a length made of these.
+ */
+typedef struct ic_dims {
+    /**
+     * Generalized coordinates.
+     */
+    size_t nq;
+    /**
+     * States: the coordinates, then their rates (2 nq).
+     */
+    size_t nx;
+    /**
+     * Inputs.
+     */
+    size_t nu;
+    /**
+     * Contact points.
+     */
+    size_t n_contacts;
+    /**
+     * Contact force components, `(lt, ln)` per contact (2 n_contacts).
+     */
+    size_t n_forces;
+    /**
+     * Physical parameters.
+     */
+    size_t n_params;
+} ic_dims;
 
 /**
  * Residuals recomputed from the model at a trajectory; a strict solve
@@ -169,9 +184,9 @@ typedef struct ic_trajopt_summary {
      */
     double objective;
     /**
-     * max |u| [N m].
+     * max |u| over every input.
      */
-    double peak_torque;
+    double peak_input;
     /**
      * Wall time of the whole solve [s].
      */
@@ -180,9 +195,15 @@ typedef struct ic_trajopt_summary {
 } ic_trajopt_summary;
 
 /**
- * Settings of the balance MPC (`ic_mpc_default_options()` gives the defaults).
+ * Settings of the balance MPC (`ic_mpc_default_options()` gives the
+ * defaults). Versioned: `size` is the caller's `sizeof(ic_mpc_options)`,
+ * so a library with more fields still reads an older caller's struct.
  */
 typedef struct ic_mpc_options {
+    /**
+     * `sizeof(ic_mpc_options)` (IC_MPC_OPTIONS_SIZE); set by `ic_mpc_default_options`.
+     */
+    size_t size;
     /**
      * Prediction horizon in control periods, [1, 500]. Default 30.
      */
@@ -192,20 +213,21 @@ typedef struct ic_mpc_options {
      */
     double dt;
     /**
-     * Torque limit [N m], [1e-6, 1e6]. Default 10.
+     * Input limit |u| <= u_max, [1e-6, 1e6]. Default 10.
      */
     double u_max;
     /**
-     * Weights on the cube angle, cube rate and wheel rate, [0, 1e9]; on the torque, [1e-9, 1e9].
-     */
-    double q_angle;
-    double q_rate;
-    double q_wheel_rate;
-    double r_torque;
-    /**
-     * The MPC keeps the pivot force inside friction_margin * mu, [0, 1]. Default 0.7.
+     * The MPC keeps the contact force inside friction_margin * mu, [0, 1]. Default 0.7.
      */
     double friction_margin;
+    /**
+     * Least normal force on the contact, as a fraction of its resting value, [0, 1]. Default 0.2.
+     */
+    double min_normal_fraction;
+    /**
+     * Wall-clock limit of one QP solve [s], [1e-4, 10]; a late solve falls back to the LQR. Default 0.05.
+     */
+    double qp_time_limit;
     /**
      * IC_FORMULATION_SPARSE (default) or IC_FORMULATION_CONDENSED.
      */
@@ -231,18 +253,41 @@ const char *ic_version(void);
 const char *ic_last_error(const void *handle);
 
 /**
- * The state at rest with corner A at the origin and the cube at angle
- * `theta` (pi/4: upright on A), for a cube of side `side_length` (the
- * parameter L, default 1).
+ * The sizes of `model` (NULL: `cube2d`) into `dims`.
  */
-enum ic_status ic_state_on_corner_a(double theta, double side_length, double *state);
+enum ic_status ic_model_dims(const char *model, struct ic_dims *dims);
 
 /**
- * A problem with the defaults of the CLI (`cube trajopt PROBLEM`):
- * `problem` is "swing-up" or "roll"; strict preset, N = 100, cone friction.
- * NULL on error (see `ic_last_error(NULL)`).
+ * The start of a balance run (`cube mpc balance --offset`): the model at
+ * rest on its balance contact, `offset` away from the resting pose (for
+ * `cube2d`: the cube's angle theta* + offset, corner A at the origin), with
+ * `n_params` parameters by name. Writes `nx` values into `state`.
+ */
+enum ic_status ic_balance_start(const char *model,
+                                const char *const *param_names,
+                                const double *param_values,
+                                size_t n_params,
+                                double offset,
+                                double *state);
+
+/**
+ * A problem of the default model, `cube2d`, with the defaults of the CLI
+ * (`cube trajopt PROBLEM`): `problem` is "swing-up" or "roll"; strict
+ * preset, N = 100, cone friction. NULL on error (see `ic_last_error(NULL)`).
  */
 struct ic_trajopt *ic_trajopt_new(const char *problem);
+
+/**
+ * A problem of `model` (NULL: `cube2d`; `cube model list` names them) by
+ * name (`cube --model MODEL model info` lists a model's problems). NULL on
+ * error (see `ic_last_error(NULL)`).
+ */
+struct ic_trajopt *ic_trajopt_new_model(const char *model, const char *problem);
+
+/**
+ * The sizes of the problem's model into `dims`.
+ */
+enum ic_status ic_trajopt_dims(const struct ic_trajopt *problem, struct ic_dims *dims);
 
 /**
  * A problem from the text of a TOML problem file (the fields of
@@ -266,7 +311,7 @@ void ic_trajopt_free(struct ic_trajopt *problem);
 enum ic_status ic_trajopt_merge_toml(struct ic_trajopt *problem, const char *toml);
 
 /**
- * "swing-up" or "roll".
+ * One of the model's problems by name ("swing-up" or "roll" for `cube2d`).
  */
 enum ic_status ic_trajopt_set_problem(struct ic_trajopt *problem, const char *kind);
 
@@ -286,12 +331,12 @@ enum ic_status ic_trajopt_set_knots(struct ic_trajopt *problem, size_t knots);
 enum ic_status ic_trajopt_set_friction(struct ic_trajopt *problem, const char *friction);
 
 /**
- * "none", "effort", "time" or "speed" (roll only).
+ * "none", "effort", "time" or "speed" (where the problem defines it: the cube's roll).
  */
 enum ic_status ic_trajopt_set_objective(struct ic_trajopt *problem, const char *objective);
 
 /**
- * The torque limit |u| <= u_max [N m], in (0, inf).
+ * The input limit |u| <= u_max, in (0, inf).
  */
 enum ic_status ic_trajopt_set_u_max(struct ic_trajopt *problem, double u_max);
 
@@ -302,21 +347,21 @@ enum ic_status ic_trajopt_set_u_max(struct ic_trajopt *problem, double u_max);
 enum ic_status ic_trajopt_set_time_bounds(struct ic_trajopt *problem, double t_min, double t_max);
 
 /**
- * A model parameter by name (`m_c, m_w, I_c, I_w, b_c, b_w, g, L, mu`),
- * range-checked.
+ * A model parameter by name (for `cube2d`: `m_c, m_w, I_c, I_w, b_c, b_w,
+ * g, L, mu`), range-checked.
  */
 enum ic_status ic_trajopt_set_param(struct ic_trajopt *problem, const char *name, double value);
 
 /**
- * Ipopt's iteration limit per stage of the continuation, in [1, inf) (default 3000).
+ * Ipopt's iteration limit per stage of the continuation, in [1, 2147483647] (default 3000).
  */
 enum ic_status ic_trajopt_set_max_iter(struct ic_trajopt *problem, size_t max_iter);
 
 /**
- * The initial guess of the next solves (instead of the naive straight
- * line): the time step `h` > 0, `knots + 1` states (row-major, 8 each),
- * `knots` inputs and `knots` force rows (8 each); resampled when `knots`
- * differs from the problem's N. `knots == 0` clears it.
+ * The initial guess of the next solves (instead of the problem's own):
+ * the time step `h` > 0, `knots + 1` states (row-major, nx each), `knots`
+ * inputs (nu each) and `knots` force rows (n_forces each); resampled when
+ * `knots` differs from the problem's N. `knots == 0` clears it.
  */
 enum ic_status ic_trajopt_set_guess(struct ic_trajopt *problem,
                                     size_t knots,
@@ -327,8 +372,8 @@ enum ic_status ic_trajopt_set_guess(struct ic_trajopt *problem,
 
 /**
  * N of the current settings (0 for an invalid handle): the arrays of
- * `ic_trajopt_solve` need N + 1 times, (N + 1) * 8 states, N inputs and
- * N * 8 forces.
+ * `ic_trajopt_solve` need N + 1 times, (N + 1) * nx states, N * nu inputs
+ * and N * n_forces forces (`ic_trajopt_dims`).
  */
 size_t ic_trajopt_knots(const struct ic_trajopt *problem);
 
@@ -342,10 +387,10 @@ const char *ic_trajopt_to_toml(struct ic_trajopt *problem);
 /**
  * Solves the problem: the eps continuation from the guess, then the
  * residuals recomputed from the model. Fills, when given (an array may be
- * NULL with length 0): `times` (N + 1: t_k = k h), `states` ((N + 1) x 8,
- * row-major), `inputs` (N: u of the interval starting at each knot),
- * `forces` (N x 8), and `summary`. All lengths are checked before the
- * solve. IC_OK only when the solve succeeded (summary.success); on
+ * NULL with length 0): `times` (N + 1: t_k = k h), `states` ((N + 1) x nx,
+ * row-major), `inputs` (N x nu: u of the interval starting at each knot),
+ * `forces` (N x n_forces), and `summary`. All lengths are checked before
+ * the solve. IC_OK only when the solve succeeded (summary.success); on
  * IC_SOLVE_FAILED the arrays and the summary hold the last iterate and the
  * message says which stage failed and which residual is too large.
  */
@@ -366,10 +411,8 @@ enum ic_status ic_trajopt_solve(struct ic_trajopt *problem,
 struct ic_mpc_options ic_mpc_default_options(void);
 
 /**
- * A balance MPC (linearized on corner A around the upright, Clarabel QP)
- * with `options` (NULL: the defaults) and the model parameters it
- * believes: `n_params` names and values (the defaults for the others).
- * NULL on error (see `ic_last_error(NULL)`).
+ * A balance MPC of the default model `cube2d` on corner A: see
+ * `ic_mpc_new_model`.
  */
 struct ic_mpc *ic_mpc_new(const struct ic_mpc_options *options,
                           const char *const *param_names,
@@ -377,19 +420,39 @@ struct ic_mpc *ic_mpc_new(const struct ic_mpc_options *options,
                           size_t n_params);
 
 /**
+ * A balance MPC of `model` (NULL: `cube2d`), linearized at its resting pose
+ * on its balance contact (computed from the model and the parameters),
+ * with `options` (NULL: the defaults), the model parameters it believes
+ * (`n_params` names and values; the defaults for the others) and weights
+ * (`n_weights` names of reduced states or inputs, e.g. for `cube2d`
+ * "theta", "thetad", "alphad" [rad, rad/s] and "u"; the model's defaults
+ * for the others). NULL on error (see `ic_last_error(NULL)`).
+ */
+struct ic_mpc *ic_mpc_new_model(const char *model,
+                                const struct ic_mpc_options *options,
+                                const char *const *param_names,
+                                const double *param_values,
+                                size_t n_params,
+                                const char *const *weight_names,
+                                const double *weight_values,
+                                size_t n_weights);
+
+/**
  * Frees an MPC (NULL: nothing).
  */
 void ic_mpc_free(struct ic_mpc *mpc);
 
 /**
- * One control step: the torque for the measured `state[8]` (finite), to be
- * held for one control period (`ic_mpc_period`). `solve_seconds` may be
- * NULL. When the QP fails the saturated LQR of the same model gives the
- * torque (still IC_OK; `ic_mpc_fallbacks` counts these).
+ * One control step: the inputs (`nu` values into `u`) for the measured
+ * full state `state` (`nx` values, finite), to be held for one control
+ * period (`ic_mpc_period`). The controller reads the pinned coordinates
+ * only (for `cube2d`: theta, thetad, alphad; not x, y). `solve_seconds`
+ * may be NULL. When the QP fails the saturated LQR of the same model gives
+ * the inputs (still IC_OK; `ic_mpc_fallbacks` counts these).
  */
 enum ic_status ic_mpc_step(struct ic_mpc *mpc,
                            const double *state,
-                           double *torque,
+                           double *u,
                            double *solve_seconds);
 
 /**
@@ -398,15 +461,12 @@ enum ic_status ic_mpc_step(struct ic_mpc *mpc,
 double ic_mpc_period(const struct ic_mpc *mpc);
 
 /**
- * Steps whose QP failed and whose torque came from the saturated LQR.
+ * Steps whose QP failed and whose inputs came from the saturated LQR.
  */
 size_t ic_mpc_fallbacks(const struct ic_mpc *mpc);
 
 /**
- * The exact-contact simulator (semi-implicit Euler, Stewart-Trinkle LCP
- * per step) at step `dt` in [1e-6, 0.1] s, with `n_params` parameters by
- * name (the defaults for the others). The state starts at zero: call
- * `ic_sim_reset`. NULL on error (see `ic_last_error(NULL)`).
+ * The exact-contact simulator of the default model `cube2d`: see `ic_sim_new_model`.
  */
 struct ic_sim *ic_sim_new(double dt,
                           const char *const *param_names,
@@ -414,25 +474,38 @@ struct ic_sim *ic_sim_new(double dt,
                           size_t n_params);
 
 /**
+ * The exact-contact simulator (semi-implicit Euler, Stewart-Trinkle LCP
+ * per step) of `model` (NULL: `cube2d`) at step `dt` in [1e-6, 0.1] s,
+ * with `n_params` parameters by name (the defaults for the others). The
+ * state starts at zero: call `ic_sim_reset`. NULL on error (see
+ * `ic_last_error(NULL)`).
+ */
+struct ic_sim *ic_sim_new_model(const char *model,
+                                double dt,
+                                const char *const *param_names,
+                                const double *param_values,
+                                size_t n_params);
+
+/**
  * Frees a simulator (NULL: nothing).
  */
 void ic_sim_free(struct ic_sim *sim);
 
 /**
- * Sets the state (`state[8]`, finite) and the time to zero.
+ * Sets the state (`nx` values, finite) and the time to zero.
  */
 enum ic_status ic_sim_reset(struct ic_sim *sim, const double *state);
 
 /**
- * One step of dt under motor torque `u` (finite). Writes the new state to
- * `state[8]` and the step's mean contact forces to `forces[8]` (either may
- * be NULL). IC_SOLVE_FAILED when the contact LCP cannot be solved (the
- * state is then left unchanged).
+ * One step of dt under the inputs `u` (`nu` values, finite). Writes the
+ * new state (`nx` values) to `state` and the step's mean contact forces
+ * (`n_forces` values) to `forces` (either may be NULL). IC_SOLVE_FAILED
+ * when the contact LCP cannot be solved (the state is then left unchanged).
  */
-enum ic_status ic_sim_step(struct ic_sim *sim, double u, double *state, double *forces);
+enum ic_status ic_sim_step(struct ic_sim *sim, const double *u, double *state, double *forces);
 
 /**
- * The current state into `state[8]`.
+ * The current state into `state` (`nx` values).
  */
 enum ic_status ic_sim_get_state(const struct ic_sim *sim, double *state);
 
@@ -443,7 +516,8 @@ double ic_sim_time(const struct ic_sim *sim);
 
 /**
  * A push: adds M(q)^-1 impulse to the velocities, for a generalized
- * impulse `impulse[4]` on (x, y, theta, alpha) (finite).
+ * impulse `impulse` of `nq` values (finite; for `cube2d` on (x, y, theta,
+ * alpha)).
  */
 enum ic_status ic_sim_push(struct ic_sim *sim, const double *impulse);
 

@@ -25,10 +25,12 @@
 //!   solves of different handles run one at a time, because MUMPS is not
 //!   thread-safe).
 //!
-//! Units and layouts are the model's (README, "The generated functions"):
-//! state `(x, y, theta, alpha, xd, yd, thetad, alphad)`, contact forces
-//! `(lt_A, ln_A, lt_B, ln_B, lt_C, ln_C, lt_D, ln_D)`, parameters by name
-//! (`m_c, m_w, I_c, I_w, b_c, b_w, g, L, mu`).
+//! Every handle belongs to one generated model (`cube2d` unless a
+//! `*_new_model` names another); its lengths (`ic_model_dims`) and its
+//! layouts are the model's manifest's (README, "The generated functions"):
+//! for `cube2d` the state `(x, y, theta, alpha, xd, yd, thetad, alphad)`,
+//! one input `u`, contact forces `(lt_A, ln_A, lt_B, ln_B, lt_C, ln_C, lt_D,
+//! ln_D)`, parameters by name (`m_c, m_w, I_c, I_w, b_c, b_w, g, L, mu`).
 
 #![allow(non_camel_case_types)]
 #![allow(clippy::missing_safety_doc)]
@@ -40,31 +42,41 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 
 use cube::control::runs::MpcConfig;
 use cube::control::{BalanceMpc, Controller, Formulation};
-use cube::model::{Params, MODEL_INFO};
 use cube::runtime::sim::{SimSettings, Simulator};
-use cube::trajopt::{self, output, ConfigError, Friction, RawConfig, Trajectory, TrajoptConfig, Transcription};
-use serde::de::{DeserializeOwned, IntoDeserializer};
+use cube::runtime::trajectory::Trajectory;
+use cube::runtime::{ModelInfo, ParamValues};
+use cube::trajopt::{self, ConfigError, RawConfig, TrajoptConfig};
 
 // ---------------------------------------------------------------------------
 // Constants and plain types
 // ---------------------------------------------------------------------------
-
-/// Generalized coordinates `(x, y, theta, alpha)`.
-pub const IC_NQ: usize = 4;
-/// States: coordinates, then their rates.
-pub const IC_NX: usize = 8;
-/// Contact force components, `(lt, ln)` per corner A, B, C, D.
-pub const IC_N_FORCES: usize = 8;
-/// Physical parameters (`m_c, m_w, I_c, I_w, b_c, b_w, g, L, mu`).
-pub const IC_N_PARAMS: usize = 9;
 
 /// `ic_mpc_options.formulation`: states kept as QP variables (banded KKT, the default).
 pub const IC_FORMULATION_SPARSE: i32 = 0;
 /// `ic_mpc_options.formulation`: states eliminated (dense KKT).
 pub const IC_FORMULATION_CONDENSED: i32 = 1;
 
-const _: () = assert!(IC_NQ == cube::model::NQ && IC_NX == cube::model::NX);
-const _: () = assert!(IC_N_FORCES == cube::model::N_FORCES && IC_N_PARAMS == cube::model::N_PARAMS);
+/// `ic_mpc_options.size` of this version of the header (`sizeof(ic_mpc_options)`).
+pub const IC_MPC_OPTIONS_SIZE: usize = 64;
+const _: () = assert!(IC_MPC_OPTIONS_SIZE == std::mem::size_of::<ic_mpc_options>());
+
+/// The sizes of a model: every array of the API has a length made of these.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct ic_dims {
+    /// Generalized coordinates.
+    pub nq: usize,
+    /// States: the coordinates, then their rates (2 nq).
+    pub nx: usize,
+    /// Inputs.
+    pub nu: usize,
+    /// Contact points.
+    pub n_contacts: usize,
+    /// Contact force components, `(lt, ln)` per contact (2 n_contacts).
+    pub n_forces: usize,
+    /// Physical parameters.
+    pub n_params: usize,
+}
 
 /// What a call did.
 #[repr(C)]
@@ -125,30 +137,33 @@ pub struct ic_trajopt_summary {
     pub duration: f64,
     /// The problem's objective at the solution (0 without objective).
     pub objective: f64,
-    /// max |u| [N m].
-    pub peak_torque: f64,
+    /// max |u| over every input.
+    pub peak_input: f64,
     /// Wall time of the whole solve [s].
     pub solve_seconds: f64,
     pub residuals: ic_residuals,
 }
 
-/// Settings of the balance MPC (`ic_mpc_default_options()` gives the defaults).
+/// Settings of the balance MPC (`ic_mpc_default_options()` gives the
+/// defaults). Versioned: `size` is the caller's `sizeof(ic_mpc_options)`,
+/// so a library with more fields still reads an older caller's struct.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ic_mpc_options {
+    /// `sizeof(ic_mpc_options)` (IC_MPC_OPTIONS_SIZE); set by `ic_mpc_default_options`.
+    pub size: usize,
     /// Prediction horizon in control periods, [1, 500]. Default 30.
     pub horizon: usize,
     /// Control period [s], [0.001, 1]. Default 0.02.
     pub dt: f64,
-    /// Torque limit [N m], [1e-6, 1e6]. Default 10.
+    /// Input limit |u| <= u_max, [1e-6, 1e6]. Default 10.
     pub u_max: f64,
-    /// Weights on the cube angle, cube rate and wheel rate, [0, 1e9]; on the torque, [1e-9, 1e9].
-    pub q_angle: f64,
-    pub q_rate: f64,
-    pub q_wheel_rate: f64,
-    pub r_torque: f64,
-    /// The MPC keeps the pivot force inside friction_margin * mu, [0, 1]. Default 0.7.
+    /// The MPC keeps the contact force inside friction_margin * mu, [0, 1]. Default 0.7.
     pub friction_margin: f64,
+    /// Least normal force on the contact, as a fraction of its resting value, [0, 1]. Default 0.2.
+    pub min_normal_fraction: f64,
+    /// Wall-clock limit of one QP solve [s], [1e-4, 10]; a late solve falls back to the LQR. Default 0.05.
+    pub qp_time_limit: f64,
     /// IC_FORMULATION_SPARSE (default) or IC_FORMULATION_CONDENSED.
     pub formulation: i32,
 }
@@ -158,12 +173,12 @@ pub struct ic_trajopt {
     _private: [u8; 0],
 }
 
-/// A balance MPC for the cube on corner A (opaque).
+/// A balance MPC on the model's balance contact (opaque).
 pub struct ic_mpc {
     _private: [u8; 0],
 }
 
-/// The exact-contact simulator of the cube (opaque).
+/// The exact-contact simulator of a model (opaque).
 pub struct ic_sim {
     _private: [u8; 0],
 }
@@ -375,17 +390,12 @@ fn finite(field: &str, value: f64) -> Result<f64, Error> {
     }
 }
 
-/// A fixed-size input array, copied and checked finite.
-unsafe fn read_array<const N: usize>(ptr: *const f64, field: &str) -> Result<[f64; N], Error> {
+/// An input array of `n` values, copied and checked finite.
+unsafe fn read_vec(ptr: *const f64, n: usize, field: &str) -> Result<Vec<f64>, Error> {
     if ptr.is_null() {
         return Err(Error::null(field));
     }
-    let mut out = [0.0; N];
-    for (i, o) in out.iter_mut().enumerate() {
-        *o = unsafe { ptr.add(i).read_unaligned() };
-        finite(&format!("{field}[{i}]"), *o)?;
-    }
-    Ok(out)
+    (0..n).map(|i| finite(&format!("{field}[{i}]"), unsafe { ptr.add(i).read_unaligned() })).collect()
 }
 
 /// Write `values` to an optional fixed-size output (NULL: skipped).
@@ -428,32 +438,55 @@ impl OutArray {
     }
 }
 
-/// Model parameters: the defaults with `n` overrides by name.
-unsafe fn read_params(names: *const *const c_char, values: *const f64, n: usize) -> Result<Params, Error> {
-    let mut p = Params::default();
+/// A model by name (NULL: the default model, `cube2d`).
+unsafe fn model_arg(name: *const c_char) -> Result<&'static ModelInfo, Error> {
+    if name.is_null() {
+        return cube::models::by_name(trajopt::config::DEFAULT_MODEL).map_err(|e| Error::invalid("model", e));
+    }
+    let name = unsafe { str_arg(name, "model") }?;
+    cube::models::by_name(name).map_err(|e| Error::invalid("model", e))
+}
+
+fn dims_of(model: &ModelInfo) -> ic_dims {
+    let d = model.dims;
+    ic_dims { nq: d.nq, nx: d.nx, nu: d.nu, n_contacts: d.n_contacts, n_forces: d.n_forces, n_params: model.params.len() }
+}
+
+/// `n` names and values (arrays that may be NULL only when `n` is 0).
+unsafe fn read_named(names: *const *const c_char, values: *const f64, n: usize, what: &str) -> Result<Vec<(String, f64)>, Error> {
     if n == 0 {
-        return Ok(p);
+        return Ok(vec![]);
     }
     if names.is_null() {
-        return Err(Error::new(IC_NULL_POINTER, format!("`param_names` is NULL but n_params = {n}")));
+        return Err(Error::new(IC_NULL_POINTER, format!("`{what}_names` is NULL but n_{what}s = {n}")));
     }
     if values.is_null() {
-        return Err(Error::new(IC_NULL_POINTER, format!("`param_values` is NULL but n_params = {n}")));
+        return Err(Error::new(IC_NULL_POINTER, format!("`{what}_values` is NULL but n_{what}s = {n}")));
     }
     if n > 1024 {
-        return Err(Error::invalid("n_params", format!("{n} is outside the allowed range [0, 1024]")));
+        return Err(Error::invalid(&format!("n_{what}s"), format!("{n} is outside the allowed range [0, 1024]")));
     }
+    let mut out = vec![];
     for i in 0..n {
-        let name = unsafe { str_arg(names.add(i).read_unaligned(), &format!("param_names[{i}]")) }?;
-        let value = unsafe { values.add(i).read_unaligned() };
-        p.set(name, value).map_err(|e| Error::invalid(&format!("param_names[{i}]"), e))?;
+        let name = unsafe { str_arg(names.add(i).read_unaligned(), &format!("{what}_names[{i}]")) }?;
+        let value = finite(&format!("{what}_values[{i}]"), unsafe { values.add(i).read_unaligned() })?;
+        out.push((name.to_string(), value));
+    }
+    Ok(out)
+}
+
+/// Model parameters: the defaults with `n` overrides by name.
+unsafe fn read_params(model: &'static ModelInfo, names: *const *const c_char, values: *const f64, n: usize) -> Result<ParamValues, Error> {
+    let mut p = ParamValues::defaults(model);
+    for (i, (name, value)) in unsafe { read_named(names, values, n, "param") }?.into_iter().enumerate() {
+        p.set(&name, value).map_err(|e| Error::invalid(&format!("param_names[{i}]"), e))?;
     }
     Ok(p)
 }
 
-fn parse_enum<T: DeserializeOwned>(field: &str, value: &str, allowed: &str) -> Result<T, Error> {
-    let de: serde::de::value::StrDeserializer<'_, serde::de::value::Error> = value.into_deserializer();
-    T::deserialize(de).map_err(|_| Error::invalid(field, format!("{value:?} is not one of {allowed}")))
+/// One of `allowed` names, as its type parses it.
+fn parse_name<T: std::str::FromStr<Err = String>>(field: &str, value: &str) -> Result<T, Error> {
+    value.parse::<T>().map_err(|e| Error::invalid(field, e))
 }
 
 // ---------------------------------------------------------------------------
@@ -486,19 +519,43 @@ pub unsafe extern "C" fn ic_last_error(handle: *const c_void) -> *const c_char {
     result.unwrap_or(c"ic_last_error: internal error".as_ptr())
 }
 
-/// The state at rest with corner A at the origin and the cube at angle
-/// `theta` (pi/4: upright on A), for a cube of side `side_length` (the
-/// parameter L, default 1).
+/// The sizes of `model` (NULL: `cube2d`) into `dims`.
 #[no_mangle]
-pub unsafe extern "C" fn ic_state_on_corner_a(theta: f64, side_length: f64, state: *mut f64) -> ic_status {
-    call_free("ic_state_on_corner_a", || {
-        finite("theta", theta)?;
-        let mut p = Params::default();
-        p.set("L", side_length).map_err(|e| Error::invalid("side_length", e))?;
+pub unsafe extern "C" fn ic_model_dims(model: *const c_char, dims: *mut ic_dims) -> ic_status {
+    call_free("ic_model_dims", || {
+        let m = unsafe { model_arg(model) }?;
+        if dims.is_null() {
+            return Err(Error::null("dims"));
+        }
+        unsafe { dims.write_unaligned(dims_of(m)) };
+        Ok(())
+    })
+}
+
+/// The start of a balance run (`cube mpc balance --offset`): the model at
+/// rest on its balance contact, `offset` away from the resting pose (for
+/// `cube2d`: the cube's angle theta* + offset, corner A at the origin), with
+/// `n_params` parameters by name. Writes `nx` values into `state`.
+#[no_mangle]
+pub unsafe extern "C" fn ic_balance_start(
+    model: *const c_char,
+    param_names: *const *const c_char,
+    param_values: *const f64,
+    n_params: usize,
+    offset: f64,
+    state: *mut f64,
+) -> ic_status {
+    call_free("ic_balance_start", || {
+        let m = unsafe { model_arg(model) }?;
+        finite("offset", offset)?;
+        let p = unsafe { read_params(m, param_names, param_values, n_params) }?;
         if state.is_null() {
             return Err(Error::null("state"));
         }
-        unsafe { write_optional(state, &cube::control::on_corner_a(&p, theta)) };
+        let task = cube::problems::balancing(m).map_err(|e| Error::invalid("model", e))?;
+        let rest = task.rest(&p).map_err(|e| Error::invalid("param_values", e))?;
+        let s = task.start(&p, &rest, offset).map_err(|e| Error::invalid("offset", e))?;
+        unsafe { write_optional(state, &s) };
         Ok(())
     })
 }
@@ -510,56 +567,42 @@ pub unsafe extern "C" fn ic_state_on_corner_a(theta: f64, side_length: f64, stat
 pub struct TrajoptState {
     raw: RawConfig,
     config: TrajoptConfig,
+    model: &'static ModelInfo,
     guess: Option<Trajectory>,
     toml: CString,
 }
 
+fn resolve(raw: RawConfig) -> Result<(TrajoptConfig, &'static ModelInfo), Error> {
+    let config = trajopt::resolve(raw).map_err(|e| Error::new(IC_INVALID_ARGUMENT, e))?;
+    let model = cube::models::by_name(&config.model).map_err(|e| Error::invalid("model", e))?;
+    Ok((config, model))
+}
+
 impl TrajoptState {
     fn new(raw: RawConfig) -> Result<Self, Error> {
-        let config = raw.clone().resolve()?;
+        let (config, model) = resolve(raw.clone())?;
         if config.ipopt != Default::default() {
             check_ipopt_settings(&config)?;
         }
-        Ok(TrajoptState { raw, config, guess: None, toml: CString::default() })
+        Ok(TrajoptState { raw, config, model, guess: None, toml: CString::default() })
     }
 
     /// Apply a change; on an invalid result nothing changes.
     fn update(&mut self, change: RawConfig) -> Result<(), Error> {
         let raw = self.raw.clone().merged_with(change);
-        let config = raw.clone().resolve()?;
+        let (config, model) = resolve(raw.clone())?;
         // Ipopt judges its own settings (this takes the process's Ipopt lock,
         // so only when they changed).
         if config.ipopt != self.config.ipopt {
             check_ipopt_settings(&config)?;
         }
+        if !std::ptr::eq(model, self.model) {
+            self.guess = None;
+        }
         self.raw = raw;
         self.config = config;
+        self.model = model;
         Ok(())
-    }
-
-    fn initial_guess(&self) -> Result<Trajectory, Error> {
-        let cfg = &self.config;
-        let p = cfg.model_params()?;
-        let mut guess = match (&self.guess, &cfg.guess) {
-            (Some(g), _) => output::resample(g, cfg.knots),
-            (None, Some(path)) => {
-                let text =
-                    std::fs::read_to_string(path).map_err(|e| Error::invalid("guess", format!("cannot read {}: {e}", path.display())))?;
-                let g = output::parse_trajectory_csv(&text).map_err(|e| Error::invalid("guess", format!("{}: {e}", path.display())))?;
-                output::resample(&g, cfg.knots)
-            }
-            (None, None) => trajopt::naive_guess(cfg, &p),
-        };
-        if let Some(seed) = cfg.perturbation_seed {
-            guess = trajopt::perturb(&guess, seed, cfg.perturbation_scale);
-        }
-        if cfg.friction == Friction::Coulomb && guess.slacks.is_empty() {
-            guess.slacks = vec![[0.0; cube::model::N_SLACKS]; cfg.knots];
-        }
-        if cfg.friction == Friction::Cone {
-            guess.slacks.clear();
-        }
-        Ok(guess)
     }
 }
 
@@ -574,16 +617,38 @@ unsafe fn trajopt_set(problem: *mut ic_trajopt, func: &str, change: impl FnOnce(
     unsafe { call(problem, func, |s| s.update(change()?)) }
 }
 
-/// A problem with the defaults of the CLI (`cube trajopt PROBLEM`):
-/// `problem` is "swing-up" or "roll"; strict preset, N = 100, cone friction.
-/// NULL on error (see `ic_last_error(NULL)`).
+/// A problem of the default model, `cube2d`, with the defaults of the CLI
+/// (`cube trajopt PROBLEM`): `problem` is "swing-up" or "roll"; strict
+/// preset, N = 100, cone friction. NULL on error (see `ic_last_error(NULL)`).
 #[no_mangle]
 pub unsafe extern "C" fn ic_trajopt_new(problem: *const c_char) -> *mut ic_trajopt {
+    unsafe { ic_trajopt_new_model(std::ptr::null(), problem) }
+}
+
+/// A problem of `model` (NULL: `cube2d`; `cube model list` names them) by
+/// name (`cube --model MODEL model info` lists a model's problems). NULL on
+/// error (see `ic_last_error(NULL)`).
+#[no_mangle]
+pub unsafe extern "C" fn ic_trajopt_new_model(model: *const c_char, problem: *const c_char) -> *mut ic_trajopt {
     create::<ic_trajopt>("ic_trajopt_new", || {
+        let m = unsafe { model_arg(model) }?;
         let name = unsafe { str_arg(problem, "problem") }?;
-        let kind = parse_enum("problem", name, "swing-up, roll")?;
-        TrajoptState::new(RawConfig { problem: Some(kind), ..RawConfig::default() })
+        TrajoptState::new(RawConfig { model: Some(m.name.to_string()), problem: Some(name.to_string()), ..RawConfig::default() })
     })
+}
+
+/// The sizes of the problem's model into `dims`.
+#[no_mangle]
+pub unsafe extern "C" fn ic_trajopt_dims(problem: *const ic_trajopt, dims: *mut ic_dims) -> ic_status {
+    unsafe {
+        call(problem as *mut ic_trajopt, "ic_trajopt_dims", |s| {
+            if dims.is_null() {
+                return Err(Error::null("dims"));
+            }
+            dims.write_unaligned(dims_of(s.model));
+            Ok(())
+        })
+    }
 }
 
 /// A problem from the text of a TOML problem file (the fields of
@@ -613,13 +678,13 @@ pub unsafe extern "C" fn ic_trajopt_merge_toml(problem: *mut ic_trajopt, toml: *
     unsafe { trajopt_set(problem, "ic_trajopt_merge_toml", || RawConfig::from_toml(str_arg(toml, "toml")?).map_err(Error::from)) }
 }
 
-/// "swing-up" or "roll".
+/// One of the model's problems by name ("swing-up" or "roll" for `cube2d`).
 #[no_mangle]
 pub unsafe extern "C" fn ic_trajopt_set_problem(problem: *mut ic_trajopt, kind: *const c_char) -> ic_status {
     unsafe {
         trajopt_set(problem, "ic_trajopt_set_problem", || {
-            let v = parse_enum("problem", str_arg(kind, "kind")?, "swing-up, roll")?;
-            Ok(RawConfig { problem: Some(v), ..RawConfig::default() })
+            let v = str_arg(kind, "kind")?;
+            Ok(RawConfig { problem: Some(v.to_string()), ..RawConfig::default() })
         })
     }
 }
@@ -629,7 +694,7 @@ pub unsafe extern "C" fn ic_trajopt_set_problem(problem: *mut ic_trajopt, kind: 
 pub unsafe extern "C" fn ic_trajopt_set_preset(problem: *mut ic_trajopt, preset: *const c_char) -> ic_status {
     unsafe {
         trajopt_set(problem, "ic_trajopt_set_preset", || {
-            let v = parse_enum("preset", str_arg(preset, "preset")?, "strict, paper")?;
+            let v = parse_name("preset", str_arg(preset, "preset")?)?;
             Ok(RawConfig { preset: Some(v), ..RawConfig::default() })
         })
     }
@@ -646,24 +711,24 @@ pub unsafe extern "C" fn ic_trajopt_set_knots(problem: *mut ic_trajopt, knots: u
 pub unsafe extern "C" fn ic_trajopt_set_friction(problem: *mut ic_trajopt, friction: *const c_char) -> ic_status {
     unsafe {
         trajopt_set(problem, "ic_trajopt_set_friction", || {
-            let v = parse_enum("friction", str_arg(friction, "friction")?, "cone, coulomb")?;
+            let v = parse_name("friction", str_arg(friction, "friction")?)?;
             Ok(RawConfig { friction: Some(v), ..RawConfig::default() })
         })
     }
 }
 
-/// "none", "effort", "time" or "speed" (roll only).
+/// "none", "effort", "time" or "speed" (where the problem defines it: the cube's roll).
 #[no_mangle]
 pub unsafe extern "C" fn ic_trajopt_set_objective(problem: *mut ic_trajopt, objective: *const c_char) -> ic_status {
     unsafe {
         trajopt_set(problem, "ic_trajopt_set_objective", || {
-            let v = parse_enum("objective", str_arg(objective, "objective")?, "none, effort, time, speed")?;
+            let v = parse_name("objective", str_arg(objective, "objective")?)?;
             Ok(RawConfig { objective: Some(v), ..RawConfig::default() })
         })
     }
 }
 
-/// The torque limit |u| <= u_max [N m], in (0, inf).
+/// The input limit |u| <= u_max, in (0, inf).
 #[no_mangle]
 pub unsafe extern "C" fn ic_trajopt_set_u_max(problem: *mut ic_trajopt, u_max: f64) -> ic_status {
     unsafe { trajopt_set(problem, "ic_trajopt_set_u_max", || Ok(RawConfig { u_max: Some(u_max), ..RawConfig::default() })) }
@@ -680,8 +745,8 @@ pub unsafe extern "C" fn ic_trajopt_set_time_bounds(problem: *mut ic_trajopt, t_
     }
 }
 
-/// A model parameter by name (`m_c, m_w, I_c, I_w, b_c, b_w, g, L, mu`),
-/// range-checked.
+/// A model parameter by name (for `cube2d`: `m_c, m_w, I_c, I_w, b_c, b_w,
+/// g, L, mu`), range-checked.
 #[no_mangle]
 pub unsafe extern "C" fn ic_trajopt_set_param(problem: *mut ic_trajopt, name: *const c_char, value: f64) -> ic_status {
     unsafe {
@@ -692,7 +757,7 @@ pub unsafe extern "C" fn ic_trajopt_set_param(problem: *mut ic_trajopt, name: *c
     }
 }
 
-/// Ipopt's iteration limit per stage of the continuation, in [1, inf) (default 3000).
+/// Ipopt's iteration limit per stage of the continuation, in [1, 2147483647] (default 3000).
 #[no_mangle]
 pub unsafe extern "C" fn ic_trajopt_set_max_iter(problem: *mut ic_trajopt, max_iter: usize) -> ic_status {
     unsafe {
@@ -704,10 +769,10 @@ pub unsafe extern "C" fn ic_trajopt_set_max_iter(problem: *mut ic_trajopt, max_i
     }
 }
 
-/// The initial guess of the next solves (instead of the naive straight
-/// line): the time step `h` > 0, `knots + 1` states (row-major, 8 each),
-/// `knots` inputs and `knots` force rows (8 each); resampled when `knots`
-/// differs from the problem's N. `knots == 0` clears it.
+/// The initial guess of the next solves (instead of the problem's own):
+/// the time step `h` > 0, `knots + 1` states (row-major, nx each), `knots`
+/// inputs (nu each) and `knots` force rows (n_forces each); resampled when
+/// `knots` differs from the problem's N. `knots == 0` clears it.
 #[no_mangle]
 pub unsafe extern "C" fn ic_trajopt_set_guess(
     problem: *mut ic_trajopt,
@@ -723,8 +788,8 @@ pub unsafe extern "C" fn ic_trajopt_set_guess(
                 s.guess = None;
                 return Ok(());
             }
-            if knots > 100_000 {
-                return Err(Error::invalid("knots", format!("{knots} is outside the allowed range [0, 100000]")));
+            if knots > trajopt::config::MAX_KNOTS {
+                return Err(Error::invalid("knots", format!("{knots} is outside the allowed range [0, {}]", trajopt::config::MAX_KNOTS)));
             }
             if !(h.is_finite() && h > 0.0) {
                 return Err(Error::invalid("h", format!("{h} is outside the allowed range (0, inf)")));
@@ -734,13 +799,14 @@ pub unsafe extern "C" fn ic_trajopt_set_guess(
                     return Err(Error::null(name));
                 }
             }
+            let d = s.model.dims;
             let mut traj = Trajectory { h, states: vec![], inputs: vec![], forces: vec![], slacks: vec![] };
             for k in 0..=knots {
-                traj.states.push(read_array::<IC_NX>(states.add(k * IC_NX), &format!("states[{k}]"))?);
+                traj.states.push(read_vec(states.add(k * d.nx), d.nx, &format!("states[{k}]"))?);
             }
             for k in 0..knots {
-                traj.inputs.push(finite(&format!("inputs[{k}]"), inputs.add(k).read_unaligned())?);
-                traj.forces.push(read_array::<IC_N_FORCES>(forces.add(k * IC_N_FORCES), &format!("forces[{k}]"))?);
+                traj.inputs.push(read_vec(inputs.add(k * d.nu), d.nu, &format!("inputs[{k}]"))?);
+                traj.forces.push(read_vec(forces.add(k * d.n_forces), d.n_forces, &format!("forces[{k}]"))?);
             }
             s.guess = Some(traj);
             Ok(())
@@ -749,8 +815,8 @@ pub unsafe extern "C" fn ic_trajopt_set_guess(
 }
 
 /// N of the current settings (0 for an invalid handle): the arrays of
-/// `ic_trajopt_solve` need N + 1 times, (N + 1) * 8 states, N inputs and
-/// N * 8 forces.
+/// `ic_trajopt_solve` need N + 1 times, (N + 1) * nx states, N * nu inputs
+/// and N * n_forces forces (`ic_trajopt_dims`).
 #[no_mangle]
 pub unsafe extern "C" fn ic_trajopt_knots(problem: *const ic_trajopt) -> usize {
     unsafe { run(problem as *mut ic_trajopt, "ic_trajopt_knots", |s| Ok(s.config.knots)) }.unwrap_or(0)
@@ -772,10 +838,10 @@ pub unsafe extern "C" fn ic_trajopt_to_toml(problem: *mut ic_trajopt) -> *const 
 
 /// Solves the problem: the eps continuation from the guess, then the
 /// residuals recomputed from the model. Fills, when given (an array may be
-/// NULL with length 0): `times` (N + 1: t_k = k h), `states` ((N + 1) x 8,
-/// row-major), `inputs` (N: u of the interval starting at each knot),
-/// `forces` (N x 8), and `summary`. All lengths are checked before the
-/// solve. IC_OK only when the solve succeeded (summary.success); on
+/// NULL with length 0): `times` (N + 1: t_k = k h), `states` ((N + 1) x nx,
+/// row-major), `inputs` (N x nu: u of the interval starting at each knot),
+/// `forces` (N x n_forces), and `summary`. All lengths are checked before
+/// the solve. IC_OK only when the solve succeeded (summary.success); on
 /// IC_SOLVE_FAILED the arrays and the summary hold the last iterate and the
 /// message says which stage failed and which residual is too large.
 #[no_mangle]
@@ -794,17 +860,22 @@ pub unsafe extern "C" fn ic_trajopt_solve(
     unsafe {
         call(problem, "ic_trajopt_solve", |s| {
             let n = s.config.knots;
+            let d = s.model.dims;
             let times = OutArray::new(times, times_len, n + 1, "times", "N + 1", n)?;
-            let states = OutArray::new(states, states_len, (n + 1) * IC_NX, "states", "(N + 1) * 8", n)?;
-            let inputs = OutArray::new(inputs, inputs_len, n, "inputs", "N", n)?;
-            let forces = OutArray::new(forces, forces_len, n * IC_N_FORCES, "forces", "N * 8", n)?;
-            let guess = s.initial_guess()?;
+            let states = OutArray::new(states, states_len, (n + 1) * d.nx, "states", &format!("(N + 1) * {}", d.nx), n)?;
+            let inputs = OutArray::new(inputs, inputs_len, n * d.nu, "inputs", &format!("N * {}", d.nu), n)?;
+            let forces = OutArray::new(forces, forces_len, n * d.n_forces, "forces", &format!("N * {}", d.n_forces), n)?;
             let cfg = s.config.clone();
+            let guess = s.guess.clone();
             // The solve works on its own transcription: a panic in it leaves
             // the handle's settings intact, so it does not poison the handle.
             let outcome = catch_unwind(AssertUnwindSafe(|| {
-                let mut t = Transcription::build(&cfg).map_err(|e| Error::new(IC_INTERNAL, format!("building the NLP failed: {e}")))?;
-                t.set_guess(&guess);
+                let mut t = trajopt::build(&cfg).map_err(|e| Error::new(IC_INVALID_ARGUMENT, format!("the problem cannot be built: {e}")))?;
+                let g = match guess {
+                    Some(g) => g.resample(cfg.knots),
+                    None => trajopt::initial_guess(&t).map_err(|e| Error::invalid("guess", e))?,
+                };
+                t.set_guess(&g);
                 Ok(trajopt::solve(&mut t, None, None))
             }))
             .unwrap_or_else(|p| {
@@ -817,13 +888,15 @@ pub unsafe extern "C" fn ic_trajopt_solve(
             for k in 0..=n {
                 times.set(k, k as f64 * traj.h);
                 for (i, &v) in traj.states[k].iter().enumerate() {
-                    states.set(k * IC_NX + i, v);
+                    states.set(k * d.nx + i, v);
                 }
             }
             for k in 0..n {
-                inputs.set(k, traj.inputs[k]);
+                for (i, &v) in traj.inputs[k].iter().enumerate() {
+                    inputs.set(k * d.nu + i, v);
+                }
                 for (i, &v) in traj.forces[k].iter().enumerate() {
-                    forces.set(k * IC_N_FORCES + i, v);
+                    forces.set(k * d.n_forces + i, v);
                 }
             }
             let r = &outcome.residuals;
@@ -846,7 +919,7 @@ pub unsafe extern "C" fn ic_trajopt_solve(
                     h: traj.h,
                     duration: traj.duration(),
                     objective: outcome.objective,
-                    peak_torque: traj.inputs.iter().fold(0.0, |m: f64, u| m.max(u.abs())),
+                    peak_input: traj.peak_inputs(),
                     solve_seconds: outcome.solve_seconds,
                     residuals,
                 });
@@ -894,6 +967,8 @@ pub unsafe extern "C" fn ic_trajopt_solve(
 pub struct MpcState {
     mpc: BalanceMpc,
     dt: f64,
+    model: &'static ModelInfo,
+    nu: usize,
 }
 
 /// The defaults of `cube mpc balance`.
@@ -901,14 +976,13 @@ pub struct MpcState {
 pub extern "C" fn ic_mpc_default_options() -> ic_mpc_options {
     let c = MpcConfig::default();
     ic_mpc_options {
+        size: IC_MPC_OPTIONS_SIZE,
         horizon: c.horizon,
         dt: c.dt,
         u_max: c.u_max,
-        q_angle: c.q_angle,
-        q_rate: c.q_rate,
-        q_wheel_rate: c.q_wheel_rate,
-        r_torque: c.r_torque,
         friction_margin: c.friction_margin,
+        min_normal_fraction: c.min_normal_fraction,
+        qp_time_limit: c.qp_time_limit,
         formulation: match c.formulation {
             Formulation::Sparse => IC_FORMULATION_SPARSE,
             Formulation::Condensed => IC_FORMULATION_CONDENSED,
@@ -916,10 +990,28 @@ pub extern "C" fn ic_mpc_default_options() -> ic_mpc_options {
     }
 }
 
-/// A balance MPC (linearized on corner A around the upright, Clarabel QP)
-/// with `options` (NULL: the defaults) and the model parameters it
-/// believes: `n_params` names and values (the defaults for the others).
-/// NULL on error (see `ic_last_error(NULL)`).
+/// The caller's options: the defaults, overwritten by as many fields as
+/// the caller's `size` says its struct has.
+unsafe fn read_options(options: *const ic_mpc_options) -> Result<ic_mpc_options, Error> {
+    let mut o = ic_mpc_default_options();
+    if options.is_null() {
+        return Ok(o);
+    }
+    let size = unsafe { std::ptr::addr_of!((*options).size).read_unaligned() };
+    if size < std::mem::size_of::<usize>() || size > IC_MPC_OPTIONS_SIZE {
+        return Err(Error::invalid(
+            "options.size",
+            format!("{size} is outside the allowed range [{}, {IC_MPC_OPTIONS_SIZE}]: set it to sizeof(ic_mpc_options), or start from ic_mpc_default_options()", std::mem::size_of::<usize>()),
+        ));
+    }
+    // SAFETY: the caller's struct has `size` valid bytes, a prefix of ours.
+    unsafe { std::ptr::copy_nonoverlapping(options as *const u8, std::ptr::addr_of_mut!(o) as *mut u8, size) };
+    o.size = IC_MPC_OPTIONS_SIZE;
+    Ok(o)
+}
+
+/// A balance MPC of the default model `cube2d` on corner A: see
+/// `ic_mpc_new_model`.
 #[no_mangle]
 pub unsafe extern "C" fn ic_mpc_new(
     options: *const ic_mpc_options,
@@ -927,8 +1019,31 @@ pub unsafe extern "C" fn ic_mpc_new(
     param_values: *const f64,
     n_params: usize,
 ) -> *mut ic_mpc {
+    unsafe { ic_mpc_new_model(std::ptr::null(), options, param_names, param_values, n_params, std::ptr::null(), std::ptr::null(), 0) }
+}
+
+/// A balance MPC of `model` (NULL: `cube2d`), linearized at its resting pose
+/// on its balance contact (computed from the model and the parameters),
+/// with `options` (NULL: the defaults), the model parameters it believes
+/// (`n_params` names and values; the defaults for the others) and weights
+/// (`n_weights` names of reduced states or inputs, e.g. for `cube2d`
+/// "theta", "thetad", "alphad" [rad, rad/s] and "u"; the model's defaults
+/// for the others). NULL on error (see `ic_last_error(NULL)`).
+#[no_mangle]
+#[allow(clippy::too_many_arguments)]
+pub unsafe extern "C" fn ic_mpc_new_model(
+    model: *const c_char,
+    options: *const ic_mpc_options,
+    param_names: *const *const c_char,
+    param_values: *const f64,
+    n_params: usize,
+    weight_names: *const *const c_char,
+    weight_values: *const f64,
+    n_weights: usize,
+) -> *mut ic_mpc {
     create::<ic_mpc>("ic_mpc_new", || {
-        let o = if options.is_null() { ic_mpc_default_options() } else { unsafe { options.read_unaligned() } };
+        let m = unsafe { model_arg(model) }?;
+        let o = unsafe { read_options(options) }?;
         let formulation = match o.formulation {
             IC_FORMULATION_SPARSE => Formulation::Sparse,
             IC_FORMULATION_CONDENSED => Formulation::Condensed,
@@ -936,23 +1051,30 @@ pub unsafe extern "C" fn ic_mpc_new(
                 return Err(Error::invalid("formulation", format!("{f} is not IC_FORMULATION_SPARSE (0) or IC_FORMULATION_CONDENSED (1)")))
             }
         };
-        let cfg = MpcConfig {
+        let p = unsafe { read_params(m, param_names, param_values, n_params) }?;
+        let mut cfg = MpcConfig {
+            model: m.name.to_string(),
             horizon: o.horizon,
             dt: o.dt,
             u_max: o.u_max,
-            q_angle: o.q_angle,
-            q_rate: o.q_rate,
-            q_wheel_rate: o.q_wheel_rate,
-            r_torque: o.r_torque,
             friction_margin: o.friction_margin,
+            min_normal_fraction: o.min_normal_fraction,
+            qp_time_limit: o.qp_time_limit,
             formulation,
+            params: p.to_map(),
             ..MpcConfig::default()
         };
-        cfg.validate().map_err(|e| Error::new(IC_INVALID_ARGUMENT, e))?;
-        let p = unsafe { read_params(param_names, param_values, n_params) }?;
-        let mpc = BalanceMpc::new(&p, cfg.balance_settings())
+        for (name, value) in unsafe { read_named(weight_names, weight_values, n_weights, "weight") }? {
+            if m.input_names.contains(&name.as_str()) {
+                cfg.input_weights.insert(name, value);
+            } else {
+                cfg.state_weights.insert(name, value);
+            }
+        }
+        let setup = cfg.setup().map_err(|e| Error::new(IC_INVALID_ARGUMENT, e))?;
+        let mpc = BalanceMpc::new(&setup.params, &setup.coords, &setup.rest, cfg.balance_settings(&setup))
             .map_err(|e| Error::new(IC_INVALID_ARGUMENT, format!("no balance MPC for these options and parameters: {e}")))?;
-        Ok(MpcState { mpc, dt: o.dt })
+        Ok(MpcState { mpc, dt: o.dt, model: m, nu: m.dims.nu })
     })
 }
 
@@ -962,21 +1084,24 @@ pub unsafe extern "C" fn ic_mpc_free(mpc: *mut ic_mpc) {
     unsafe { free(mpc, "ic_mpc_free") }
 }
 
-/// One control step: the torque for the measured `state[8]` (finite), to be
-/// held for one control period (`ic_mpc_period`). `solve_seconds` may be
-/// NULL. When the QP fails the saturated LQR of the same model gives the
-/// torque (still IC_OK; `ic_mpc_fallbacks` counts these).
+/// One control step: the inputs (`nu` values into `u`) for the measured
+/// full state `state` (`nx` values, finite), to be held for one control
+/// period (`ic_mpc_period`). The controller reads the pinned coordinates
+/// only (for `cube2d`: theta, thetad, alphad; not x, y). `solve_seconds`
+/// may be NULL. When the QP fails the saturated LQR of the same model gives
+/// the inputs (still IC_OK; `ic_mpc_fallbacks` counts these).
 #[no_mangle]
-pub unsafe extern "C" fn ic_mpc_step(mpc: *mut ic_mpc, state: *const f64, torque: *mut f64, solve_seconds: *mut f64) -> ic_status {
+pub unsafe extern "C" fn ic_mpc_step(mpc: *mut ic_mpc, state: *const f64, u: *mut f64, solve_seconds: *mut f64) -> ic_status {
     unsafe {
         call(mpc, "ic_mpc_step", |s| {
-            let x = read_array::<IC_NX>(state, "state")?;
-            if torque.is_null() {
-                return Err(Error::null("torque"));
+            let x = read_vec(state, s.model.dims.nx, "state")?;
+            if u.is_null() {
+                return Err(Error::null("u"));
             }
-            let out = s.mpc.control(0.0, &x);
-            torque.write_unaligned(out.u);
-            write_optional(solve_seconds, &[out.solve_seconds]);
+            let mut out = vec![0.0; s.nu];
+            let info = s.mpc.control(0.0, &x, &mut out);
+            write_optional(u, &out);
+            write_optional(solve_seconds, &[info.solve_seconds]);
             Ok(())
         })
     }
@@ -988,7 +1113,7 @@ pub unsafe extern "C" fn ic_mpc_period(mpc: *const ic_mpc) -> f64 {
     unsafe { run(mpc as *mut ic_mpc, "ic_mpc_period", |s| Ok(s.dt)) }.unwrap_or(f64::NAN)
 }
 
-/// Steps whose QP failed and whose torque came from the saturated LQR.
+/// Steps whose QP failed and whose inputs came from the saturated LQR.
 #[no_mangle]
 pub unsafe extern "C" fn ic_mpc_fallbacks(mpc: *const ic_mpc) -> usize {
     unsafe { run(mpc as *mut ic_mpc, "ic_mpc_fallbacks", |s| Ok(s.mpc.fallbacks)) }.unwrap_or(0)
@@ -1000,22 +1125,36 @@ pub unsafe extern "C" fn ic_mpc_fallbacks(mpc: *const ic_mpc) -> usize {
 
 pub struct SimState {
     sim: Simulator,
+    model: &'static ModelInfo,
+}
+
+/// The exact-contact simulator of the default model `cube2d`: see `ic_sim_new_model`.
+#[no_mangle]
+pub unsafe extern "C" fn ic_sim_new(dt: f64, param_names: *const *const c_char, param_values: *const f64, n_params: usize) -> *mut ic_sim {
+    unsafe { ic_sim_new_model(std::ptr::null(), dt, param_names, param_values, n_params) }
 }
 
 /// The exact-contact simulator (semi-implicit Euler, Stewart-Trinkle LCP
-/// per step) at step `dt` in [1e-6, 0.1] s, with `n_params` parameters by
-/// name (the defaults for the others). The state starts at zero: call
-/// `ic_sim_reset`. NULL on error (see `ic_last_error(NULL)`).
+/// per step) of `model` (NULL: `cube2d`) at step `dt` in [1e-6, 0.1] s,
+/// with `n_params` parameters by name (the defaults for the others). The
+/// state starts at zero: call `ic_sim_reset`. NULL on error (see
+/// `ic_last_error(NULL)`).
 #[no_mangle]
-pub unsafe extern "C" fn ic_sim_new(dt: f64, param_names: *const *const c_char, param_values: *const f64, n_params: usize) -> *mut ic_sim {
+pub unsafe extern "C" fn ic_sim_new_model(
+    model: *const c_char,
+    dt: f64,
+    param_names: *const *const c_char,
+    param_values: *const f64,
+    n_params: usize,
+) -> *mut ic_sim {
     create::<ic_sim>("ic_sim_new", || {
+        let m = unsafe { model_arg(model) }?;
         if !(dt.is_finite() && (1e-6..=0.1).contains(&dt)) {
             return Err(Error::invalid("dt", format!("{dt} is outside the allowed range [1e-6, 0.1]")));
         }
-        let p = unsafe { read_params(param_names, param_values, n_params) }?;
-        let sim = Simulator::new(&MODEL_INFO, &p.to_array(), SimSettings::default().dt(dt))
-            .map_err(|e| Error::new(IC_INVALID_ARGUMENT, e.to_string()))?;
-        Ok(SimState { sim })
+        let p = unsafe { read_params(m, param_names, param_values, n_params) }?;
+        let sim = Simulator::new(m, p.as_slice(), SimSettings::default().dt(dt)).map_err(|e| Error::new(IC_INVALID_ARGUMENT, e.to_string()))?;
+        Ok(SimState { sim, model: m })
     })
 }
 
@@ -1025,27 +1164,27 @@ pub unsafe extern "C" fn ic_sim_free(sim: *mut ic_sim) {
     unsafe { free(sim, "ic_sim_free") }
 }
 
-/// Sets the state (`state[8]`, finite) and the time to zero.
+/// Sets the state (`nx` values, finite) and the time to zero.
 #[no_mangle]
 pub unsafe extern "C" fn ic_sim_reset(sim: *mut ic_sim, state: *const f64) -> ic_status {
     unsafe {
         call(sim, "ic_sim_reset", |s| {
-            let x = read_array::<IC_NX>(state, "state")?;
+            let x = read_vec(state, s.model.dims.nx, "state")?;
             s.sim.reset(&x).map_err(|e| Error::invalid("state", e))
         })
     }
 }
 
-/// One step of dt under motor torque `u` (finite). Writes the new state to
-/// `state[8]` and the step's mean contact forces to `forces[8]` (either may
-/// be NULL). IC_SOLVE_FAILED when the contact LCP cannot be solved (the
-/// state is then left unchanged).
+/// One step of dt under the inputs `u` (`nu` values, finite). Writes the
+/// new state (`nx` values) to `state` and the step's mean contact forces
+/// (`n_forces` values) to `forces` (either may be NULL). IC_SOLVE_FAILED
+/// when the contact LCP cannot be solved (the state is then left unchanged).
 #[no_mangle]
-pub unsafe extern "C" fn ic_sim_step(sim: *mut ic_sim, u: f64, state: *mut f64, forces: *mut f64) -> ic_status {
+pub unsafe extern "C" fn ic_sim_step(sim: *mut ic_sim, u: *const f64, state: *mut f64, forces: *mut f64) -> ic_status {
     unsafe {
         call(sim, "ic_sim_step", |s| {
-            finite("u", u)?;
-            let info = s.sim.step(&[u]).map_err(|e| Error::new(IC_SOLVE_FAILED, e.to_string()))?;
+            let u = read_vec(u, s.model.dims.nu, "u")?;
+            let info = s.sim.step(&u).map_err(|e| Error::new(IC_SOLVE_FAILED, e.to_string()))?;
             write_optional(state, s.sim.state());
             write_optional(forces, info.contact_forces());
             Ok(())
@@ -1053,7 +1192,7 @@ pub unsafe extern "C" fn ic_sim_step(sim: *mut ic_sim, u: f64, state: *mut f64, 
     }
 }
 
-/// The current state into `state[8]`.
+/// The current state into `state` (`nx` values).
 #[no_mangle]
 pub unsafe extern "C" fn ic_sim_get_state(sim: *const ic_sim, state: *mut f64) -> ic_status {
     unsafe {
@@ -1074,12 +1213,13 @@ pub unsafe extern "C" fn ic_sim_time(sim: *const ic_sim) -> f64 {
 }
 
 /// A push: adds M(q)^-1 impulse to the velocities, for a generalized
-/// impulse `impulse[4]` on (x, y, theta, alpha) (finite).
+/// impulse `impulse` of `nq` values (finite; for `cube2d` on (x, y, theta,
+/// alpha)).
 #[no_mangle]
 pub unsafe extern "C" fn ic_sim_push(sim: *mut ic_sim, impulse: *const f64) -> ic_status {
     unsafe {
         call(sim, "ic_sim_push", |s| {
-            let j = read_array::<IC_NQ>(impulse, "impulse")?;
+            let j = read_vec(impulse, s.model.dims.nq, "impulse")?;
             s.sim.apply_impulse(&j).map_err(|e| Error::new(IC_SOLVE_FAILED, e.to_string()))
         })
     }
@@ -1109,9 +1249,8 @@ mod tests {
 
     #[test]
     fn enum_names_are_the_toml_names() {
-        assert_eq!(parse_enum::<trajopt::ProblemKind>("problem", "swing-up", "").ok(), Some(trajopt::ProblemKind::SwingUp));
-        assert_eq!(parse_enum::<Friction>("friction", "coulomb", "").ok(), Some(Friction::Coulomb));
-        let e = parse_enum::<Friction>("friction", "sticky", "cone, coulomb").err().unwrap();
+        assert_eq!(parse_name::<trajopt::Friction>("friction", "coulomb").ok(), Some(trajopt::Friction::Coulomb));
+        let e = parse_name::<trajopt::Friction>("friction", "sticky").err().unwrap();
         assert_eq!(e.message, "invalid `friction`: \"sticky\" is not one of cone, coulomb");
     }
 }

@@ -32,7 +32,7 @@ fn expect(status: ic_status, expected: ic_status, handle: *const c_void, parts: 
 
 fn upright() -> [f64; 8] {
     let mut s = [0.0; 8];
-    assert_eq!(unsafe { ic_state_on_corner_a(std::f64::consts::FRAC_PI_4, 1.0, s.as_mut_ptr()) }, IC_OK);
+    assert_eq!(unsafe { ic_balance_start(null(), null(), null(), 0, 0.0, s.as_mut_ptr()) }, IC_OK);
     s
 }
 
@@ -43,7 +43,7 @@ fn null_handles_and_null_arguments() {
         let x = upright();
         expect(ic_trajopt_set_knots(null_mut(), 10), IC_NULL_POINTER, null(), &["ic_trajopt_set_knots", "`ic_trajopt` is NULL"]);
         expect(ic_mpc_step(null_mut(), x.as_ptr(), &mut u, null_mut()), IC_NULL_POINTER, null(), &["ic_mpc_step", "`ic_mpc` is NULL"]);
-        expect(ic_sim_step(null_mut(), 0.0, null_mut(), null_mut()), IC_NULL_POINTER, null(), &["`ic_sim` is NULL"]);
+        expect(ic_sim_step(null_mut(), &0.0, null_mut(), null_mut()), IC_NULL_POINTER, null(), &["`ic_sim` is NULL"]);
         expect(
             ic_trajopt_solve(null_mut(), null_mut(), 0, null_mut(), 0, null_mut(), 0, null_mut(), 0, null_mut()),
             IC_NULL_POINTER,
@@ -79,7 +79,7 @@ fn null_handles_and_null_arguments() {
         assert!(!mpc.is_null(), "{}", thread_message());
         let h = mpc as *const c_void;
         expect(ic_mpc_step(mpc, null(), &mut u, null_mut()), IC_NULL_POINTER, h, &["`state` is NULL"]);
-        expect(ic_mpc_step(mpc, x.as_ptr(), null_mut(), null_mut()), IC_NULL_POINTER, h, &["`torque` is NULL"]);
+        expect(ic_mpc_step(mpc, x.as_ptr(), null_mut(), null_mut()), IC_NULL_POINTER, h, &["`u` is NULL"]);
         assert_eq!(ic_mpc_step(mpc, x.as_ptr(), &mut u, null_mut()), IC_OK, "solve_seconds may be NULL");
         ic_mpc_free(mpc);
 
@@ -89,7 +89,8 @@ fn null_handles_and_null_arguments() {
         expect(ic_sim_get_state(sim, null_mut()), IC_NULL_POINTER, h, &["`state` is NULL"]);
         expect(ic_sim_push(sim, null()), IC_NULL_POINTER, h, &["`impulse` is NULL"]);
         assert_eq!(ic_sim_reset(sim, x.as_ptr()), IC_OK);
-        assert_eq!(ic_sim_step(sim, 0.0, null_mut(), null_mut()), IC_OK, "outputs may be NULL");
+        expect(ic_sim_step(sim, null(), null_mut(), null_mut()), IC_NULL_POINTER, h, &["`u` is NULL"]);
+        assert_eq!(ic_sim_step(sim, &0.0, null_mut(), null_mut()), IC_OK, "outputs may be NULL");
         ic_sim_free(sim);
 
         let t = ic_trajopt_new(c("swing-up").as_ptr());
@@ -106,7 +107,10 @@ fn null_handles_and_null_arguments() {
             h,
             &["`states` is NULL but states_len = 808"],
         );
-        expect(ic_state_on_corner_a(0.0, 1.0, null_mut()), IC_NULL_POINTER, null(), &["ic_state_on_corner_a", "`state` is NULL"]);
+        expect(ic_balance_start(null(), null(), null(), 0, 0.0, null_mut()), IC_NULL_POINTER, null(), &["ic_balance_start", "`state` is NULL"]);
+        let mut dims = ic_dims::default();
+        expect(ic_model_dims(c("no_such_model").as_ptr(), &mut dims), IC_INVALID_ARGUMENT, null(), &["invalid `model`", "cube2d"]);
+        expect(ic_model_dims(null(), null_mut()), IC_NULL_POINTER, null(), &["`dims` is NULL"]);
         ic_trajopt_free(t);
     }
 }
@@ -177,7 +181,7 @@ fn non_finite_states_and_inputs() {
         expect(ic_sim_reset(sim, x.as_ptr()), IC_INVALID_ARGUMENT, sim as _, &["ic_sim_reset", "`state[6]`"]);
         let good = upright();
         assert_eq!(ic_sim_reset(sim, good.as_ptr()), IC_OK);
-        expect(ic_sim_step(sim, f64::NAN, null_mut(), null_mut()), IC_INVALID_ARGUMENT, sim as _, &["invalid `u`: NaN is not finite"]);
+        expect(ic_sim_step(sim, &f64::NAN, null_mut(), null_mut()), IC_INVALID_ARGUMENT, sim as _, &["invalid `u[0]`: NaN is not finite"]);
         let push = [0.0, 0.0, f64::NAN, 0.0];
         expect(ic_sim_push(sim, push.as_ptr()), IC_INVALID_ARGUMENT, sim as _, &["`impulse[2]`"]);
         let mut s = [0.0; 8];
@@ -186,12 +190,14 @@ fn non_finite_states_and_inputs() {
         ic_sim_free(sim);
 
         let mut s = [0.0; 8];
-        expect(ic_state_on_corner_a(f64::NAN, 1.0, s.as_mut_ptr()), IC_INVALID_ARGUMENT, null(), &["invalid `theta`: NaN"]);
+        expect(ic_balance_start(null(), null(), null(), 0, f64::NAN, s.as_mut_ptr()), IC_INVALID_ARGUMENT, null(), &["invalid `offset`: NaN"]);
+        let l = [c("L")];
+        let l_ptrs: Vec<*const c_char> = l.iter().map(|n| n.as_ptr()).collect();
         expect(
-            ic_state_on_corner_a(0.5, -1.0, s.as_mut_ptr()),
+            ic_balance_start(null(), l_ptrs.as_ptr(), [-1.0].as_ptr(), 1, 0.5, s.as_mut_ptr()),
             IC_INVALID_ARGUMENT,
             null(),
-            &["invalid `side_length`", "L = -1", "(0, inf)"],
+            &["invalid `param_names[0]`", "L = -1", "(0, inf)"],
         );
 
         let t = ic_trajopt_new(c("swing-up").as_ptr());
@@ -235,13 +241,13 @@ fn out_of_range_options_leave_the_settings_unchanged() {
             h,
             &["invalid `preset`: \"fancy\" is not one of strict, paper"],
         );
-        expect(ic_trajopt_set_problem(t, c("backflip").as_ptr()), IC_INVALID_ARGUMENT, h, &["\"backflip\" is not one of swing-up, roll"]);
+        expect(ic_trajopt_set_problem(t, c("backflip").as_ptr()), IC_INVALID_ARGUMENT, h, &["\"backflip\" is not a problem of model cube2d; it has swing-up, roll"]);
         expect(ic_trajopt_set_friction(t, c("sticky").as_ptr()), IC_INVALID_ARGUMENT, h, &["`friction`", "cone, coulomb"]);
         expect(
             ic_trajopt_set_objective(t, c("speed").as_ptr()),
             IC_INVALID_ARGUMENT,
             h,
-            &["invalid `objective`: speed is defined for the roll only"],
+            &["invalid `objective`: speed is not defined for problem swing-up; it has none, effort, time"],
         );
         expect(ic_trajopt_set_max_iter(t, 0), IC_INVALID_ARGUMENT, h, &["`ipopt.max_iter`", "[1, 2147483647]"]);
         // Finding 12: limits that Ipopt's 32-bit integers cannot hold are refused when set.
@@ -293,7 +299,9 @@ fn out_of_range_options_leave_the_settings_unchanged() {
             (ic_mpc_options { dt: f64::NAN, ..base }, "invalid `dt`: NaN"),
             (ic_mpc_options { u_max: 0.0, ..base }, "invalid `u_max`"),
             (ic_mpc_options { friction_margin: 2.0, ..base }, "invalid `friction_margin`: 2 is outside the allowed range [0, 1]"),
-            (ic_mpc_options { r_torque: 0.0, ..base }, "invalid `r_torque`"),
+            (ic_mpc_options { qp_time_limit: 0.0, ..base }, "invalid `qp_time_limit`"),
+            (ic_mpc_options { min_normal_fraction: -1.0, ..base }, "invalid `min_normal_fraction`"),
+            (ic_mpc_options { size: 3, ..base }, "invalid `options.size`: 3"),
             (ic_mpc_options { formulation: 7, ..base }, "invalid `formulation`: 7"),
         ] {
             assert!(ic_mpc_new(&o, null(), null(), 0).is_null(), "{part}");
@@ -320,7 +328,7 @@ fn unknown_and_out_of_range_parameters() {
             ic_trajopt_set_param(t, c("nope").as_ptr(), 1.0),
             IC_INVALID_ARGUMENT,
             h,
-            &["invalid `params.nope`", "unknown parameter \"nope\"", "known: m_c, m_w"],
+            &["invalid `params.nope`", "has no parameter \"nope\"", "its parameters are m_c, m_w"],
         );
         expect(
             ic_trajopt_set_param(t, c("mu").as_ptr(), -0.5),
@@ -335,7 +343,7 @@ fn unknown_and_out_of_range_parameters() {
         let ptrs: Vec<*const c_char> = names.iter().map(|n| n.as_ptr()).collect();
         let values = [0.2, 1.0];
         assert!(ic_mpc_new(null(), ptrs.as_ptr(), values.as_ptr(), 2).is_null());
-        assert!(thread_message().contains("invalid `param_names[1]`: unknown parameter \"nope\""), "{}", thread_message());
+        assert!(thread_message().contains("invalid `param_names[1]`: model cube2d (modelgen/models/cube2d.py) has no parameter \"nope\""), "{}", thread_message());
         assert!(ic_sim_new(1e-3, ptrs.as_ptr(), values.as_ptr(), 2).is_null());
         assert!(thread_message().contains("ic_sim_new: invalid `param_names[1]`"), "{}", thread_message());
         let names = [c("m_c")];

@@ -57,7 +57,7 @@ fn check_results(out: &Output) {
     let theta = value_after(&text, "swing-up: final theta =");
     assert!((theta - FRAC_PI_4).abs() < 1e-6, "final theta {theta}");
     assert!(value_after(&text, "worst residual") <= 1e-6, "{text}");
-    let error = value_after(&text, "balance: final |theta - pi/4| =");
+    let error = value_after(&text, "balance: final |theta - upright| =");
     assert!(error < 0.01, "balance error {error}");
     // Fallbacks (a QP over its 50 ms wall-clock limit, e.g. on a loaded
     // machine) are allowed: the balance itself is the criterion.

@@ -58,7 +58,9 @@ fn header_declares_the_api() {
         "ic_mpc_step(",
         "ic_sim_step(",
         "const char *ic_last_error(const void *handle);",
-        "#define IC_NX 8",
+        "#define IC_MPC_OPTIONS_SIZE 64",
+        "ic_model_dims(",
+        "ic_balance_start(",
     ] {
         assert!(h.contains(name), "the header lacks {name:?}");
     }
@@ -71,7 +73,7 @@ fn header_compiles_as_c_and_cpp() {
     use std::process::Command;
     let include = Path::new(env!("CARGO_MANIFEST_DIR")).join("include");
     let src = Path::new(env!("CARGO_TARGET_TMPDIR")).join("header_only.c");
-    std::fs::write(&src, "#include \"inertia_cube.h\"\nint main(void) { return IC_OK + (int)IC_NX - 8; }\n").unwrap();
+    std::fs::write(&src, "#include \"inertia_cube.h\"\nint main(void) { return IC_OK + (int)IC_MPC_OPTIONS_SIZE - 64; }\n").unwrap();
     let cc = std::env::var("CC").unwrap_or_else(|_| "cc".into());
     let out = Command::new(&cc)
         .args(["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-fsyntax-only", "-I"])

@@ -35,7 +35,7 @@ impl Loop {
             let sim = ic_sim_new(1e-3, null(), null(), 0);
             assert!(!mpc.is_null() && !sim.is_null());
             let mut state = [0.0; 8];
-            assert_eq!(ic_state_on_corner_a(std::f64::consts::FRAC_PI_4 + offset, 1.0, state.as_mut_ptr()), IC_OK);
+            assert_eq!(ic_balance_start(null(), null(), null(), 0, offset, state.as_mut_ptr()), IC_OK);
             assert_eq!(ic_sim_reset(sim, state.as_ptr()), IC_OK);
             Loop { mpc, sim, state, u: 0.0, k: 0, torques: vec![], first_fallback: None }
         }
@@ -51,7 +51,7 @@ impl Loop {
                 }
                 self.torques.push(self.u);
             }
-            assert_eq!(ic_sim_step(self.sim, self.u, self.state.as_mut_ptr(), null_mut()), IC_OK);
+            assert_eq!(ic_sim_step(self.sim, &self.u, self.state.as_mut_ptr(), null_mut()), IC_OK);
             self.k += 1;
         }
     }

@@ -62,7 +62,7 @@ fn roll_solution_and_warm_start() {
         for v in [r.defect, r.complementarity, r.friction, r.penetration, r.bounds, r.pin, r.periodicity] {
             assert!(v <= 1e-6, "{r:?}");
         }
-        assert!(s.objective > 0.0 && s.peak_torque > 0.0);
+        assert!(s.objective > 0.0 && s.peak_input > 0.0);
         // End of the roll: theta = pi/2, the cube one side further.
         assert!((cold.states[30 * 8 + 2] - std::f64::consts::FRAC_PI_2).abs() < 1e-9);
         // The effort reported is the arrays' sum h u^2.

@@ -328,6 +328,33 @@ impl Evaluator {
         self.spec
     }
 
+    /// Evaluate a single-output function whose inputs lie in `data` at
+    /// `ranges`, one range per input, followed by `last` as the final input
+    /// if given (a Hessian's weights). For callers that keep their inputs
+    /// packed in one buffer: no slice of slices, no allocation, any number
+    /// of inputs.
+    pub fn eval_packed(&mut self, data: &[f64], ranges: &[std::ops::Range<usize>], last: Option<&[f64]>, output: &mut [f64]) -> Result<(), EvalError> {
+        let spec = self.spec;
+        let n_in = ranges.len() + usize::from(last.is_some());
+        if n_in != spec.inputs.len() || spec.outputs.len() != 1 {
+            return Err(EvalError::ArgumentCount { function: spec.name, inputs: n_in, outputs: 1, expected: (spec.inputs.len(), spec.outputs.len()) });
+        }
+        let slices = ranges.iter().map(|r| data.get(r.clone())).chain(last.map(Some));
+        for (k, (x, io)) in slices.zip(spec.inputs).enumerate() {
+            let x = x.ok_or(EvalError::InputLength { function: spec.name, input: io.name, expected: io.len(), got: 0 })?;
+            if x.len() != io.len() {
+                return Err(EvalError::InputLength { function: spec.name, input: io.name, expected: io.len(), got: x.len() });
+            }
+            self.arg[k] = x.as_ptr();
+        }
+        let io = &spec.outputs[0];
+        if output.len() != io.len() {
+            return Err(EvalError::OutputLength { function: spec.name, output: io.name, expected: io.len(), got: output.len() });
+        }
+        self.res[0] = output.as_mut_ptr();
+        self.call()
+    }
+
     /// Evaluate: one slice per input (its nonzeros) and per output.
     pub fn eval(&mut self, inputs: &[&[f64]], outputs: &mut [&mut [f64]]) -> Result<(), EvalError> {
         let spec = self.spec;
@@ -361,8 +388,16 @@ impl Evaluator {
             }
             self.res[k] = y.as_mut_ptr();
         }
-        // SAFETY: argument and result pointers cover exactly the declared
-        // nonzeros, and iw / w have the sizes the C code asked for.
+        self.call()
+    }
+
+    /// Run the C function on the pointers set by the caller.
+    fn call(&mut self) -> Result<(), EvalError> {
+        let spec = self.spec;
+        // SAFETY: the callers set one argument pointer per input and one
+        // result pointer per output, each to exactly the declared number of
+        // nonzeros; iw / w have the sizes the C code asked for
+        // (FunctionSpec::new's contract).
         let code = unsafe {
             (spec.c.eval)(
                 self.arg.as_ptr(),

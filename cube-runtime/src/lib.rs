@@ -5,23 +5,29 @@
 //! generated functions with per-instance buffers, checks their derivatives,
 //! and drives the solvers. It knows nothing about any particular model.
 
-pub mod dense;
+pub mod control;
+pub mod csv_table;
 pub mod derivcheck;
+pub mod equilibrium;
 pub mod function;
 pub mod ipopt;
-pub mod linearize;
+pub mod json;
 pub mod model;
 pub mod mpc;
 pub mod nlp;
+pub mod params;
 pub mod rng;
 pub mod run_folder;
 pub mod sim;
 pub mod sparsity;
+pub mod trajectory;
+pub mod trajopt;
 
 pub use function::{
     CEntryPoints, EvalError, Evaluator, FunctionKind, FunctionSpec, IoSpec, SpecMismatch, WorkSizes,
 };
 pub use model::{Dimensions, Model, ModelInfo, ParamError, ParamSpec, Shape, ShapeKind, UnknownFunction};
+pub use params::ParamValues;
 pub use sparsity::Sparsity;
 
 /// A number as error messages show it: short, never hundreds of digits

@@ -23,11 +23,12 @@ pub struct ParamSpec {
 
 impl ParamSpec {
     pub fn allowed_range(&self) -> String {
-        let open = if self.lower_inclusive { '[' } else { '(' };
+        let open = if self.lower_inclusive && self.lower.is_finite() { '[' } else { '(' };
+        let lower = if self.lower.is_finite() { crate::fmt_number(self.lower) } else { "-inf".into() };
         if self.upper.is_finite() {
-            format!("{open}{}, {}]", self.lower, self.upper)
+            format!("{open}{lower}, {}]", crate::fmt_number(self.upper))
         } else {
-            format!("{open}{}, inf)", self.lower)
+            format!("{open}{lower}, inf)")
         }
     }
 
@@ -59,6 +60,9 @@ pub enum ParamError {
     Unknown {
         name: String,
         known: Vec<&'static str>,
+        /// The model and its source file, where the parameter would be declared.
+        model: &'static str,
+        model_file: &'static str,
     },
     Length {
         expected: usize,
@@ -76,11 +80,12 @@ impl fmt::Display for ParamError {
             } => {
                 write!(
                     f,
-                    "parameter {name} = {value} is outside the allowed range {allowed}"
+                    "parameter {name} = {} is outside the allowed range {allowed}",
+                    crate::fmt_number(*value)
                 )
             }
-            ParamError::Unknown { name, known } => {
-                write!(f, "unknown parameter {name:?}; known: {}", known.join(", "))
+            ParamError::Unknown { name, known, model, model_file } => {
+                write!(f, "model {model} ({model_file}) has no parameter {name:?}; its parameters are {}", known.join(", "))
             }
             ParamError::Length { expected, got } => {
                 write!(f, "parameter vector has {got} entries, expected {expected}")
@@ -210,6 +215,8 @@ impl ModelInfo {
             .ok_or_else(|| ParamError::Unknown {
                 name: name.to_string(),
                 known: self.params.iter().map(|p| p.name).collect(),
+                model: self.name,
+                model_file: self.model_file,
             })
     }
 

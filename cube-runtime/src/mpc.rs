@@ -21,25 +21,29 @@ use clarabel::solver::{
     DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
 };
 
-use crate::dense::Mat;
+use nalgebra::DMatrix;
+
+fn mul_vec(m: &DMatrix<f64>, v: &[f64]) -> Vec<f64> {
+    (0..m.nrows()).map(|i| (0..m.ncols()).map(|j| m[(i, j)] * v[j]).sum()).collect()
+}
 
 /// One stage: dynamics and constraints.
 #[derive(Clone, Debug)]
 pub struct StageModel {
-    pub a: Mat,
-    pub b: Mat,
+    pub a: DMatrix<f64>,
+    pub b: DMatrix<f64>,
     pub c: Vec<f64>,
-    pub gx: Mat,
-    pub gu: Mat,
+    pub gx: DMatrix<f64>,
+    pub gu: DMatrix<f64>,
     pub g: Vec<f64>,
 }
 
 #[derive(Clone, Debug)]
 pub struct MpcCost {
-    pub q: Mat,
-    pub r: Mat,
-    /// Terminal weight (e.g. from [`crate::dense::dare`]).
-    pub p: Mat,
+    pub q: DMatrix<f64>,
+    pub r: DMatrix<f64>,
+    /// Terminal weight (e.g. from [`crate::control::lti::dare`]).
+    pub p: DMatrix<f64>,
 }
 
 #[derive(Clone, Debug)]
@@ -122,13 +126,13 @@ struct Condensed {
 
 fn condense(stages: &[StageModel], cost: &MpcCost, u_min: &[f64], u_max: &[f64]) -> Condensed {
     let h = stages.len();
-    let nx = stages[0].a.rows;
-    let nu = stages[0].b.cols;
+    let nx = stages[0].a.nrows();
+    let nu = stages[0].b.ncols();
     let ng = stages[0].g.len();
     let n = h * nu;
     // x_k = phi_k x0 + gam_k U + psi_k, k = 0..=H.
-    let mut phi = vec![Mat::identity(nx)];
-    let mut gam = vec![Mat::zeros(nx, n)];
+    let mut phi = vec![DMatrix::identity(nx, nx)];
+    let mut gam = vec![DMatrix::zeros(nx, n)];
     let mut psi = vec![vec![0.0; nx]];
     for (k, st) in stages.iter().enumerate() {
         let next_phi = &st.a * &phi[k];
@@ -138,22 +142,22 @@ fn condense(stages: &[StageModel], cost: &MpcCost, u_min: &[f64], u_max: &[f64])
                 next_gam[(i, k * nu + j)] += st.b[(i, j)];
             }
         }
-        let ap = st.a.mul_vec(&psi[k]);
+        let ap = mul_vec(&st.a, &psi[k]);
         let next_psi: Vec<f64> = ap.iter().zip(&st.c).map(|(x, c)| x + c).collect();
         phi.push(next_phi);
         gam.push(next_gam);
         psi.push(next_psi);
     }
     // Hessian H = sum_k gam_k' W_k gam_k + Rbar, gradient map.
-    let mut hess = Mat::zeros(n, n);
-    let mut fq = Mat::zeros(n, nx);
+    let mut hess = DMatrix::zeros(n, n);
+    let mut fq = DMatrix::zeros(n, nx);
     let mut qc = vec![0.0; n];
     for k in 1..=h {
         let w = if k == h { &cost.p } else { &cost.q };
         let gtw = &gam[k].transpose() * w;
-        hess = &hess + &(&gtw * &gam[k]);
-        fq = &fq + &(&gtw * &phi[k]);
-        let v = gtw.mul_vec(&psi[k]);
+        hess += &gtw * &gam[k];
+        fq += &gtw * &phi[k];
+        let v = mul_vec(&gtw, &psi[k]);
         for i in 0..n {
             qc[i] += v[i];
         }
@@ -179,13 +183,13 @@ fn condense(stages: &[StageModel], cost: &MpcCost, u_min: &[f64], u_max: &[f64])
     let qc: Vec<f64> = qc.iter().map(|v| 2.0 * v).collect();
     // Rows: stage constraints, then u <= u_max, then -u <= -u_min.
     let m = h * ng + 2 * n;
-    let mut a = Mat::zeros(m, n);
-    let mut fb = Mat::zeros(m, nx);
+    let mut a = DMatrix::zeros(m, n);
+    let mut fb = DMatrix::zeros(m, nx);
     let mut bc = vec![0.0; m];
     for (k, st) in stages.iter().enumerate() {
         let rows = &st.gx * &gam[k];
         let fx = &st.gx * &phi[k];
-        let off = st.gx.mul_vec(&psi[k]);
+        let off = mul_vec(&st.gx, &psi[k]);
         for r in 0..ng {
             let row = k * ng + r;
             for j in 0..n {
@@ -347,7 +351,7 @@ impl CondensedMpc {
         if stages.len() != self.horizon
             || stages
                 .iter()
-                .any(|s| s.a.rows != self.nx || s.b.cols != self.nu || s.g.len() != self.ng)
+                .any(|s| s.a.nrows() != self.nx || s.b.ncols() != self.nu || s.g.len() != self.ng)
         {
             return Err(MpcError::Dimensions(
                 "stages do not match the set-up".into(),
@@ -443,10 +447,10 @@ pub struct SparseQp {
 
 fn check_stages(stages: &[StageModel]) -> Result<(usize, usize, usize), MpcError> {
     let first = stages.first().ok_or_else(|| MpcError::Dimensions("no stages".into()))?;
-    let (nx, nu, ng) = (first.a.rows, first.b.cols, first.g.len());
+    let (nx, nu, ng) = (first.a.nrows(), first.b.ncols(), first.g.len());
     for (k, s) in stages.iter().enumerate() {
-        let ok = s.a.rows == nx && s.a.cols == nx && s.b.rows == nx && s.b.cols == nu && s.c.len() == nx
-            && s.gx.rows == ng && s.gx.cols == nx && s.gu.rows == ng && s.gu.cols == nu && s.g.len() == ng;
+        let ok = s.a.nrows() == nx && s.a.ncols() == nx && s.b.nrows() == nx && s.b.ncols() == nu && s.c.len() == nx
+            && s.gx.nrows() == ng && s.gx.ncols() == nx && s.gu.nrows() == ng && s.gu.ncols() == nu && s.g.len() == ng;
         if !ok {
             return Err(MpcError::Dimensions(format!("stage {k} has inconsistent matrix sizes")));
         }
@@ -457,7 +461,7 @@ fn check_stages(stages: &[StageModel]) -> Result<(usize, usize, usize), MpcError
 /// Every entry of A, in a fixed order: `f(row, col, value)`.
 fn for_each_a_entry(stages: &[StageModel], mut f: impl FnMut(usize, usize, f64)) {
     let h = stages.len();
-    let (nx, nu, ng) = (stages[0].a.rows, stages[0].b.cols, stages[0].g.len());
+    let (nx, nu, ng) = (stages[0].a.nrows(), stages[0].b.ncols(), stages[0].g.len());
     let block = nu + nx;
     let u_at = |k: usize| k * block;
     let x_at = |k: usize| k * block + nu; // x_{k+1}
@@ -497,7 +501,7 @@ fn for_each_a_entry(stages: &[StageModel], mut f: impl FnMut(usize, usize, f64))
 /// The right-hand side: constant part and the map from the measured state.
 fn fill_b(stages: &[StageModel], u_min: &[f64], u_max: &[f64], b_const: &mut [f64], b_x: &mut [f64]) {
     let h = stages.len();
-    let (nx, nu, ng) = (stages[0].a.rows, stages[0].b.cols, stages[0].g.len());
+    let (nx, nu, ng) = (stages[0].a.nrows(), stages[0].b.ncols(), stages[0].g.len());
     let m_eq = h * nx;
     let m = b_const.len();
     b_x.fill(0.0);

@@ -85,6 +85,8 @@ pub enum BuildError {
         lower: f64,
         upper: f64,
     },
+    /// A problem's boundary conditions do not fit its model.
+    BadProblem(String),
 }
 
 impl fmt::Display for BuildError {
@@ -115,6 +117,7 @@ impl fmt::Display for BuildError {
                 expected,
                 got,
             } => write!(f, "{function}: {got} bounds given for {expected} rows"),
+            BuildError::BadProblem(e) => write!(f, "the problem does not fit the model: {e}"),
             BuildError::VariableIndex { index, n } => {
                 write!(f, "variable index {index} out of range (n = {n})")
             }
@@ -209,13 +212,8 @@ impl EvaluatorPool {
         ranges: &[std::ops::Range<usize>],
         out: &mut [f64],
     ) -> Result<(), EvalError> {
-        // Up to 8 inputs on the stack: no allocation per call.
-        let mut args: [&[f64]; 8] = [&[]; 8];
-        for (a, r) in args.iter_mut().zip(ranges) {
-            *a = &inputs[r.clone()];
-        }
         self.evaluators[k]
-            .eval(&args[..ranges.len()], &mut [out])
+            .eval_packed(inputs, ranges, None, out)
             .map_err(|e| EvalError::new(e.to_string()))
     }
 }
@@ -801,14 +799,8 @@ impl NlpProblem for Nlp {
             }
             inst.gather(x);
             // The Hessian takes the weights as its last input.
-            let n_in = inst.input_ranges.len();
-            let mut args: [&[f64]; 9] = [&[]; 9];
-            for (a, r) in args.iter_mut().zip(&inst.input_ranges) {
-                *a = &inst.inputs[r.clone()];
-            }
-            args[n_in] = &inst.weights;
             pool.evaluators[h]
-                .eval(&args[..n_in + 1], &mut [&mut inst.hess_values])
+                .eval_packed(&inst.inputs, &inst.input_ranges, Some(&inst.weights), &mut inst.hess_values)
                 .map_err(|e| EvalError::new(e.to_string()))?;
             for (v, slot) in inst.hess_values.iter().zip(&inst.hess_slot) {
                 if let Some(s) = slot {

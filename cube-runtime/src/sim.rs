@@ -11,7 +11,7 @@
 //! | `contact_gap` | `q, p -> phi` (one gap per contact) |
 //! | `contact_jacobian` | `q, p -> J` (`2 n_contacts x nq`, rows: tangential then normal of each contact) |
 //!
-//! and the parameter named `mu` (the friction coefficient).
+//! and the manifest's friction parameter (`friction_param`).
 //!
 //! # Time stepping
 //!
@@ -112,7 +112,7 @@ use std::fmt;
 
 use crate::function::{EvalError, Evaluator, FunctionSpec};
 use crate::model::{ModelInfo, ParamError, UnknownFunction};
-use crate::rng::SplitMix64;
+use nalgebra::{Cholesky, DMatrix, DVectorViewMut, Dyn};
 use crate::sparsity::Sparsity;
 
 /// Contacts a model may have: [`StepInfo`] carries its forces inline.
@@ -828,49 +828,14 @@ pub fn lcp_residual(a: &[f64], b: &[f64], z: &[f64]) -> f64 {
 }
 
 // ---------------------------------------------------------------------------
-// Dense helpers (column-major, tiny sizes)
+// Dense helpers
 // ---------------------------------------------------------------------------
 
-/// In-place Cholesky `A = L L'` of a column-major `n x n` matrix (lower
-/// triangle used and overwritten). False when not positive definite.
-fn cholesky(a: &mut [f64], n: usize) -> bool {
-    for j in 0..n {
-        let mut d = a[j + j * n];
-        for k in 0..j {
-            d -= a[j + k * n] * a[j + k * n];
-        }
-        if !(d > 0.0 && d.is_finite()) {
-            return false;
-        }
-        let d = d.sqrt();
-        a[j + j * n] = d;
-        for i in j + 1..n {
-            let mut x = a[i + j * n];
-            for k in 0..j {
-                x -= a[i + k * n] * a[j + k * n];
-            }
-            a[i + j * n] = x / d;
-        }
-    }
-    true
-}
-
-/// Solve `L L' x = b` in place.
-fn cholesky_solve(l: &[f64], n: usize, b: &mut [f64]) {
-    for i in 0..n {
-        let mut x = b[i];
-        for k in 0..i {
-            x -= l[i + k * n] * b[k];
-        }
-        b[i] = x / l[i + i * n];
-    }
-    for i in (0..n).rev() {
-        let mut x = b[i];
-        for k in i + 1..n {
-            x -= l[k + i * n] * b[k];
-        }
-        b[i] = x / l[i + i * n];
-    }
+/// `x <- M^-1 x` with the factor of the current step.
+fn mass_solve(chol: &Option<Cholesky<f64, Dyn>>, x: &mut [f64]) {
+    let factor = chol.as_ref().expect("the mass matrix is factored before it is used");
+    let n = x.len();
+    factor.solve_mut(&mut DVectorViewMut::from_slice(x, n));
 }
 
 fn dot(a: &[f64], b: &[f64]) -> f64 {
@@ -976,7 +941,8 @@ pub struct Simulator {
 
     // scratch, sized at construction
     m_nz: Vec<f64>,
-    chol: Vec<f64>,
+    /// The Cholesky factor of `M(q)` at the current state (set by `factor_mass`).
+    chol: Option<Cholesky<f64, Dyn>>,
     tau_nz: Vec<f64>,
     tau_v: Vec<f64>,
     phi_nz: Vec<f64>,
@@ -1057,7 +1023,7 @@ impl Simulator {
     ) -> Result<Self, SimError> {
         settings.validate()?;
         model.validate_params(params)?;
-        let mu_index = model.param_index("mu")?;
+        let mu_index = model.friction_param;
         let d = model.dims;
         let (nq, nu, nc, np) = (d.nq, d.nu, d.n_contacts, model.params.len());
         if nc > MAX_CONTACTS {
@@ -1107,7 +1073,7 @@ impl Simulator {
             steps: 0,
             forces: vec![0.0; 2 * nc],
             m_nz: vec![0.0; mass.outputs[0].len()],
-            chol: vec![0.0; nq * nq],
+            chol: None,
             tau_nz: vec![0.0; tau.outputs[0].len()],
             tau_v: vec![0.0; nq],
             phi_nz: vec![0.0; gap.outputs[0].len()],
@@ -1189,7 +1155,7 @@ impl Simulator {
         self.factor_mass()?;
         let nq = self.nq;
         self.impulse.copy_from_slice(generalized_impulse);
-        cholesky_solve(&self.chol, nq, &mut self.impulse);
+        mass_solve(&self.chol, &mut self.impulse);
         for (k, &dv) in self.impulse.iter().enumerate() {
             self.v_next[k] = self.state[nq + k] + dv;
         }
@@ -1211,9 +1177,13 @@ impl Simulator {
             &[&self.state[..nq], &self.params],
             &mut self.m_nz,
         )?;
-        self.mass_sp
-            .to_dense_column_major(&self.m_nz, &mut self.chol);
-        if !cholesky(&mut self.chol, nq) {
+        // The factor's storage is reused from step to step: no allocation.
+        let mut m = self.chol.take().map_or_else(|| DMatrix::zeros(nq, nq), |c| c.unpack_dirty());
+        self.mass_sp.to_dense_column_major(&self.m_nz, m.as_mut_slice());
+        let factor = Cholesky::new_unchecked(m);
+        let definite = factor.l_dirty().diagonal().iter().all(|d| *d > 0.0 && d.is_finite());
+        self.chol = Some(factor);
+        if !definite {
             return Err(SimError::MassMatrixNotPositiveDefinite { time: self.time() });
         }
         Ok(())
@@ -1260,7 +1230,7 @@ impl Simulator {
 
         // Contact-free velocity.
         self.v_free.copy_from_slice(&self.tau_v);
-        cholesky_solve(&self.chol, nq, &mut self.v_free);
+        mass_solve(&self.chol, &mut self.v_free);
         for (vf, &v) in self.v_free.iter_mut().zip(&self.state[nq..]) {
             *vf = v + dt * *vf;
         }
@@ -1360,7 +1330,7 @@ impl Simulator {
             for (slot, row) in [(a, 2 * c + 1), (k + a, 2 * c)] {
                 let x = &mut self.x_cols[slot * nq..(slot + 1) * nq];
                 x.copy_from_slice(&self.j_rows[row * nq..(row + 1) * nq]);
-                cholesky_solve(&self.chol, nq, x);
+                mass_solve(&self.chol, x);
             }
         }
         let jn = |c: usize| 2 * c + 1;
@@ -1454,145 +1424,12 @@ impl Simulator {
         }
         Ok(k)
     }
-
-    /// One step with disturbances: the pushes due by the start of the step
-    /// (`push.time < t + dt/2`) are applied first, then the step runs with
-    /// `u` plus Gaussian noise of the configured standard deviation (drawn
-    /// anew every step, on every input).
-    pub fn step_with(
-        &mut self,
-        u: &[f64],
-        disturbances: &mut DisturbanceState,
-    ) -> Result<StepInfo, SimError> {
-        check_slice("u", u, self.nu)?;
-        if disturbances.nq != self.nq || disturbances.u.len() != self.nu {
-            return Err(SimError::Length {
-                what: "disturbance state (nq)",
-                expected: self.nq,
-                got: disturbances.nq,
-            });
-        }
-        let due = self.time() + 0.5 * self.settings.dt;
-        while let Some(push) = disturbances.pushes.get(disturbances.next) {
-            if push.time >= due {
-                break;
-            }
-            self.apply_impulse(&push.impulse)?;
-            disturbances.next += 1;
-        }
-        let std = disturbances.torque_noise_std;
-        for (un, &u0) in disturbances.u.iter_mut().zip(u) {
-            *un = if std > 0.0 {
-                u0 + std * disturbances.rng.normal()
-            } else {
-                u0
-            };
-        }
-        self.step(&disturbances.u)
-    }
-}
-
-/// An instantaneous push: a generalized impulse (length `nq`) at `time`.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Push {
-    pub time: f64,
-    pub impulse: Vec<f64>,
-}
-
-/// Disturbances of a run: pushes, input noise and its seed.
-#[derive(Clone, Debug, PartialEq, Default)]
-pub struct Disturbances {
-    pub pushes: Vec<Push>,
-    /// Standard deviation of white Gaussian noise added to every input in
-    /// every step.
-    pub torque_noise_std: f64,
-    pub seed: u64,
-}
-
-/// The progress of a [`Disturbances`] schedule, for [`Simulator::step_with`].
-/// Deterministic for a seed.
-#[derive(Clone, Debug)]
-pub struct DisturbanceState {
-    pushes: Vec<Push>,
-    next: usize,
-    torque_noise_std: f64,
-    rng: SplitMix64,
-    u: Vec<f64>,
-    nq: usize,
-}
-
-impl DisturbanceState {
-    /// Validated against `model` (impulse lengths, finiteness); pushes are
-    /// sorted by time.
-    pub fn new(model: &ModelInfo, disturbances: Disturbances) -> Result<Self, SimError> {
-        let Disturbances {
-            mut pushes,
-            torque_noise_std,
-            seed,
-        } = disturbances;
-        for push in &pushes {
-            if !push.time.is_finite() {
-                return Err(SimError::NonFinite {
-                    what: "push time",
-                    index: 0,
-                    value: push.time,
-                });
-            }
-            check_slice("push impulse", &push.impulse, model.dims.nq)?;
-        }
-        if !(torque_noise_std.is_finite() && torque_noise_std >= 0.0) {
-            return Err(SimError::Settings {
-                name: "torque_noise_std",
-                value: torque_noise_std,
-                allowed: "[0, inf)",
-            });
-        }
-        pushes.sort_by(|a, b| a.time.total_cmp(&b.time));
-        Ok(DisturbanceState {
-            pushes,
-            next: 0,
-            torque_noise_std,
-            rng: SplitMix64::new(seed),
-            u: vec![0.0; model.dims.nu],
-            nq: model.dims.nq,
-        })
-    }
-
-    /// Pushes applied so far.
-    pub fn pushes_applied(&self) -> usize {
-        self.next
-    }
-
-    /// The input of the last step, noise included.
-    pub fn last_input(&self) -> &[f64] {
-        &self.u
-    }
-}
-
-/// `state` plus independent Gaussian noise: `std[i]` for entry `i` (one
-/// entry applies to all; entries beyond `std` get none).
-pub fn noisy_measurement(state: &[f64], std: &[f64], rng: &mut SplitMix64) -> Vec<f64> {
-    let mut out = vec![0.0; state.len()];
-    noisy_measurement_into(state, std, rng, &mut out);
-    out
-}
-
-/// [`noisy_measurement`] into a buffer of the state's length (extra entries
-/// of `out` are left alone).
-pub fn noisy_measurement_into(state: &[f64], std: &[f64], rng: &mut SplitMix64, out: &mut [f64]) {
-    for (i, (o, &x)) in out.iter_mut().zip(state).enumerate() {
-        let s = if std.len() == 1 {
-            std[0]
-        } else {
-            std.get(i).copied().unwrap_or(0.0)
-        };
-        *o = if s > 0.0 { x + s * rng.normal() } else { x };
-    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::rng::SplitMix64;
 
     fn check_solution(a: &[f64], b: &[f64], z: &[f64]) -> f64 {
         lcp_residual(a, b, z)
@@ -1833,21 +1670,6 @@ mod tests {
     }
 
     #[test]
-    fn cholesky_solves() {
-        let a = [4.0, 1.0, 0.5, 1.0, 3.0, 0.2, 0.5, 0.2, 2.0];
-        let mut l = a;
-        assert!(cholesky(&mut l, 3));
-        let mut x = [1.0, 2.0, 3.0];
-        cholesky_solve(&l, 3, &mut x);
-        for i in 0..3 {
-            let ax: f64 = (0..3).map(|j| a[i + 3 * j] * x[j]).sum();
-            assert!((ax - [1.0, 2.0, 3.0][i]).abs() < 1e-14);
-        }
-        let mut bad = [1.0, 2.0, 2.0, 1.0];
-        assert!(!cholesky(&mut bad, 2));
-    }
-
-    #[test]
     fn settings_are_validated() {
         assert!(SimSettings::default().validate().is_ok());
         assert!(SimSettings::default().dt(0.0).validate().is_err());
@@ -1863,15 +1685,4 @@ mod tests {
         assert!(SimSettings::default().max_pivots(0).validate().is_err());
     }
 
-    #[test]
-    fn noise_is_deterministic() {
-        let s = [1.0, 2.0, 3.0];
-        let a = noisy_measurement(&s, &[0.1], &mut SplitMix64::new(3));
-        let b = noisy_measurement(&s, &[0.1], &mut SplitMix64::new(3));
-        assert_eq!(a, b);
-        assert!(a.iter().zip(&s).all(|(x, y)| (x - y).abs() < 1.0 && x != y));
-        let c = noisy_measurement(&s, &[0.0, 0.1], &mut SplitMix64::new(3));
-        assert_eq!(c[0], 1.0);
-        assert_eq!(c[2], 3.0);
-    }
 }

@@ -1,7 +1,9 @@
 /*
  * The inertia-cube C API end to end: a strict contact-implicit swing-up
  * (N = 50), then balancing on corner A in the simulator with the MPC, from
- * theta = pi/4 + 0.1, for 5 s at 1 kHz with a new torque every 20 ms.
+ * the upright + 0.1 rad, for 5 s at 1 kHz with a new torque every 20 ms.
+ * Every array is sized from the model's dimensions (ic_model_dims), and the
+ * upright comes from the model (ic_balance_start with offset 0).
  *
  * Build (from the repository root, after `cargo build --release -p inertia-cube-capi`):
  *   cc -std=c11 -Icapi/include examples/c/swing_up_and_balance.c \
@@ -18,7 +20,15 @@
 
 #include "inertia_cube.h"
 
-static const double QUARTER_PI = 0.78539816339744830962;
+/* The upright of the default model, from the model itself. */
+static double upright_theta(void) {
+    double state[64];
+    if (ic_balance_start(NULL, NULL, NULL, 0, 0.0, state) != IC_OK) {
+        fprintf(stderr, "ic_balance_start: %s\n", ic_last_error(NULL));
+        return NAN;
+    }
+    return state[2];
+}
 
 /* Prints the call's error and fails when status is not IC_OK. */
 static int check(ic_status status, const void *handle, const char *what) {
@@ -37,17 +47,20 @@ static int swing_up(void) {
     }
     int ok = check(ic_trajopt_set_preset(problem, "strict"), problem, "set_preset") &&
              check(ic_trajopt_set_knots(problem, 50), problem, "set_knots");
+    ic_dims d;
+    ok = ok && check(ic_trajopt_dims(problem, &d), problem, "ic_trajopt_dims");
     size_t n = ic_trajopt_knots(problem);
     double *times = malloc((n + 1) * sizeof *times);
-    double *states = malloc((n + 1) * IC_NX * sizeof *states);
-    double *inputs = malloc(n * sizeof *inputs);
-    double *forces = malloc(n * IC_N_FORCES * sizeof *forces);
+    double *states = malloc((n + 1) * d.nx * sizeof *states);
+    double *inputs = malloc(n * d.nu * sizeof *inputs);
+    double *forces = malloc(n * d.n_forces * sizeof *forces);
     ic_trajopt_summary summary;
+    double upright = upright_theta();
     if (ok && times && states && inputs && forces) {
-        ic_status status = ic_trajopt_solve(problem, times, n + 1, states, (n + 1) * IC_NX, inputs, n,
-                                            forces, n * IC_N_FORCES, &summary);
+        ic_status status = ic_trajopt_solve(problem, times, n + 1, states, (n + 1) * d.nx, inputs, n * d.nu,
+                                            forces, n * d.n_forces, &summary);
         ok = check(status, problem, "ic_trajopt_solve");
-        const double *last = states + n * IC_NX;
+        const double *last = states + n * d.nx;
         const ic_residuals *r = &summary.residuals;
         double worst = fmax(fmax(fmax(r->defect, r->complementarity), fmax(r->friction, r->penetration)),
                             fmax(r->bounds, r->pin));
@@ -55,10 +68,10 @@ static int swing_up(void) {
         printf("swing-up: status %d, success %d, N = %zu, T = %.3f s, %zu iterations, peak |u| = %.2f N m, "
                "worst residual %.1e\n",
                (int)status, (int)summary.success, summary.knots, times[n], summary.iterations,
-               summary.peak_torque, worst);
-        printf("swing-up: final theta = %.9f (pi/4 = %.9f), final max |rate| = %.1e\n", last[2], QUARTER_PI,
+               summary.peak_input, worst);
+        printf("swing-up: final theta = %.9f (upright %.9f), final max |rate| = %.1e\n", last[2], upright,
                rates);
-        if (ok && !(fabs(last[2] - QUARTER_PI) < 1e-6 && rates < 1e-6 && worst <= 1e-6)) {
+        if (ok && !(fabs(last[2] - upright) < 1e-6 && rates < 1e-6 && worst <= 1e-6)) {
             fprintf(stderr, "swing-up: the final state is not upright at rest\n");
             ok = 0;
         }
@@ -89,8 +102,10 @@ static int balance(void) {
         ic_sim_free(sim);
         return 0;
     }
-    double state[IC_NX], forces[IC_N_FORCES];
-    int ok = check(ic_state_on_corner_a(QUARTER_PI + offset, 1.0, state), NULL, "ic_state_on_corner_a") &&
+    ic_dims d;
+    double state[64], forces[64], upright = upright_theta();
+    int ok = check(ic_model_dims(NULL, &d), NULL, "ic_model_dims") && d.nx <= 64 && d.n_forces <= 64 &&
+             check(ic_balance_start(NULL, NULL, NULL, 0, offset, state), NULL, "ic_balance_start") &&
              check(ic_sim_reset(sim, state), sim, "ic_sim_reset");
     int steps = (int)lround(duration / sim_dt), per_control = (int)lround(ic_mpc_period(mpc) / sim_dt);
     double u = 0.0, max_u = 0.0, max_solve = 0.0, min_normal_a = INFINITY;
@@ -101,17 +116,17 @@ static int balance(void) {
             max_u = fmax(max_u, fabs(u));
             max_solve = fmax(max_solve, solve_seconds);
         }
-        ok = ok && check(ic_sim_step(sim, u, state, forces), sim, "ic_sim_step");
+        ok = ok && check(ic_sim_step(sim, &u, state, forces), sim, "ic_sim_step");
         if (k > 0) {
             min_normal_a = fmin(min_normal_a, forces[1]);
         }
     }
-    double error = fabs(state[2] - QUARTER_PI);
-    printf("balance: from theta = pi/4 + %.2f, t = %.3f s, %d MPC steps, %zu fallbacks, max |u| = %.3f N m, "
+    double error = fabs(state[2] - upright);
+    printf("balance: from the upright + %.2f rad, t = %.3f s, %d MPC steps, %zu fallbacks, max |u| = %.3f N m, "
            "max MPC solve %.3f ms, min ln_A = %.3f N\n",
            offset, ic_sim_time(sim), steps / per_control, ic_mpc_fallbacks(mpc), max_u, 1e3 * max_solve,
            min_normal_a);
-    printf("balance: final |theta - pi/4| = %.3e, thetad = %.3e\n", error, state[6]);
+    printf("balance: final |theta - upright| = %.3e, thetad = %.3e\n", error, state[6]);
     if (ok && !(error < 0.01)) {
         fprintf(stderr, "balance: not upright at the end\n");
         ok = 0;

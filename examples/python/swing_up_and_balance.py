@@ -2,8 +2,10 @@
 """The inertia-cube C API from Python (ctypes, standard library only).
 
 A strict contact-implicit swing-up (N = 50), then balancing on corner A in
-the simulator with the MPC, from theta = pi/4 + 0.1, for 5 s at 1 kHz with a
-new torque every 20 ms. Exit code 0 only when both parts succeed.
+the simulator with the MPC, from the upright + 0.1 rad, for 5 s at 1 kHz with
+a new torque every 20 ms. Array lengths come from the model's dimensions
+(ic_model_dims) and the upright from the model (ic_balance_start with offset
+0). Exit code 0 only when both parts succeed.
 
     cargo build --release -p inertia-cube-capi
     python3 examples/python/swing_up_and_balance.py [path/to/libinertia_cube_c.so]
@@ -13,13 +15,15 @@ target/release/libinertia_cube_c.so of this repository.
 """
 
 import ctypes
-import math
 import os
 import sys
 from ctypes import POINTER, Structure, byref, c_bool, c_char_p, c_double, c_int, c_int32, c_size_t, c_void_p
 
 IC_OK, IC_NULL_POINTER, IC_INVALID_ARGUMENT, IC_SOLVE_FAILED, IC_INTERNAL = range(5)
-NX, N_FORCES = 8, 8
+
+
+class Dims(Structure):
+    _fields_ = [(name, c_size_t) for name in ("nq", "nx", "nu", "n_contacts", "n_forces", "n_params")]
 
 
 class Residuals(Structure):
@@ -37,7 +41,7 @@ class TrajoptSummary(Structure):
         ("h", c_double),
         ("duration", c_double),
         ("objective", c_double),
-        ("peak_torque", c_double),
+        ("peak_input", c_double),
         ("solve_seconds", c_double),
         ("residuals", Residuals),
     ]
@@ -45,14 +49,13 @@ class TrajoptSummary(Structure):
 
 class MpcOptions(Structure):
     _fields_ = [
+        ("size", c_size_t),
         ("horizon", c_size_t),
         ("dt", c_double),
         ("u_max", c_double),
-        ("q_angle", c_double),
-        ("q_rate", c_double),
-        ("q_wheel_rate", c_double),
-        ("r_torque", c_double),
         ("friction_margin", c_double),
+        ("min_normal_fraction", c_double),
+        ("qp_time_limit", c_double),
         ("formulation", c_int32),
     ]
 
@@ -64,7 +67,8 @@ def load(path):
     signatures = {
         "ic_version": (c_char_p, []),
         "ic_last_error": (c_char_p, [c_void_p]),
-        "ic_state_on_corner_a": (c_int, [c_double, c_double, dp]),
+        "ic_model_dims": (c_int, [c_char_p, POINTER(Dims)]),
+        "ic_balance_start": (c_int, [c_char_p, names, dp, sz, c_double, dp]),
         "ic_trajopt_new": (c_void_p, [c_char_p]),
         "ic_trajopt_free": (None, [c_void_p]),
         "ic_trajopt_set_preset": (c_int, [c_void_p, c_char_p]),
@@ -80,7 +84,7 @@ def load(path):
         "ic_sim_new": (c_void_p, [c_double, names, dp, sz]),
         "ic_sim_free": (None, [c_void_p]),
         "ic_sim_reset": (c_int, [c_void_p, dp]),
-        "ic_sim_step": (c_int, [c_void_p, c_double, dp, dp]),
+        "ic_sim_step": (c_int, [c_void_p, dp, dp, dp]),
         "ic_sim_time": (c_double, [c_void_p]),
     }
     for name, (restype, argtypes) in signatures.items():
@@ -98,6 +102,20 @@ def check(lib, status, handle, what):
         raise IcError(f"{what}: status {status}: {lib.ic_last_error(handle).decode()}")
 
 
+def dims(lib):
+    d = Dims()
+    check(lib, lib.ic_model_dims(None, byref(d)), None, "ic_model_dims")
+    return d
+
+
+def upright(lib):
+    """The default model's upright state, computed by the model itself."""
+    d = dims(lib)
+    state = (c_double * d.nx)()
+    check(lib, lib.ic_balance_start(None, None, None, 0, 0.0, state), None, "ic_balance_start")
+    return state[2]
+
+
 def swing_up(lib):
     problem = lib.ic_trajopt_new(b"swing-up")
     if not problem:
@@ -106,23 +124,25 @@ def swing_up(lib):
         check(lib, lib.ic_trajopt_set_preset(problem, b"strict"), problem, "set_preset")
         check(lib, lib.ic_trajopt_set_knots(problem, 50), problem, "set_knots")
         n = lib.ic_trajopt_knots(problem)
+        d = dims(lib)
         times = (c_double * (n + 1))()
-        states = (c_double * ((n + 1) * NX))()
-        inputs = (c_double * n)()
-        forces = (c_double * (n * N_FORCES))()
+        states = (c_double * ((n + 1) * d.nx))()
+        inputs = (c_double * (n * d.nu))()
+        forces = (c_double * (n * d.n_forces))()
         summary = TrajoptSummary()
         status = lib.ic_trajopt_solve(problem, times, len(times), states, len(states), inputs, len(inputs),
                                       forces, len(forces), byref(summary))
-        last = states[n * NX:(n + 1) * NX]
+        last = states[n * d.nx:(n + 1) * d.nx]
+        theta_up = upright(lib)
         r = summary.residuals
         worst = max(r.defect, r.complementarity, r.friction, r.penetration, r.bounds, r.pin)
         rates = max(abs(v) for v in last[4:])
         print(f"swing-up: status {status}, success {int(summary.success)}, N = {summary.knots}, "
-              f"T = {times[n]:.3f} s, {summary.iterations} iterations, peak |u| = {summary.peak_torque:.2f} N m, "
+              f"T = {times[n]:.3f} s, {summary.iterations} iterations, peak |u| = {summary.peak_input:.2f} N m, "
               f"worst residual {worst:.1e}")
-        print(f"swing-up: final theta = {last[2]:.9f} (pi/4 = {math.pi / 4:.9f}), final max |rate| = {rates:.1e}")
+        print(f"swing-up: final theta = {last[2]:.9f} (upright {theta_up:.9f}), final max |rate| = {rates:.1e}")
         check(lib, status, problem, "ic_trajopt_solve")
-        if not (abs(last[2] - math.pi / 4) < 1e-6 and rates < 1e-6 and worst <= 1e-6):
+        if not (abs(last[2] - theta_up) < 1e-6 and rates < 1e-6 and worst <= 1e-6):
             raise IcError("swing-up: the final state is not upright at rest")
     finally:
         lib.ic_trajopt_free(problem)
@@ -139,9 +159,11 @@ def balance(lib, offset=0.1, duration=5.0, sim_dt=1e-3):
         lib.ic_sim_free(sim)
         raise IcError("ic_mpc_new: " + lib.ic_last_error(None).decode())
     try:
-        state = (c_double * NX)()
-        forces = (c_double * N_FORCES)()
-        check(lib, lib.ic_state_on_corner_a(math.pi / 4 + offset, 1.0, state), None, "ic_state_on_corner_a")
+        d = dims(lib)
+        theta_up = upright(lib)
+        state = (c_double * d.nx)()
+        forces = (c_double * d.n_forces)()
+        check(lib, lib.ic_balance_start(None, None, None, 0, offset, state), None, "ic_balance_start")
         check(lib, lib.ic_sim_reset(sim, state), sim, "ic_sim_reset")
         steps = round(duration / sim_dt)
         per_control = round(lib.ic_mpc_period(mpc) / sim_dt)
@@ -151,12 +173,12 @@ def balance(lib, offset=0.1, duration=5.0, sim_dt=1e-3):
             if k % per_control == 0:
                 check(lib, lib.ic_mpc_step(mpc, state, byref(u), byref(solve)), mpc, "ic_mpc_step")
                 max_u, max_solve = max(max_u, abs(u.value)), max(max_solve, solve.value)
-            check(lib, lib.ic_sim_step(sim, u.value, state, forces), sim, "ic_sim_step")
-        error = abs(state[2] - math.pi / 4)
-        print(f"balance: from theta = pi/4 + {offset:.2f}, t = {lib.ic_sim_time(sim):.3f} s, "
+            check(lib, lib.ic_sim_step(sim, byref(u), state, forces), sim, "ic_sim_step")
+        error = abs(state[2] - theta_up)
+        print(f"balance: from the upright + {offset:.2f} rad, t = {lib.ic_sim_time(sim):.3f} s, "
               f"{steps // per_control} MPC steps, {lib.ic_mpc_fallbacks(mpc)} fallbacks, max |u| = {max_u:.3f} N m, "
               f"max MPC solve {1e3 * max_solve:.3f} ms")
-        print(f"balance: final |theta - pi/4| = {error:.3e}, thetad = {state[6]:.3e}")
+        print(f"balance: final |theta - upright| = {error:.3e}, thetad = {state[6]:.3e}")
         if not error < 0.01:
             raise IcError("balance: not upright at the end")
     finally:

@@ -6,8 +6,7 @@ use std::time::Instant;
 use cube_runtime::mpc::{sparse_qp, MpcSettings, SparseMpc};
 
 use super::runs::{self, MpcConfig};
-use super::{BalanceModel, BalanceMpc};
-use crate::model::{Params, NX};
+use super::BalanceMpc;
 
 #[derive(Clone, Debug)]
 pub struct QpTimes {
@@ -31,16 +30,27 @@ fn stats(solver: &'static str, horizon: usize, mut t: Vec<f64>, solved: usize, d
 
 /// Run the balance MPC from `offset`, then re-solve every QP it met with
 /// Clarabel (sparse formulation) and OSQP (same matrices, warm-started).
-pub fn compare(horizon: usize, offset: f64) -> Result<Vec<QpTimes>, String> {
-    let cfg = MpcConfig { horizon, offset, duration: 5.0, ..MpcConfig::default() };
+pub fn compare(model: &str, horizon: usize, offset: f64) -> Result<Vec<QpTimes>, String> {
+    let cfg = MpcConfig { model: model.to_string(), horizon, offset, duration: 5.0, ..MpcConfig::default() };
     let run = runs::balance(&cfg)?;
-    let p = Params::default();
-    let settings = cfg.balance_settings();
-    let model = BalanceModel::new(&p, settings.dt)?;
-    let states: Vec<[f64; 3]> = run.records.iter().filter(|r| r.solve_seconds.is_finite()).map(|r| model.reduce(&r.state)).collect();
-    let mpc = BalanceMpc::new(&p, settings.clone())?;
+    let setup = cfg.setup()?;
+    let settings = cfg.balance_settings(&setup);
+    let mpc = BalanceMpc::new(&setup.params, &setup.coords, &setup.rest, settings.clone()).map_err(|e| e.to_string())?;
+    let n = mpc.model().dim();
+    let states: Vec<Vec<f64>> = run
+        .records
+        .iter()
+        .filter(|r| r.solve_seconds.is_finite())
+        .map(|r| {
+            let mut x = vec![0.0; n];
+            mpc.model().reduce(&r.state, &mut x);
+            x
+        })
+        .collect();
     let (stage, cost) = mpc.stage_and_cost();
-    let (lo, hi) = (vec![-settings.u_max], vec![settings.u_max]);
+    let u0 = &setup.rest.u;
+    let lo: Vec<f64> = settings.input_limits.iter().zip(u0).map(|(l, u)| l.0 - u).collect();
+    let hi: Vec<f64> = settings.input_limits.iter().zip(u0).map(|(l, u)| l.1 - u).collect();
     let mpc_settings = MpcSettings { horizon, ..MpcSettings::default() };
 
     // Clarabel.
@@ -78,7 +88,7 @@ pub fn compare(horizon: usize, offset: f64) -> Result<Vec<QpTimes>, String> {
     for (x, &u_clarabel) in states.iter().zip(&inputs) {
         let start = Instant::now();
         for i in 0..m {
-            let b = qp.b_const[i] + (0..3).map(|j| qp.b_x[j * m + i] * x[j]).sum::<f64>();
+            let b = qp.b_const[i] + (0..n).map(|j| qp.b_x[j * m + i] * x[j]).sum::<f64>();
             u[i] = b;
             if i < qp.m_eq {
                 l[i] = b;
@@ -93,6 +103,5 @@ pub fn compare(horizon: usize, offset: f64) -> Result<Vec<QpTimes>, String> {
         }
         times.push(elapsed);
     }
-    let _ = NX;
     Ok(vec![clarabel_stats, stats("osqp", horizon, times, solved, diff)])
 }

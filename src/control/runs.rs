@@ -1,53 +1,92 @@
-//! Closed-loop runs as the CLI and the tests use them: balance from an
-//! offset, swing-up from lying flat, the robustness sweep.
+//! Closed-loop runs as the CLI and the tests use them, for any model with a
+//! balance task: balance from an offset, tracking a trajectory-optimization
+//! reference to the balance (the cube's MPC swing-up), the robustness
+//! sweep and the soak.
 
 use std::collections::BTreeMap;
-use std::f64::consts::FRAC_PI_4;
 use std::fmt::Write as _;
+use std::sync::atomic::AtomicBool;
 
+use cube_runtime::control::closed_loop::{run, Criteria, LoopResult, LoopSettings, Push, SimPlant};
+use cube_runtime::control::pinned::PinnedCoordinates;
+use cube_runtime::equilibrium::RestingPose;
+use cube_runtime::trajectory::Trajectory;
+use cube_runtime::{ModelInfo, ParamValues};
 use serde::{Deserialize, Serialize};
 
-use super::closed_loop::{run, run_with_progress, LoopResult, LoopSettings, Push, SimPlant};
-use super::swingup::{SwingUpMpc, SwingUpSettings};
-use super::{on_corner_a, BalanceMpc, BalanceSettings, Controller, Lqr, PdBaseline};
-use crate::model::{Params, NX};
-use crate::trajopt::{self, Trajectory};
+use super::{BalanceMpc, BalanceSettings, Controller, Formulation, Lqr, TrackingMpc, TrackingSettings};
+use crate::problems::{self, Balancing};
+use crate::trajopt;
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum ControllerKind {
-    /// Linear MPC with the pivot's friction cone (Clarabel).
+    /// Linear MPC with the contact's friction cone (Clarabel).
     Mpc,
     /// The same model and weights, unconstrained, saturated.
     Lqr,
-    /// The paper's PD + QP (Kp 50, Kd 10).
+    /// The model's PD baseline (the cube's: the paper's PD + QP, Kp 50, Kd 10).
     Pd,
 }
 
+impl std::str::FromStr for ControllerKind {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "mpc" => Ok(ControllerKind::Mpc),
+            "lqr" => Ok(ControllerKind::Lqr),
+            "pd" => Ok(ControllerKind::Pd),
+            _ => Err(format!("{s:?} is not one of mpc, lqr, pd")),
+        }
+    }
+}
+
+impl std::fmt::Display for ControllerKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            ControllerKind::Mpc => "mpc",
+            ControllerKind::Lqr => "lqr",
+            ControllerKind::Pd => "pd",
+        })
+    }
+}
+
 /// Everything a closed-loop run can be told (TOML or flags).
-#[derive(Clone, Debug, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct MpcConfig {
+    /// The model (default `cube2d`).
+    pub model: String,
     pub controller: ControllerKind,
-    /// Initial offset from the upright (balance), rad.
+    /// Initial offset from the resting pose (balance), rad or m.
     pub offset: f64,
     pub duration: f64,
     pub horizon: usize,
     pub dt: f64,
     pub sim_dt: f64,
+    /// The inputs' limit, `|u| <= u_max` (where the model's balance task
+    /// does not set other limits).
     pub u_max: f64,
-    pub q_angle: f64,
-    pub q_rate: f64,
-    pub q_wheel_rate: f64,
-    pub r_torque: f64,
+    /// Weights of the balance MPC's reduced state, by name, in physical
+    /// units (default: the model's balance task's).
+    pub state_weights: BTreeMap<String, f64>,
+    /// Weights of the inputs, by name.
+    pub input_weights: BTreeMap<String, f64>,
     pub friction_margin: f64,
-    pub formulation: super::Formulation,
+    /// Least normal force the MPC keeps on the contact, as a fraction of
+    /// its resting value.
+    pub min_normal_fraction: f64,
+    pub formulation: Formulation,
     /// Wall-clock limit of one QP solve, s.
     pub qp_time_limit: f64,
-    /// Parameters of the simulated plant (defaults: the model's).
+    /// Parameters the controller's model uses (`--param`): the defaults
+    /// with these overrides.
+    #[serde(alias = "model_params")]
+    pub params: BTreeMap<String, f64>,
+    /// Parameters of the simulated plant (`--plant-param`; default: the
+    /// controller's), for mismatch studies.
     pub plant_params: BTreeMap<String, f64>,
-    /// Parameters the controller believes.
-    pub model_params: BTreeMap<String, f64>,
     pub pushes: Vec<Push>,
     pub torque_noise_std: f64,
     pub angle_noise_std: f64,
@@ -57,24 +96,23 @@ pub struct MpcConfig {
 
 impl Default for MpcConfig {
     fn default() -> Self {
-        let b = BalanceSettings::default();
         MpcConfig {
+            model: trajopt::config::DEFAULT_MODEL.to_string(),
             controller: ControllerKind::Mpc,
             offset: 0.1,
             duration: 6.0,
-            horizon: b.horizon,
-            dt: b.dt,
+            horizon: 30,
+            dt: 0.02,
             sim_dt: 1e-3,
-            u_max: b.u_max,
-            q_angle: b.q_angle,
-            q_rate: b.q_rate,
-            q_wheel_rate: b.q_wheel_rate,
-            r_torque: b.r_torque,
-            friction_margin: b.friction_margin,
-            formulation: b.formulation,
-            qp_time_limit: b.qp_time_limit,
+            u_max: 10.0,
+            state_weights: BTreeMap::new(),
+            input_weights: BTreeMap::new(),
+            friction_margin: 0.7,
+            min_normal_fraction: 0.2,
+            formulation: Formulation::Sparse,
+            qp_time_limit: 0.05,
+            params: BTreeMap::new(),
             plant_params: BTreeMap::new(),
-            model_params: BTreeMap::new(),
             pushes: vec![],
             torque_noise_std: 0.0,
             angle_noise_std: 0.0,
@@ -84,24 +122,37 @@ impl Default for MpcConfig {
     }
 }
 
-fn params(overrides: &BTreeMap<String, f64>, field: &str) -> Result<Params, String> {
-    let mut p = Params::default();
-    for (k, &v) in overrides {
-        p.set(k, v).map_err(|e| format!("invalid `{field}.{k}`: {e}"))?;
-    }
-    Ok(p)
-}
-
 fn check(field: &str, v: f64, lo: f64, hi: f64) -> Result<(), String> {
     if v.is_finite() && v >= lo && v <= hi {
         Ok(())
     } else {
-        Err(format!("invalid `{field}`: {v} is outside the allowed range [{lo}, {hi}]"))
+        Err(format!(
+            "invalid `{field}`: {} is outside the allowed range [{}, {}]",
+            cube_runtime::fmt_number(v),
+            cube_runtime::fmt_number(lo),
+            cube_runtime::fmt_number(hi)
+        ))
     }
+}
+
+/// Everything a run needs, set up from a validated configuration.
+pub struct Setup {
+    pub model: &'static ModelInfo,
+    pub task: &'static dyn Balancing,
+    /// The controller's parameters.
+    pub params: ParamValues,
+    /// The plant's.
+    pub plant_params: ParamValues,
+    pub coords: PinnedCoordinates,
+    /// The resting pose of the controller's model.
+    pub rest: RestingPose,
+    /// The resting pose of the plant's model (where the runs start from).
+    pub plant_rest: RestingPose,
 }
 
 impl MpcConfig {
     pub fn validate(&self) -> Result<(), String> {
+        let model = crate::models::by_name(&self.model).map_err(|e| format!("invalid `model`: {e}"))?;
         check("offset", self.offset, -1.0, 1.0)?;
         check("duration", self.duration, 1e-3, 3600.0)?;
         if self.horizon == 0 || self.horizon > 500 {
@@ -113,11 +164,8 @@ impl MpcConfig {
             return Err(format!("invalid `dt`: the control period {} is shorter than sim_dt {}", self.dt, self.sim_dt));
         }
         check("u_max", self.u_max, 1e-6, 1e6)?;
-        for (name, v) in [("q_angle", self.q_angle), ("q_rate", self.q_rate), ("q_wheel_rate", self.q_wheel_rate)] {
-            check(name, v, 0.0, 1e9)?;
-        }
-        check("r_torque", self.r_torque, 1e-9, 1e9)?;
         check("friction_margin", self.friction_margin, 0.0, 1.0)?;
+        check("min_normal_fraction", self.min_normal_fraction, 0.0, 1.0)?;
         check("qp_time_limit", self.qp_time_limit, 1e-4, 10.0)?;
         check("torque_noise_std", self.torque_noise_std, 0.0, 100.0)?;
         check("angle_noise_std", self.angle_noise_std, 0.0, 1.0)?;
@@ -126,125 +174,235 @@ impl MpcConfig {
             // TOML integers are 64-bit signed: a larger seed could not be written back.
             return Err(format!("invalid `seed`: {} is outside the allowed range [0, {}]", self.seed, i64::MAX));
         }
-        params(&self.plant_params, "plant_params")?;
-        params(&self.model_params, "model_params")?;
+        params(model, &self.params, "params")?;
+        params(model, &self.plant_params, "plant_params")?;
         for (k, p) in self.pushes.iter().enumerate() {
-            check(&format!("pushes[{k}].time"), p.time, 0.0, 1e6)?;
-            if p.impulse.iter().any(|v| !v.is_finite()) {
-                return Err(format!("invalid `pushes[{k}].impulse`: not finite"));
-            }
+            p.validate(k, model.dims.nq)?;
         }
         Ok(())
     }
 
-    pub fn balance_settings(&self) -> BalanceSettings {
+    /// Validate and compute the model's resting poses.
+    pub fn setup(&self) -> Result<Setup, String> {
+        self.validate()?;
+        let model = crate::models::by_name(&self.model)?;
+        let task = problems::balancing(model)?;
+        let params = params(model, &self.params, "params")?;
+        // The plant is the controller's model unless told otherwise.
+        let mut plant_overrides = self.params.clone();
+        plant_overrides.extend(self.plant_params.clone());
+        let plant_params = params_of(model, &plant_overrides, "plant_params")?;
+        let coords = task.coordinates(model)?;
+        let rest = task.rest(&params).map_err(|e| format!("the controller's model: {e}"))?;
+        let plant_rest = task.rest(&plant_params).map_err(|e| format!("the plant's model: {e}"))?;
+        Ok(Setup { model, task, params, plant_params, coords, rest, plant_rest })
+    }
+
+    pub fn balance_settings(&self, setup: &Setup) -> BalanceSettings {
+        let d = setup.task.defaults(setup.model, self.u_max);
+        let mut state_weights: BTreeMap<String, f64> = d.state_weights.into_iter().collect();
+        state_weights.extend(self.state_weights.clone());
+        let mut input_weights: BTreeMap<String, f64> = d.input_weights.into_iter().collect();
+        input_weights.extend(self.input_weights.clone());
         BalanceSettings {
             horizon: self.horizon,
             dt: self.dt,
-            u_max: self.u_max,
-            q_angle: self.q_angle,
-            q_rate: self.q_rate,
-            q_wheel_rate: self.q_wheel_rate,
-            r_torque: self.r_torque,
+            input_limits: d.input_limits,
+            state_weights: state_weights.into_iter().collect(),
+            input_weights: input_weights.into_iter().collect(),
             friction_margin: self.friction_margin,
+            min_normal_fraction: self.min_normal_fraction,
             formulation: self.formulation,
             qp_time_limit: self.qp_time_limit,
-            ..BalanceSettings::default()
         }
     }
 
-    fn loop_settings(&self) -> LoopSettings {
-        let mut noise = [0.0; NX];
-        noise[2] = self.angle_noise_std;
-        noise[3] = self.angle_noise_std;
-        noise[6] = self.rate_noise_std;
-        noise[7] = self.rate_noise_std;
-        LoopSettings {
-            duration: self.duration,
-            torque_noise_std: self.torque_noise_std,
-            state_noise_std: noise,
-            pushes: self.pushes.clone(),
-            seed: self.seed,
-            record_every: 10,
+    fn loop_settings(&self, model: &ModelInfo) -> LoopSettings {
+        let mut s = LoopSettings::new(model, self.duration);
+        // Measurement noise on the angles and the rates (state names ending
+        // in "d" are rates) of every rotational coordinate; the cube's x and
+        // y are not measured by its controller.
+        let nq = model.dims.nq;
+        for i in 0..nq {
+            let name = model.coordinate_names[i];
+            if name != "x" && name != "y" && name != "z" {
+                s.state_noise_std[i] = self.angle_noise_std;
+                s.state_noise_std[nq + i] = self.rate_noise_std;
+            }
         }
+        s.input_noise_std = self.torque_noise_std;
+        s.pushes = self.pushes.clone();
+        s.seed = self.seed;
+        s
     }
 
-    fn controller(&self, model: &Params) -> Result<Box<dyn Controller>, String> {
+    fn controller(&self, setup: &Setup) -> Result<Box<dyn Controller + Send>, String> {
+        let settings = self.balance_settings(setup);
         Ok(match self.controller {
-            ControllerKind::Mpc => Box::new(BalanceMpc::new(model, self.balance_settings())?),
-            ControllerKind::Lqr => Box::new(Lqr::new(model, self.balance_settings())?),
-            ControllerKind::Pd => Box::new(PdBaseline { u_max: self.u_max, dt: self.dt, ..PdBaseline::default() }),
+            ControllerKind::Mpc => Box::new(BalanceMpc::new(&setup.params, &setup.coords, &setup.rest, settings).map_err(|e| e.to_string())?),
+            ControllerKind::Lqr => Box::new(Lqr::new(&setup.params, &setup.coords, &setup.rest, settings).map_err(|e| e.to_string())?),
+            ControllerKind::Pd => Box::new(
+                setup.task.pd(setup.model, &setup.rest, self.u_max, self.dt).ok_or_else(|| format!("model {} has no PD baseline", setup.model.name))?,
+            ),
         })
     }
 }
 
-/// Balance from `theta = pi/4 + offset` at rest, corner A on the ground;
-/// success as in FORMULATION.md (settled within 5 s).
+fn params(model: &'static ModelInfo, overrides: &BTreeMap<String, f64>, field: &str) -> Result<ParamValues, String> {
+    params_of(model, overrides, field)
+}
+
+fn params_of(model: &'static ModelInfo, overrides: &BTreeMap<String, f64>, field: &str) -> Result<ParamValues, String> {
+    let mut p = ParamValues::defaults(model);
+    for (k, &v) in overrides {
+        p.set(k, v).map_err(|e| format!("invalid `{field}.{k}`: {e}"))?;
+    }
+    Ok(p)
+}
+
+/// Balance from the resting pose plus `offset` at rest, the contact on the
+/// ground; success as in FORMULATION.md (settled within 5 s).
 pub fn balance(cfg: &MpcConfig) -> Result<LoopResult, String> {
-    balance_with_progress(cfg, &mut |_, _| {})
+    balance_with_progress(cfg, &mut |_, _| {}, None)
 }
 
-/// [`balance`] with a progress report (simulated time, duration).
-pub fn balance_with_progress(cfg: &MpcConfig, progress: &mut dyn FnMut(f64, f64)) -> Result<LoopResult, String> {
-    cfg.validate()?;
-    let plant_p = params(&cfg.plant_params, "plant_params")?;
-    let model_p = params(&cfg.model_params, "model_params")?;
-    let mut plant = SimPlant::new(&plant_p, cfg.sim_dt)?;
-    let mut controller = cfg.controller(&model_p)?;
-    let x0 = on_corner_a(&plant_p, FRAC_PI_4 + cfg.offset);
-    Ok(run_with_progress(&mut plant, controller.as_mut(), &plant_p, &x0, &cfg.loop_settings(), 5.0, progress))
+/// [`balance`] with a progress report (simulated time, duration) and a cancel flag.
+pub fn balance_with_progress(cfg: &MpcConfig, progress: &mut dyn FnMut(f64, f64), cancel: Option<&AtomicBool>) -> Result<LoopResult, String> {
+    let setup = cfg.setup()?;
+    let mut plant = SimPlant::new(setup.model, setup.plant_params.as_slice(), cfg.sim_dt)?;
+    let mut controller = cfg.controller(&setup)?;
+    let x0 = setup.task.start(&setup.plant_params, &setup.plant_rest, cfg.offset)?;
+    let criteria = setup.task.criteria(setup.model, &setup.rest, 5.0)?;
+    Ok(run(
+        &mut plant,
+        controller.as_mut(),
+        setup.plant_params.as_slice(),
+        &x0,
+        &cfg.loop_settings(setup.model),
+        &criteria,
+        &mut |_: f64, _: &[f64], _: &[f64]| {},
+        progress,
+        cancel,
+    ))
 }
 
-/// The reference the MPC swing-up tracks: a strict swing-up under |u| <= 8
-/// (margin to the MPC's 10), minimum effort in T in [3, 8] s, planned with
-/// mu = 0.07 so it stays inside the real cone (0.1) with margin.
-pub fn swing_up_reference(model: &Params) -> Result<Trajectory, String> {
-    let cfg = swing_up_reference_config(model)?;
-    let mut t = trajopt::Transcription::build(&cfg).map_err(|e| e.to_string())?;
+/// The settings of the reference a model's tracking run follows (the
+/// cube's: a strict swing-up under |u| <= 8).
+pub fn tracking_reference_config(cfg: &MpcConfig) -> Result<trajopt::TrajoptConfig, String> {
+    let setup = cfg.setup()?;
+    let t = setup.task.tracking().ok_or_else(|| format!("model {} has no tracking run", setup.model.name))?;
+    let mut raw = trajopt::RawConfig {
+        model: Some(setup.model.name.to_string()),
+        problem: Some(t.problem.to_string()),
+        objective: Some(trajopt::Objective::Effort),
+        u_max: Some(t.reference_u_max),
+        t_min: Some(t.reference_t_min),
+        t_max: Some(t.reference_t_max),
+        t_guess: Some(t.reference_t_guess),
+        knots: Some(t.reference_knots),
+        ..trajopt::RawConfig::default()
+    };
+    raw.params = setup.params.to_map();
+    let mu = setup.model.params[setup.model.friction_param].name;
+    raw.params.insert(mu.to_string(), t.reference_friction_fraction * setup.params.friction());
+    trajopt::resolve(raw)
+}
+
+/// Solve the reference of [`tracking_reference_config`].
+pub fn tracking_reference(cfg: &MpcConfig) -> Result<Trajectory, String> {
+    let rc = tracking_reference_config(cfg)?;
+    let mut t = trajopt::build(&rc)?;
     let out = trajopt::solve(&mut t, None, None);
     if !out.success {
-        return Err(format!("the swing-up reference did not converge: {} {:?}", out.status, out.residuals));
+        return Err(format!("the reference did not converge: {} {:?}", out.status, out.residuals));
     }
     Ok(out.trajectory)
 }
 
-/// The settings of [`swing_up_reference`].
-pub fn swing_up_reference_config(model: &Params) -> Result<trajopt::TrajoptConfig, String> {
-    let mut raw = trajopt::RawConfig {
-        problem: Some(trajopt::ProblemKind::SwingUp),
-        objective: Some(trajopt::Objective::Effort),
-        u_max: Some(8.0),
-        t_min: Some(3.0),
-        t_max: Some(8.0),
-        t_guess: Some(4.0),
-        knots: Some(100),
-        ..trajopt::RawConfig::default()
-    };
-    for name in crate::model::Params::NAMES {
-        raw.params.insert(name.to_string(), model.get(name).unwrap());
+/// Check that `reference` is a trajectory the tracking run can follow: of
+/// the model, starting at rest where the reference problem starts, and
+/// ending within the handover tolerance of the resting pose.
+pub fn check_reference(cfg: &MpcConfig, reference: &Trajectory) -> Result<(), String> {
+    let setup = cfg.setup()?;
+    let t = setup.task.tracking().ok_or_else(|| format!("model {} has no tracking run", setup.model.name))?;
+    reference.check(setup.model)?;
+    let rc = tracking_reference_config(cfg)?;
+    let (_, problem) = trajopt::lookup(&rc.model, &rc.problem)?;
+    let spec = problem.spec(&setup.params, &rc).map_err(|e| e.to_string())?;
+    let start = &reference.states[0];
+    if let Some((i, want)) = spec.start.iter().enumerate().filter_map(|(i, v)| v.map(|v| (i, v))).find(|&(i, v)| (start[i] - v).abs() > 1e-6) {
+        return Err(format!(
+            "the reference does not start where a {} starts: {} = {} instead of {} (is it a {} trajectory?)",
+            t.problem,
+            setup.model.state_names[i],
+            cube_runtime::fmt_number(start[i]),
+            cube_runtime::fmt_number(want),
+            t.problem
+        ));
     }
-    raw.params.insert("mu".into(), 0.7 * model.mu);
-    raw.resolve().map_err(|e| e.to_string())
+    let end = reference.states.last().expect("checked");
+    for i in setup.coords.kept() {
+        let want = spec.end[i].unwrap_or(end[i]);
+        if (end[i] - want).abs() > t.handover_tolerance {
+            return Err(format!(
+                "the reference does not end at the resting pose: {} = {} instead of {} (is it a {} trajectory?)",
+                setup.model.state_names[i],
+                cube_runtime::fmt_number(end[i]),
+                cube_runtime::fmt_number(want),
+                t.problem
+            ));
+        }
+    }
+    Ok(())
 }
 
-/// MPC swing-up from lying flat on face AB; success: the balance criteria
-/// hold from some time within 10 s on, corner A never slides by 1e-2.
-pub fn swing_up(cfg: &MpcConfig, reference: &Trajectory) -> Result<(LoopResult, Option<f64>), String> {
-    swing_up_with_progress(cfg, reference, &mut |_, _| {})
+/// Track `reference` from its first state, then balance; success: the
+/// balance criteria hold from some time within 10 s on.
+pub fn tracking(cfg: &MpcConfig, reference: &Trajectory) -> Result<(LoopResult, Option<f64>), String> {
+    tracking_with_progress(cfg, reference, &mut |_, _| {}, None)
 }
 
-/// [`swing_up`] with a progress report (simulated time, duration).
-pub fn swing_up_with_progress(cfg: &MpcConfig, reference: &Trajectory, progress: &mut dyn FnMut(f64, f64)) -> Result<(LoopResult, Option<f64>), String> {
-    cfg.validate()?;
-    let plant_p = params(&cfg.plant_params, "plant_params")?;
-    let model_p = params(&cfg.model_params, "model_params")?;
-    let mut plant = SimPlant::new(&plant_p, cfg.sim_dt)?;
-    let settings = SwingUpSettings { horizon: cfg.horizon, dt: cfg.dt, u_max: cfg.u_max, ..SwingUpSettings::default() };
-    let mut controller = SwingUpMpc::new(&model_p, reference, settings, cfg.balance_settings())?;
-    let x0 = reference.states[0];
-    let mut loop_settings = cfg.loop_settings();
+/// [`tracking`] with a progress report and a cancel flag.
+pub fn tracking_with_progress(
+    cfg: &MpcConfig,
+    reference: &Trajectory,
+    progress: &mut dyn FnMut(f64, f64),
+    cancel: Option<&AtomicBool>,
+) -> Result<(LoopResult, Option<f64>), String> {
+    check_reference(cfg, reference)?;
+    let setup = cfg.setup()?;
+    let t = setup.task.tracking().ok_or_else(|| format!("model {} has no tracking run", setup.model.name))?;
+    let mut plant = SimPlant::new(setup.model, setup.plant_params.as_slice(), cfg.sim_dt)?;
+    let balance = BalanceMpc::new(&setup.params, &setup.coords, &setup.rest, cfg.balance_settings(&setup)).map_err(|e| e.to_string())?;
+    let limits = setup.task.defaults(setup.model, cfg.u_max).input_limits;
+    let settings = TrackingSettings {
+        horizon: cfg.horizon,
+        dt: cfg.dt,
+        input_limits: limits,
+        state_weights: t.state_weights.clone(),
+        input_weights: t.input_weights.clone(),
+        terminal_factor: t.terminal_factor,
+        friction_margin: t.friction_margin,
+        handover_tolerance: t.handover_tolerance,
+        qp_time_limit: cfg.qp_time_limit,
+    };
+    // The handover happens near the balance controller's resting pose.
+    let mut controller = TrackingMpc::new(&setup.params, &setup.coords, reference, settings, Box::new(balance), setup.rest.q.clone())?;
+    let x0 = reference.states[0].clone();
+    let mut loop_settings = cfg.loop_settings(setup.model);
     loop_settings.duration = cfg.duration.max(12.0);
-    let r = run_with_progress(&mut plant, &mut controller, &plant_p, &x0, &loop_settings, 10.0, progress);
+    let criteria: Criteria = setup.task.criteria(setup.model, &setup.rest, 10.0)?;
+    let r = run(
+        &mut plant,
+        &mut controller,
+        setup.plant_params.as_slice(),
+        &x0,
+        &loop_settings,
+        &criteria,
+        &mut |_: f64, _: &[f64], _: &[f64]| {},
+        progress,
+        cancel,
+    );
     Ok((r, controller.handover_time))
 }
 
@@ -256,35 +414,42 @@ pub struct SweepRow {
     pub controller: ControllerKind,
     pub success: bool,
     pub settle_time: Option<f64>,
-    pub corner_slip: f64,
+    pub contact_slip: f64,
     pub max_abs_u: f64,
 }
 
-/// Offsets, model mismatch (each parameter +-20 % in the plant), pushes,
-/// and noise; every case for every controller.
-pub fn sweep(controllers: &[ControllerKind], progress: &mut dyn FnMut(usize, usize)) -> Result<Vec<SweepRow>, String> {
+/// Offsets, model mismatch (each of the task's parameters +-20 % in the
+/// plant), pushes, and noise; every case for every controller.
+pub fn sweep(model: &str, controllers: &[ControllerKind], progress: &mut dyn FnMut(usize, usize)) -> Result<Vec<SweepRow>, String> {
+    let base = MpcConfig { model: model.to_string(), ..MpcConfig::default() };
+    let info = crate::models::by_name(model)?;
+    let task = problems::balancing(info)?;
+    let defaults = ParamValues::defaults(info);
     let mut cases: Vec<(String, String, MpcConfig)> = vec![];
     for k in -6..=6 {
         let d = k as f64 * 0.05;
-        cases.push(("offset".into(), format!("{d:+.2}"), MpcConfig { offset: d, ..MpcConfig::default() }));
+        cases.push(("offset".into(), format!("{d:+.2}"), MpcConfig { offset: d, ..base.clone() }));
     }
-    for name in ["m_c", "m_w", "I_c", "I_w", "b_c", "b_w", "mu"] {
+    for &name in task.mismatch_params() {
         for f in [0.8, 1.2] {
             for d in [-0.2, 0.2] {
-                let mut c = MpcConfig { offset: d, ..MpcConfig::default() };
-                c.plant_params.insert(name.into(), Params::default().get(name).unwrap() * f);
+                let mut c = MpcConfig { offset: d, ..base.clone() };
+                c.plant_params.insert(name.into(), defaults.get(name).map_err(|e| e.to_string())? * f);
                 cases.push(("mismatch".into(), format!("{name} x{f} at {d:+.1}"), c));
             }
         }
     }
-    // Horizontal pushes at the centre, 0.1 s long: 0.5 N and 1.5 N (about
-    // 1.96 N would need more friction than the pivot has, whatever the torque).
+    // Pushes along the task's push direction, 0.1 s long: 0.5 N and 1.5 N
+    // for the cube (about 1.96 N would need more friction than the pivot
+    // has, whatever the torque).
+    let dir = task.push_direction(info);
     for px in [-0.15, -0.05, 0.05, 0.15] {
-        let c = MpcConfig { offset: 0.0, pushes: vec![Push { time: 0.5, impulse: [px, 0.0, 0.0, 0.0], duration: 0.1 }], ..MpcConfig::default() };
-        cases.push(("push".into(), format!("x impulse {px:+.2} N s over 0.1 s at 0.5 s"), c));
+        let impulse = dir.iter().map(|d| d * px).collect();
+        let c = MpcConfig { offset: 0.0, pushes: vec![Push { time: 0.5, impulse, duration: 0.1 }], ..base.clone() };
+        cases.push(("push".into(), format!("impulse {px:+.2} N s over 0.1 s at 0.5 s"), c));
     }
     for (seed, d) in [(1, 0.1), (2, -0.1), (3, 0.2), (4, -0.2)] {
-        let c = MpcConfig { offset: d, torque_noise_std: 0.2, angle_noise_std: 1e-3, rate_noise_std: 1e-2, seed, ..MpcConfig::default() };
+        let c = MpcConfig { offset: d, torque_noise_std: 0.2, angle_noise_std: 1e-3, rate_noise_std: 1e-2, seed, ..base.clone() };
         cases.push(("noise".into(), format!("noise seed {seed} at {d:+.1}"), c));
     }
     let total = cases.len() * controllers.len();
@@ -299,7 +464,7 @@ pub fn sweep(controllers: &[ControllerKind], progress: &mut dyn FnMut(usize, usi
                 controller: ck,
                 success: r.metrics.success,
                 settle_time: r.metrics.settle_time,
-                corner_slip: r.metrics.corner_slip,
+                contact_slip: r.metrics.contact_slip,
                 max_abs_u: r.metrics.max_abs_u,
             });
             progress(rows.len(), total);
@@ -334,7 +499,7 @@ pub fn sweep_table(rows: &[SweepRow], controllers: &[ControllerKind]) -> String 
 }
 
 pub fn sweep_csv(rows: &[SweepRow]) -> String {
-    let mut out = String::from("category,case,controller,success,settle_time,corner_slip,max_abs_u\n");
+    let mut out = String::from("category,case,controller,success,settle_time,contact_slip,max_abs_u\n");
     for r in rows {
         let _ = writeln!(
             out,
@@ -344,7 +509,7 @@ pub fn sweep_csv(rows: &[SweepRow]) -> String {
             r.controller,
             r.success,
             r.settle_time.map_or(String::new(), |t| format!("{t:.3}")),
-            r.corner_slip,
+            r.contact_slip,
             r.max_abs_u
         );
     }
@@ -352,25 +517,33 @@ pub fn sweep_csv(rows: &[SweepRow]) -> String {
 }
 
 /// Long closed-loop balance with a push every `push_every` seconds
-/// (alternating sides, 0.05-0.1 N s over 0.1 s): the soak of the
-/// reliability checks. Returns the loop result and the resident memory
-/// (KiB) before and after, where the platform tells it.
-pub fn soak(duration: f64, push_every: f64, seed: u64) -> Result<(LoopResult, Option<(u64, u64)>), String> {
-    let p = Params::default();
+/// (alternating sides, 0.05-0.1 N s over 0.1 s along the task's push
+/// direction): the soak of the reliability checks. Returns the loop result
+/// and the resident memory (KiB) before and after, where the platform
+/// tells it.
+pub fn soak(model: &str, duration: f64, push_every: f64, seed: u64) -> Result<(LoopResult, Option<(u64, u64)>), String> {
+    let cfg = MpcConfig { model: model.to_string(), offset: 0.05, duration, ..MpcConfig::default() };
+    let setup = cfg.setup()?;
     let mut rng = cube_runtime::rng::SplitMix64::new(seed);
     let n = (duration / push_every).floor() as usize;
+    let dir = setup.task.push_direction(setup.model);
     let pushes = (1..=n)
         .map(|k| {
             let side = if k % 2 == 0 { 1.0 } else { -1.0 };
-            Push { time: push_every * k as f64, impulse: [side * rng.uniform(0.05, 0.1), 0.0, 0.0, 0.0], duration: 0.1 }
+            let size = side * rng.uniform(0.05, 0.1);
+            Push { time: push_every * k as f64, impulse: dir.iter().map(|d| d * size).collect(), duration: 0.1 }
         })
         .collect();
-    let mut plant = SimPlant::new(&p, 1e-3)?;
-    let mut mpc = BalanceMpc::new(&p, BalanceSettings::default())?;
-    let x0 = on_corner_a(&p, FRAC_PI_4 + 0.05);
-    let settings = LoopSettings { duration, pushes, record_every: 1000, seed, ..LoopSettings::default() };
+    let mut plant = SimPlant::new(setup.model, setup.plant_params.as_slice(), 1e-3)?;
+    let mut mpc = BalanceMpc::new(&setup.params, &setup.coords, &setup.rest, cfg.balance_settings(&setup)).map_err(|e| e.to_string())?;
+    let x0 = setup.task.start(&setup.plant_params, &setup.plant_rest, cfg.offset)?;
+    let mut settings = LoopSettings::new(setup.model, duration);
+    settings.pushes = pushes;
+    settings.record_every = 1000;
+    settings.seed = seed;
+    let criteria = setup.task.criteria(setup.model, &setup.rest, duration)?;
     let before = resident_kib();
-    let r = run(&mut plant, &mut mpc, &p, &x0, &settings, duration);
+    let r = run(&mut plant, &mut mpc, setup.plant_params.as_slice(), &x0, &settings, &criteria, &mut |_: f64, _: &[f64], _: &[f64]| {}, &mut |_, _| {}, None);
     let after = resident_kib();
     Ok((r, before.zip(after)))
 }

@@ -1,18 +1,18 @@
 //! The convergence grid and the scaling benchmark: many solves from the
 //! naive guess and seeded perturbations of it, judged on recomputed residuals.
 
-use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
 use serde::Serialize;
 
-use super::config::ConfigValue;
-use super::{naive_guess, perturb, solve, Friction, Preset, ProblemKind, RawConfig, Transcription};
+use super::{build, perturb, resolve, solve, Friction, Preset, RawConfig};
+use cube_runtime::ipopt::IpoptConfig;
 
 /// One solve of the grid.
 #[derive(Clone, Debug, Serialize)]
 pub struct CaseResult {
-    pub problem: ProblemKind,
+    pub model: String,
+    pub problem: String,
     pub knots: usize,
     pub friction: Friction,
     /// `None`: the naive guess itself.
@@ -32,29 +32,28 @@ pub struct CaseResult {
     pub max_complementarity: f64,
 }
 
-/// One solve from the naive guess (`seed` None) or a perturbation of it.
-/// `ipopt_options` pass through to Ipopt as in a problem file's
-/// `[ipopt.options]`.
-pub fn run_case(
-    problem: ProblemKind,
-    preset: Preset,
-    knots: usize,
-    friction: Friction,
-    seed: Option<u64>,
-    ipopt_options: &BTreeMap<String, ConfigValue>,
-) -> Result<CaseResult, String> {
-    let mut raw = RawConfig { problem: Some(problem), preset: Some(preset), knots: Some(knots), friction: Some(friction), ..RawConfig::default() };
-    raw.ipopt.options = ipopt_options.clone();
-    let cfg = raw.resolve().map_err(|e| e.to_string())?;
-    let mut t = Transcription::build(&cfg).map_err(|e| e.to_string())?;
-    let mut guess = naive_guess(&cfg, &t.params);
+/// One solve from the problem's guess (`seed` None) or a perturbation of
+/// it, with `ipopt` as a problem file's `[ipopt]`.
+pub fn run_case(model: &str, problem: &str, preset: Preset, knots: usize, friction: Friction, seed: Option<u64>, ipopt: &IpoptConfig) -> Result<CaseResult, String> {
+    let raw = RawConfig {
+        model: Some(model.to_string()),
+        problem: Some(problem.to_string()),
+        preset: Some(preset),
+        knots: Some(knots),
+        friction: Some(friction),
+        ipopt: ipopt.clone(),
+        ..RawConfig::default()
+    };
+    let cfg = resolve(raw)?;
+    let mut t = build(&cfg)?;
     if let Some(s) = seed {
-        guess = perturb(&guess, s, 1.0);
+        let guess = super::initial_guess(&t)?;
+        t.set_guess(&perturb(&guess, s, 1.0));
     }
-    t.set_guess(&guess);
     let out = solve(&mut t, None, None);
     Ok(CaseResult {
-        problem,
+        model: model.to_string(),
+        problem: problem.to_string(),
         knots,
         friction,
         seed,
@@ -74,7 +73,7 @@ pub fn run_case(
 
 /// Success count and medians per configuration, as a Markdown table.
 pub fn table(results: &[CaseResult]) -> String {
-    let mut keys: Vec<(ProblemKind, Friction, usize)> = results.iter().map(|r| (r.problem, r.friction, r.knots)).collect();
+    let mut keys: Vec<(&str, Friction, usize)> = results.iter().map(|r| (r.problem.as_str(), r.friction, r.knots)).collect();
     keys.dedup();
     let mut out = String::from("| problem | friction | N | success | median s | median iterations | median objective |\n|---|---|---|---|---|---|---|\n");
     for (p, f, n) in keys {
@@ -86,7 +85,7 @@ pub fn table(results: &[CaseResult]) -> String {
         let ok = rs.iter().filter(|r| r.success).count();
         let _ = writeln!(
             out,
-            "| {p:?} | {f:?} | {n} | {ok}/{} | {:.2} | {:.0} | {:.3} |",
+            "| {p} | {f} | {n} | {ok}/{} | {:.2} | {:.0} | {:.3} |",
             rs.len(),
             median(rs.iter().map(|r| r.solve_seconds).collect()),
             median(rs.iter().map(|r| r.iterations as f64).collect()),
@@ -97,11 +96,12 @@ pub fn table(results: &[CaseResult]) -> String {
 }
 
 pub fn csv(results: &[CaseResult]) -> String {
-    let mut out = String::from("problem,knots,friction,seed,success,status,iterations,retries,inserted,solve_seconds,eval_seconds,objective,duration,max_defect,max_complementarity\n");
+    let mut out = String::from("model,problem,knots,friction,seed,success,status,iterations,retries,inserted,solve_seconds,eval_seconds,objective,duration,max_defect,max_complementarity\n");
     for r in results {
         let _ = writeln!(
             out,
-            "{:?},{},{:?},{},{},{},{},{},{},{:.4},{:.4},{:.6},{:.4},{:.3e},{:.3e}",
+            "{},{},{},{},{},{},{},{},{},{},{:.4},{:.4},{:.6},{:.4},{:.3e},{:.3e}",
+            r.model,
             r.problem,
             r.knots,
             r.friction,

@@ -11,12 +11,11 @@ use std::process::Command;
 
 use serde::{Deserialize, Deserializer, Serialize};
 
-use super::ProblemKind;
 
 /// One reference solve, as the script reports it.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ReferenceResult {
-    pub problem: ProblemKind,
+    pub problem: String,
     /// Number of intervals N.
     pub knots: usize,
     /// Every continuation stage converged (or stopped on primal feasibility)
@@ -54,12 +53,6 @@ fn number_or_nan<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
 }
 
 /// The script's name on its command line.
-fn problem_arg(problem: ProblemKind) -> &'static str {
-    match problem {
-        ProblemKind::SwingUp => "swing-up",
-        ProblemKind::Roll => "roll",
-    }
-}
 
 /// `bench/casadi_reference.py` of this source tree.
 pub fn default_script() -> PathBuf {
@@ -84,10 +77,10 @@ pub fn parse_reference_output(stdout: &str) -> Result<ReferenceResult, String> {
 /// script. Errors name what failed: the interpreter could not start, the
 /// script exited with an error (its stderr tail is included), or the output
 /// is not the expected JSON for this problem.
-pub fn run_reference(python: &Path, script: &Path, problem: ProblemKind, knots: usize) -> Result<ReferenceResult, String> {
+pub fn run_reference(python: &Path, script: &Path, problem: &str, knots: usize) -> Result<ReferenceResult, String> {
     let output = Command::new(python)
         .arg(script)
-        .args(["--problem", problem_arg(problem), "--knots", &knots.to_string()])
+        .args(["--problem", problem, "--knots", &knots.to_string()])
         .output()
         .map_err(|e| format!("cannot run {} {}: {e}", python.display(), script.display()))?;
     let stdout = String::from_utf8_lossy(&output.stdout);
@@ -99,7 +92,7 @@ pub fn run_reference(python: &Path, script: &Path, problem: ProblemKind, knots: 
             "{} {} --problem {} --knots {knots} failed ({}):\n{}",
             python.display(),
             script.display(),
-            problem_arg(problem),
+            problem,
             output.status,
             tail.join("\n")
         ));
@@ -122,7 +115,7 @@ mod tests {
                    \"max_defect\": 7.8e-11, \"max_complementarity\": null, \"status\": \"User_Requested_Stop\", \
                    \"stages\": [{\"eps\": 0.01, \"inf_pr\": null}]}\n";
         let r = parse_reference_output(out).unwrap();
-        assert_eq!(r.problem, ProblemKind::SwingUp);
+        assert_eq!(r.problem, "swing-up");
         assert_eq!((r.knots, r.iterations, r.success), (50, 149, true));
         assert_eq!(r.status.as_deref(), Some("User_Requested_Stop"));
         assert!(r.max_complementarity.is_nan());
@@ -137,7 +130,7 @@ mod tests {
 
     #[test]
     fn a_missing_interpreter_is_an_error() {
-        let e = run_reference(Path::new("/nonexistent/python"), &default_script(), ProblemKind::Roll, 10).unwrap_err();
+        let e = run_reference(Path::new("/nonexistent/python"), &default_script(), "roll", 10).unwrap_err();
         assert!(e.contains("cannot run"), "{e}");
     }
 }

@@ -1,5 +1,6 @@
 //! The CSV files of run folders (`trajectory.csv`, `reference.csv`), read
-//! once for both `cube plot` and `cube animate`.
+//! once for every reader: trajectories as guesses and references, figures,
+//! animations.
 //!
 //! People edit and concatenate these files, so the reader is tolerant where
 //! it costs nothing (a byte-order mark, CRLF line ends, blank lines, `#`

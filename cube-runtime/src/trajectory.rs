@@ -1,0 +1,232 @@
+//! Trajectories of any model, and their one CSV form (`trajectory.csv`).
+//!
+//! The columns come from the model's manifest: `t`, the states, the inputs,
+//! the contact forces, then (Coulomb friction only) the slacks. Inputs,
+//! forces and slacks belong to the interval that starts at a row's knot,
+//! so the last row leaves them empty. [`to_csv`] writes it and [`from_csv`]
+//! reads it back (columns found by name, through [`CsvTable`]); closed-loop
+//! runs write the same columns plus their own (see
+//! [`crate::control::closed_loop::records_csv`]).
+
+use std::fmt::Write as _;
+
+use crate::csv_table::CsvTable;
+use crate::model::ModelInfo;
+
+/// A trajectory in the model's units: knots `0..=N`, intervals `0..N`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Trajectory {
+    /// The time step shared by every interval.
+    pub h: f64,
+    /// `N + 1` states of `nx` values.
+    pub states: Vec<Vec<f64>>,
+    /// `N` inputs of `nu` values.
+    pub inputs: Vec<Vec<f64>>,
+    /// `N` contact forces of `n_forces` values, `(tangential, normal)` per contact.
+    pub forces: Vec<Vec<f64>>,
+    /// Maximal-dissipation slacks of `n_slacks` values per interval
+    /// (Coulomb friction only; empty otherwise).
+    pub slacks: Vec<Vec<f64>>,
+}
+
+impl Trajectory {
+    /// Number of intervals N.
+    pub fn knots(&self) -> usize {
+        self.inputs.len()
+    }
+
+    pub fn duration(&self) -> f64 {
+        self.h * self.knots() as f64
+    }
+
+    /// The time of knot `k`.
+    pub fn time(&self, k: usize) -> f64 {
+        k as f64 * self.h
+    }
+
+    /// `sum h |u|^2` over the intervals.
+    pub fn effort(&self) -> f64 {
+        self.inputs.iter().map(|u| self.h * u.iter().map(|v| v * v).sum::<f64>()).sum()
+    }
+
+    /// The largest `|u_i|` of input `i`.
+    pub fn peak_input(&self, i: usize) -> f64 {
+        self.inputs.iter().fold(0.0f64, |m, u| m.max(u[i].abs()))
+    }
+
+    /// The largest `|u|` of any input.
+    pub fn peak_inputs(&self) -> f64 {
+        self.inputs.iter().flatten().fold(0.0f64, |m, u| m.max(u.abs()))
+    }
+
+    /// Every block has the model's length and there are N + 1 states.
+    pub fn check(&self, model: &ModelInfo) -> Result<(), String> {
+        let d = model.dims;
+        let n = self.knots();
+        if self.states.len() != n + 1 || self.forces.len() != n {
+            return Err(format!("{} states and {} force rows for {n} intervals", self.states.len(), self.forces.len()));
+        }
+        if !self.slacks.is_empty() && self.slacks.len() != n {
+            return Err(format!("{} slack rows for {n} intervals", self.slacks.len()));
+        }
+        let bad = |what: &str, rows: &[Vec<f64>], len: usize| rows.iter().position(|r| r.len() != len).map(|k| format!("{what} {k} has {} values, the model {} has {len}", rows[k].len(), model.name));
+        if let Some(e) = bad("state", &self.states, d.nx).or_else(|| bad("input", &self.inputs, d.nu)).or_else(|| bad("force row", &self.forces, d.n_forces)).or_else(|| bad("slack row", &self.slacks, d.n_slacks)) {
+            return Err(e);
+        }
+        if !(self.h.is_finite() && self.h > 0.0) {
+            return Err(format!("the time step {} is not positive", self.h));
+        }
+        Ok(())
+    }
+
+    /// A trajectory of `knots` intervals (linear interpolation of the
+    /// states, the interval values of the interval each new one starts in),
+    /// so a solution at one N can seed another.
+    pub fn resample(&self, knots: usize) -> Trajectory {
+        let n = self.knots();
+        if n == knots || n == 0 || knots == 0 {
+            return self.clone();
+        }
+        let at = |k: usize| -> (usize, f64) {
+            let t = k as f64 * n as f64 / knots as f64;
+            let i = (t.floor() as usize).min(n - 1);
+            (i, t - i as f64)
+        };
+        let lerp = |a: &[f64], b: &[f64], f: f64| -> Vec<f64> { a.iter().zip(b).map(|(x, y)| x + f * (y - x)).collect() };
+        let states = (0..=knots)
+            .map(|k| {
+                let (i, f) = at(k);
+                lerp(&self.states[i], &self.states[i + 1], f)
+            })
+            .collect();
+        let pick = |k: usize| at(k).0.min(n - 1);
+        let intervals = |rows: &[Vec<f64>]| -> Vec<Vec<f64>> {
+            if rows.is_empty() {
+                vec![]
+            } else {
+                (0..knots).map(|k| rows[pick(k)].clone()).collect()
+            }
+        };
+        Trajectory {
+            h: self.h * n as f64 / knots as f64,
+            states,
+            inputs: intervals(&self.inputs),
+            forces: intervals(&self.forces),
+            slacks: intervals(&self.slacks),
+        }
+    }
+}
+
+/// The columns of `model`'s `trajectory.csv`.
+pub fn csv_columns(model: &ModelInfo, with_slacks: bool) -> Vec<&'static str> {
+    let mut c = vec!["t"];
+    c.extend(model.state_names);
+    c.extend(model.input_names);
+    c.extend(model.force_names);
+    if with_slacks {
+        c.extend(model.slack_names);
+    }
+    c
+}
+
+/// Numbers as the CSV writes them: every digit, so a written trajectory
+/// reads back bit for bit.
+fn exact(v: f64) -> String {
+    format!("{v:.17e}")
+}
+
+/// The CSV of a trajectory of `model`.
+pub fn to_csv(model: &ModelInfo, traj: &Trajectory) -> String {
+    let with_slacks = !traj.slacks.is_empty();
+    let mut out = csv_columns(model, with_slacks).join(",") + "\n";
+    let n = traj.knots();
+    let empty = model.dims.nu + model.dims.n_forces + if with_slacks { model.dims.n_slacks } else { 0 };
+    for k in 0..=n {
+        let mut row = vec![exact(traj.time(k))];
+        row.extend(traj.states[k].iter().map(|&v| exact(v)));
+        if k < n {
+            row.extend(traj.inputs[k].iter().map(|&v| exact(v)));
+            row.extend(traj.forces[k].iter().map(|&v| exact(v)));
+            if with_slacks {
+                row.extend(traj.slacks[k].iter().map(|&v| exact(v)));
+            }
+        } else {
+            row.extend(std::iter::repeat_n(String::new(), empty));
+        }
+        let _ = writeln!(out, "{}", row.join(","));
+    }
+    out
+}
+
+/// Read a trajectory of `model` (as [`to_csv`] writes it; columns in any
+/// order, extra columns ignored). Errors name the line and the column: a
+/// missing or non-finite value, slack columns given only in part, or time
+/// stamps that are not the uniform grid `t_0 + k h` of a transcription.
+pub fn from_csv(model: &ModelInfo, text: &str) -> Result<Trajectory, String> {
+    let table = CsvTable::parse(text)?;
+    let d = model.dims;
+    let t_col = table.require(&["t"])?[0];
+    let states = table.require(model.state_names)?;
+    let inputs = table.require(model.input_names)?;
+    let forces = table.require(model.force_names)?;
+    let slack_found: Vec<Option<usize>> = model.slack_names.iter().map(|n| table.index(n)).collect();
+    let slacks: Option<Vec<usize>> = match slack_found.iter().filter(|s| s.is_some()).count() {
+        0 => None,
+        k if k == d.n_slacks => Some(slack_found.into_iter().flatten().collect()),
+        _ => {
+            let missing: Vec<&str> = model.slack_names.iter().zip(&slack_found).filter(|(_, f)| f.is_none()).map(|(n, _)| *n).collect();
+            return Err(format!(
+                "line {}: the header has some friction slack columns but not {} (give all {} or none)",
+                table.header_line,
+                missing.join(", "),
+                d.n_slacks
+            ));
+        }
+    };
+    let rows = table.rows();
+    if rows < 2 {
+        return Err("a trajectory needs at least two rows (knots)".into());
+    }
+    let cell = |col: usize, row: usize| -> Result<f64, String> {
+        let line = table.row_lines[row];
+        match table.values[col][row] {
+            Some(v) if v.is_finite() => Ok(v),
+            Some(v) => Err(format!("line {line}: column {} is not finite ({v})", table.columns[col])),
+            None => Err(format!("line {line}: column {} is empty", table.columns[col])),
+        }
+    };
+    let block = |cols: &[usize], row: usize| -> Result<Vec<f64>, String> { cols.iter().map(|&c| cell(c, row)).collect() };
+    let mut traj = Trajectory { h: 0.0, states: vec![], inputs: vec![], forces: vec![], slacks: vec![] };
+    let mut times = vec![];
+    for row in 0..rows {
+        times.push(cell(t_col, row)?);
+        traj.states.push(block(&states, row)?);
+        if row + 1 < rows {
+            traj.inputs.push(block(&inputs, row)?);
+            traj.forces.push(block(&forces, row)?);
+            if let Some(s) = &slacks {
+                traj.slacks.push(block(s, row)?);
+            }
+        }
+    }
+    let n = rows - 1;
+    let h = (times[n] - times[0]) / n as f64;
+    if !(h.is_finite() && h > 0.0) {
+        return Err(format!("line {}: the time column must increase (first {}, last {})", table.row_lines[n], times[0], times[n]));
+    }
+    let tolerance = 1e-6 * h;
+    for (k, &t) in times.iter().enumerate() {
+        let expected = times[0] + k as f64 * h;
+        if (t - expected).abs() > tolerance {
+            return Err(format!(
+                "line {}: t = {} is not on the uniform grid of this trajectory (expected {}, step h = {}); the knots of a transcription are equally spaced",
+                table.row_lines[k],
+                crate::fmt_number(t),
+                crate::fmt_number(expected),
+                crate::fmt_number(h)
+            ));
+        }
+    }
+    traj.h = h;
+    Ok(traj)
+}

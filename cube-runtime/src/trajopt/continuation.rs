@@ -1,0 +1,259 @@
+//! The eps continuation of a [`Transcription`]: a sequence of Ipopt solves
+//! at decreasing relaxations of the complementarity rows, warm-started from
+//! one another, with a retry of a failed stage, inserted relaxations after
+//! a failed retry, and the acceptance of an earlier converged stage
+//! (`eps_accept`). Success is judged on residuals recomputed from the model.
+
+use std::collections::VecDeque;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::Instant;
+
+use serde::Serialize;
+
+use super::config::{FeasibilityStop, Objective};
+use super::residuals::Residuals;
+use super::{objective_value, Transcription};
+use crate::ipopt::{ApplicationStatus, IpoptSolver, IterationInfo, StageKind, WarmStart};
+use crate::trajectory::Trajectory;
+
+/// One stage of the eps continuation.
+#[derive(Clone, Debug, Serialize)]
+pub struct StageReport {
+    #[serde(serialize_with = "crate::json::number")]
+    pub eps: f64,
+    pub status: String,
+    pub iterations: usize,
+    #[serde(serialize_with = "crate::json::number")]
+    pub objective: f64,
+    #[serde(serialize_with = "crate::json::number")]
+    pub inf_pr: f64,
+    #[serde(serialize_with = "crate::json::number")]
+    pub seconds: f64,
+    /// Stopped on primal feasibility (a problem without objective).
+    pub stopped_on_feasibility: bool,
+    /// A second attempt after a failure of this stage.
+    pub retry: bool,
+    /// A relaxation between the last converged one and one that failed,
+    /// inserted by the continuation after that failure.
+    pub inserted: bool,
+}
+
+/// Progress of a running solve, for a display.
+#[derive(Clone, Copy, Debug)]
+pub struct Progress {
+    pub stage: usize,
+    pub stages: usize,
+    pub eps: f64,
+    pub iteration: usize,
+    pub objective: f64,
+    pub inf_pr: f64,
+}
+
+/// The outcome of a whole continuation.
+#[derive(Clone, Debug)]
+pub struct SolveOutcome {
+    pub trajectory: Trajectory,
+    pub residuals: Residuals,
+    /// Residuals within 1e-6 of what the problem allows.
+    pub success: bool,
+    /// Ipopt's status of the stage whose point is returned.
+    pub status: ApplicationStatus,
+    /// The relaxation the returned point was solved at: `eps`, or at most
+    /// `eps_accept` when the stages after that one failed.
+    pub eps: f64,
+    /// The returned point is an earlier converged stage's, not the last one's.
+    pub from_earlier_stage: bool,
+    pub stages: Vec<StageReport>,
+    pub iterations: usize,
+    pub objective: f64,
+    pub solve_seconds: f64,
+    pub ipopt_seconds: f64,
+    pub eval_seconds: f64,
+    /// How a problem without objective was stopped.
+    pub stopping_rule: &'static str,
+}
+
+pub const ACCEPT_TOL: f64 = 1e-6;
+
+/// How many relaxations the continuation may insert after failed stages in
+/// one solve: each failure can cost two full `max_iter` runs.
+pub const MAX_INSERTED_STAGES: usize = 2;
+
+/// A progress display; called from inside Ipopt's intermediate callback.
+pub type ProgressFn = Arc<dyn Fn(&Progress) + Send + Sync>;
+
+/// A stage of the continuation that converged, kept to return to.
+struct ConvergedStage {
+    eps: f64,
+    status: ApplicationStatus,
+    warm: WarmStart,
+}
+
+/// Run the eps continuation from the transcription's guess.
+pub fn solve(t: &mut Transcription, cancel: Option<Arc<AtomicBool>>, progress: Option<ProgressFn>) -> SolveOutcome {
+    let cfg = t.config.clone();
+    let schedule = cfg.eps_schedule();
+    let feasibility = cfg.objective == Objective::None && cfg.feasibility_stop == FeasibilityStop::Primal;
+    let viol_tol = cfg.ipopt.constraint_tolerance();
+    let mut warm: Option<WarmStart> = None;
+    let mut stages = vec![];
+    let started = Instant::now();
+    let (mut ipopt_s, mut eval_s, mut iters) = (0.0, 0.0, 0);
+    let mut last = None;
+    // A stage that still fails after its retry sends the continuation back
+    // to the last converged stage, with a relaxation halfway (geometrically)
+    // to the failed one inserted before it: measured on the grid, a factor-10
+    // step in eps can be too long near eps = 1e-6 (roll Coulomb N=200).
+    let mut pending: VecDeque<(f64, bool)> = schedule.iter().map(|&e| (e, false)).collect();
+    // The last converged stage. Its eps is the smallest converged so far: the
+    // schedule decreases and an inserted eps lies between its neighbours.
+    let mut converged: Option<ConvergedStage> = None;
+    let mut cancelled = false;
+    let mut insertions = 0;
+    let mut stage = 0;
+    'stages: while let Some((eps, inserted)) = pending.pop_front() {
+        t.set_eps(eps);
+        let stages_n = stage + 1 + pending.len();
+        // A stage that fails (typically Restoration_Failed on a degenerate
+        // complementarity point) is retried once from its own last iterate,
+        // primal only, with the monotone barrier strategy: measured on the
+        // grid, this rescues most such failures.
+        for attempt in 0..2 {
+            let retry = attempt == 1;
+            let stage_kind = if retry {
+                StageKind::Retry
+            } else if warm.is_some() {
+                StageKind::Warm
+            } else {
+                StageKind::Cold
+            };
+            let settings = cfg.ipopt.stage_settings(stage_kind);
+            let mut solver = IpoptSolver::new(settings);
+            if let Some(c) = &cancel {
+                solver.set_cancel_token(c.clone());
+            }
+            let stopped_flag = Arc::new(AtomicBool::new(false));
+            let stopped_in_cb = stopped_flag.clone();
+            let progress_cb = progress.clone();
+            solver.set_intermediate_callback(Box::new(move |info: &IterationInfo| {
+                if let Some(p) = &progress_cb {
+                    p(&Progress { stage, stages: stages_n, eps, iteration: info.iter, objective: info.objective, inf_pr: info.inf_pr });
+                }
+                // FORMULATION.md section 2: without an objective the multipliers
+                // of degenerate complementarity rows may grow without bound, so
+                // dual convergence is not required; primal feasibility is.
+                if feasibility && info.iter > 0 && info.inf_pr <= viol_tol {
+                    stopped_in_cb.store(true, Ordering::Relaxed);
+                    return false;
+                }
+                true
+            }));
+            let stage_start = Instant::now();
+            let result = match solver.solve(&mut t.nlp, warm.as_ref()) {
+                Ok(r) => r,
+                Err(e) => {
+                    stages.push(StageReport { eps, status: format!("error: {e}"), iterations: 0, objective: f64::NAN, inf_pr: f64::NAN, seconds: 0.0, stopped_on_feasibility: false, retry, inserted });
+                    break 'stages;
+                }
+            };
+            drop(solver);
+            let stopped = stopped_flag.load(Ordering::Relaxed);
+            ipopt_s += result.ipopt_seconds;
+            eval_s += result.eval_seconds;
+            iters += result.iterations;
+            stages.push(StageReport {
+                eps,
+                status: result.status.to_string(),
+                iterations: result.iterations,
+                objective: result.objective,
+                inf_pr: result.inf_pr,
+                seconds: stage_start.elapsed().as_secs_f64(),
+                stopped_on_feasibility: stopped,
+                retry,
+                inserted,
+            });
+            let ok = result.is_success() || (stopped && result.status == ApplicationStatus::UserRequestedStop);
+            cancelled = result.cancelled;
+            if ok {
+                let w = result.warm_start();
+                converged = Some(ConvergedStage { eps, status: result.status, warm: w.clone() });
+                warm = Some(w);
+            } else if !retry {
+                warm = Some(WarmStart::primal(result.x.clone()));
+            }
+            last = Some((result, ok, eps));
+            if cancelled {
+                break 'stages;
+            }
+            if ok {
+                stage += 1;
+                continue 'stages;
+            }
+            if retry {
+                match &converged {
+                    Some(c) if insertions < MAX_INSERTED_STAGES && c.eps > eps => {
+                        insertions += 1;
+                        pending.push_front((eps, false));
+                        pending.push_front(((c.eps * eps).sqrt(), true));
+                        warm = Some(c.warm.clone());
+                        stage += 1;
+                        continue 'stages;
+                    }
+                    _ => break 'stages,
+                }
+            }
+        }
+    }
+    let Some((result, last_ok, last_eps)) = last else {
+        // Ipopt refused the set-up (e.g. an invalid option) before any
+        // iterate: report it as a failed solve at the guess.
+        let trajectory = t.trajectory(t.nlp.guess());
+        let residuals = Residuals::compute(t, &trajectory).unwrap_or_else(|_| Residuals::not_computed());
+        return SolveOutcome {
+            success: false,
+            residuals,
+            status: ApplicationStatus::InvalidOption,
+            eps: f64::NAN,
+            from_earlier_stage: false,
+            objective: objective_value(&cfg, &trajectory),
+            trajectory,
+            stages,
+            iterations: 0,
+            solve_seconds: started.elapsed().as_secs_f64(),
+            ipopt_seconds: 0.0,
+            eval_seconds: 0.0,
+            stopping_rule: "not started",
+        };
+    };
+    // Converged through the final relaxation: nothing left of the schedule.
+    let finished = last_ok && pending.is_empty();
+    let (status, eps, x, from_earlier_stage) = match converged {
+        Some(c) if !finished && !cancelled && c.eps <= cfg.eps_accept * (1.0 + 1e-9) => (c.status, c.eps, c.warm.x, true),
+        _ => (result.status, last_eps, result.x, false),
+    };
+    let trajectory = t.trajectory(&x);
+    let residuals = Residuals::compute(t, &trajectory).unwrap_or_else(|_| Residuals::not_computed());
+    SolveOutcome {
+        success: (finished || from_earlier_stage) && residuals.accept(&cfg, eps, ACCEPT_TOL),
+        residuals,
+        status,
+        eps,
+        from_earlier_stage,
+        objective: objective_value(&cfg, &trajectory),
+        trajectory,
+        stages,
+        iterations: iters,
+        solve_seconds: started.elapsed().as_secs_f64(),
+        ipopt_seconds: ipopt_s,
+        eval_seconds: eval_s,
+        stopping_rule: if cfg.objective != Objective::None {
+            "ipopt convergence"
+        } else if feasibility {
+            "primal feasibility (no objective)"
+        } else {
+            "ipopt convergence with 1e-6 effort regularization"
+        },
+    }
+}
+

@@ -1,0 +1,297 @@
+//! Contact-implicit trajectory optimization of any generated model
+//! (FORMULATION.md, sections 2 and 3): the direct transcription, driven by
+//! the model's dimensions and a [`Problem`]'s boundary conditions, its
+//! residuals recomputed from the model, and the eps continuation.
+//!
+//! ```text
+//! settings (TOML / flags) --RawConfig::resolve--> TrajoptConfig
+//! Problem::spec(params, config) -------------> ProblemSpec (boundary values, pins, bounds)
+//! Transcription::build(params, config, spec) -> the NLP (NlpBuilder, exact sparse derivatives)
+//! solve(&mut transcription, ...) ------------> SolveOutcome (continuation, residuals, success)
+//! ```
+
+pub mod config;
+pub mod continuation;
+pub mod guess;
+pub mod problem;
+pub mod residuals;
+
+use crate::model::ModelInfo;
+use crate::nlp::{Arg, BuildError, ConstraintRows, Nlp, NlpBuilder, VarBlock};
+use crate::params::ParamValues;
+use crate::trajectory::Trajectory;
+
+pub use config::{ConfigError, FeasibilityStop, Friction, Integrator, Objective, Preset, ProblemDefaults, RawConfig, TrajoptConfig};
+pub use continuation::{solve, Progress, ProgressFn, SolveOutcome, StageReport, ACCEPT_TOL, MAX_INSERTED_STAGES};
+pub use guess::{naive_guess, perturb};
+pub use problem::{Pin, Problem, ProblemError, ProblemSpec, StateBound};
+pub use residuals::Residuals;
+
+/// Where every knot's and interval's variables sit in the decision vector.
+#[derive(Clone, Debug)]
+pub struct Layout {
+    pub knots: usize,
+    pub nq: usize,
+    pub s: Vec<VarBlock>,
+    pub u: Vec<VarBlock>,
+    pub lam: Vec<VarBlock>,
+    pub slack: Vec<VarBlock>,
+    pub h: usize,
+}
+
+impl Layout {
+    /// The variables of the coordinates at knot `n`.
+    pub fn q(&self, n: usize) -> Vec<usize> {
+        (self.s[n].start..self.s[n].start + self.nq).collect()
+    }
+
+    fn trajectory(&self, x: &[f64]) -> Trajectory {
+        let n = self.knots;
+        Trajectory {
+            h: x[self.h],
+            states: (0..=n).map(|k| x[self.s[k].range()].to_vec()).collect(),
+            inputs: (0..n).map(|k| x[self.u[k].range()].to_vec()).collect(),
+            forces: (0..n).map(|k| x[self.lam[k].range()].to_vec()).collect(),
+            slacks: self.slack.iter().map(|b| x[b.range()].to_vec()).collect(),
+        }
+    }
+
+    /// Write `traj` into `x`; blocks `traj` lacks (e.g. slacks of a cone
+    /// solution used for Coulomb friction) are zero.
+    fn write(&self, traj: &Trajectory, x: &mut [f64]) {
+        x[self.h] = traj.h;
+        for (k, s) in traj.states.iter().enumerate().take(self.knots + 1) {
+            x[self.s[k].range()].copy_from_slice(s);
+        }
+        for k in 0..self.knots.min(traj.knots()) {
+            x[self.u[k].range()].copy_from_slice(&traj.inputs[k]);
+            x[self.lam[k].range()].copy_from_slice(&traj.forces[k]);
+        }
+        for (k, b) in self.slack.iter().enumerate() {
+            match traj.slacks.get(k) {
+                Some(s) => x[b.range()].copy_from_slice(s),
+                None => x[b.range()].fill(0.0),
+            }
+        }
+    }
+}
+
+/// The NLP of one problem, with the rows an eps continuation moves.
+pub struct Transcription {
+    pub config: TrajoptConfig,
+    pub params: ParamValues,
+    pub spec: ProblemSpec,
+    pub layout: Layout,
+    pub nlp: Nlp,
+    /// Rows bounded above by eps (complementarity products).
+    complementarity_rows: Vec<usize>,
+}
+
+impl Transcription {
+    pub fn model(&self) -> &'static ModelInfo {
+        self.params.model()
+    }
+
+    /// The transcription of FORMULATION.md section 2 for `spec`: per knot
+    /// the state, per interval the inputs, the contact forces (and the
+    /// Coulomb slacks), one shared time step; dynamics defects, contact
+    /// gaps with relaxed complementarity and the friction model on every
+    /// interval, then the pins and the periodicity rows. The guess is the
+    /// naive one until [`set_guess`](Self::set_guess).
+    pub fn build(params: &ParamValues, config: &TrajoptConfig, spec: ProblemSpec, guess: &Trajectory) -> Result<Self, BuildError> {
+        let model = params.model();
+        let d = model.dims;
+        let (nq, nx, nc) = (d.nq, d.nx, d.n_contacts);
+        let n = config.knots;
+        spec.check(model, n).map_err(|e| BuildError::BadProblem(e))?;
+        let p = params.as_slice().to_vec();
+        let mut b = NlpBuilder::new(model);
+        let s: Vec<VarBlock> = (0..=n).map(|_| b.add_variables(nx)).collect();
+        let mut u = vec![];
+        let mut lam = vec![];
+        let mut slack = vec![];
+        for _ in 0..n {
+            u.push(b.add_variables(d.nu));
+            lam.push(b.add_variables(d.n_forces));
+            if config.friction == Friction::Coulomb {
+                slack.push(b.add_variables(d.n_slacks));
+            }
+        }
+        let h = b.add_variables(1).start;
+        let layout = Layout { knots: n, nq, s, u, lam, slack, h };
+
+        // Variable bounds.
+        b.set_bounds(h, config.t_min / n as f64, config.t_max / n as f64);
+        for k in 0..n {
+            for (i, &(lo, hi)) in spec.input_bounds.iter().enumerate() {
+                b.set_bounds(layout.u[k].index(i), lo, hi);
+            }
+            for c in 0..nc {
+                b.set_bounds(layout.lam[k].index(2 * c), -config.f_max, config.f_max);
+                b.set_bounds(layout.lam[k].index(2 * c + 1), 0.0, config.f_max);
+            }
+            for &i in layout.slack.get(k).map(|s| s.indices()).unwrap_or_default().iter() {
+                b.set_bounds(i, 0.0, f64::INFINITY);
+            }
+        }
+        for i in 0..nx {
+            if let Some(v) = spec.start[i] {
+                b.fix(layout.s[0].index(i), v);
+            }
+            if let Some(v) = spec.end[i] {
+                b.fix(layout.s[n].index(i), v);
+            }
+        }
+        for bound in &spec.state_bounds {
+            for k in 0..=n {
+                let i = layout.s[k].index(bound.state);
+                let (lo, hi) = b.bounds(i);
+                b.set_bounds(i, lo.max(bound.lower), hi.min(bound.upper));
+            }
+        }
+
+        // Dynamics, contact and friction of every interval.
+        let defect = match config.integrator {
+            Integrator::SemiImplicitEuler => "defect_sie",
+            Integrator::ExplicitEuler => "defect_ee",
+        };
+        let inf = f64::INFINITY;
+        let eps = config.eps_schedule()[0];
+        let mut complementarity_rows = vec![];
+        let push_rows = |rows: &ConstraintRows, range: std::ops::Range<usize>, out: &mut Vec<usize>| {
+            out.extend(range.filter_map(|k| rows.rows[k]));
+        };
+        for k in 0..n {
+            let sv = Arg::from(layout.s[k]);
+            let sn = Arg::from(layout.s[k + 1]);
+            let dt = config.defect_tol;
+            b.add_constraint(
+                defect,
+                vec![sv, layout.u[k].into(), layout.lam[k].into(), Arg::Vars(vec![h]), sn, Arg::Const(p.clone())],
+                &vec![-dt; nx],
+                &vec![dt; nx],
+            )?;
+            let mut lo = vec![-config.pen_max; nc];
+            lo.extend(vec![-inf; nc]);
+            let mut hi = vec![inf; nc];
+            hi.extend(vec![eps; nc]);
+            let rows = b.add_constraint("contact_normal", vec![Arg::Vars(layout.q(k + 1)), layout.lam[k].into(), Arg::Const(p.clone())], &lo, &hi)?;
+            push_rows(&rows, nc..2 * nc, &mut complementarity_rows);
+            match config.friction {
+                Friction::Cone => {
+                    b.add_constraint("friction_cone", vec![layout.lam[k].into(), Arg::Const(p.clone())], &vec![0.0; 2 * nc], &vec![inf; 2 * nc])?;
+                }
+                Friction::Coulomb => {
+                    let mut lo = vec![0.0; 4 * nc];
+                    lo.extend(vec![-inf; 3 * nc]);
+                    let mut hi = vec![0.0; nc];
+                    hi.extend(vec![inf; 3 * nc]);
+                    hi.extend(vec![eps; 3 * nc]);
+                    let rows = b.add_constraint(
+                        "coulomb",
+                        vec![
+                            Arg::Vars(layout.q(k)),
+                            Arg::Vars(layout.q(k + 1)),
+                            layout.lam[k].into(),
+                            layout.slack[k].into(),
+                            Arg::Vars(vec![h]),
+                            Arg::Const(p.clone()),
+                        ],
+                        &lo,
+                        &hi,
+                    )?;
+                    push_rows(&rows, 4 * nc..7 * nc, &mut complementarity_rows);
+                }
+            }
+        }
+        // Pinned contacts, both coordinates, where they are at the pin's first knot.
+        for pin in &spec.pins {
+            let mut lo = vec![-inf; 2 * nc];
+            let mut hi = vec![inf; 2 * nc];
+            for r in [2 * pin.contact, 2 * pin.contact + 1] {
+                lo[r] = 0.0;
+                hi[r] = 0.0;
+            }
+            for k in pin.from + 1..=pin.to {
+                b.add_constraint("contact_pin", vec![Arg::Vars(layout.q(k)), Arg::Vars(layout.q(pin.from)), Arg::Const(p.clone())], &lo, &hi)?;
+            }
+        }
+        for &i in &spec.periodic {
+            b.add_linear_constraint(vec![(layout.s[n].index(i), 1.0), (layout.s[0].index(i), -1.0)], 0.0, 0.0)?;
+        }
+
+        // Objective.
+        let effort = |b: &mut NlpBuilder, weight: f64| -> Result<(), BuildError> {
+            for k in 0..n {
+                b.add_cost("effort", vec![layout.u[k].into(), Arg::Vars(vec![h])], weight)?;
+            }
+            Ok(())
+        };
+        match config.objective {
+            Objective::None => {
+                if config.feasibility_stop == FeasibilityStop::Regularize {
+                    effort(&mut b, 1e-6)?;
+                }
+            }
+            Objective::Effort => effort(&mut b, 1.0)?,
+            Objective::Time => b.add_linear_cost(h, n as f64),
+            Objective::Speed => b.add_cost("inverse_duration", vec![Arg::Vars(vec![h]), Arg::Const(vec![n as f64])], -1.0)?,
+        }
+
+        let nlp = b.build()?;
+        let mut t = Transcription { config: config.clone(), params: params.clone(), spec, layout, nlp, complementarity_rows };
+        t.set_guess(guess);
+        Ok(t)
+    }
+
+    /// Start the next solve from `traj` (its N must be the problem's;
+    /// [`Trajectory::resample`] adapts another). Fixed variables keep their
+    /// fixed values.
+    pub fn set_guess(&mut self, traj: &Trajectory) {
+        let mut x = self.nlp.guess().to_vec();
+        self.layout.write(traj, &mut x);
+        let (lo, hi) = self.nlp.variable_bounds();
+        for i in 0..x.len() {
+            if lo[i] == hi[i] {
+                x[i] = lo[i];
+            }
+        }
+        self.nlp.set_guess(&x);
+    }
+
+    pub(crate) fn set_eps(&mut self, eps: f64) {
+        for &r in &self.complementarity_rows {
+            self.nlp.set_constraint_bounds(r, f64::NEG_INFINITY, eps);
+        }
+    }
+
+    pub fn trajectory(&self, x: &[f64]) -> Trajectory {
+        self.layout.trajectory(x)
+    }
+
+    /// The decision vector of a trajectory (for diagnostics).
+    pub fn decision_vector(&self, traj: &Trajectory) -> Vec<f64> {
+        let mut x = self.nlp.guess().to_vec();
+        self.layout.write(traj, &mut x);
+        x
+    }
+
+    /// The worst violation of the NLP's constraint rows at a trajectory.
+    pub fn constraint_violation(&mut self, traj: &Trajectory) -> Result<f64, String> {
+        use crate::ipopt::NlpProblem;
+        let x = self.decision_vector(traj);
+        let mut g = vec![0.0; self.nlp.num_constraints()];
+        self.nlp.constraints(&x, true, &mut g).map_err(|e| e.to_string())?;
+        Ok(self.nlp.constraint_violation(&g))
+    }
+}
+
+/// The problem's own objective at a trajectory (effort, time, speed; 0 for none).
+pub fn objective_value(cfg: &TrajoptConfig, traj: &Trajectory) -> f64 {
+    match cfg.objective {
+        Objective::None => 0.0,
+        Objective::Effort => traj.effort(),
+        Objective::Time => traj.duration(),
+        Objective::Speed => 1.0 / traj.duration(),
+    }
+}

@@ -1,0 +1,104 @@
+//! The problems each model offers, by model name: the one place a new
+//! model's problem definitions are registered (README, "Add your own
+//! model").
+
+pub mod cube;
+
+use cube_runtime::trajopt::Problem;
+use cube_runtime::ModelInfo;
+
+/// The trajectory-optimization problems of `model` (none for a model
+/// without problem definitions: its functions, checks and simulator still
+/// work).
+pub fn of(model: &ModelInfo) -> &'static [&'static dyn Problem] {
+    match model.name {
+        "cube2d" | "cube2d_offset" | "cube2d_rect" => cube::PROBLEMS,
+        _ => &[],
+    }
+}
+
+/// A problem of `model` by name; the error lists what the model has.
+pub fn find(model: &ModelInfo, name: &str) -> Result<&'static dyn Problem, String> {
+    let all = of(model);
+    all.iter().copied().find(|p| p.name() == name).ok_or_else(|| {
+        let names: Vec<&str> = all.iter().map(|p| p.name()).collect();
+        if names.is_empty() {
+            format!("model {} has no trajectory-optimization problems", model.name)
+        } else {
+            format!("{name:?} is not a problem of model {}; it has {}", model.name, names.join(", "))
+        }
+    })
+}
+
+use cube_runtime::control::closed_loop::Criteria;
+use cube_runtime::control::pinned::PinnedCoordinates;
+use cube_runtime::control::Pd;
+use cube_runtime::equilibrium::RestingPose;
+use cube_runtime::ParamValues;
+
+/// What a balance controller's defaults are for a model.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BalanceDefaults {
+    /// Weights of the reduced state, by name (physical units).
+    pub state_weights: Vec<(String, f64)>,
+    pub input_weights: Vec<(String, f64)>,
+    /// Per input `(lower, upper)`.
+    pub input_limits: Vec<(f64, f64)>,
+}
+
+/// How a model tracks a trajectory-optimization reference to its balance.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TrackingDefaults {
+    /// The trajectory-optimization problem whose solution is the reference.
+    pub problem: &'static str,
+    pub reference_u_max: f64,
+    pub reference_t_min: f64,
+    pub reference_t_max: f64,
+    pub reference_t_guess: f64,
+    pub reference_knots: usize,
+    /// The reference is planned with this fraction of the friction coefficient.
+    pub reference_friction_fraction: f64,
+    /// Per reduced state (kept positions, then rates).
+    pub state_weights: Vec<f64>,
+    pub input_weights: Vec<f64>,
+    pub terminal_factor: f64,
+    pub friction_margin: f64,
+    pub handover_tolerance: f64,
+}
+
+/// Balancing a model at rest on one contact: the closed-loop task of a
+/// model's problem definitions. Everything model-specific the controllers
+/// and the closed loop need, and nothing else.
+pub trait Balancing: Sync {
+    /// The pinned contact and the coordinates of its motion.
+    fn coordinates(&self, model: &ModelInfo) -> Result<PinnedCoordinates, String>;
+    /// The resting pose the controllers hold (computed from the model).
+    fn rest(&self, params: &ParamValues) -> Result<RestingPose, String>;
+    /// The start of a balance run: at rest, `offset` away from the resting
+    /// pose, the contact on the ground.
+    fn start(&self, params: &ParamValues, rest: &RestingPose, offset: f64) -> Result<Vec<f64>, String>;
+    /// When a run counts as balanced.
+    fn criteria(&self, model: &ModelInfo, rest: &RestingPose, deadline: f64) -> Result<Criteria, String>;
+    fn defaults(&self, model: &ModelInfo, u_max: f64) -> BalanceDefaults;
+    /// A PD baseline, where the model has one.
+    fn pd(&self, model: &ModelInfo, rest: &RestingPose, u_max: f64, dt: f64) -> Option<Pd> {
+        let _ = (model, rest, u_max, dt);
+        None
+    }
+    /// The direction of the pushes of a robustness sweep (a generalized impulse of unit size).
+    fn push_direction(&self, model: &ModelInfo) -> Vec<f64>;
+    /// The parameters a robustness sweep mismatches.
+    fn mismatch_params(&self) -> &'static [&'static str];
+    /// Tracking a reference to the balance, where the model has it.
+    fn tracking(&self) -> Option<TrackingDefaults> {
+        None
+    }
+}
+
+/// The balance task of `model`, if its problem definitions have one.
+pub fn balancing(model: &ModelInfo) -> Result<&'static dyn Balancing, String> {
+    match model.name {
+        "cube2d" | "cube2d_offset" | "cube2d_rect" => Ok(&cube::BALANCE),
+        _ => Err(format!("model {} has no balance task in its problem definitions", model.name)),
+    }
+}
