@@ -1,56 +1,63 @@
-//! `cube animate`: a self-contained HTML animation of a trajectory.
+//! `cube animate`: a self-contained HTML animation of a trajectory of any
+//! model, drawn from the model's own geometry.
 //!
 //! [`animate_run`] reads a run folder (or a `trajectory.csv` directly),
-//! embeds the trajectory as JSON in a single HTML page and writes it
-//! atomically. The page needs no network: one canvas shows the ground, the
-//! cube (from `x, y, theta`), the wheel with a spoke at its absolute angle
-//! `theta + alpha`, the world-frame contact forces `(lt, ln)` of every corner
-//! as arrows scaled to their magnitude, and the time; below it are
-//! play/pause, a time slider and a speed control.
+//! finds the run's model and parameters ([`crate::run_info`]), evaluates the
+//! model's generated `drawing` function (its outline, wheels, legs: the
+//! manifest's `drawing`) and `contact_points` at every row, and embeds the
+//! result as JSON in a single HTML page, written atomically. The page needs
+//! no network: one canvas shows the ground, the model's shapes (a circle
+//! with a spoke at its angle, so a spinning wheel shows), the world-frame
+//! contact forces `(lt, ln)` of every contact as arrows scaled to their
+//! magnitude, and the time; below it are play/pause, a time slider and a
+//! speed control.
 //!
 //! For tests and scripting the page exposes
 //! `window.cubeAnimation = { setTime(t), state(), play(), pause(), errors() }`;
-//! `state()` returns the time shown and the drawn canvas pixel positions of
-//! the four corners (CSS pixels from the canvas's top-left corner) with the
-//! world-to-pixel transform (`px = origin.x + scale * x`,
-//! `py = origin.y - scale * y`). The URL fragment `#t=1.25&paused` opens it
-//! paused at t = 1.25 s (`speed=2` sets the speed). JavaScript errors
-//! (`window.onerror`, unhandled rejections, `console.error`) are collected in
-//! `window.cubeAnimationErrors`.
+//! `state()` returns the time shown, the drawn canvas pixel positions of
+//! every contact and of every shape's points (CSS pixels from the canvas's
+//! top-left corner) and the world-to-pixel transform (`px = origin.x +
+//! scale * x`, `py = origin.y - scale * y`). The URL fragment
+//! `#t=1.25&paused` opens it paused at t = 1.25 s (`speed=2` sets the
+//! speed). JavaScript errors (`window.onerror`, unhandled rejections,
+//! `console.error`) are collected in `window.cubeAnimationErrors`.
 
 use std::path::{Path, PathBuf};
 
 use cube_runtime::csv_table::CsvTable;
-
-/// The columns the animation reads; any other column is ignored.
-const STATE_COLUMNS: [&str; 5] = ["t", "x", "y", "theta", "alpha"];
-const FORCE_COLUMNS: [&str; 8] = ["lt_A", "ln_A", "lt_B", "ln_B", "lt_C", "ln_C", "lt_D", "ln_D"];
+use cube_runtime::{ModelInfo, ParamValues, ShapeKind};
 
 /// A trajectory as the animation needs it: one entry per CSV row.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Frames {
     pub t: Vec<f64>,
-    /// `(x, y, theta, alpha)` per row.
-    pub q: Vec<[f64; 4]>,
-    /// Torque of the interval starting at the row (None where empty).
-    pub u: Vec<Option<f64>>,
-    /// World-frame `(lt, ln)` per corner A..D of the interval starting at the row.
-    pub forces: Vec<Option<[f64; 8]>>,
+    /// The coordinates per row.
+    pub q: Vec<Vec<f64>>,
+    /// Inputs of the interval starting at the row (None where empty).
+    pub u: Vec<Option<Vec<f64>>>,
+    /// World-frame `(lt, ln)` per contact of the interval starting at the row.
+    pub forces: Vec<Option<Vec<f64>>>,
 }
 
-/// Reads a `trajectory.csv` (trajectory-optimizer or closed-loop run).
+/// Reads a `trajectory.csv` of `model` (trajectory-optimizer or closed-loop run).
 ///
 /// Columns are found by name in the header (see [`CsvTable`]), so extra
-/// columns (slacks, `solve_seconds`, ...) in any position are ignored.
-/// `t, x, y, theta, alpha` are required and finite in every row, with `t`
-/// non-decreasing; `u` and the eight force columns may be empty (the last
-/// row of a run leaves them empty) or absent, but a row gives all eight
-/// forces or none. Errors name the 1-based line.
-pub fn read_trajectory_csv(text: &str) -> Result<Frames, String> {
+/// columns (slacks, velocities, `solve_seconds`, ...) in any position are
+/// ignored. `t` and the coordinates are required and finite in every row,
+/// with `t` non-decreasing; inputs and forces may be empty (the last row of
+/// a run leaves them empty) or absent, but a row gives all of them or none.
+/// Errors name the 1-based line.
+pub fn read_trajectory_csv(model: &ModelInfo, text: &str) -> Result<Frames, String> {
     let table = CsvTable::parse(text)?;
-    let state_idx = table.require(&STATE_COLUMNS)?;
-    let u_idx = table.index("u");
-    let force_idx: Vec<Option<usize>> = FORCE_COLUMNS.iter().map(|n| table.index(n)).collect();
+    read_table(model, &table)
+}
+
+fn read_table(model: &ModelInfo, table: &CsvTable) -> Result<Frames, String> {
+    let mut required = vec!["t"];
+    required.extend(model.coordinate_names);
+    let q_idx = table.require(&required)?;
+    let optional = |names: &[&'static str]| -> Vec<(&'static str, Option<usize>)> { names.iter().map(|n| (*n, table.index(n))).collect() };
+    let (u_idx, f_idx) = (optional(model.input_names), optional(model.force_names));
     let mut frames = Frames { t: vec![], q: vec![], u: vec![], forces: vec![] };
     for (row, &line_no) in table.row_lines.iter().enumerate() {
         let finite = |i: usize| -> Result<Option<f64>, String> {
@@ -59,64 +66,43 @@ pub fn read_trajectory_csv(text: &str) -> Result<Frames, String> {
                 v => Ok(v),
             }
         };
-        let mut s = [0.0; 5];
-        for (k, &i) in state_idx.iter().enumerate() {
-            s[k] = finite(i)?.ok_or_else(|| format!("line {line_no}: column {:?} is empty", table.columns[i]))?;
+        let mut q = Vec::with_capacity(q_idx.len());
+        for &i in &q_idx {
+            q.push(finite(i)?.ok_or_else(|| format!("line {line_no}: column {:?} is empty", table.columns[i]))?);
         }
         if let Some(&prev) = frames.t.last() {
-            if s[0] < prev {
-                return Err(format!("line {line_no}: time {} is before the previous row's {prev}", s[0]));
+            if q[0] < prev {
+                return Err(format!("line {line_no}: time {} is before the previous row's {prev}", q[0]));
             }
         }
-        let u = u_idx.map(finite).transpose()?.flatten();
-        let mut f = [0.0; 8];
-        let mut missing = vec![];
-        for (k, idx) in force_idx.iter().enumerate() {
-            match idx.map(finite).transpose()?.flatten() {
-                Some(v) => f[k] = v,
-                None => missing.push(FORCE_COLUMNS[k]),
+        let group = |cols: &[(&'static str, Option<usize>)], what: &str| -> Result<Option<Vec<f64>>, String> {
+            let mut values = vec![];
+            let mut missing = vec![];
+            for (name, idx) in cols {
+                match idx.map(finite).transpose()?.flatten() {
+                    Some(v) => values.push(v),
+                    None => missing.push(*name),
+                }
             }
-        }
-        let forces = match missing.len() {
-            0 => Some(f),
-            8 => None,
-            _ => return Err(format!("line {line_no}: some contact forces are given but {} missing", missing.join(", "))),
+            match missing.len() {
+                0 => Ok(Some(values)),
+                k if k == cols.len() => Ok(None),
+                _ => Err(format!("line {line_no}: some {what} are given but {} missing", missing.join(", "))),
+            }
         };
-        frames.t.push(s[0]);
-        frames.q.push([s[1], s[2], s[3], s[4]]);
+        let u = group(&u_idx, "inputs")?;
+        let forces = group(&f_idx, "contact forces")?;
+        frames.t.push(q[0]);
+        frames.q.push(q[1..].to_vec());
         frames.u.push(u);
         frames.forces.push(forces);
     }
     Ok(frames)
 }
 
-/// The side length of the run's cube: `params.L` of `problem.toml`
-/// (trajectory optimizer) or `plant_params.L` / `model_params.L` of
-/// `config.toml` (closed loop) in `dir`, else 1.0.
-pub fn side_length(dir: &Path) -> Result<f64, String> {
-    for (file, tables) in [("problem.toml", &["params"][..]), ("config.toml", &["plant_params", "params", "model_params"][..])] {
-        let path = dir.join(file);
-        let Ok(text) = std::fs::read_to_string(&path) else { continue };
-        let value: toml::Table = text.parse().map_err(|e| format!("{}: {e}", path.display()))?;
-        for table in tables {
-            if let Some(l) = value.get(*table).and_then(|t| t.get("L")) {
-                let l = l
-                    .as_float()
-                    .or_else(|| l.as_integer().map(|i| i as f64))
-                    .ok_or_else(|| format!("{}: {table}.L is not a number", path.display()))?;
-                if !(l.is_finite() && l > 0.0) {
-                    return Err(format!("{}: {table}.L = {l} is not a positive length", path.display()));
-                }
-                return Ok(l);
-            }
-        }
-    }
-    Ok(1.0)
-}
-
 /// Writes the HTML animation of `input` (a run folder holding
-/// `trajectory.csv`, or a CSV file; the side length comes from the folder's
-/// `problem.toml` / `config.toml`) to `out_html`, atomically.
+/// `trajectory.csv`, or a CSV file; the model and its parameters come from
+/// the folder's `problem.toml` / `config.toml`) to `out_html`, atomically.
 /// An existing file is only replaced when this project wrote it (or
 /// `overwrite`), see [`cube_runtime::run_folder::write_owned_file`].
 pub fn animate_run(input: &Path, out_html: &Path, overwrite: bool) -> Result<(), String> {
@@ -128,10 +114,11 @@ pub fn animate_run(input: &Path, out_html: &Path, overwrite: bool) -> Result<(),
         (input.to_path_buf(), parent.to_path_buf())
     };
     let text = std::fs::read_to_string(&csv_path).map_err(|e| format!("cannot read {}: {e}", csv_path.display()))?;
-    let frames = read_trajectory_csv(&text).map_err(|e| format!("{}: {e}", csv_path.display()))?;
-    let l = side_length(&dir)?;
+    let table = CsvTable::parse(&text).map_err(|e| format!("{}: {e}", csv_path.display()))?;
+    let (model, params) = crate::run_info::model_of_run(&dir, &table.columns)?;
+    let frames = read_table(model, &table).map_err(|e| format!("{}: {e}", csv_path.display()))?;
     let title = run_title(input);
-    let html = render_html(&frames, l, &title);
+    let html = render_html(&params, &frames, &title)?;
     cube_runtime::run_folder::write_owned_file(out_html, html.as_bytes(), overwrite).map_err(|e| e.to_string())
 }
 
@@ -151,34 +138,88 @@ fn html_escape(s: &str) -> String {
     s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;").replace('"', "&quot;")
 }
 
+/// The model's drawing and contact points at every row (the page
+/// interpolates them linearly between rows).
+pub fn geometry(params: &ParamValues, frames: &Frames) -> Result<(Vec<Vec<f64>>, Vec<Vec<f64>>), String> {
+    let model = params.model();
+    let p = params.as_slice();
+    let mut points = model.evaluator("contact_points").map_err(|e| e.to_string())?;
+    let mut drawing = if model.drawing.is_empty() { None } else { Some(model.evaluator("drawing").map_err(|e| e.to_string())?) };
+    let n_draw: usize = model.drawing.iter().map(|s| s.len()).sum();
+    let mut draw_rows = vec![];
+    let mut point_rows = vec![];
+    for q in &frames.q {
+        let mut pts = vec![0.0; 2 * model.dims.n_contacts];
+        points.eval(&[q, p], &mut [&mut pts]).map_err(|e| e.to_string())?;
+        point_rows.push(pts);
+        let mut d = vec![0.0; n_draw];
+        if let Some(ev) = drawing.as_mut() {
+            ev.eval(&[q, p], &mut [&mut d]).map_err(|e| e.to_string())?;
+        }
+        draw_rows.push(d);
+    }
+    Ok((draw_rows, point_rows))
+}
+
 /// The page: data as JSON in a `<script type="application/json">`, made
 /// safe for embedding (`<`, `>`, `&` escaped as `\u00XX`, valid in JSON).
-pub fn render_html(frames: &Frames, side_length: f64, title: &str) -> String {
-    let column = |k: usize| frames.q.iter().map(|q| q[k]).collect::<Vec<f64>>();
+pub fn render_html(params: &ParamValues, frames: &Frames, title: &str) -> Result<String, String> {
+    let model = params.model();
+    let (draw, points) = geometry(params, frames)?;
+    if draw.iter().chain(&points).flatten().any(|v| !v.is_finite()) {
+        return Err("the model's drawing is not finite at some row".into());
+    }
+    // The size of the drawing at the first row: arrows and margins scale with it.
+    let extent = |vals: &[f64]| {
+        let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+        for c in vals.chunks(2) {
+            for k in 0..c.len() {
+                lo[k] = lo[k].min(c[k]);
+                hi[k] = hi[k].max(c[k]);
+            }
+        }
+        (hi[0] - lo[0]).max(hi[1] - lo[1])
+    };
+    let size = extent(&points[0]).max(1e-3);
+    let shapes: Vec<serde_json::Value> = model
+        .drawing
+        .iter()
+        .map(|s| {
+            let kind = match s.kind {
+                ShapeKind::Polygon => "polygon",
+                ShapeKind::Line => "line",
+                ShapeKind::Circle => "circle",
+            };
+            serde_json::json!({"name": s.name, "kind": kind, "points": s.points, "offset": s.offset})
+        })
+        .collect();
     let data = serde_json::json!({
         "title": title,
-        "L": side_length,
+        "model": model.name,
+        "size": size,
         "t": frames.t,
-        "x": column(0),
-        "y": column(1),
-        "theta": column(2),
-        "alpha": column(3),
+        "shapes": shapes,
+        "draw": draw,
+        "contacts": model.contact_names,
+        "points": points,
+        "inputs": model.input_names,
         "u": frames.u,
         "f": frames.forces,
     });
     let json = serde_json::to_string(&data)
-        .expect("finite numbers serialize")
+        .map_err(|e| e.to_string())?
         .replace('<', "\\u003c")
         .replace('>', "\\u003e")
         .replace('&', "\\u0026");
-    PAGE.replace("__TITLE__", &html_escape(title)).replace("__DATA__", &json)
+    Ok(PAGE.replace("__TITLE__", &html_escape(title)).replace("__DATA__", &json))
 }
 
 const PAGE: &str = r##"<!DOCTYPE html>
 <html lang="en">
 <head>
 <meta charset="utf-8">
-<title>cube animation: __TITLE__</title>
+<meta name="generator" content="inertia-cube animate">
+<title>animation: __TITLE__</title>
 <script>
 (function () {
   var errors = window.cubeAnimationErrors = [];
@@ -205,7 +246,7 @@ const PAGE: &str = r##"<!DOCTYPE html>
 </style>
 </head>
 <body>
-<h1>cube animation: __TITLE__</h1>
+<h1>animation: __TITLE__</h1>
 <canvas id="view"></canvas>
 <div id="controls">
   <button id="play" type="button">Play</button>
@@ -222,12 +263,10 @@ const PAGE: &str = r##"<!DOCTYPE html>
 (function () {
   "use strict";
   var D = JSON.parse(document.getElementById("cube-data").textContent);
-  var n = D.t.length, L = D.L, a = L / 2;
-  var BODY = [[-a, -a], [a, -a], [a, a], [-a, a]], NAMES = ["A", "B", "C", "D"];
+  var n = D.t.length, L = D.size, NAMES = D.contacts, nc = NAMES.length;
   var COLORS = { background: "#eef3fa", ground: "#cdbf9f", groundLine: "#5b4a2c", cube: "#6f98cf", edge: "#1f3550",
                  wheel: "#f2c14e", spoke: "#b3261e", force: "#1b8a3a", text: "#222222" };
   var CW = 960, CH = 540;
-  var WHEEL_RADIUS = 0.3 * L;
   var canvas = document.getElementById("view"), ctx = canvas.getContext("2d");
   var dpr = window.devicePixelRatio || 1;
   canvas.style.width = CW + "px";
@@ -235,29 +274,29 @@ const PAGE: &str = r##"<!DOCTYPE html>
   canvas.width = Math.round(CW * dpr);
   canvas.height = Math.round(CH * dpr);
 
-  function corners(x, y, th) {
-    var c = Math.cos(th), s = Math.sin(th);
-    return BODY.map(function (b) { return [x + c * b[0] - s * b[1], y + s * b[0] + c * b[1]]; });
-  }
-
-  // Arrow scale: the largest force of the run is drawn 0.8 L long.
+  // Arrow scale: the largest force of the run is drawn 0.8 size long.
   var fmax = 0;
   D.f.forEach(function (f) {
     if (!f) return;
-    for (var i = 0; i < 4; i++) fmax = Math.max(fmax, Math.hypot(f[2 * i], f[2 * i + 1]));
+    for (var i = 0; i < nc; i++) fmax = Math.max(fmax, Math.hypot(f[2 * i], f[2 * i + 1]));
   });
   var forceScale = fmax > 0 ? 0.8 * L / fmax : 0; // world length per newton
 
-  // A fixed view holding every corner, wheel and arrow tip of the run and the ground.
+  // A fixed view holding every shape, contact and arrow tip of the run and the ground.
   var xmin = Infinity, xmax = -Infinity, ymin = 0, ymax = -Infinity;
   function grow(x, y) { xmin = Math.min(xmin, x); xmax = Math.max(xmax, x); ymin = Math.min(ymin, y); ymax = Math.max(ymax, y); }
   for (var k = 0; k < n; k++) {
-    var cs = corners(D.x[k], D.y[k], D.theta[k]);
-    for (var i = 0; i < 4; i++) {
-      grow(cs[i][0], cs[i][1]);
-      var f = D.f[k];
-      if (f) grow(cs[i][0] + forceScale * f[2 * i], cs[i][1] + forceScale * f[2 * i + 1]);
+    var p = D.points[k], d = D.draw[k], f = D.f[k];
+    for (var i = 0; i < nc; i++) {
+      grow(p[2 * i], p[2 * i + 1]);
+      if (f) grow(p[2 * i] + forceScale * f[2 * i], p[2 * i + 1] + forceScale * f[2 * i + 1]);
     }
+    D.shapes.forEach(function (s) {
+      for (var j = 0; j < s.points; j++) {
+        var x = d[s.offset + 2 * j], y = d[s.offset + 2 * j + 1];
+        if (s.kind === "circle") { var r = d[s.offset + 2]; grow(x - r, y - r); grow(x + r, y + r); } else grow(x, y);
+      }
+    });
   }
   var pad = 0.25 * L;
   xmin -= pad; xmax += pad; ymax += pad; ymin -= 0.35 * L;
@@ -268,14 +307,14 @@ const PAGE: &str = r##"<!DOCTYPE html>
   var t0 = D.t[0], t1 = D.t[n - 1];
   function sample(t) {
     t = Math.min(Math.max(t, t0), t1);
-    if (n === 1) return { t: t, k: 0, w: 0, x: D.x[0], y: D.y[0], theta: D.theta[0], alpha: D.alpha[0], u: D.u[0], f: D.f[0] };
+    if (n === 1) return { t: t, k: 0, w: 0, draw: D.draw[0], points: D.points[0], u: D.u[0], f: D.f[0] };
     var lo = 0, hi = n - 2; // the interval [t_k, t_k+1] holding t
     while (lo < hi) { var mid = (lo + hi + 1) >> 1; if (D.t[mid] <= t) lo = mid; else hi = mid - 1; }
     var dt = D.t[lo + 1] - D.t[lo];
     var w = dt > 0 ? Math.min(Math.max((t - D.t[lo]) / dt, 0), 1) : 0;
-    function lerp(v) { return v[lo] + w * (v[lo + 1] - v[lo]); }
+    function lerp(v) { return v[lo].map(function (a, i) { return a + w * (v[lo + 1][i] - a); }); }
     // u and forces belong to the interval starting at knot k.
-    return { t: t, k: lo, w: w, x: lerp(D.x), y: lerp(D.y), theta: lerp(D.theta), alpha: lerp(D.alpha), u: D.u[lo], f: D.f[lo] };
+    return { t: t, k: lo, w: w, draw: lerp(D.draw), points: lerp(D.points), u: D.u[lo], f: D.f[lo] };
   }
 
   function arrow(x0, y0, x1, y1) {
@@ -294,33 +333,7 @@ const PAGE: &str = r##"<!DOCTYPE html>
     ctx.fill();
   }
 
-  var drawn = null;
-  function draw(s) {
-    ctx.setTransform(dpr, 0, 0, dpr, 0, 0);
-    ctx.fillStyle = COLORS.background;
-    ctx.fillRect(0, 0, CW, CH);
-    var g = P(0, 0)[1];
-    ctx.fillStyle = COLORS.ground;
-    ctx.fillRect(0, g, CW, CH - g);
-    ctx.strokeStyle = COLORS.groundLine;
-    ctx.lineWidth = 2;
-    ctx.beginPath(); ctx.moveTo(0, g); ctx.lineTo(CW, g); ctx.stroke();
-
-    // cube
-    var cw = corners(s.x, s.y, s.theta), cp = cw.map(function (c) { return P(c[0], c[1]); });
-    ctx.beginPath();
-    ctx.moveTo(cp[0][0], cp[0][1]);
-    for (var i = 1; i < 4; i++) ctx.lineTo(cp[i][0], cp[i][1]);
-    ctx.closePath();
-    ctx.fillStyle = COLORS.cube;
-    ctx.fill();
-    ctx.strokeStyle = COLORS.edge;
-    ctx.lineWidth = 2;
-    ctx.lineJoin = "miter";
-    ctx.stroke();
-
-    // wheel, its spoke at the absolute angle theta + alpha
-    var c = P(s.x, s.y), r = WHEEL_RADIUS * scale, phi = s.theta + s.alpha;
+  function drawCircle(c, r, phi) {
     ctx.beginPath(); ctx.arc(c[0], c[1], r, 0, 2 * Math.PI);
     ctx.fillStyle = COLORS.wheel; ctx.fill();
     ctx.strokeStyle = COLORS.edge; ctx.lineWidth = 1.5; ctx.stroke();
@@ -334,21 +347,60 @@ const PAGE: &str = r##"<!DOCTYPE html>
     ctx.strokeStyle = COLORS.spoke; ctx.lineWidth = 3; ctx.stroke();
     ctx.beginPath(); ctx.arc(mx, my, Math.max(3, 0.12 * r), 0, 2 * Math.PI); ctx.fillStyle = COLORS.spoke; ctx.fill();
     ctx.beginPath(); ctx.arc(c[0], c[1], Math.max(2.5, 0.08 * r), 0, 2 * Math.PI); ctx.fillStyle = COLORS.edge; ctx.fill();
+    return { x: mx, y: my };
+  }
 
-    // corner labels, inside the cube next to the diagonal (a pivot's force arrow runs along it)
+  var drawn = null;
+  function draw(s) {
+    ctx.setTransform(dpr, 0, 0, dpr, 0, 0);
+    ctx.fillStyle = COLORS.background;
+    ctx.fillRect(0, 0, CW, CH);
+    var g = P(0, 0)[1];
+    ctx.fillStyle = COLORS.ground;
+    ctx.fillRect(0, g, CW, CH - g);
+    ctx.strokeStyle = COLORS.groundLine;
+    ctx.lineWidth = 2;
+    ctx.beginPath(); ctx.moveTo(0, g); ctx.lineTo(CW, g); ctx.stroke();
+
+    // the model's shapes, in the manifest's order
+    var shown = [], centroid = null;
+    D.shapes.forEach(function (sh) {
+      var pts = [];
+      for (var j = 0; j < sh.points; j++) pts.push(P(s.draw[sh.offset + 2 * j], s.draw[sh.offset + 2 * j + 1]));
+      var out = { name: sh.name, kind: sh.kind, points: pts.map(function (q) { return { x: q[0], y: q[1] }; }) };
+      if (sh.kind === "polygon") {
+        ctx.beginPath();
+        ctx.moveTo(pts[0][0], pts[0][1]);
+        for (var i = 1; i < pts.length; i++) ctx.lineTo(pts[i][0], pts[i][1]);
+        ctx.closePath();
+        ctx.fillStyle = COLORS.cube; ctx.fill();
+        ctx.strokeStyle = COLORS.edge; ctx.lineWidth = 2; ctx.lineJoin = "miter"; ctx.stroke();
+        if (!centroid) centroid = pts.reduce(function (a, q) { return [a[0] + q[0] / pts.length, a[1] + q[1] / pts.length]; }, [0, 0]);
+      } else if (sh.kind === "line") {
+        ctx.beginPath(); ctx.moveTo(pts[0][0], pts[0][1]); ctx.lineTo(pts[1][0], pts[1][1]);
+        ctx.strokeStyle = COLORS.edge; ctx.lineWidth = 5; ctx.lineCap = "round"; ctx.stroke(); ctx.lineCap = "butt";
+      } else {
+        var r = s.draw[sh.offset + 2] * scale, phi = s.draw[sh.offset + 3];
+        out.radius = r; out.angle = phi; out.marker = drawCircle(pts[0], r, phi);
+      }
+      shown.push(out);
+    });
+
+    // contact labels, towards the body, and the world-frame contact forces (lt, ln), tails at the contacts
+    var cp = [];
+    for (var i = 0; i < nc; i++) cp.push(P(s.points[2 * i], s.points[2 * i + 1]));
+    var centre = centroid || cp.reduce(function (a, q) { return [a[0] + q[0] / nc, a[1] + q[1] / nc]; }, [0, 0]);
     ctx.fillStyle = COLORS.text;
     ctx.font = "bold 13px sans-serif";
     ctx.textAlign = "center"; ctx.textBaseline = "middle";
-    for (var i = 0; i < 4; i++) {
-      var dx = c[0] - cp[i][0], dy = c[1] - cp[i][1], d = Math.hypot(dx, dy) || 1;
+    for (var i = 0; i < nc; i++) {
+      var dx = centre[0] - cp[i][0], dy = centre[1] - cp[i][1], d = Math.hypot(dx, dy) || 1;
       ctx.fillText(NAMES[i], cp[i][0] + 20 * dx / d + 8 * dy / d, cp[i][1] + 20 * dy / d - 8 * dx / d);
     }
-
-    // contact forces: world-frame (lt, ln) at each corner, tail at the corner
     var shownForces = [];
     if (s.f) {
       ctx.strokeStyle = COLORS.force; ctx.fillStyle = COLORS.force; ctx.lineWidth = 2.5;
-      for (var i = 0; i < 4; i++) {
+      for (var i = 0; i < nc; i++) {
         var lt = s.f[2 * i], ln = s.f[2 * i + 1];
         var tip = [cp[i][0] + forceScale * scale * lt, cp[i][1] - forceScale * scale * ln];
         arrow(cp[i][0], cp[i][1], tip[0], tip[1]);
@@ -356,18 +408,20 @@ const PAGE: &str = r##"<!DOCTYPE html>
       }
     }
 
-    // time and torque
+    // time and inputs
     ctx.textAlign = "left"; ctx.textBaseline = "alphabetic";
     ctx.font = "16px monospace"; ctx.fillStyle = COLORS.text;
     ctx.fillText("t = " + s.t.toFixed(3) + " s", 12, 24);
     ctx.font = "13px monospace";
-    ctx.fillText("u = " + (s.u === null || s.u === undefined ? "-" : s.u.toFixed(3) + " N m"), 12, 44);
+    D.inputs.forEach(function (name, i) {
+      ctx.fillText(name + " = " + (s.u ? s.u[i].toFixed(3) : "-"), 12, 44 + 18 * i);
+    });
 
     drawn = {
       t: s.t, k: s.k, w: s.w,
-      corners: cp.map(function (p, i) { return { name: NAMES[i], x: p[0], y: p[1] }; }),
-      centre: { x: c[0], y: c[1] },
-      wheelAngle: phi, wheelMarker: { x: mx, y: my },
+      contacts: cp.map(function (q, i) { return { name: NAMES[i], x: q[0], y: q[1] }; }),
+      centre: { x: centre[0], y: centre[1] },
+      shapes: shown,
       forces: shownForces
     };
   }
@@ -376,9 +430,9 @@ const PAGE: &str = r##"<!DOCTYPE html>
   var speedSelect = document.getElementById("speed"), clock = document.getElementById("clock");
   slider.min = String(t0); slider.max = String(t1);
   document.getElementById("legend").textContent =
-    "side L = " + L + "; " + n + " rows, t = " + t0.toFixed(3) + " .. " + t1.toFixed(3) + " s; " +
-    (forceScale > 0 ? "green arrows: contact forces at the corners, an arrow of length L is " + (L / forceScale).toPrecision(3) + " N; " : "no contact forces in the file; ") +
-    "red spoke: the wheel's absolute angle theta + alpha. Keys: space play/pause, arrows step.";
+    "model " + D.model + "; " + n + " rows, t = " + t0.toFixed(3) + " .. " + t1.toFixed(3) + " s; " +
+    (forceScale > 0 ? "green arrows: contact forces, an arrow of length " + L.toPrecision(3) + " m is " + (L / forceScale).toPrecision(3) + " N; " : "no contact forces in the file; ") +
+    "red spokes: the angles of the model's wheels. Keys: space play/pause, arrows step.";
 
   var current = t0, playing = false, lastFrame = null, speed = 1;
   function show(t) {
@@ -429,10 +483,10 @@ const PAGE: &str = r##"<!DOCTYPE html>
     state: function () {
       var rect = canvas.getBoundingClientRect();
       return {
-        t: drawn.t, k: drawn.k, w: drawn.w, playing: playing, speed: speed,
-        corners: drawn.corners, centre: drawn.centre, wheelAngle: drawn.wheelAngle, wheelMarker: drawn.wheelMarker,
+        t: drawn.t, k: drawn.k, w: drawn.w, playing: playing, speed: speed, model: D.model,
+        contacts: drawn.contacts, centre: drawn.centre, shapes: drawn.shapes,
         forces: drawn.forces, forceScale: forceScale,
-        scale: scale, origin: { x: ox, y: oy }, L: L,
+        scale: scale, origin: { x: ox, y: oy }, size: L,
         // left/top: the drawing area's top-left in the viewport (CSS px, inside the border)
         canvas: { left: rect.left + canvas.clientLeft, top: rect.top + canvas.clientTop, width: CW, height: CH,
                   pixelWidth: canvas.width, pixelHeight: canvas.height },

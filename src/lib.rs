@@ -81,6 +81,7 @@ pub mod models;
 pub mod plot;
 pub mod problems;
 pub mod progress;
+pub mod run_info;
 pub mod trajopt;
 
 pub use cube_runtime as runtime;

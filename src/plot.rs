@@ -1,10 +1,11 @@
 //! `cube plot`: figures of a run folder's `trajectory.csv`, as PNG and SVG,
 //! drawn with `plotters` (no Python).
 //!
-//! Figures: `torque` (u vs t), `forces` (the eight contact-force components,
-//! tangential and normal panels), `states` (positions, angles and their rates,
-//! six panels) and, for closed-loop runs (a `solve_seconds` column),
-//! `solve_time` (per-step controller time in ms).
+//! Figures, from the run's model's names (its manifest): `inputs` (one panel
+//! per input), `forces` (every contact's tangential and normal force, two
+//! panels), `states` (every coordinate, and its rate below it) and, for
+//! closed-loop runs (a `solve_seconds` column), `solve_time` (per-step
+//! controller time in ms).
 //!
 //! Fonts: pure Rust, no fontconfig or font-kit. A TrueType file is read at
 //! run time — `$CUBE_PLOT_FONT` if set, else DejaVu Sans from Debian's
@@ -30,11 +31,7 @@ use plotters::style::{register_font, FontStyle, RGBColor};
 
 use cube_runtime::csv_table::CsvTable;
 use cube_runtime::run_folder;
-
-/// The columns a trajectory CSV must start with (any order is accepted).
-pub const REQUIRED_COLUMNS: [&str; 18] = [
-    "t", "x", "y", "theta", "alpha", "xd", "yd", "thetad", "alphad", "u", "lt_A", "ln_A", "lt_B", "ln_B", "lt_C", "ln_C", "lt_D", "ln_D",
-];
+use cube_runtime::ModelInfo;
 
 /// Environment variable naming a TrueType font file to use instead of the defaults.
 pub const FONT_ENV: &str = "CUBE_PLOT_FONT";
@@ -58,13 +55,19 @@ pub struct TrajectoryTable {
 }
 
 impl TrajectoryTable {
-    /// Parses the text; `what` names the source in error messages. Every
-    /// column of [`REQUIRED_COLUMNS`] must be present and `t` set in every
-    /// row; a non-finite number is drawn as a gap, like an empty cell.
-    pub fn parse(text: &str, what: &str) -> Result<Self, String> {
+    /// Parses the text; `what` names the source in error messages. The
+    /// columns of `model`'s CSV (t, states, inputs, forces) must be present
+    /// and `t` set in every row; a non-finite number is drawn as a gap, like
+    /// an empty cell.
+    pub fn parse(model: &ModelInfo, text: &str, what: &str) -> Result<Self, String> {
         let in_source = |e: String| format!("{what}: {e}");
         let table = CsvTable::parse(text).map_err(in_source)?;
-        table.require(&REQUIRED_COLUMNS).map_err(in_source)?;
+        Self::from_table(model, table, what)
+    }
+
+    fn from_table(model: &ModelInfo, table: CsvTable, what: &str) -> Result<Self, String> {
+        let in_source = |e: String| format!("{what}: {e}");
+        table.require(&cube_runtime::trajectory::csv_columns(model, false)).map_err(in_source)?;
         if let Some(row) = table.column("t").and_then(|t| t.iter().position(|v| !v.is_some_and(f64::is_finite))) {
             return Err(in_source(format!("line {}: the time t is empty or not finite", table.row_lines[row])));
         }
@@ -130,10 +133,10 @@ impl TrajectoryTable {
     }
 }
 
-/// Reads a trajectory CSV file.
-pub fn read_trajectory(path: &Path) -> Result<TrajectoryTable, String> {
+/// Reads a trajectory CSV file of `model`.
+pub fn read_trajectory(model: &ModelInfo, path: &Path) -> Result<TrajectoryTable, String> {
     let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
-    TrajectoryTable::parse(&text, &path.display().to_string())
+    TrajectoryTable::parse(model, &text, &path.display().to_string())
 }
 
 /// The loaded faces: regular, and bold when the family ships it beside the regular file.
@@ -521,10 +524,9 @@ fn line(label: &str, color: RGBColor, segments: Vec<Vec<(f64, f64)>>) -> Series 
     Series { label: label.to_string(), color, width: 2, segments, dots: false }
 }
 
-fn figures(table: &TrajectoryTable, run_name: &str, markers: &[(f64, String)]) -> Vec<Figure> {
+fn figures(model: &ModelInfo, table: &TrajectoryTable, run_name: &str, markers: &[(f64, String)]) -> Vec<Figure> {
     let closed_loop = table.has("solve_seconds");
     let kind = if closed_loop { "closed loop" } else { "trajectory optimization" };
-    let corners = ["A", "B", "C", "D"];
     // The optimizer's forces belong to an interval (held); the simulator's are samples.
     let force = |name: &str| if closed_loop { table.segments(name, 1.0) } else { table.steps(name) };
     let mk = |title: &str, y_label: &str, series: Vec<Series>| Panel {
@@ -534,53 +536,55 @@ fn figures(table: &TrajectoryTable, run_name: &str, markers: &[(f64, String)]) -
         markers: markers.to_vec(),
         y_from_zero: false,
     };
+    let color = |i: usize| COLORS[i % COLORS.len()];
+    let nu = model.dims.nu;
+    let nq = model.dims.nq;
+    let contacts = model.contact_names;
     let mut out = vec![
         Figure {
-            name: "torque",
-            title: format!("{run_name}: wheel torque ({kind})"),
-            size: (900, 500),
-            grid: (1, 1),
-            panels: vec![mk("torque u (held over each interval)", "u (N m)", vec![line("u", COLORS[0], table.steps("u"))])],
+            name: "inputs",
+            title: format!("{run_name}: inputs of {} ({kind})", model.name),
+            size: (900, 300 + 200 * nu as u32),
+            grid: (nu, 1),
+            panels: model
+                .input_names
+                .iter()
+                .enumerate()
+                .map(|(i, u)| mk(&format!("input {u} (held over each interval)"), u, vec![line(u, color(i), table.steps(u))]))
+                .collect(),
         },
         Figure {
             name: "forces",
-            title: format!("{run_name}: contact forces at the corners ({kind})"),
+            title: format!("{run_name}: contact forces of {} ({kind})", model.name),
             size: (900, 700),
             grid: (2, 1),
             panels: vec![
                 mk(
                     "tangential force lt (ground frame)",
                     "lt (N)",
-                    corners.iter().enumerate().map(|(i, c)| line(&format!("lt_{c}"), COLORS[i], force(&format!("lt_{c}")))).collect(),
+                    contacts.iter().enumerate().map(|(i, c)| line(&format!("lt_{c}"), color(i), force(&format!("lt_{c}")))).collect(),
                 ),
                 mk(
                     "normal force ln",
                     "ln (N)",
-                    corners.iter().enumerate().map(|(i, c)| line(&format!("ln_{c}"), COLORS[i], force(&format!("ln_{c}")))).collect(),
+                    contacts.iter().enumerate().map(|(i, c)| line(&format!("ln_{c}"), color(i), force(&format!("ln_{c}")))).collect(),
                 ),
             ],
         },
         Figure {
             name: "states",
-            title: format!("{run_name}: states ({kind})"),
-            size: (1200, 700),
-            grid: (2, 3),
-            panels: vec![
-                mk(
-                    "centre position",
-                    "position (m)",
-                    vec![line("x", COLORS[0], table.segments("x", 1.0)), line("y", COLORS[1], table.segments("y", 1.0))],
-                ),
-                mk("cube angle", "theta (rad)", vec![line("theta", COLORS[0], table.segments("theta", 1.0))]),
-                mk("wheel angle", "alpha (rad)", vec![line("alpha", COLORS[3], table.segments("alpha", 1.0))]),
-                mk(
-                    "centre velocity",
-                    "velocity (m/s)",
-                    vec![line("xd", COLORS[0], table.segments("xd", 1.0)), line("yd", COLORS[1], table.segments("yd", 1.0))],
-                ),
-                mk("cube rate", "thetad (rad/s)", vec![line("thetad", COLORS[0], table.segments("thetad", 1.0))]),
-                mk("wheel rate", "alphad (rad/s)", vec![line("alphad", COLORS[3], table.segments("alphad", 1.0))]),
-            ],
+            title: format!("{run_name}: states of {} ({kind})", model.name),
+            size: (300 * nq.max(3) as u32, 700),
+            grid: (2, nq),
+            panels: model
+                .state_names
+                .iter()
+                .enumerate()
+                .map(|(i, name)| {
+                    let what = if i < nq { "coordinate" } else { "rate" };
+                    mk(&format!("{what} {name}"), name, vec![line(name, color(i % nq), table.segments(name, 1.0))])
+                })
+                .collect(),
         },
     ];
     if closed_loop {
@@ -664,8 +668,11 @@ pub fn plot_run(input: &Path, out_dir: Option<&Path>, overwrite: bool) -> Result
             format!("{} does not exist", input.display())
         });
     }
-    let table = read_trajectory(&csv)?;
     let run_dir = csv.parent().map(Path::to_path_buf).filter(|p| !p.as_os_str().is_empty()).unwrap_or_else(|| PathBuf::from("."));
+    let text = std::fs::read_to_string(&csv).map_err(|e| format!("cannot read {}: {e}", csv.display()))?;
+    let raw = CsvTable::parse(&text).map_err(|e| format!("{}: {e}", csv.display()))?;
+    let (model, _) = crate::run_info::model_of_run(&run_dir, &raw.columns)?;
+    let table = TrajectoryTable::from_table(model, raw, &csv.display().to_string())?;
     let out = out_dir.map(Path::to_path_buf).unwrap_or_else(|| run_dir.clone());
     std::fs::create_dir_all(&out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
     let faces = faces()?;
@@ -690,7 +697,7 @@ pub fn plot_run(input: &Path, out_dir: Option<&Path>, overwrite: bool) -> Result
         None => (0.0, 1.0),
     };
     let markers = markers_from_summary(&run_dir);
-    let figs = figures(&table, &run_name, &markers);
+    let figs = figures(model, &table, &run_name, &markers);
     let paths = |fig: &Figure| (out.join(format!("{prefix}{}.png", fig.name)), out.join(format!("{prefix}{}.svg", fig.name)));
     // Every target is checked before anything is drawn.
     for fig in &figs {

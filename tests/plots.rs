@@ -103,17 +103,18 @@ fn trajectory_optimizer_run_folder() {
     let dir = scratch("trajopt");
     std::fs::write(dir.join("trajectory.csv"), synthetic_csv(false)).unwrap();
     let files = plot_run(&dir, None, false).unwrap();
-    assert_eq!(names(&files), ["torque.png", "torque.svg", "forces.png", "forces.svg", "states.png", "states.svg"]);
+    assert_eq!(names(&files), ["inputs.png", "inputs.svg", "forces.png", "forces.svg", "states.png", "states.svg"]);
     for f in &files {
         assert!(f.exists() && f.starts_with(&dir), "{}", f.display());
     }
     assert!(!dir.join("solve_time.png").exists(), "no solve_seconds column, no solve-time figure");
-    check_png(&dir.join("torque.png"), (900, 500));
+    check_png(&dir.join("inputs.png"), (900, 500));
     check_png(&dir.join("forces.png"), (900, 700));
     check_png(&dir.join("states.png"), (1200, 700));
-    check_svg(&dir.join("torque.svg"), &["u (N m)", "torque"]);
+    // Every name comes from the model's manifest.
+    check_svg(&dir.join("inputs.svg"), &["input u", "cube2d"]);
     check_svg(&dir.join("forces.svg"), &["lt (N)", "ln (N)", "lt_A", "ln_D"]);
-    check_svg(&dir.join("states.svg"), &["position (m)", "theta (rad)", "alpha (rad)", "velocity (m/s)", "thetad (rad/s)", "alphad (rad/s)"]);
+    check_svg(&dir.join("states.svg"), &["coordinate x", "coordinate theta", "coordinate alpha", "rate yd", "rate thetad", "rate alphad"]);
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -127,7 +128,7 @@ fn closed_loop_csv_with_solve_time_into_other_folder() {
     assert_eq!(files.len(), 8);
     assert!(files.iter().all(|f| f.starts_with(&out) && f.exists()));
     check_png(&out.join("solve_time.png"), (900, 500));
-    check_png(&out.join("torque.png"), (900, 500));
+    check_png(&out.join("inputs.png"), (900, 500));
     check_svg(&out.join("solve_time.svg"), &["solve time (ms)", "median"]);
     std::fs::remove_dir_all(&dir).unwrap();
 }
@@ -154,7 +155,8 @@ fn malformed_and_missing_input_are_named() {
     let e = plot_run(&path, None, false).unwrap_err();
     assert!(e.contains("line 7"), "{e}");
 
-    // A header without the force columns.
+    // A header without the force columns, in a run folder of cube2d.
+    std::fs::write(dir.join("problem.toml"), "model = \"cube2d\"\nproblem = \"roll\"\n").unwrap();
     let path = dir.join("no_forces.csv");
     std::fs::write(&path, "t,x,y,theta,alpha,xd,yd,thetad,alphad,u\n0,0,0,0,0,0,0,0,0,0\n").unwrap();
     let e = plot_run(&path, None, false).unwrap_err();

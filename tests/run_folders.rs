@@ -216,10 +216,10 @@ fn figures_and_animations_never_replace_files_this_project_did_not_write() {
     assert!(run(&[&ROLL[..], &["--out", path(&out)]].concat()).status.success());
     let mine = root.join("mine");
     fs::create_dir(&mine).unwrap();
-    fs::write(mine.join("torque.png"), "my own figure").unwrap();
+    fs::write(mine.join("inputs.png"), "my own figure").unwrap();
     let o = run(&["plot", path(&out), "-o", path(&mine)]);
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
-    assert_eq!(fs::read_to_string(mine.join("torque.png")).unwrap(), "my own figure");
+    assert_eq!(fs::read_to_string(mine.join("inputs.png")).unwrap(), "my own figure");
     assert_eq!(fs::read_dir(&mine).unwrap().count(), 1, "nothing drawn when one target is refused");
     let thesis = root.join("thesis.tex");
     fs::write(&thesis, "\\documentclass{article}").unwrap();
@@ -237,6 +237,6 @@ fn figures_and_animations_never_replace_files_this_project_did_not_write() {
     // And the run folder, figures included, is still replaceable by a new run.
     let o = run(&[&ROLL[..], &["--out", path(&out)]].concat());
     assert!(o.status.success(), "{}", stderr(&o));
-    assert!(!out.join("torque.png").exists(), "a new run starts a clean folder");
+    assert!(!out.join("inputs.png").exists(), "a new run starts a clean folder");
     fs::remove_dir_all(&root).unwrap();
 }
