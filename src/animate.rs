@@ -180,7 +180,14 @@ pub fn render_html(params: &ParamValues, frames: &Frames, title: &str) -> Result
         }
         (hi[0] - lo[0]).max(hi[1] - lo[1])
     };
-    let size = extent(&points[0]).max(1e-3);
+    // Contacts alone can be one point (a foot): the drawing counts too.
+    let drawn_points: Vec<f64> = model
+        .drawing
+        .iter()
+        .filter(|s| s.kind != ShapeKind::Circle)
+        .flat_map(|s| draw[0][s.offset..s.offset + 2 * s.points].iter().copied())
+        .collect();
+    let size = extent(&points[0]).max(extent(&drawn_points)).max(1e-3);
     let shapes: Vec<serde_json::Value> = model
         .drawing
         .iter()

@@ -5,7 +5,8 @@
 //! paused at a chosen time, and checks the page's errors, the drawn contact
 //! and outline pixels against the model's own geometry, the wheel's spoke,
 //! and a screenshot (decoded by the `png` crate) at the body: for the cube
-//! with a non-default side and for the off-centre-wheel edit.
+//! with a non-default side, for the off-centre-wheel edit, and for the
+//! hopper.
 //!
 //! Needs `apt-get install -y chromium chromium-driver`; without them the test
 //! fails, unless `INERTIA_CUBE_SKIP_BROWSER=1` (then it prints a skip line).
@@ -36,29 +37,41 @@ fn alpha_of(t: f64) -> f64 {
     3.0 * t * t
 }
 
-/// A trajectory-optimizer run of `model` turning about corner A, written
-/// into `dir` with its problem.toml (model and parameter overrides).
+/// A trajectory-optimizer run of `model`, written into `dir` with its
+/// problem.toml (model and parameter overrides): the cube turning about
+/// corner A, the hopper tilting about its foot while its leg works.
 fn write_run(dir: &Path, model: &'static ModelInfo, overrides: &[(&str, f64)]) -> ParamValues {
     let mut p = ParamValues::defaults(model);
-    let mut toml = format!("model = \"{}\"\nproblem = \"swing-up\"\n\n[params]\n", model.name);
+    let mut toml = format!("model = \"{}\"\nproblem = \"{}\"\n\n[params]\n", model.name, if model.name == "hopper2d" { "hop" } else { "swing-up" });
     for (k, v) in overrides {
         p.set(k, *v).unwrap();
         toml += &format!("{k} = {v}\n");
     }
     let anchor = [PointTarget { contact: 0, axis: Axis::X, value: PIVOT_X }, PointTarget { contact: 0, axis: Axis::Y, value: 0.0 }];
+    let pose = |t: f64| -> Vec<f64> {
+        let q0 = if model.name == "hopper2d" {
+            vec![PIVOT_X, 0.5, theta_of(t) - 0.5, 0.2 * (3.0 * t).sin(), 0.5 + 0.05 * t]
+        } else {
+            vec![0.0, 0.5, theta_of(t), alpha_of(t)]
+        };
+        solve_pose(&p, &q0, &[0, 1], &anchor).unwrap()
+    };
+    let nq = model.dims.nq;
     let states: Vec<Vec<f64>> = (0..ROWS)
         .map(|k| {
             let t = k as f64 * H;
-            let q = solve_pose(&p, &[0.0, 0.5, theta_of(t), alpha_of(t)], &[0, 1], &anchor).unwrap();
-            q.into_iter().chain([0.0, 0.0, 0.5, 6.0 * t]).collect()
+            // Velocities as central differences (the page draws positions only).
+            let (a, b) = (pose(t - 1e-6), pose(t + 1e-6));
+            pose(t).into_iter().chain((0..nq).map(|i| (b[i] - a[i]) / 2e-6)).collect()
         })
         .collect();
     let n = ROWS - 1;
+    let d = model.dims;
     let traj = Trajectory {
         h: H,
         states,
-        inputs: (0..n).map(|k| vec![0.5 - 0.2 * k as f64 * H]).collect(),
-        forces: (0..n).map(|k| [0.6 + 0.3 * k as f64 * H, 9.81 - 2.0 * k as f64 * H].into_iter().chain([0.0; 6]).collect()).collect(),
+        inputs: (0..n).map(|k| vec![0.5 - 0.2 * k as f64 * H; d.nu]).collect(),
+        forces: (0..n).map(|k| [0.6 + 0.3 * k as f64 * H, 9.81 - 2.0 * k as f64 * H].into_iter().chain(vec![0.0; d.n_forces - 2]).collect()).collect(),
         slacks: vec![],
     };
     std::fs::write(dir.join("trajectory.csv"), trajectory::to_csv(model, &traj)).unwrap();
@@ -423,7 +436,7 @@ fn corners_in_screenshot(img: &Image, state: &Value, expected: &[Px]) -> f64 {
 }
 
 /// One model's page: geometry, wheel, screenshot, interpolation.
-fn check_page(driver: &Driver, model: &'static ModelInfo, overrides: &[(&str, f64)], controls: bool) {
+fn check_page(driver: &Driver, model: &'static ModelInfo, overrides: &[(&str, f64)], controls: bool, measure_edges: bool) {
     let dir = temp_dir(&format!("anim-{}", model.name));
     let p = write_run(&dir, model, overrides);
     let html = dir.join("anim.html");
@@ -442,15 +455,21 @@ fn check_page(driver: &Driver, model: &'static ModelInfo, overrides: &[(&str, f6
     assert!((state["t"].as_f64().unwrap() - t_check).abs() < 1e-9, "page shows t = {}", state["t"]);
     let err_knot = geometry_error(&state, &p, &frames, t_check, false);
     let err_exact = geometry_error(&state, &p, &frames, t_check, true);
-    // The wheel: where the model puts it, its spoke at theta + alpha.
+    // Every circle (the cube's wheel, the hopper's foot): where the model
+    // puts it, its spoke at the model's angle (the cube's: theta + alpha).
     let (draw, _) = expected(&p, &frames, t_check, true);
-    let wheel_shape = model.drawing.iter().find(|s| s.name == "wheel").unwrap();
-    let wheel = state["shapes"].as_array().unwrap().iter().find(|s| s["name"] == "wheel").unwrap();
-    let angle = wheel["angle"].as_f64().unwrap();
-    assert!((angle - (theta_of(t_check) + alpha_of(t_check))).abs() < 1e-9, "wheel spoke at {angle}, expected theta + alpha");
-    let w_centre = to_px(&state, &draw[wheel_shape.offset..wheel_shape.offset + 2])[0];
-    let err_wheel = worst(&[px(&wheel["points"][0])], &[w_centre]);
-    assert!(err_wheel < 1e-6, "{}: the wheel's centre is drawn {err_wheel} px from the model's", model.name);
+    for shape in model.drawing.iter().filter(|s| s.kind == inertia_cube::runtime::ShapeKind::Circle) {
+        let drawn = state["shapes"].as_array().unwrap().iter().find(|s| s["name"] == shape.name).unwrap();
+        let angle = drawn["angle"].as_f64().unwrap();
+        assert!((angle - draw[shape.offset + 3]).abs() < 1e-9, "{} spoke at {angle}, the model says {}", shape.name, draw[shape.offset + 3]);
+        let centre = to_px(&state, &draw[shape.offset..shape.offset + 2])[0];
+        let err = worst(&[px(&drawn["points"][0])], &[centre]);
+        assert!(err < 1e-6, "{}: the {} is drawn {err} px from the model's", model.name, shape.name);
+    }
+    if model.name.starts_with("cube2d") {
+        let wheel = state["shapes"].as_array().unwrap().iter().find(|s| s["name"] == "wheel").unwrap();
+        assert!((wheel["angle"].as_f64().unwrap() - (theta_of(t_check) + alpha_of(t_check))).abs() < 1e-9, "the cube's wheel spoke is at theta + alpha");
+    }
     let forces = state["forces"].as_array().unwrap();
     assert_eq!(forces.len(), model.dims.n_contacts, "contact-force arrows: {forces:?}");
     let (tip_a, a_px) = (px(&forces[0]["tip"]), px(&state["contacts"][0]));
@@ -482,8 +501,15 @@ fn check_page(driver: &Driver, model: &'static ModelInfo, overrides: &[(&str, f6
         assert!(dist(outside, background) <= 6.0 || dist(outside, ground) <= 6.0, "corner {i}: 5 px outside is drawn: {outside:?}");
     }
     let body = model.drawing.iter().find(|s| s.name == "body").unwrap();
-    let err_image = corners_in_screenshot(&img, &state, &to_px(&state, &draw[body.offset..body.offset + 2 * body.points]));
-    assert!(err_image <= 1.5, "{}: the screenshot's corners are {err_image:.2} px from the model's geometry", model.name);
+    // The hopper's leg is drawn across its body's bottom edge: the edge fit
+    // is for outlines that stand alone.
+    let err_image = if measure_edges {
+        let e = corners_in_screenshot(&img, &state, &to_px(&state, &draw[body.offset..body.offset + 2 * body.points]));
+        assert!(e <= 1.5, "{}: the screenshot's corners are {e:.2} px from the model's geometry", model.name);
+        e
+    } else {
+        f64::NAN
+    };
 
     // 3. setTime between knots follows the interpolated rows, and the exact geometry
     let t_mid = 0.737;
@@ -528,6 +554,8 @@ fn animation_in_a_real_browser() {
     let driver = Driver::start(&chromedriver, &chromium);
     // The cube with a side the page must take from the run's problem.toml,
     // and the edit with the wheel off-centre, which must be drawn where it is.
-    check_page(&driver, cube(), &[("L", 0.8)], true);
-    check_page(&driver, inertia_cube::models::by_name("cube2d_offset").unwrap(), &[("e", 0.15)], false);
+    check_page(&driver, cube(), &[("L", 0.8)], true, true);
+    check_page(&driver, inertia_cube::models::by_name("cube2d_offset").unwrap(), &[("e", 0.15)], false, true);
+    // A second robot: its body box, leg and foot.
+    check_page(&driver, inertia_cube::models::by_name("hopper2d").unwrap(), &[], false, false);
 }

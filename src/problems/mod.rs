@@ -3,6 +3,7 @@
 //! model").
 
 pub mod cube;
+pub mod hopper;
 
 use cube_runtime::trajopt::Problem;
 use cube_runtime::ModelInfo;
@@ -13,6 +14,7 @@ use cube_runtime::ModelInfo;
 pub fn of(model: &ModelInfo) -> &'static [&'static dyn Problem] {
     match model.name {
         "cube2d" | "cube2d_offset" | "cube2d_rect" => cube::PROBLEMS,
+        "hopper2d" => hopper::PROBLEMS,
         _ => &[],
     }
 }
@@ -99,6 +101,7 @@ pub trait Balancing: Sync {
 pub fn balancing(model: &ModelInfo) -> Result<&'static dyn Balancing, String> {
     match model.name {
         "cube2d" | "cube2d_offset" | "cube2d_rect" => Ok(&cube::BALANCE),
+        "hopper2d" => Ok(&hopper::BALANCE),
         _ => Err(format!("model {} has no balance task in its problem definitions", model.name)),
     }
 }

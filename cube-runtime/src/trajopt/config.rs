@@ -122,6 +122,9 @@ pub struct ProblemDefaults {
     pub t_max: f64,
     pub u_max: f64,
     pub knots: usize,
+    pub friction: Friction,
+    /// Bound on every contact force component.
+    pub f_max: f64,
 }
 
 impl Default for ProblemDefaults {
@@ -134,6 +137,8 @@ impl Default for ProblemDefaults {
             t_max: 15.0,
             u_max: 1000.0,
             knots: 100,
+            friction: Friction::Cone,
+            f_max: 100.0,
         }
     }
 }
@@ -295,13 +300,13 @@ impl RawConfig {
             preset,
             knots: self.knots.unwrap_or(defaults.knots),
             objective: self.objective.unwrap_or(defaults.objective),
-            friction: self.friction.unwrap_or(Friction::Cone),
+            friction: self.friction.unwrap_or(defaults.friction),
             integrator: self.integrator.unwrap_or(Integrator::SemiImplicitEuler),
             t_min,
             t_max,
             t_guess: self.t_guess.unwrap_or(defaults.t_guess.max(t_min).min(t_max)),
             u_max: self.u_max.unwrap_or(defaults.u_max),
-            f_max: self.f_max.unwrap_or(100.0),
+            f_max: self.f_max.unwrap_or(defaults.f_max),
             pen_max: self.pen_max.unwrap_or(pen_max),
             defect_tol: self.defect_tol.unwrap_or(defect_tol),
             eps,
