@@ -111,3 +111,20 @@ fn the_hopper_stands_on_its_foot_and_recovers_from_a_tilt() {
     assert!(m.success, "{m:?}");
 }
 
+
+#[test]
+fn a_perturbed_hop_is_answered_by_the_point_ipopt_certified() {
+    // With the leg on its travel bound, moving Ipopt's point back into the
+    // bounds by its 1e-8 relaxation broke a Coulomb product (lm times a
+    // sliding velocity over h): 3e-6 against eps = 1e-7, for 9 of 10
+    // perturbed guesses. The answer is now a point whose residuals pass.
+    let raw = RawConfig { model: Some("hopper2d".into()), problem: Some("hop".into()), knots: Some(40), perturbation_seed: Some(1), ..RawConfig::default() };
+    let mut t = trajopt::build(&trajopt::resolve(raw).unwrap()).unwrap();
+    let guess = trajopt::initial_guess(&t).unwrap();
+    t.set_guess(&guess);
+    let out = trajopt::solve(&mut t, None, None);
+    assert_strict(&t, &out);
+    // Within Ipopt's relaxation of the row's bound (1e-8).
+    assert!(out.residuals.complementarity <= out.eps + 1e-8, "{:?}", out.residuals);
+    assert!(t.constraint_violation(&out.trajectory).unwrap() <= 1e-7, "the NLP's own rows hold at the answer");
+}

@@ -480,12 +480,16 @@ fn hs071_converges_to_the_known_solution() {
             "x[{i}] = {xi} outside [1, 5]"
         );
     }
-    // Ipopt computes g before projecting x back into the original bounds
-    // (bound_relax_factor = 1e-8), hence the looser match.
+    // Ipopt's g belongs to its own point, before the projection into the
+    // original bounds (bound_relax_factor = 1e-8): exactly there, and near x.
     assert!(r.values_reported);
+    let g_own = hs071_g(&r.x_unprojected);
     for (i, (&reported, &recomputed)) in r.g.iter().zip(&g).enumerate() {
         assert_close(reported, recomputed, 1e-6, &format!("g[{i}]"));
+        assert_close(reported, g_own[i], 1e-12, &format!("g[{i}] at Ipopt's point"));
     }
+    assert!(r.x.iter().all(|&xi| (1.0..=5.0).contains(&xi)), "x is inside the original bounds");
+    assert!(r.x.iter().zip(&r.x_unprojected).all(|(a, b)| (a - b).abs() <= 1e-7));
 
     // Multipliers (values from Ipopt's own HS071 example).
     assert_eq!(
@@ -775,8 +779,14 @@ fn missing_hsl_solvers_fail_as_options_and_keep_the_process_alive() {
 
 #[test]
 fn mistyped_or_out_of_range_options_are_errors() {
-    // `tol` is numeric: an integer is rejected by Ipopt.
-    let err = IpoptSolver::new(IpoptSettings::default().option("tol", 1))
+    // `tol` is numeric: an integer is taken as that number (Ipopt's int
+    // setter alone would refuse it), a string is refused.
+    let r = IpoptSolver::new(IpoptSettings::default().option("bound_relax_factor", 0))
+        .solve(&mut Hs071::default(), None)
+        .unwrap();
+    assert!(r.is_success(), "{r:?}");
+    assert_eq!(r.x, r.x_unprojected, "no relaxation, nothing to project");
+    let err = IpoptSolver::new(IpoptSettings::default().option("tol", "small"))
         .solve(&mut Hs071::default(), None)
         .unwrap_err();
     assert!(

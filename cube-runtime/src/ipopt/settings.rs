@@ -309,6 +309,11 @@ impl IpoptSettings {
         if warm_duals {
             list.push(("warm_start_init_point".into(), "yes".into()));
         }
+        // The solver projects the final point into the original bounds
+        // itself (`SolveResult::x`) and keeps Ipopt's own point beside it
+        // (`SolveResult::x_unprojected`): the constraint values Ipopt
+        // certified belong to the latter. A user's setting still wins.
+        list.push(("honor_original_bounds".into(), "no".into()));
         list.extend(self.options.iter().cloned());
 
         list.into_iter()

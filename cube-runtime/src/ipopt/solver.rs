@@ -128,13 +128,21 @@ pub struct SolveResult {
     /// Objective at `x` (NaN unless `values_reported`).
     pub objective: f64,
     /// The last iterate, also when the solve failed; the starting point if
-    /// Ipopt stopped before reporting one (see `point_reported`).
+    /// Ipopt stopped before reporting one (see `point_reported`). Moved into
+    /// the original variable bounds, as Ipopt's `honor_original_bounds`
+    /// would: Ipopt relaxes every bound by `bound_relax_factor` (1e-8,
+    /// relative) while it iterates.
     pub x: Vec<f64>,
-    /// Constraint values as Ipopt computed them for `x` (NaN unless
-    /// `values_reported`). Ipopt evaluates them before moving `x` back into
-    /// the original bounds (`honor_original_bounds`, which undoes the
-    /// `bound_relax_factor` relaxation), so they can differ from `g(x)` by
-    /// about `bound_relax_factor` (1e-8) times the constraint's sensitivity.
+    /// Ipopt's own last iterate, before that projection: the point at which
+    /// Ipopt evaluated `g` and judged convergence. It may lie outside the
+    /// original bounds by the relaxation. The two differ only where a
+    /// variable ended on a bound, but a constraint that is sensitive to such
+    /// a variable (a product of a large force and a sliding velocity, say)
+    /// can be violated by up to 1e-8 times its sensitivity at `x` while it
+    /// holds at this point.
+    pub x_unprojected: Vec<f64>,
+    /// Constraint values as Ipopt computed them for `x_unprojected` (NaN
+    /// unless `values_reported`).
     pub g: Vec<f64>,
     /// Constraint multipliers at `x` (the starting ones unless `values_reported`).
     pub mult_g: Vec<f64>,
@@ -370,11 +378,18 @@ impl IpoptSolver {
                 f64::NAN,
             ),
         };
+        let x_unprojected = x;
+        let x = x_unprojected
+            .iter()
+            .zip(session.x_l.iter().zip(&session.x_u))
+            .map(|(&v, (&lo, &hi))| v.min(hi).max(lo))
+            .collect();
         Ok(SolveResult {
             status: raw.status,
             iterations: last.map_or(0, |i| i.iter),
             objective,
             x,
+            x_unprojected,
             g,
             mult_g,
             mult_x_l,
@@ -638,13 +653,20 @@ fn set_option(problem: ffi::CNLP_ProblemPtr, option: &COption) -> Result<(), Ipo
     let accepted = unsafe {
         match &option.value {
             CValue::Str(value) => {
-                ffi::cnlp_add_str_option(problem, option.c_name.as_ptr(), value.as_ptr())
+                ffi::cnlp_add_str_option(problem, option.c_name.as_ptr(), value.as_ptr()) != 0
             }
-            CValue::Int(value) => ffi::cnlp_add_int_option(problem, option.c_name.as_ptr(), *value),
-            CValue::Num(value) => ffi::cnlp_add_num_option(problem, option.c_name.as_ptr(), *value),
+            // An integer is also a valid value of a real option
+            // (`bound_relax_factor=0`): Ipopt's int setter refuses it there.
+            CValue::Int(value) => {
+                ffi::cnlp_add_int_option(problem, option.c_name.as_ptr(), *value) != 0
+                    || ffi::cnlp_add_num_option(problem, option.c_name.as_ptr(), f64::from(*value)) != 0
+            }
+            CValue::Num(value) => {
+                ffi::cnlp_add_num_option(problem, option.c_name.as_ptr(), *value) != 0
+            }
         }
     };
-    if accepted != 0 {
+    if accepted {
         Ok(())
     } else {
         Err(IpoptError::InvalidOption {

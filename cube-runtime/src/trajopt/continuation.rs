@@ -88,6 +88,8 @@ struct ConvergedStage {
     eps: f64,
     status: ApplicationStatus,
     warm: WarmStart,
+    /// Ipopt's point before the projection into the bounds (see below).
+    x_unprojected: Vec<f64>,
 }
 
 /// Run the eps continuation from the transcription's guess.
@@ -177,7 +179,7 @@ pub fn solve(t: &mut Transcription, cancel: Option<Arc<AtomicBool>>, progress: O
             cancelled = result.cancelled;
             if ok {
                 let w = result.warm_start();
-                converged = Some(ConvergedStage { eps, status: result.status, warm: w.clone() });
+                converged = Some(ConvergedStage { eps, status: result.status, warm: w.clone(), x_unprojected: result.x_unprojected.clone() });
                 warm = Some(w);
             } else if !retry {
                 warm = Some(WarmStart::primal(result.x.clone()));
@@ -228,12 +230,28 @@ pub fn solve(t: &mut Transcription, cancel: Option<Arc<AtomicBool>>, progress: O
     };
     // Converged through the final relaxation: nothing left of the schedule.
     let finished = last_ok && pending.is_empty();
-    let (status, eps, x, from_earlier_stage) = match converged {
-        Some(c) if !finished && !cancelled && c.eps <= cfg.eps_accept * (1.0 + 1e-9) => (c.status, c.eps, c.warm.x, true),
-        _ => (result.status, last_eps, result.x, false),
+    let (status, eps, x, x_unprojected, from_earlier_stage) = match converged {
+        Some(c) if !finished && !cancelled && c.eps <= cfg.eps_accept * (1.0 + 1e-9) => (c.status, c.eps, c.warm.x, c.x_unprojected, true),
+        _ => (result.status, last_eps, result.x, result.x_unprojected, false),
     };
-    let trajectory = t.trajectory(&x);
-    let residuals = Residuals::compute(t, &trajectory).unwrap_or_else(|_| Residuals::not_computed());
+    let mut trajectory = t.trajectory(&x);
+    let mut residuals = Residuals::compute(t, &trajectory).unwrap_or_else(|_| Residuals::not_computed());
+    // The point inside the bounds is the answer when it passes. Moving a
+    // variable that ended on a bound by Ipopt's relaxation (1e-8) can break a
+    // sensitive row, e.g. a sliding velocity (q_next - q) / h times a large
+    // friction force, while Ipopt's own point, at which it evaluated the
+    // constraints, satisfies them (measured: the hopper's perturbed hops,
+    // complementarity 3e-6 against 1e-7, with the leg on its travel bound).
+    // That point then answers, with its bound violation in the residuals.
+    if !residuals.accept(&cfg, eps, ACCEPT_TOL) && x_unprojected != x {
+        let own = t.trajectory(&x_unprojected);
+        if let Ok(r) = Residuals::compute(t, &own) {
+            if r.accept(&cfg, eps, ACCEPT_TOL) {
+                trajectory = own;
+                residuals = r;
+            }
+        }
+    }
     SolveOutcome {
         success: (finished || from_earlier_stage) && residuals.accept(&cfg, eps, ACCEPT_TOL),
         residuals,
