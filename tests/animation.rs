@@ -5,8 +5,8 @@
 //! paused at a chosen time, and checks the page's errors, the drawn contact
 //! and outline pixels against the model's own geometry, the wheel's spoke,
 //! and a screenshot (decoded by the `png` crate) at the body: for the cube
-//! with a non-default side, for the off-centre-wheel edit, and for the
-//! hopper.
+//! with a non-default side, for the off-centre-wheel and rectangle edits,
+//! and for the hopper.
 //!
 //! Needs `apt-get install -y chromium chromium-driver`; without them the test
 //! fails, unless `INERTIA_CUBE_SKIP_BROWSER=1` (then it prints a skip line).
@@ -556,6 +556,8 @@ fn animation_in_a_real_browser() {
     // and the edit with the wheel off-centre, which must be drawn where it is.
     check_page(&driver, cube(), &[("L", 0.8)], true, true);
     check_page(&driver, inertia_cube::models::by_name("cube2d_offset").unwrap(), &[("e", 0.15)], false, true);
+    // The rectangle, with a height of its own: its outline, not a square.
+    check_page(&driver, inertia_cube::models::by_name("cube2d_rect").unwrap(), &[("H", 0.5)], false, true);
     // A second robot: its body box, leg and foot.
     check_page(&driver, inertia_cube::models::by_name("hopper2d").unwrap(), &[], false, false);
 }
