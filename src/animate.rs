@@ -113,7 +113,7 @@ pub fn animate_run(input: &Path, out_html: &Path, overwrite: bool) -> Result<(),
         let parent = input.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
         (input.to_path_buf(), parent.to_path_buf())
     };
-    let text = std::fs::read_to_string(&csv_path).map_err(|e| format!("cannot read {}: {e}", csv_path.display()))?;
+    let text = cube_runtime::input::read_text(&csv_path, cube_runtime::input::MAX_TRAJECTORY_BYTES)?;
     let table = CsvTable::parse(&text).map_err(|e| format!("{}: {e}", csv_path.display()))?;
     let (model, params) = crate::run_info::model_of_run(&dir, &table.columns)?;
     let frames = read_table(model, &table).map_err(|e| format!("{}: {e}", csv_path.display()))?;

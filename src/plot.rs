@@ -57,8 +57,8 @@ pub struct TrajectoryTable {
 impl TrajectoryTable {
     /// Parses the text; `what` names the source in error messages. The
     /// columns of `model`'s CSV (t, states, inputs, forces) must be present
-    /// and `t` set in every row; a non-finite number is drawn as a gap, like
-    /// an empty cell.
+    /// and `t` set in every row; a non-finite number, or one beyond
+    /// [`PLOTTABLE`], is drawn as a gap, like an empty cell.
     pub fn parse(model: &ModelInfo, text: &str, what: &str) -> Result<Self, String> {
         let in_source = |e: String| format!("{what}: {e}");
         let table = CsvTable::parse(text).map_err(in_source)?;
@@ -68,10 +68,10 @@ impl TrajectoryTable {
     fn from_table(model: &ModelInfo, table: CsvTable, what: &str) -> Result<Self, String> {
         let in_source = |e: String| format!("{what}: {e}");
         table.require(&cube_runtime::trajectory::csv_columns(model, false)).map_err(in_source)?;
-        if let Some(row) = table.column("t").and_then(|t| t.iter().position(|v| !v.is_some_and(f64::is_finite))) {
-            return Err(in_source(format!("line {}: the time t is empty or not finite", table.row_lines[row])));
+        if let Some(row) = table.column("t").and_then(|t| t.iter().position(|v| !v.is_some_and(plottable))) {
+            return Err(in_source(format!("line {}: the time t is empty, not finite or beyond +-{PLOTTABLE:e}", table.row_lines[row])));
         }
-        let values = table.values.into_iter().map(|c| c.into_iter().map(|v| v.filter(|x| x.is_finite())).collect()).collect();
+        let values = table.values.into_iter().map(|c| c.into_iter().map(|v| v.filter(|&x| plottable(x))).collect()).collect();
         Ok(Self { columns: table.columns, values })
     }
 
@@ -135,7 +135,7 @@ impl TrajectoryTable {
 
 /// Reads a trajectory CSV file of `model`.
 pub fn read_trajectory(model: &ModelInfo, path: &Path) -> Result<TrajectoryTable, String> {
-    let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    let text = cube_runtime::input::read_text(path, cube_runtime::input::MAX_TRAJECTORY_BYTES)?;
     TrajectoryTable::parse(model, &text, &path.display().to_string())
 }
 
@@ -642,7 +642,7 @@ fn figures(model: &ModelInfo, table: &TrajectoryTable, run_name: &str, markers: 
 
 /// Vertical markers from the run's `summary.json`, if any (the MPC swing-up's handover).
 fn markers_from_summary(dir: &Path) -> Vec<(f64, String)> {
-    let Ok(text) = std::fs::read_to_string(dir.join("summary.json")) else { return vec![] };
+    let Ok(text) = cube_runtime::input::read_text(&dir.join("summary.json"), cube_runtime::input::MAX_CONFIG_BYTES) else { return vec![] };
     let Ok(v) = serde_json::from_str::<serde_json::Value>(&text) else { return vec![] };
     let mut out = vec![];
     if let Some(t) = v.get("handover_time").and_then(|t| t.as_f64()) {
@@ -669,7 +669,7 @@ pub fn plot_run(input: &Path, out_dir: Option<&Path>, overwrite: bool) -> Result
         });
     }
     let run_dir = csv.parent().map(Path::to_path_buf).filter(|p| !p.as_os_str().is_empty()).unwrap_or_else(|| PathBuf::from("."));
-    let text = std::fs::read_to_string(&csv).map_err(|e| format!("cannot read {}: {e}", csv.display()))?;
+    let text = cube_runtime::input::read_text(&csv, cube_runtime::input::MAX_TRAJECTORY_BYTES)?;
     let raw = CsvTable::parse(&text).map_err(|e| format!("{}: {e}", csv.display()))?;
     let (model, _) = crate::run_info::model_of_run(&run_dir, &raw.columns)?;
     let table = TrajectoryTable::from_table(model, raw, &csv.display().to_string())?;
@@ -734,4 +734,13 @@ pub fn describe(files: &[PathBuf]) -> String {
         let _ = writeln!(s, "  wrote {}", f.display());
     }
     s
+}
+
+/// Largest magnitude drawn. Beyond it a value is a gap, like an empty cell:
+/// an axis spanning +-1e308 overflows (its span is infinite) and the tick
+/// search of plotters never ends.
+pub const PLOTTABLE: f64 = 1e100;
+
+fn plottable(x: f64) -> bool {
+    x.is_finite() && x.abs() <= PLOTTABLE
 }

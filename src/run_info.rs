@@ -13,7 +13,7 @@ use cube_runtime::{ModelInfo, ParamValues};
 pub fn model_of_run(dir: &Path, columns: &[String]) -> Result<(&'static ModelInfo, ParamValues), String> {
     for (file, tables) in [("problem.toml", &["params"][..]), ("config.toml", &["params", "model_params", "plant_params"][..])] {
         let path = dir.join(file);
-        let Ok(text) = std::fs::read_to_string(&path) else { continue };
+        let Ok(text) = cube_runtime::input::read_text(&path, cube_runtime::input::MAX_CONFIG_BYTES) else { continue };
         let value: toml::Table = text.parse().map_err(|e| format!("{}: {e}", path.display()))?;
         let name = match value.get("model") {
             Some(v) => v.as_str().ok_or_else(|| format!("{}: `model` is not a name", path.display()))?,

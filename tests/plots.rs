@@ -171,3 +171,31 @@ fn malformed_and_missing_input_are_named() {
     assert!(e.contains("trajectory.csv"), "{e}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn values_at_the_ends_of_f64_are_gaps_not_a_hang() {
+    // Finding 8 of the adversarial pass: +-1e308 in a column made the axis
+    // span infinite and plotters' tick search spin for ever.
+    let dir = scratch("huge");
+    let mut lines: Vec<String> = synthetic_csv(false).lines().map(String::from).collect();
+    for (row, v) in [(5, "1e308"), (6, "-1e308"), (7, "1e-300")] {
+        let mut cells: Vec<&str> = lines[row].split(',').collect();
+        cells[3] = v; // theta
+        lines[row] = cells.join(",");
+    }
+    let csv = dir.join("huge.csv");
+    std::fs::write(&csv, lines.join("\n") + "\n").unwrap();
+    let (done, result) = std::sync::mpsc::channel();
+    let (csv2, out) = (csv.clone(), dir.join("figures"));
+    std::thread::spawn(move || done.send(plot_run(&csv2, Some(&out), false)).unwrap());
+    let files = result.recv_timeout(std::time::Duration::from_secs(60)).expect("plot returns").unwrap();
+    assert_eq!(files.len(), 6);
+    // A time stamp there is an error naming the line.
+    let mut cells: Vec<&str> = lines[5].split(',').collect();
+    cells[0] = "1e308";
+    lines[5] = cells.join(",");
+    std::fs::write(&csv, lines.join("\n") + "\n").unwrap();
+    let e = plot_run(&csv, Some(&dir.join("figures2")), false).unwrap_err();
+    assert!(e.contains("line 6") && e.contains("time t"), "{e}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

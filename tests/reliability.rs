@@ -175,3 +175,13 @@ fn a_closed_stdout_pipe_ends_the_cli_quietly() {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(!stderr.contains("panicked"), "{stderr}");
 }
+
+#[test]
+fn an_endless_guess_file_is_refused_not_read_until_memory_runs_out() {
+    // Finding 9 of the adversarial pass: `--guess /dev/zero`.
+    let mut r = raw("roll", 10);
+    r.guess = Some("/dev/zero".into());
+    let t = trajopt::build(&trajopt::resolve(r).unwrap()).unwrap();
+    let e = trajopt::initial_guess(&t).unwrap_err();
+    assert!(e.contains("/dev/zero") && e.contains("MiB"), "{e}");
+}

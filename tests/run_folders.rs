@@ -240,3 +240,59 @@ fn figures_and_animations_never_replace_files_this_project_did_not_write() {
     assert!(!out.join("inputs.png").exists(), "a new run starts a clean folder");
     fs::remove_dir_all(&root).unwrap();
 }
+
+#[test]
+fn ctrl_c_inside_a_long_factorization_exits_within_two_seconds_and_keeps_the_old_run() {
+    // Finding 7 of the adversarial pass: at N = 100 000 MUMPS's analysis of
+    // the KKT matrix takes minutes and never reaches an iteration, where a
+    // stop is seen. The run is abandoned, and `--out` keeps the earlier run.
+    use std::io::{BufRead, BufReader};
+    let dir = scratch("sigint");
+    let out = dir.join("run");
+    assert!(run(&["trajopt", "roll", "--knots", "10", "--quiet", "--out", path(&out)]).status.success());
+    let before = fs::read(out.join("trajectory.csv")).unwrap();
+    // Ipopt's banner comes just before its first factorization; stdbuf
+    // makes the C library's stdout line-buffered so the banner shows when
+    // it is printed (it execs, so the pid is the command's).
+    let mut child = Command::new("stdbuf")
+        .arg("-oL")
+        .arg(env!("CARGO_BIN_EXE_cube"))
+        .args(["trajopt", "roll", "--knots", "100000", "--verbose", "--out", path(&out)])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("stdbuf (coreutils) runs");
+    let (seen, inside) = std::sync::mpsc::channel();
+    let stdout = child.stdout.take().unwrap();
+    std::thread::spawn(move || {
+        // Keep reading so that the pipe never blocks the child.
+        for line in BufReader::new(stdout).lines().map_while(Result::ok) {
+            if line.contains("This is Ipopt") {
+                let _ = seen.send(());
+            }
+        }
+    });
+    inside.recv_timeout(Duration::from_secs(300)).expect("Ipopt starts");
+    std::thread::sleep(Duration::from_millis(1000));
+    let stopped = Instant::now();
+    assert!(Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap().success());
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        assert!(stopped.elapsed() < Duration::from_secs(30), "no exit 30 s after SIGINT");
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    let took = stopped.elapsed();
+    let mut err = String::new();
+    std::io::Read::read_to_string(&mut child.stderr.take().unwrap(), &mut err).unwrap();
+    assert_eq!(status.code(), Some(130), "{err}");
+    assert!(took <= Duration::from_secs(2), "exited {took:?} after SIGINT");
+    assert!(err.contains("keeps what it held"), "{err}");
+    assert_eq!(fs::read(out.join("trajectory.csv")).unwrap(), before, "the earlier run is untouched");
+    assert!(!dir.join("run.failed").exists());
+    // The next run with this --out removes the abandoned staging folder.
+    assert!(run(&["trajopt", "roll", "--knots", "10", "--quiet", "--out", path(&out)]).status.success());
+    assert_eq!(leftovers(&dir), Vec::<String>::new());
+    fs::remove_dir_all(&dir).unwrap();
+}

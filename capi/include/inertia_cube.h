@@ -302,6 +302,18 @@ struct ic_trajopt *ic_trajopt_from_toml(const char *toml);
 void ic_trajopt_free(struct ic_trajopt *problem);
 
 /**
+ * Stops the solve running on `problem` (from any thread, while
+ * `ic_trajopt_solve` runs on another), or, when none runs, the next one.
+ * Ipopt sees the stop at its next iteration (milliseconds at the sizes the
+ * benchmarks use; one factorization of a very large problem is not
+ * interrupted); the solve then returns IC_SOLVE_FAILED with the last
+ * iterate and `ipopt_status` 5 (User_Requested_Stop). The handle itself is
+ * not touched, so this is safe during a solve; IC_INVALID_ARGUMENT if
+ * `problem` is not a live `ic_trajopt`.
+ */
+enum ic_status ic_trajopt_cancel(const struct ic_trajopt *problem);
+
+/**
  * Sets every field of a TOML fragment over the current settings (fields
  * it leaves out keep their values), e.g. "integrator = \"explicit-euler\""
  * or "[ipopt.options]\nmumps_pivot_order = 5". `[ipopt]` settings are

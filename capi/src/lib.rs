@@ -39,6 +39,8 @@ use std::cell::RefCell;
 use std::collections::BTreeMap;
 use std::ffi::{c_char, c_void, CStr, CString};
 use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
 
 use cube::control::runs::MpcConfig;
 use cube::control::{BalanceMpc, Controller, Formulation};
@@ -570,6 +572,27 @@ pub struct TrajoptState {
     model: &'static ModelInfo,
     guess: Option<Trajectory>,
     toml: CString,
+    /// Set by `ic_trajopt_cancel`, also registered in [`CANCEL_TOKENS`].
+    cancel: Arc<AtomicBool>,
+}
+
+/// The cancel token of every live `ic_trajopt`, by address: a cancel from
+/// another thread must not touch the handle, which the solving thread
+/// holds exclusively.
+static CANCEL_TOKENS: Mutex<BTreeMap<usize, Arc<AtomicBool>>> = Mutex::new(BTreeMap::new());
+
+fn cancel_tokens() -> std::sync::MutexGuard<'static, BTreeMap<usize, Arc<AtomicBool>>> {
+    CANCEL_TOKENS.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
+/// Register a new handle's token (the handle is not shared yet).
+fn registered(ptr: *mut ic_trajopt) -> *mut ic_trajopt {
+    if !ptr.is_null() {
+        // SAFETY: `ptr` was just returned by `create`: a live, unshared handle.
+        let token = unsafe { &(*(ptr as *mut Handle<TrajoptState>)).inner.cancel }.clone();
+        cancel_tokens().insert(ptr as usize, token);
+    }
+    ptr
 }
 
 fn resolve(raw: RawConfig) -> Result<(TrajoptConfig, &'static ModelInfo), Error> {
@@ -584,7 +607,7 @@ impl TrajoptState {
         if config.ipopt != Default::default() {
             check_ipopt_settings(&config)?;
         }
-        Ok(TrajoptState { raw, config, model, guess: None, toml: CString::default() })
+        Ok(TrajoptState { raw, config, model, guess: None, toml: CString::default(), cancel: Arc::new(AtomicBool::new(false)) })
     }
 
     /// Apply a change; on an invalid result nothing changes.
@@ -630,11 +653,11 @@ pub unsafe extern "C" fn ic_trajopt_new(problem: *const c_char) -> *mut ic_trajo
 /// error (see `ic_last_error(NULL)`).
 #[no_mangle]
 pub unsafe extern "C" fn ic_trajopt_new_model(model: *const c_char, problem: *const c_char) -> *mut ic_trajopt {
-    create::<ic_trajopt>("ic_trajopt_new", || {
+    registered(create::<ic_trajopt>("ic_trajopt_new", || {
         let m = unsafe { model_arg(model) }?;
         let name = unsafe { str_arg(problem, "problem") }?;
         TrajoptState::new(RawConfig { model: Some(m.name.to_string()), problem: Some(name.to_string()), ..RawConfig::default() })
-    })
+    }))
 }
 
 /// The sizes of the problem's model into `dims`.
@@ -656,16 +679,38 @@ pub unsafe extern "C" fn ic_trajopt_dims(problem: *const ic_trajopt, dims: *mut 
 /// rejected). NULL on error (see `ic_last_error(NULL)`).
 #[no_mangle]
 pub unsafe extern "C" fn ic_trajopt_from_toml(toml: *const c_char) -> *mut ic_trajopt {
-    create::<ic_trajopt>("ic_trajopt_from_toml", || {
+    registered(create::<ic_trajopt>("ic_trajopt_from_toml", || {
         let text = unsafe { str_arg(toml, "toml") }?;
         TrajoptState::new(RawConfig::from_toml(text)?)
-    })
+    }))
 }
 
 /// Frees a problem (NULL: nothing).
 #[no_mangle]
 pub unsafe extern "C" fn ic_trajopt_free(problem: *mut ic_trajopt) {
+    let _ = catch_unwind(|| cancel_tokens().remove(&(problem as usize)));
     unsafe { free(problem, "ic_trajopt_free") }
+}
+
+/// Stops the solve running on `problem` (from any thread, while
+/// `ic_trajopt_solve` runs on another), or, when none runs, the next one.
+/// Ipopt sees the stop at its next iteration (milliseconds at the sizes the
+/// benchmarks use; one factorization of a very large problem is not
+/// interrupted); the solve then returns IC_SOLVE_FAILED with the last
+/// iterate and `ipopt_status` 5 (User_Requested_Stop). The handle itself is
+/// not touched, so this is safe during a solve; IC_INVALID_ARGUMENT if
+/// `problem` is not a live `ic_trajopt`.
+#[no_mangle]
+pub unsafe extern "C" fn ic_trajopt_cancel(problem: *const ic_trajopt) -> ic_status {
+    let found = catch_unwind(|| cancel_tokens().get(&(problem as usize)).map(|t| t.store(true, Ordering::SeqCst)).is_some());
+    match found {
+        Ok(true) => IC_OK,
+        Ok(false) => {
+            set_thread_error("ic_trajopt_cancel: invalid `ic_trajopt`: not a live ic_trajopt handle");
+            IC_INVALID_ARGUMENT
+        }
+        Err(_) => IC_INTERNAL,
+    }
 }
 
 /// Sets every field of a TOML fragment over the current settings (fields
@@ -867,6 +912,7 @@ pub unsafe extern "C" fn ic_trajopt_solve(
             let forces = OutArray::new(forces, forces_len, n * d.n_forces, "forces", &format!("N * {}", d.n_forces), n)?;
             let cfg = s.config.clone();
             let guess = s.guess.clone();
+            let cancel = s.cancel.clone();
             // The solve works on its own transcription: a panic in it leaves
             // the handle's settings intact, so it does not poison the handle.
             let outcome = catch_unwind(AssertUnwindSafe(|| {
@@ -876,7 +922,10 @@ pub unsafe extern "C" fn ic_trajopt_solve(
                     None => trajopt::initial_guess(&t).map_err(|e| Error::invalid("guess", e))?,
                 };
                 t.set_guess(&g);
-                Ok(trajopt::solve(&mut t, None, None))
+                let outcome = trajopt::solve(&mut t, Some(cancel.clone()), None);
+                // A cancel stops this solve only.
+                cancel.store(false, Ordering::SeqCst);
+                Ok(outcome)
             }))
             .unwrap_or_else(|p| {
                 Err(Error::new(

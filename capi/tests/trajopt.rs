@@ -106,3 +106,45 @@ fn outputs_may_be_skipped() {
         ic_trajopt_free(t);
     }
 }
+
+/// A handle sent to another thread; the C API's contract is that only the
+/// solving thread uses it, and `ic_trajopt_cancel` does not touch it.
+struct Shared(*mut ic_trajopt);
+unsafe impl Send for Shared {}
+
+#[test]
+fn cancel_from_another_thread_stops_the_solve_with_its_last_iterate() {
+    unsafe {
+        let t = ic_trajopt_new(CString::new("swing-up").unwrap().as_ptr());
+        assert_eq!(ic_trajopt_set_knots(t, 200), IC_OK); // about 15 s uncancelled
+        let shared = Shared(t);
+        let solver = std::thread::spawn(move || {
+            let shared = shared;
+            let started = std::time::Instant::now();
+            let s = solve(shared.0);
+            (s.status, s.summary, s.states.iter().all(|v| v.is_finite()), started.elapsed())
+        });
+        std::thread::sleep(std::time::Duration::from_millis(700));
+        let asked = std::time::Instant::now();
+        assert_eq!(ic_trajopt_cancel(t), IC_OK);
+        let (status, summary, finite, took) = solver.join().unwrap();
+        let after_cancel = asked.elapsed();
+        assert_eq!(status, IC_SOLVE_FAILED);
+        assert_eq!(summary.ipopt_status, 5, "User_Requested_Stop");
+        assert!(!summary.success && finite, "the last iterate is in the arrays");
+        assert!(after_cancel < std::time::Duration::from_secs(2), "returned {after_cancel:?} after the cancel ({took:?} in all)");
+        assert!(error(t).contains("User_Requested_Stop"), "{}", error(t));
+        // The cancel stopped that solve only: the next one runs to the end.
+        assert_eq!(ic_trajopt_set_knots(t, 20), IC_OK);
+        let again = solve(t);
+        assert_eq!(again.status, IC_OK, "{}", error(t));
+        // A cancel with no solve running stops the next one at once.
+        assert_eq!(ic_trajopt_cancel(t), IC_OK);
+        let stopped = solve(t);
+        assert_eq!((stopped.status, stopped.summary.iterations), (IC_SOLVE_FAILED, 0));
+        ic_trajopt_free(t);
+        // A freed handle is not dereferenced, only refused.
+        assert_eq!(ic_trajopt_cancel(t), IC_INVALID_ARGUMENT);
+        assert_eq!(ic_trajopt_cancel(std::ptr::null()), IC_INVALID_ARGUMENT);
+    }
+}

@@ -10,6 +10,7 @@ pub mod csv_table;
 pub mod derivcheck;
 pub mod equilibrium;
 pub mod function;
+pub mod input;
 pub mod ipopt;
 pub mod json;
 pub mod model;

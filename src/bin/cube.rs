@@ -329,12 +329,53 @@ fn cancel_flag() -> Arc<AtomicBool> {
         let flag = Arc::new(AtomicBool::new(false));
         let f = flag.clone();
         let _ = ctrlc::set_handler(move || {
-            INTERRUPTED.store(true, Ordering::Relaxed);
+            if INTERRUPTED.swap(true, Ordering::Relaxed) {
+                // A second Ctrl-C: the user does not want to wait.
+                eprintln!("interrupted again: exiting now; --out keeps what it held");
+                std::process::exit(130);
+            }
             f.store(true, Ordering::Relaxed);
+            std::thread::spawn(abandon_a_computation_that_ignores_the_stop);
         });
         flag
     })
     .clone()
+}
+
+/// How long a stopped computation may take to reach its writing.
+const STOP_GRACE: std::time::Duration = std::time::Duration::from_millis(1000);
+
+/// Set when a command starts writing its results: from then on an
+/// interrupt lets it finish.
+static WRITING: AtomicBool = AtomicBool::new(false);
+
+fn writing_results() {
+    WRITING.store(true, Ordering::SeqCst);
+}
+
+/// Ipopt sees a stop at its next iteration, closed loops at their next
+/// step, and the command then writes what it has. Inside one long
+/// factorization (MUMPS's analysis of a KKT matrix with millions of rows
+/// takes minutes), or while a large problem is being set up, nothing comes
+/// back soon: after [`STOP_GRACE`] the process exits without writing. Run
+/// folders are only ever replaced by an atomic exchange, so `--out` keeps
+/// what it held, and the next run with it removes the staging folder.
+fn abandon_a_computation_that_ignores_the_stop() {
+    let start = std::time::Instant::now();
+    while start.elapsed() < STOP_GRACE {
+        if WRITING.load(Ordering::SeqCst) {
+            return;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    if !WRITING.load(Ordering::SeqCst) {
+        if inertia_cube::runtime::ipopt::in_ipopt() {
+            eprintln!("interrupted inside Ipopt's linear algebra, which does not stop mid-factorization: exiting without writing this run; --out keeps what it held");
+        } else {
+            eprintln!("interrupted before there was anything to write: exiting; --out keeps what it held");
+        }
+        std::process::exit(130);
+    }
 }
 
 fn prepare(out: &Path, overwrite: bool) -> Result<RunFolder, String> {
@@ -370,6 +411,7 @@ fn write_loop(
             obj.extend(more);
         }
     }
+    writing_results();
     let json = serde_json::to_string_pretty(&summary).map_err(|e| e.to_string())? + "\n";
     let cfg_toml = toml::to_string(cfg).map_err(|e| e.to_string())?;
     let mut files = vec![
@@ -403,7 +445,7 @@ fn print_metrics(what: &str, m: &Metrics) {
 fn mpc_config(model: &str, a: &MpcArgs) -> Result<MpcConfig, String> {
     let mut c: MpcConfig = match &a.config {
         Some(p) => {
-            let text = std::fs::read_to_string(p).map_err(|e| format!("cannot read {}: {e}", p.display()))?;
+            let text = cube_runtime::input::read_text(p, cube_runtime::input::MAX_CONFIG_BYTES)?;
             toml::from_str(&text).map_err(|e| format!("{}: {e}", p.display()))?
         }
         None => MpcConfig { model: model.to_string(), ..MpcConfig::default() },
@@ -448,7 +490,7 @@ fn run_mpc(model: &str, action: MpcAction) -> Result<bool, String> {
             let folder = prepare(&a.common.out, a.common.overwrite)?;
             let reference = match &a.reference {
                 Some(p) => {
-                    let text = std::fs::read_to_string(p).map_err(|e| format!("cannot read {}: {e}", p.display()))?;
+                    let text = cube_runtime::input::read_text(p, cube_runtime::input::MAX_TRAJECTORY_BYTES)?;
                     trajectory::from_csv(setup.model, &text).map_err(|e| format!("{}: {e}", p.display()))?
                 }
                 None => {
@@ -491,6 +533,7 @@ fn run_mpc(model: &str, action: MpcAction) -> Result<bool, String> {
             })?;
             bar.finish_and_clear();
             print!("{}", runs::sweep_table(&rows, &controllers));
+            writing_results();
             run_folder::write_owned_file(&out, runs::sweep_csv(&rows).as_bytes(), overwrite).map_err(|e| e.to_string())?;
             eprintln!("wrote {}", out.display());
             Ok(true)
@@ -582,6 +625,7 @@ fn run_demo(model: &str, out: &Path, overwrite: bool) -> Result<bool, String> {
     let cfg = runs::tracking_reference_config(&cfg_mpc)?;
     let mut t = trajopt::build(&cfg)?;
     let sol = trajopt::solve(&mut t, Some(cancel_flag()), None);
+    writing_results();
     let dir = output::write_run(swing_folder, &cfg, &sol)?.path;
     rows.push((
         format!("trajopt {} (strict)", cfg.problem),
@@ -693,6 +737,7 @@ fn run_grid(model: &str, a: GridArgs) -> Result<bool, String> {
     }
     bar.finish_and_clear();
     print!("{}", grid::table(&results));
+    writing_results();
     run_folder::write_owned_file(&a.out, grid::csv(&results).as_bytes(), a.overwrite).map_err(|e| e.to_string())?;
     eprintln!("wrote {}", a.out.display());
     let ran = !results.is_empty();
@@ -750,7 +795,7 @@ fn run_trajopt(model: &str, a: TrajoptArgs) -> Result<bool, String> {
     }
     let mut raw = match &a.config {
         Some(path) => {
-            let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+            let text = cube_runtime::input::read_text(path, cube_runtime::input::MAX_CONFIG_BYTES)?;
             RawConfig::from_toml(&text).map_err(|e| format!("{}: {e}", path.display()))?
         }
         None => RawConfig::default(),
@@ -815,6 +860,7 @@ fn run_trajopt(model: &str, a: TrajoptArgs) -> Result<bool, String> {
     if cancel.load(Ordering::Relaxed) {
         eprintln!("interrupted: writing the last iterate (not converged)");
     }
+    writing_results();
     let committed = output::write_run(folder, &cfg, &outcome)?;
     report_committed(&committed, &a.out);
     // A solve Ipopt refused to start has no log line of its own; its reason

@@ -57,7 +57,7 @@ pub fn initial_guess(t: &Transcription) -> Result<Trajectory, String> {
     let (_, problem) = lookup(&cfg.model, &cfg.problem)?;
     let mut guess = match &cfg.guess {
         Some(path) => {
-            let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+            let text = cube_runtime::input::read_text(path, cube_runtime::input::MAX_TRAJECTORY_BYTES)?;
             let g = cube_runtime::trajectory::from_csv(t.model(), &text).map_err(|e| format!("{}: {e}", path.display()))?;
             g.resample(cfg.knots)
         }

@@ -91,7 +91,7 @@ use std::fmt;
 
 pub use config::{ConfigValue, IpoptConfig, IpoptConfigError, StageKind};
 pub use settings::{IpoptSettings, MuStrategy, OptionValue};
-pub use solver::{EvalCounts, IntermediateCallback, IpoptSolver, SolveResult, WarmStart};
+pub use solver::{in_ipopt, EvalCounts, IntermediateCallback, IpoptSolver, SolveResult, WarmStart};
 pub use status::{AlgorithmMode, ApplicationStatus, IterationInfo};
 
 /// Why a problem callback could not produce a value at the requested point.

@@ -22,6 +22,34 @@ use super::{BoundKind, IpoptError, IpoptSettings, NlpProblem};
 /// is not thread-safe.
 static IPOPT_LOCK: Mutex<()> = Mutex::new(());
 
+/// Whether Ipopt is running a solve in this process right now (it holds
+/// [`IPOPT_LOCK`] while it does).
+static IN_IPOPT: AtomicBool = AtomicBool::new(false);
+
+/// Whether a thread of this process is inside Ipopt now. A cancellation
+/// is seen at Ipopt's next iteration; a program that must stop sooner
+/// (inside one long factorization, which cannot be interrupted) can poll
+/// this after cancelling and give up on the solve when it stays true.
+pub fn in_ipopt() -> bool {
+    IN_IPOPT.load(std::sync::atomic::Ordering::SeqCst)
+}
+
+/// Marks the time inside Ipopt, also if it unwinds.
+struct InIpopt;
+
+impl InIpopt {
+    fn enter() -> Self {
+        IN_IPOPT.store(true, std::sync::atomic::Ordering::SeqCst);
+        InIpopt
+    }
+}
+
+impl Drop for InIpopt {
+    fn drop(&mut self) {
+        IN_IPOPT.store(false, std::sync::atomic::Ordering::SeqCst);
+    }
+}
+
 /// Makes MUMPS's fill-reducing ordering the same on every solve.
 ///
 /// MUMPS's automatic ordering picks SCOTCH for larger KKT systems (here from
@@ -358,7 +386,18 @@ impl IpoptSolver {
         let lock_wait = wait_start.elapsed();
         deterministic_orderings();
         let solve_start = Instant::now();
-        let raw = run_ipopt(&mut session, &options);
+        // A stop that came before the solve: Ipopt would see it only at
+        // iteration 0, after its first factorization, which on a large
+        // problem takes minutes.
+        let raw = if self.cancel.load(std::sync::atomic::Ordering::SeqCst) {
+            session.cancelled = true;
+            Ok(RawOutcome { status: ApplicationStatus::UserRequestedStop, point: None })
+        } else {
+            let inside = InIpopt::enter();
+            let raw = run_ipopt(&mut session, &options);
+            drop(inside);
+            raw
+        };
         let solve_time = solve_start.elapsed();
         drop(lock);
         let raw = raw?;
