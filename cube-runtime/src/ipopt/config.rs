@@ -253,16 +253,47 @@ impl IpoptConfig {
     /// Ipopt's ranges, a linear solver that is not installed) on a
     /// one-variable problem, in microseconds, before any real work.
     pub fn check_with_ipopt(&self) -> Result<(), IpoptConfigError> {
-        let settings = self.stage_settings(StageKind::Retry).option("print_level", 0).option("max_iter", 0);
         let refused = |what: String| bad("ipopt", format!("Ipopt refused the settings: {what}"));
-        let result = IpoptSolver::new(settings).solve(&mut OptionProbe, None).map_err(|e| refused(e.to_string()))?;
-        match result.status {
-            ApplicationStatus::InvalidOption => Err(refused(format!(
-                "status {} before the first iteration (an option Ipopt does not know, a value outside its range, or a linear_solver that is not installed; run with print_level = 5 for Ipopt's own message)",
-                result.status
-            ))),
-            _ => Ok(()),
+        if self.accepted_by_ipopt().map_err(refused)? {
+            return Ok(());
         }
+        // Name the setting: each one alone on the probe (microseconds each).
+        for (name, shown, single) in self.one_by_one() {
+            if !single.accepted_by_ipopt().unwrap_or(false) {
+                let why = match name.as_str() {
+                    "linear_solver" => "is not a linear solver this Ipopt has (Debian's Ipopt 3.11 has mumps; the HSL solvers need libhsl.so)",
+                    "output_file" => "is a file Ipopt cannot create",
+                    _ => "is refused by Ipopt: an option it does not know, or a value outside its range or of the wrong type",
+                };
+                return Err(bad(&format!("ipopt.{name}"), format!("{shown} {why} (print_level = 5 shows Ipopt's own message)")));
+            }
+        }
+        Err(refused(
+            "Invalid_Option before the first iteration, although each setting alone is accepted (run with print_level = 5 for Ipopt's own message)".into(),
+        ))
+    }
+
+    fn accepted_by_ipopt(&self) -> Result<bool, String> {
+        let settings = self.stage_settings(StageKind::Retry).option("print_level", 0).option("max_iter", 0);
+        let result = IpoptSolver::new(settings).solve(&mut OptionProbe, None).map_err(|e| e.to_string())?;
+        Ok(result.status != ApplicationStatus::InvalidOption)
+    }
+
+    /// Every setting given, each as a configuration of its own.
+    fn one_by_one(&self) -> Vec<(String, String, IpoptConfig)> {
+        let mut out = vec![];
+        macro_rules! each {
+            ($($f:ident),*) => { $( if let Some(v) = &self.$f {
+                out.push((stringify!($f).to_string(), format!("{v:?}"), IpoptConfig { $f: self.$f.clone(), ..IpoptConfig::default() }));
+            } )* };
+        }
+        each!(tol, constr_viol_tol, max_iter, print_level, mu_strategy, linear_solver);
+        for (name, value) in &self.options {
+            let mut single = IpoptConfig::default();
+            single.options.insert(name.clone(), value.clone());
+            out.push((name.clone(), value.to_string(), single));
+        }
+        out
     }
 }
 
