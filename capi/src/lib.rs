@@ -253,7 +253,6 @@ struct Handle<T> {
 const MAGIC_TRAJOPT: u64 = 0x1c7a_0001_7a1e_c70f;
 const MAGIC_MPC: u64 = 0x1c7a_0002_3bc0_0a11;
 const MAGIC_SIM: u64 = 0x1c7a_0003_5113_0c0e;
-const MAGIC_FREED: u64 = 0xdead_0000_f3ee_d000;
 
 trait Opaque {
     type Inner;
@@ -279,12 +278,90 @@ impl Opaque for ic_sim {
     const NAME: &'static str = "ic_sim";
 }
 
+/// Every live handle. The pointer a C caller holds is not an address but
+/// a slot number and the slot's generation, so a stale pointer (freed,
+/// then its memory reused by a new handle) is refused instead of reaching
+/// the new handle: a second `free` of an old handle cannot release a new
+/// one. Looking a handle up takes this lock once per call, without
+/// allocating.
+struct Table {
+    slots: Vec<Slot>,
+    vacant: Vec<usize>,
+}
+
+struct Slot {
+    generation: u64,
+    magic: u64,
+    /// The boxed `Handle<T>` (its `Header` first), or null when vacant.
+    header: *mut Header,
+    drop_box: unsafe fn(*mut Header),
+}
+
+// SAFETY: the table only stores the pointers; every access to a handle
+// follows the C API's rule that one handle is used by one thread at a time.
+unsafe impl Send for Table {}
+
+static TABLE: Mutex<Table> = Mutex::new(Table { slots: Vec::new(), vacant: Vec::new() });
+
+/// Slot numbers take the low 24 bits of a handle's value (plus one, so no
+/// handle is NULL), the generation the bits above.
+const SLOT_BITS: u32 = 24;
+
+fn table() -> std::sync::MutexGuard<'static, Table> {
+    TABLE.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
+unsafe fn drop_handle<T>(header: *mut Header) {
+    drop(unsafe { Box::from_raw(header as *mut Handle<T>) });
+}
+
+impl Table {
+    fn insert<T>(&mut self, magic: u64, handle: Box<Handle<T>>) -> Option<usize> {
+        let header = Box::into_raw(handle) as *mut Header;
+        let slot = match self.vacant.pop() {
+            Some(i) => i,
+            None if self.slots.len() < (1 << SLOT_BITS) - 1 => {
+                self.slots.push(Slot { generation: 0, magic: 0, header: std::ptr::null_mut(), drop_box: drop_handle::<T> });
+                self.slots.len() - 1
+            }
+            None => {
+                // SAFETY: just made from a Box<Handle<T>>.
+                unsafe { drop_handle::<T>(header) };
+                return None;
+            }
+        };
+        let s = &mut self.slots[slot];
+        s.generation = s.generation.wrapping_add(1) & (u64::MAX >> SLOT_BITS);
+        s.magic = magic;
+        s.header = header;
+        s.drop_box = drop_handle::<T>;
+        Some(((s.generation as usize) << SLOT_BITS) | (slot + 1))
+    }
+
+    /// The handle behind `value` if it is live (and of kind `magic`, when given).
+    fn find(&self, value: usize, magic: Option<u64>) -> Option<(usize, *mut Header)> {
+        let slot = (value & ((1 << SLOT_BITS) - 1)).checked_sub(1)?;
+        let generation = (value >> SLOT_BITS) as u64;
+        let s = self.slots.get(slot)?;
+        (!s.header.is_null() && s.generation == generation && magic.is_none_or(|m| m == s.magic)).then_some((slot, s.header))
+    }
+
+    fn remove(&mut self, slot: usize) -> (*mut Header, unsafe fn(*mut Header)) {
+        let s = &mut self.slots[slot];
+        let taken = (std::mem::replace(&mut s.header, std::ptr::null_mut()), s.drop_box);
+        s.magic = 0;
+        self.vacant.push(slot);
+        taken
+    }
+}
+
 /// Run a constructor: a handle, or NULL with the thread's error set.
 fn create<P: Opaque>(func: &str, f: impl FnOnce() -> Result<P::Inner, Error>) -> *mut P {
     let result = catch_unwind(AssertUnwindSafe(|| {
-        f().map(|inner| {
+        f().and_then(|inner| {
             let handle = Handle { header: Header { magic: P::MAGIC, poisoned: false, error: CString::default() }, inner };
-            Box::into_raw(Box::new(handle)) as *mut P
+            let value = table().insert(P::MAGIC, Box::new(handle)).ok_or_else(|| Error::new(IC_INTERNAL, "too many live handles"))?;
+            Ok(value as *mut P)
         })
     }));
     let message = match result {
@@ -301,10 +378,13 @@ unsafe fn handle_mut<'a, P: Opaque>(ptr: *mut P, func: &str) -> Result<&'a mut H
     if ptr.is_null() {
         return Err(Error::null(P::NAME));
     }
-    let h = unsafe { &mut *(ptr as *mut Handle<P::Inner>) };
-    if h.header.magic != P::MAGIC {
+    let Some((_, header)) = table().find(ptr as usize, Some(P::MAGIC)) else {
         return Err(Error::invalid(P::NAME, format!("not a live {} handle (freed, or another kind)", P::NAME)));
-    }
+    };
+    // SAFETY: a live slot of kind P holds a Box<Handle<P::Inner>>; the C
+    // API's rule (one thread per handle at a time) makes this the only
+    // reference.
+    let h = unsafe { &mut *(header as *mut Handle<P::Inner>) };
     if h.header.poisoned {
         return Err(Error::new(IC_INTERNAL, format!("the handle is unusable after an internal error; free it (called {func})")));
     }
@@ -329,12 +409,11 @@ unsafe fn run<P: Opaque, R>(ptr: *mut P, func: &str, f: impl FnOnce(&mut P::Inne
     };
     let _ = catch_unwind(AssertUnwindSafe(|| {
         set_thread_error(&message);
-        if !ptr.is_null() {
-            let h = unsafe { &mut *(ptr as *mut Handle<P::Inner>) };
-            if h.header.magic == P::MAGIC {
-                h.header.error = c_string(&message);
-                h.header.poisoned |= poison;
-            }
+        if let Some((_, header)) = table().find(ptr as usize, Some(P::MAGIC)) {
+            // SAFETY: as in `handle_mut`; the method's own borrow has ended.
+            let h = unsafe { &mut *header };
+            h.error = c_string(&message);
+            h.poisoned |= poison;
         }
     }));
     Err(status)
@@ -363,13 +442,15 @@ unsafe fn free<P: Opaque>(ptr: *mut P, func: &str) {
         return;
     }
     let _ = catch_unwind(AssertUnwindSafe(|| {
-        let h = unsafe { &mut *(ptr as *mut Handle<P::Inner>) };
-        if h.header.magic != P::MAGIC {
-            set_thread_error(&format!("{func}: not a live {} handle (freed twice, or another kind); nothing freed", P::NAME));
-            return;
+        let taken = {
+            let mut t = table();
+            t.find(ptr as usize, Some(P::MAGIC)).map(|(slot, _)| t.remove(slot))
+        };
+        match taken {
+            // SAFETY: the slot held this box and no longer does.
+            Some((header, drop_box)) => unsafe { drop_box(header) },
+            None => set_thread_error(&format!("{func}: not a live {} handle (freed twice, or another kind); nothing freed", P::NAME)),
         }
-        h.header.magic = MAGIC_FREED;
-        drop(unsafe { Box::from_raw(ptr as *mut Handle<P::Inner>) });
     }));
 }
 
@@ -512,10 +593,11 @@ pub unsafe extern "C" fn ic_last_error(handle: *const c_void) -> *const c_char {
         if handle.is_null() {
             return LAST_ERROR.try_with(|e| e.borrow().as_ptr()).unwrap_or(c"".as_ptr());
         }
-        let header = unsafe { &*(handle as *const Header) };
-        match header.magic {
-            MAGIC_TRAJOPT | MAGIC_MPC | MAGIC_SIM => header.error.as_ptr(),
-            _ => c"ic_last_error: not a live inertia_cube handle".as_ptr(),
+        match table().find(handle as usize, None) {
+            // SAFETY: a live handle's header; its message stays until the
+            // next failure on the handle or its free.
+            Some((_, header)) => unsafe { (*header).error.as_ptr() },
+            None => c"ic_last_error: not a live inertia_cube handle".as_ptr(),
         }
     }));
     result.unwrap_or(c"ic_last_error: internal error".as_ptr())
@@ -587,9 +669,9 @@ fn cancel_tokens() -> std::sync::MutexGuard<'static, BTreeMap<usize, Arc<AtomicB
 
 /// Register a new handle's token (the handle is not shared yet).
 fn registered(ptr: *mut ic_trajopt) -> *mut ic_trajopt {
-    if !ptr.is_null() {
+    if let Some((_, header)) = table().find(ptr as usize, Some(MAGIC_TRAJOPT)) {
         // SAFETY: `ptr` was just returned by `create`: a live, unshared handle.
-        let token = unsafe { &(*(ptr as *mut Handle<TrajoptState>)).inner.cancel }.clone();
+        let token = unsafe { &(*(header as *mut Handle<TrajoptState>)).inner.cancel }.clone();
         cancel_tokens().insert(ptr as usize, token);
     }
     ptr

@@ -419,3 +419,27 @@ fn tiny_iteration_limit_gives_solve_failed_and_the_last_iterate() {
         ic_trajopt_free(t);
     }
 }
+
+#[test]
+fn a_stale_handle_never_reaches_a_newer_one() {
+    // Finding 25 of the adversarial pass: a handle is a slot and a
+    // generation, not an address, so freeing an old handle again cannot
+    // release a new one that got its memory.
+    unsafe {
+        let old = ic_sim_new(1e-3, null(), null(), 0);
+        assert!(!old.is_null());
+        ic_sim_free(old);
+        let new = ic_sim_new(1e-3, null(), null(), 0);
+        assert!(!new.is_null());
+        assert_ne!(old, new, "a freed handle's value is never handed out again");
+        ic_sim_free(old);
+        assert!(thread_message().contains("not a live ic_sim"), "{}", thread_message());
+        let state = upright();
+        expect(ic_sim_reset(old, state.as_ptr()), IC_INVALID_ARGUMENT, null(), &["not a live ic_sim"]);
+        assert_eq!(ic_sim_reset(new, state.as_ptr()), IC_OK, "the new handle is untouched");
+        assert!(message(old as *const c_void).contains("not a live"));
+        ic_sim_free(new);
+        // Values that were never handles are refused without being read.
+        expect(ic_sim_reset(0x1234 as *mut ic_sim, state.as_ptr()), IC_INVALID_ARGUMENT, null(), &["not a live ic_sim"]);
+    }
+}
