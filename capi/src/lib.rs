@@ -475,10 +475,24 @@ fn finite(field: &str, value: f64) -> Result<f64, Error> {
 
 /// An input array of `n` values, copied and checked finite.
 unsafe fn read_vec(ptr: *const f64, n: usize, field: &str) -> Result<Vec<f64>, Error> {
+    let mut out = vec![0.0; n];
+    unsafe { read_into(ptr, &mut out, field) }?;
+    Ok(out)
+}
+
+/// [`read_vec`] into a buffer the handle keeps: the step functions
+/// allocate nothing (the field is named only on an error).
+unsafe fn read_into(ptr: *const f64, out: &mut [f64], field: &str) -> Result<(), Error> {
     if ptr.is_null() {
         return Err(Error::null(field));
     }
-    (0..n).map(|i| finite(&format!("{field}[{i}]"), unsafe { ptr.add(i).read_unaligned() })).collect()
+    for (i, o) in out.iter_mut().enumerate() {
+        *o = unsafe { ptr.add(i).read_unaligned() };
+        if !o.is_finite() {
+            return Err(Error::invalid(&format!("{field}[{i}]"), format!("{o} is not finite")));
+        }
+    }
+    Ok(())
 }
 
 /// Write `values` to an optional fixed-size output (NULL: skipped).
@@ -524,7 +538,7 @@ impl OutArray {
 /// A model by name (NULL: the default model, `cube2d`).
 unsafe fn model_arg(name: *const c_char) -> Result<&'static ModelInfo, Error> {
     if name.is_null() {
-        return cube::models::by_name(trajopt::config::DEFAULT_MODEL).map_err(|e| Error::invalid("model", e));
+        return cube::models::by_name(cube::models::DEFAULT).map_err(|e| Error::invalid("model", e));
     }
     let name = unsafe { str_arg(name, "model") }?;
     cube::models::by_name(name).map_err(|e| Error::invalid("model", e))
@@ -1098,8 +1112,9 @@ pub unsafe extern "C" fn ic_trajopt_solve(
 pub struct MpcState {
     mpc: BalanceMpc,
     dt: f64,
-    model: &'static ModelInfo,
-    nu: usize,
+    /// The step's state and inputs, kept so that a step allocates nothing.
+    x: Vec<f64>,
+    u: Vec<f64>,
 }
 
 /// The defaults of `cube mpc balance`.
@@ -1205,7 +1220,7 @@ pub unsafe extern "C" fn ic_mpc_new_model(
         let setup = cfg.setup().map_err(|e| Error::new(IC_INVALID_ARGUMENT, e))?;
         let mpc = BalanceMpc::new(&setup.params, &setup.coords, &setup.rest, cfg.balance_settings(&setup))
             .map_err(|e| Error::new(IC_INVALID_ARGUMENT, format!("no balance MPC for these options and parameters: {e}")))?;
-        Ok(MpcState { mpc, dt: o.dt, model: m, nu: m.dims.nu })
+        Ok(MpcState { mpc, dt: o.dt, x: vec![0.0; m.dims.nx], u: vec![0.0; m.dims.nu] })
     })
 }
 
@@ -1225,13 +1240,12 @@ pub unsafe extern "C" fn ic_mpc_free(mpc: *mut ic_mpc) {
 pub unsafe extern "C" fn ic_mpc_step(mpc: *mut ic_mpc, state: *const f64, u: *mut f64, solve_seconds: *mut f64) -> ic_status {
     unsafe {
         call(mpc, "ic_mpc_step", |s| {
-            let x = read_vec(state, s.model.dims.nx, "state")?;
+            read_into(state, &mut s.x, "state")?;
             if u.is_null() {
                 return Err(Error::null("u"));
             }
-            let mut out = vec![0.0; s.nu];
-            let info = s.mpc.control(0.0, &x, &mut out);
-            write_optional(u, &out);
+            let info = s.mpc.control(0.0, &s.x, &mut s.u);
+            write_optional(u, &s.u);
             write_optional(solve_seconds, &[info.solve_seconds]);
             Ok(())
         })
@@ -1257,6 +1271,8 @@ pub unsafe extern "C" fn ic_mpc_fallbacks(mpc: *const ic_mpc) -> usize {
 pub struct SimState {
     sim: Simulator,
     model: &'static ModelInfo,
+    /// The step's inputs, kept so that a step allocates nothing.
+    u: Vec<f64>,
 }
 
 /// The exact-contact simulator of the default model `cube2d`: see `ic_sim_new_model`.
@@ -1285,7 +1301,7 @@ pub unsafe extern "C" fn ic_sim_new_model(
         }
         let p = unsafe { read_params(m, param_names, param_values, n_params) }?;
         let sim = Simulator::new(m, p.as_slice(), SimSettings::default().dt(dt)).map_err(|e| Error::new(IC_INVALID_ARGUMENT, e.to_string()))?;
-        Ok(SimState { sim, model: m })
+        Ok(SimState { sim, model: m, u: vec![0.0; m.dims.nu] })
     })
 }
 
@@ -1314,8 +1330,8 @@ pub unsafe extern "C" fn ic_sim_reset(sim: *mut ic_sim, state: *const f64) -> ic
 pub unsafe extern "C" fn ic_sim_step(sim: *mut ic_sim, u: *const f64, state: *mut f64, forces: *mut f64) -> ic_status {
     unsafe {
         call(sim, "ic_sim_step", |s| {
-            let u = read_vec(u, s.model.dims.nu, "u")?;
-            let info = s.sim.step(&u).map_err(|e| Error::new(IC_SOLVE_FAILED, e.to_string()))?;
+            read_into(u, &mut s.u, "u")?;
+            let info = s.sim.step(&s.u).map_err(|e| Error::new(IC_SOLVE_FAILED, e.to_string()))?;
             write_optional(state, s.sim.state());
             write_optional(forces, info.contact_forces());
             Ok(())

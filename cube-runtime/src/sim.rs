@@ -1181,7 +1181,8 @@ impl Simulator {
         let mut m = self.chol.take().map_or_else(|| DMatrix::zeros(nq, nq), |c| c.unpack_dirty());
         self.mass_sp.to_dense_column_major(&self.m_nz, m.as_mut_slice());
         let factor = Cholesky::new_unchecked(m);
-        let definite = factor.l_dirty().diagonal().iter().all(|d| *d > 0.0 && d.is_finite());
+        let l = factor.l_dirty();
+        let definite = (0..nq).all(|i| l[(i, i)] > 0.0 && l[(i, i)].is_finite());
         self.chol = Some(factor);
         if !definite {
             return Err(SimError::MassMatrixNotPositiveDefinite { time: self.time() });

@@ -275,7 +275,13 @@ pub fn run(
     let mut settled_since: Option<f64> = None;
     let mut pushes = settings.pushes.clone();
     pushes.sort_by(|a, b| a.time.total_cmp(&b.time));
+    // Each push is spread over a whole number of fine steps.
+    let push_steps: Vec<f64> = pushes.iter().map(|p| (p.duration / dt).round().max(1.0)).collect();
+    let push_end = |i: usize| pushes[i].time + push_steps[i] * dt - 0.5 * dt;
     let mut next_push = 0;
+    // Pushes before this one have ended (a soak has a push every few
+    // seconds for minutes: do not scan them all on every step).
+    let mut first_live = 0;
     let mut forces = vec![0.0; d.n_forces];
     let report_every = ((0.1 / dt).round() as usize).max(1);
     let mut reached = 0;
@@ -313,11 +319,13 @@ pub fn run(
         while next_push < pushes.len() && pushes[next_push].time <= t {
             next_push += 1;
         }
-        for p in &pushes[..next_push] {
-            let steps_of_push = (p.duration / dt).round().max(1.0);
-            if t < p.time + steps_of_push * dt - 0.5 * dt {
-                for (a, v) in push.iter_mut().zip(&p.impulse) {
-                    *a = v / steps_of_push;
+        while first_live < next_push && t >= push_end(first_live) {
+            first_live += 1;
+        }
+        for i in first_live..next_push {
+            if t < push_end(i) {
+                for (a, v) in push.iter_mut().zip(&pushes[i].impulse) {
+                    *a = v / push_steps[i];
                 }
                 if let Err(e) = plant.push(&push) {
                     metrics.error = Some(e);
