@@ -10,8 +10,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut problem = trajopt::build(&trajopt::resolve(raw)?)?;
     let outcome = trajopt::solve(&mut problem, None, None);
     assert!(outcome.success, "{} {:?}", outcome.status, outcome.residuals);
+    let theta = problem.model().coordinate("theta")?;
     let last = outcome.trajectory.states.last().unwrap();
-    println!("swing-up: T = {:.2} s, final theta = {:.6}", outcome.trajectory.duration(), last[2]);
+    println!("swing-up: T = {:.2} s, final theta = {:.6}", outcome.trajectory.duration(), last[theta]);
 
     // Balance the off-centre-wheel cube on the simulator from 0.1 rad
     // beyond its own equilibrium: the MPC every 20 ms, the plant at 1 kHz.
@@ -27,8 +28,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
         plant.step(&u)?;
     }
-    let theta = plant.state()[2];
-    println!("balance: theta = {theta:.6}, equilibrium {:.6}", setup.rest.q[2]);
-    assert!((theta - setup.rest.q[2]).abs() < 0.01);
+    let theta = setup.model.coordinate("theta")?;
+    println!("balance: theta = {:.6}, equilibrium {:.6}", plant.state()[theta], setup.rest.q[theta]);
+    assert!((plant.state()[theta] - setup.rest.q[theta]).abs() < 0.01);
     Ok(())
 }

@@ -28,14 +28,14 @@ pub fn random_params(model: &ModelInfo, rng: &mut SplitMix64, perturb: bool) -> 
     }
 }
 
-/// Coordinates in [-2, 2] (the first two, e.g. a position, in [-2, 2] and
-/// [0.2, 1.5]), then moved straight up or down so that the lowest contact
-/// point is where `contact` asks.
+/// Coordinates in [-2, 2], then moved straight up or down (along the
+/// model's own vertical translation) so that the lowest contact point is
+/// where `contact` asks: 0.2-1.5 m above the ground when free.
 pub fn random_q(model: &'static ModelInfo, rng: &mut SplitMix64, params: &[f64], contact: Contact) -> Vec<f64> {
     let nq = model.dims.nq;
-    let mut q: Vec<f64> = (0..nq).map(|i| if i == 1 { rng.uniform(0.2, 1.5) } else { rng.uniform(-2.0, 2.0) }).collect();
+    let mut q: Vec<f64> = (0..nq).map(|_| rng.uniform(-2.0, 2.0)).collect();
     let offset = match contact {
-        Contact::Free => return q,
+        Contact::Free => rng.uniform(0.2, 1.5),
         Contact::Touching => 0.0,
         Contact::Penetrating => -0.05,
     };

@@ -6,6 +6,9 @@
 
 include!(concat!(env!("OUT_DIR"), "/models.rs"));
 
+/// The model every command and API call uses unless told otherwise.
+pub const DEFAULT: &str = "cube2d";
+
 /// A generated model by name.
 pub fn by_name(name: &str) -> Result<&'static cube_runtime::ModelInfo, String> {
     ALL.iter().copied().find(|m| m.name == name).ok_or_else(|| {

@@ -17,7 +17,7 @@ pub fn model_of_run(dir: &Path, columns: &[String]) -> Result<(&'static ModelInf
         let value: toml::Table = text.parse().map_err(|e| format!("{}: {e}", path.display()))?;
         let name = match value.get("model") {
             Some(v) => v.as_str().ok_or_else(|| format!("{}: `model` is not a name", path.display()))?,
-            None => crate::trajopt::config::DEFAULT_MODEL,
+            None => crate::models::DEFAULT,
         };
         let model = crate::models::by_name(name).map_err(|e| format!("{}: {e}", path.display()))?;
         let mut params = ParamValues::defaults(model);

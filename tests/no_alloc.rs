@@ -6,7 +6,7 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 
 use inertia_cube::control::runs::MpcConfig;
-use inertia_cube::control::{BalanceMpc, Controller, TrackingMpc, TrackingSettings};
+use inertia_cube::control::{BalanceMpc, Controller, TrackingMpc};
 use inertia_cube::runtime::control::pinned::PinnedDynamics;
 use inertia_cube::runtime::ipopt::NlpProblem;
 use inertia_cube::runtime::trajectory::Trajectory;
@@ -100,18 +100,7 @@ fn nlp_callbacks_and_mpc_steps_do_not_allocate() {
     let rate = (th1 - th0) / (knots as f64 * h);
     let states = (0..=knots).map(|k| pinned.full_state(&su.rest.q, &[th0 + rate * h * k as f64, 0.0], &[rate, 0.0]).unwrap()).collect();
     let reference = Trajectory { h, states, inputs: vec![vec![0.0]; knots], forces: vec![vec![0.0; 8]; knots], slacks: vec![] };
-    let t = su.task.tracking().unwrap();
-    let tracking = TrackingSettings {
-        horizon: 30,
-        dt: 0.02,
-        input_limits: vec![(-10.0, 10.0)],
-        state_weights: t.state_weights,
-        input_weights: t.input_weights,
-        terminal_factor: t.terminal_factor,
-        friction_margin: t.friction_margin,
-        handover_tolerance: t.handover_tolerance,
-        qp_time_limit: 0.05,
-    };
+    let tracking = cfg.tracking_settings(&su).unwrap();
     let balance = BalanceMpc::new(&su.params, &su.coords, &su.rest, settings).unwrap();
     let mut swing = TrackingMpc::new(&su.params, &su.coords, &reference, tracking, Box::new(balance), su.rest.q.clone()).unwrap();
     swing.control(0.0, &reference.states[0], &mut u);

@@ -208,6 +208,21 @@ impl ModelInfo {
         self.params.iter().map(|p| p.default).collect()
     }
 
+    /// A coordinate's index by name; the error names the model file and
+    /// the coordinates it has.
+    pub fn coordinate(&self, name: &str) -> Result<usize, String> {
+        self.coordinate_names.iter().position(|c| *c == name).ok_or_else(|| {
+            format!("model {} ({}) has no coordinate {name:?}; it has {}", self.name, self.model_file, self.coordinate_names.join(", "))
+        })
+    }
+
+    /// A contact's index by name, like [`coordinate`](Self::coordinate).
+    pub fn contact(&self, name: &str) -> Result<usize, String> {
+        self.contact_names.iter().position(|c| *c == name).ok_or_else(|| {
+            format!("model {} ({}) has no contact {name:?}; it has {}", self.name, self.model_file, self.contact_names.join(", "))
+        })
+    }
+
     pub fn param_index(&self, name: &str) -> Result<usize, ParamError> {
         self.params
             .iter()

@@ -21,9 +21,10 @@ use inertia_cube::trajopt::{self, output, FeasibilityStop, Friction, Integrator,
 #[derive(Parser)]
 #[command(name = "cube", version, about = "Contact-implicit trajectory optimization and MPC of generated contact models")]
 struct Cli {
-    /// The generated model (see `cube model list`).
-    #[arg(long, global = true, default_value = trajopt::config::DEFAULT_MODEL)]
-    model: String,
+    /// The generated model (see `cube model list`) [default: cube2d, or the
+    /// `model` of a --config file]
+    #[arg(long, global = true)]
+    model: Option<String>,
     #[command(subcommand)]
     command: Command,
 }
@@ -255,8 +256,8 @@ struct TrajoptArgs {
 
 #[derive(Args)]
 struct GridArgs {
-    /// Comma-separated, e.g. `swing-up,roll`.
-    #[arg(long, value_delimiter = ',', default_values = ["swing-up", "roll"])]
+    /// Comma-separated, e.g. `swing-up,roll` [default: every problem of the model].
+    #[arg(long, value_delimiter = ',')]
     problems: Vec<String>,
     /// Comma-separated numbers of intervals, e.g. `50,100,200`.
     #[arg(long, value_delimiter = ',', default_values_t = [50usize, 100, 200])]
@@ -282,8 +283,8 @@ struct GridArgs {
 
 #[derive(Args)]
 struct BenchArgs {
-    /// Comma-separated, e.g. `swing-up,roll`.
-    #[arg(long, value_delimiter = ',', default_values = ["swing-up", "roll"])]
+    /// Comma-separated, e.g. `swing-up,roll` [default: every problem of the model].
+    #[arg(long, value_delimiter = ',')]
     problems: Vec<String>,
     /// Comma-separated numbers of intervals, e.g. `50,100,200,400`.
     #[arg(long, value_delimiter = ',', default_values_t = [50usize, 100, 200, 400])]
@@ -442,16 +443,17 @@ fn print_metrics(what: &str, m: &Metrics) {
     );
 }
 
-fn mpc_config(model: &str, a: &MpcArgs) -> Result<MpcConfig, String> {
+/// `--model` when given, else the config file's model, else the default.
+fn mpc_config(model: Option<&str>, a: &MpcArgs) -> Result<MpcConfig, String> {
     let mut c: MpcConfig = match &a.config {
         Some(p) => {
             let text = cube_runtime::input::read_text(p, cube_runtime::input::MAX_CONFIG_BYTES)?;
             toml::from_str(&text).map_err(|e| format!("{}: {e}", p.display()))?
         }
-        None => MpcConfig { model: model.to_string(), ..MpcConfig::default() },
+        None => MpcConfig::default(),
     };
-    if model != trajopt::config::DEFAULT_MODEL || a.config.is_none() {
-        c.model = model.to_string();
+    if let Some(m) = model {
+        c.model = m.to_string();
     }
     macro_rules! set {
         ($($f:ident => $g:ident),*) => { $( if let Some(v) = a.$f { c.$g = v; } )* };
@@ -464,15 +466,16 @@ fn mpc_config(model: &str, a: &MpcArgs) -> Result<MpcConfig, String> {
     Ok(c)
 }
 
-fn run_mpc(model: &str, action: MpcAction) -> Result<bool, String> {
+fn run_mpc(given: Option<&str>, action: MpcAction) -> Result<bool, String> {
     let cancel = cancel_flag();
+    let model = given.unwrap_or(inertia_cube::models::DEFAULT);
     match action {
         MpcAction::Balance(a) => {
-            let cfg = mpc_config(model, &a)?;
+            let cfg = mpc_config(given, &a)?;
             let setup = cfg.setup()?;
             let folder = prepare(&a.out, a.overwrite)?;
             let bar = progress::bar("simulated s", cfg.duration, a.quiet);
-            let r = runs::balance_with_progress(&cfg, &mut |d, t| progress::set(&bar, d, t), Some(&cancel))?;
+            let r = runs::balance_in(&cfg, &setup, &mut |d, t| progress::set(&bar, d, t), Some(&cancel))?;
             bar.finish_and_clear();
             if !a.quiet {
                 print_metrics(&format!("balance {} offset {:+.3}", cfg.controller, cfg.offset), &r.metrics);
@@ -485,7 +488,7 @@ fn run_mpc(model: &str, action: MpcAction) -> Result<bool, String> {
             Ok(r.metrics.success)
         }
         MpcAction::SwingUp(a) => {
-            let cfg = mpc_config(model, &a.common)?;
+            let cfg = mpc_config(given, &a.common)?;
             let setup = cfg.setup()?;
             let folder = prepare(&a.common.out, a.common.overwrite)?;
             let reference = match &a.reference {
@@ -497,12 +500,12 @@ fn run_mpc(model: &str, action: MpcAction) -> Result<bool, String> {
                     if !a.common.quiet {
                         eprintln!("solving the reference ...");
                     }
-                    runs::tracking_reference(&cfg)?
+                    runs::tracking_reference_in(&setup)?
                 }
             };
-            runs::check_reference(&cfg, &reference).map_err(|e| format!("--reference: {e}"))?;
+            runs::check_reference_in(&setup, &reference).map_err(|e| format!("--reference: {e}"))?;
             let bar = progress::bar("simulated s", cfg.duration.max(12.0), a.common.quiet);
-            let (r, handover) = runs::tracking_with_progress(&cfg, &reference, &mut |d, t| progress::set(&bar, d, t), Some(&cancel))?;
+            let (r, handover) = runs::tracking_in(&cfg, &setup, &reference, &mut |d, t| progress::set(&bar, d, t), Some(&cancel))?;
             bar.finish_and_clear();
             if !a.common.quiet {
                 print_metrics("mpc swing-up", &r.metrics);
@@ -545,10 +548,8 @@ fn run_mpc(model: &str, action: MpcAction) -> Result<bool, String> {
             if !(push_every > 0.2 && push_every.is_finite()) {
                 return Err(format!("invalid `push-every`: {} is outside the allowed range (0.2, inf) s", inertia_cube::runtime::fmt_number(push_every)));
             }
-            let (r, memory) = runs::soak(model, 60.0 * minutes, push_every, 1)?;
+            let (r, memory, criteria) = runs::soak_with_criteria(model, 60.0 * minutes, push_every, 1)?;
             let m = &r.metrics;
-            let setup = MpcConfig { model: model.to_string(), ..MpcConfig::default() }.setup()?;
-            let criteria = setup.task.criteria(setup.model, &setup.rest, 1.0)?;
             let worst = criteria.settle.iter().map(|c| (m.final_state[c.state] - c.target).abs() / c.tolerance).fold(0.0f64, f64::max);
             // Settled at the end within twice the balance criteria.
             let ok = m.fallbacks == 0 && m.error.is_none() && m.contact_slip <= criteria.max_slip && m.contact_lift <= criteria.max_lift && worst < 2.0;
@@ -622,7 +623,7 @@ fn run_demo(model: &str, out: &Path, overwrite: bool) -> Result<bool, String> {
     let mut rows: Vec<(String, bool, String)> = vec![];
 
     eprintln!("[1/3] trajectory optimization: the tracking reference (strict swing-up, |u| <= 8, minimum effort) ...");
-    let cfg = runs::tracking_reference_config(&cfg_mpc)?;
+    let cfg = runs::reference_config(&setup)?;
     let mut t = trajopt::build(&cfg)?;
     let sol = trajopt::solve(&mut t, Some(cancel_flag()), None);
     writing_results();
@@ -645,7 +646,8 @@ fn run_demo(model: &str, out: &Path, overwrite: bool) -> Result<bool, String> {
     }
 
     eprintln!("[2/3] MPC swing-up on the simulator, tracking it ...");
-    let (r, handover) = runs::tracking_with_progress(&cfg_mpc, &sol.trajectory, &mut |_, _| {}, Some(&cancel_flag()))?;
+    // The reference is the one just solved for this setup.
+    let (r, handover) = runs::tracking_in(&cfg_mpc, &setup, &sol.trajectory, &mut |_, _| {}, Some(&cancel_flag()))?;
     let dir = write_loop(mpc_swing_folder, setup.model, &cfg_mpc, &r, serde_json::json!({"handover_time": handover}), vec![])?.path;
     let m = &r.metrics;
     rows.push((
@@ -664,7 +666,7 @@ fn run_demo(model: &str, out: &Path, overwrite: bool) -> Result<bool, String> {
 
     eprintln!("[3/3] MPC balance from 0.3 rad ...");
     let cfg_b = MpcConfig { offset: 0.3, ..cfg_mpc.clone() };
-    let r = runs::balance_with_progress(&cfg_b, &mut |_, _| {}, Some(&cancel_flag()))?;
+    let r = runs::balance_in(&cfg_b, &setup, &mut |_, _| {}, Some(&cancel_flag()))?;
     let dir = write_loop(balance_folder, setup.model, &cfg_b, &r, serde_json::json!({}), vec![])?.path;
     let m = &r.metrics;
     rows.push((
@@ -706,14 +708,11 @@ fn run_grid(model: &str, a: GridArgs) -> Result<bool, String> {
     use inertia_cube::trajopt::grid;
     run_folder::check_owned_file(&a.out, a.overwrite).map_err(|e| e.to_string())?;
     let ipopt = ipopt_config(a.ipopt_options)?;
-    let info = inertia_cube::models::by_name(model)?;
-    for p in &a.problems {
-        inertia_cube::problems::find(info, p)?;
-    }
+    let problems = problems_or_all(model, a.problems)?;
     let mut results = vec![];
-    let total = a.problems.len() * a.frictions.len() * a.knots.len() * a.count as usize;
+    let total = problems.len() * a.frictions.len() * a.knots.len() * a.count as usize;
     let bar = progress::counter("grid solves", total, false);
-    for p in &a.problems {
+    for p in &problems {
         for &f in &a.frictions {
             for &n in &a.knots {
                 for k in 0..a.count {
@@ -744,9 +743,22 @@ fn run_grid(model: &str, a: GridArgs) -> Result<bool, String> {
     Ok(ran && results.iter().all(|r| r.success))
 }
 
+/// The problems asked for, checked against the model, or all of its problems.
+fn problems_or_all(model: &str, asked: Vec<String>) -> Result<Vec<String>, String> {
+    let info = inertia_cube::models::by_name(model)?;
+    if asked.is_empty() {
+        return Ok(inertia_cube::problems::of(info).iter().map(|p| p.name().to_string()).collect());
+    }
+    for p in &asked {
+        inertia_cube::problems::find(info, p)?;
+    }
+    Ok(asked)
+}
+
 fn run_bench(model: &str, a: BenchArgs) -> Result<bool, String> {
     use inertia_cube::trajopt::{grid, reference};
     let ipopt = ipopt_config(a.ipopt_options)?;
+    let problems = problems_or_all(model, a.problems)?;
     if a.reference {
         println!("| problem | N | success | solve s | iterations | ms / iteration | evaluation share | reference success | reference s | reference iterations | time ratio (ours/ref) | iteration ratio |");
         println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
@@ -755,7 +767,7 @@ fn run_bench(model: &str, a: BenchArgs) -> Result<bool, String> {
         println!("|---|---|---|---|---|---|---|");
     }
     let mut any_success = false;
-    for p in &a.problems {
+    for p in &problems {
         for &n in &a.knots {
             let r = grid::run_case(model, p, Preset::Strict, n, Friction::Cone, None, &ipopt)?;
             any_success |= r.success;
@@ -789,7 +801,7 @@ fn run_bench(model: &str, a: BenchArgs) -> Result<bool, String> {
     Ok(any_success)
 }
 
-fn run_trajopt(model: &str, a: TrajoptArgs) -> Result<bool, String> {
+fn run_trajopt(model: Option<&str>, a: TrajoptArgs) -> Result<bool, String> {
     if a.verbose && a.quiet {
         return Err("--quiet and --verbose contradict each other; give one".into());
     }
@@ -801,7 +813,7 @@ fn run_trajopt(model: &str, a: TrajoptArgs) -> Result<bool, String> {
         None => RawConfig::default(),
     };
     let mut flags = RawConfig {
-        model: (model != trajopt::config::DEFAULT_MODEL || raw.model.is_none()).then(|| model.to_string()),
+        model: model.map(str::to_string),
         problem: a.problem.clone(),
         preset: a.preset,
         knots: a.knots,
@@ -975,7 +987,8 @@ fn main() -> ExitCode {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
     let cli = Cli::parse();
-    let model = cli.model.clone();
+    let given = cli.model.clone();
+    let model = given.clone().unwrap_or_else(|| inertia_cube::models::DEFAULT.to_string());
     let info = || inertia_cube::models::by_name(&model);
     let result = match cli.command {
         Command::Model { action: ModelAction::List } => {
@@ -995,14 +1008,14 @@ fn main() -> ExitCode {
             true
         }),
         Command::Demo { out, overwrite } => run_demo(&model, &out, overwrite),
-        Command::Mpc { action } => run_mpc(&model, action),
+        Command::Mpc { action } => run_mpc(given.as_deref(), action),
         Command::TrajoptGrid(args) => run_grid(&model, args),
         Command::Plot { input, out, overwrite } => inertia_cube::plot::plot_run(&input, out.as_deref(), overwrite).map(|files| {
             print!("{}", inertia_cube::plot::describe(&files));
             true
         }),
         Command::TrajoptBench(args) => run_bench(&model, args),
-        Command::Trajopt(args) => run_trajopt(&model, args),
+        Command::Trajopt(args) => run_trajopt(given.as_deref(), args),
     };
     exit_code(result)
 }

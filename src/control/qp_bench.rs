@@ -32,8 +32,8 @@ fn stats(solver: &'static str, horizon: usize, mut t: Vec<f64>, solved: usize, d
 /// Clarabel (sparse formulation) and OSQP (same matrices, warm-started).
 pub fn compare(model: &str, horizon: usize, offset: f64) -> Result<Vec<QpTimes>, String> {
     let cfg = MpcConfig { model: model.to_string(), horizon, offset, duration: 5.0, ..MpcConfig::default() };
-    let run = runs::balance(&cfg)?;
     let setup = cfg.setup()?;
+    let run = runs::balance_in(&cfg, &setup, &mut |_, _| {}, None)?;
     let settings = cfg.balance_settings(&setup);
     let mpc = BalanceMpc::new(&setup.params, &setup.coords, &setup.rest, settings.clone()).map_err(|e| e.to_string())?;
     let n = mpc.model().dim();

@@ -15,7 +15,7 @@ use cube_runtime::{ModelInfo, ParamValues};
 use serde::{Deserialize, Serialize};
 
 use super::{BalanceMpc, BalanceSettings, Controller, Formulation, Lqr, TrackingMpc, TrackingSettings};
-use crate::problems::{self, Balancing};
+use crate::problems::{self, Balancing, TrackingDefaults};
 use crate::trajopt;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -97,7 +97,7 @@ pub struct MpcConfig {
 impl Default for MpcConfig {
     fn default() -> Self {
         MpcConfig {
-            model: trajopt::config::DEFAULT_MODEL.to_string(),
+            model: crate::models::DEFAULT.to_string(),
             controller: ControllerKind::Mpc,
             offset: 0.1,
             duration: 6.0,
@@ -152,6 +152,11 @@ pub struct Setup {
 
 impl MpcConfig {
     pub fn validate(&self) -> Result<(), String> {
+        self.checked().map(|_| ())
+    }
+
+    /// Validate; the model and the controller's and the plant's parameters.
+    fn checked(&self) -> Result<(&'static ModelInfo, ParamValues, ParamValues), String> {
         let model = crate::models::by_name(&self.model).map_err(|e| format!("invalid `model`: {e}"))?;
         check("offset", self.offset, -1.0, 1.0)?;
         check("duration", self.duration, 1e-3, 3600.0)?;
@@ -174,27 +179,26 @@ impl MpcConfig {
             // TOML integers are 64-bit signed: a larger seed could not be written back.
             return Err(format!("invalid `seed`: {} is outside the allowed range [0, {}]", self.seed, i64::MAX));
         }
-        params(model, &self.params, "params")?;
-        params(model, &self.plant_params, "plant_params")?;
+        let params = overridden(ParamValues::defaults(model), &self.params, "params")?;
+        // The plant is the controller's model unless told otherwise.
+        let plant_params = overridden(params.clone(), &self.plant_params, "plant_params")?;
         for (k, p) in self.pushes.iter().enumerate() {
             p.validate(k, model.dims.nq)?;
         }
-        Ok(())
+        Ok((model, params, plant_params))
     }
 
     /// Validate and compute the model's resting poses.
     pub fn setup(&self) -> Result<Setup, String> {
-        self.validate()?;
-        let model = crate::models::by_name(&self.model)?;
+        let (model, params, plant_params) = self.checked()?;
         let task = problems::balancing(model)?;
-        let params = params(model, &self.params, "params")?;
-        // The plant is the controller's model unless told otherwise.
-        let mut plant_overrides = self.params.clone();
-        plant_overrides.extend(self.plant_params.clone());
-        let plant_params = params_of(model, &plant_overrides, "plant_params")?;
         let coords = task.coordinates(model)?;
         let rest = task.rest(&params).map_err(|e| format!("the controller's model: {e}"))?;
-        let plant_rest = task.rest(&plant_params).map_err(|e| format!("the plant's model: {e}"))?;
+        let plant_rest = if plant_params == params {
+            rest.clone()
+        } else {
+            task.rest(&plant_params).map_err(|e| format!("the plant's model: {e}"))?
+        };
         Ok(Setup { model, task, params, plant_params, coords, rest, plant_rest })
     }
 
@@ -217,18 +221,34 @@ impl MpcConfig {
         }
     }
 
-    fn loop_settings(&self, model: &ModelInfo) -> LoopSettings {
-        let mut s = LoopSettings::new(model, self.duration);
-        // Measurement noise on the angles and the rates (state names ending
-        // in "d" are rates) of every rotational coordinate; the cube's x and
-        // y are not measured by its controller.
-        let nq = model.dims.nq;
-        for i in 0..nq {
-            let name = model.coordinate_names[i];
-            if name != "x" && name != "y" && name != "z" {
-                s.state_noise_std[i] = self.angle_noise_std;
-                s.state_noise_std[nq + i] = self.rate_noise_std;
-            }
+    /// The tracking MPC's settings: the model's tracking defaults with this
+    /// configuration's horizon, period and limits.
+    pub fn tracking_settings(&self, setup: &Setup) -> Result<TrackingSettings, String> {
+        let t = tracking_of(setup)?;
+        Ok(TrackingSettings {
+            horizon: self.horizon,
+            dt: self.dt,
+            input_limits: setup.task.defaults(setup.model, self.u_max).input_limits,
+            state_weights: t.state_weights,
+            input_weights: t.input_weights,
+            terminal_factor: t.terminal_factor,
+            friction_margin: t.friction_margin,
+            handover_tolerance: t.handover_tolerance,
+            qp_time_limit: self.qp_time_limit,
+            cone_slack: t.cone_slack,
+            min_normal_fraction: t.min_normal_fraction,
+        })
+    }
+
+    fn loop_settings(&self, setup: &Setup) -> LoopSettings {
+        let mut s = LoopSettings::new(setup.model, self.duration);
+        // Measurement noise on what the controller measures: the positions
+        // and rates of the balance task's independent coordinates (the two
+        // the contact pins, e.g. the cube's x and y, it does not read).
+        let nq = setup.model.dims.nq;
+        for &i in &setup.coords.independent {
+            s.state_noise_std[i] = self.angle_noise_std;
+            s.state_noise_std[nq + i] = self.rate_noise_std;
         }
         s.input_noise_std = self.torque_noise_std;
         s.pushes = self.pushes.clone();
@@ -248,12 +268,8 @@ impl MpcConfig {
     }
 }
 
-fn params(model: &'static ModelInfo, overrides: &BTreeMap<String, f64>, field: &str) -> Result<ParamValues, String> {
-    params_of(model, overrides, field)
-}
-
-fn params_of(model: &'static ModelInfo, overrides: &BTreeMap<String, f64>, field: &str) -> Result<ParamValues, String> {
-    let mut p = ParamValues::defaults(model);
+/// `base` with the overrides set by name; errors name `field.NAME`.
+fn overridden(mut p: ParamValues, overrides: &BTreeMap<String, f64>, field: &str) -> Result<ParamValues, String> {
     for (k, &v) in overrides {
         p.set(k, v).map_err(|e| format!("invalid `{field}.{k}`: {e}"))?;
     }
@@ -268,9 +284,13 @@ pub fn balance(cfg: &MpcConfig) -> Result<LoopResult, String> {
 
 /// [`balance`] with a progress report (simulated time, duration) and a cancel flag.
 pub fn balance_with_progress(cfg: &MpcConfig, progress: &mut dyn FnMut(f64, f64), cancel: Option<&AtomicBool>) -> Result<LoopResult, String> {
-    let setup = cfg.setup()?;
+    balance_in(cfg, &cfg.setup()?, progress, cancel)
+}
+
+/// [`balance_with_progress`] with the configuration's [`Setup`] already made.
+pub fn balance_in(cfg: &MpcConfig, setup: &Setup, progress: &mut dyn FnMut(f64, f64), cancel: Option<&AtomicBool>) -> Result<LoopResult, String> {
     let mut plant = SimPlant::new(setup.model, setup.plant_params.as_slice(), cfg.sim_dt)?;
-    let mut controller = cfg.controller(&setup)?;
+    let mut controller = cfg.controller(setup)?;
     let x0 = setup.task.start(&setup.plant_params, &setup.plant_rest, cfg.offset)?;
     let criteria = setup.task.criteria(setup.model, &setup.rest, 5.0)?;
     Ok(run(
@@ -278,19 +298,28 @@ pub fn balance_with_progress(cfg: &MpcConfig, progress: &mut dyn FnMut(f64, f64)
         controller.as_mut(),
         setup.plant_params.as_slice(),
         &x0,
-        &cfg.loop_settings(setup.model),
+        &cfg.loop_settings(setup),
         &criteria,
-        &mut |_: f64, _: &[f64], _: &[f64]| {},
+        &mut no_observer,
         progress,
         cancel,
     ))
 }
 
+/// The model's tracking run, or an error naming the model.
+fn tracking_of(setup: &Setup) -> Result<TrackingDefaults, String> {
+    setup.task.tracking().ok_or_else(|| format!("model {} has no tracking run", setup.model.name))
+}
+
 /// The settings of the reference a model's tracking run follows (the
 /// cube's: a strict swing-up under |u| <= 8).
 pub fn tracking_reference_config(cfg: &MpcConfig) -> Result<trajopt::TrajoptConfig, String> {
-    let setup = cfg.setup()?;
-    let t = setup.task.tracking().ok_or_else(|| format!("model {} has no tracking run", setup.model.name))?;
+    reference_config(&cfg.setup()?)
+}
+
+/// [`tracking_reference_config`] for a [`Setup`] already made.
+pub fn reference_config(setup: &Setup) -> Result<trajopt::TrajoptConfig, String> {
+    let t = tracking_of(setup)?;
     let mut raw = trajopt::RawConfig {
         model: Some(setup.model.name.to_string()),
         problem: Some(t.problem.to_string()),
@@ -310,8 +339,12 @@ pub fn tracking_reference_config(cfg: &MpcConfig) -> Result<trajopt::TrajoptConf
 
 /// Solve the reference of [`tracking_reference_config`].
 pub fn tracking_reference(cfg: &MpcConfig) -> Result<Trajectory, String> {
-    let rc = tracking_reference_config(cfg)?;
-    let mut t = trajopt::build(&rc)?;
+    tracking_reference_in(&cfg.setup()?)
+}
+
+/// [`tracking_reference`] for a [`Setup`] already made.
+pub fn tracking_reference_in(setup: &Setup) -> Result<Trajectory, String> {
+    let mut t = trajopt::build(&reference_config(setup)?)?;
     let out = trajopt::solve(&mut t, None, None);
     if !out.success {
         return Err(format!("the reference did not converge: {} {:?}", out.status, out.residuals));
@@ -323,10 +356,14 @@ pub fn tracking_reference(cfg: &MpcConfig) -> Result<Trajectory, String> {
 /// the model, starting at rest where the reference problem starts, and
 /// ending within the handover tolerance of the resting pose.
 pub fn check_reference(cfg: &MpcConfig, reference: &Trajectory) -> Result<(), String> {
-    let setup = cfg.setup()?;
-    let t = setup.task.tracking().ok_or_else(|| format!("model {} has no tracking run", setup.model.name))?;
+    check_reference_in(&cfg.setup()?, reference)
+}
+
+/// [`check_reference`] for a [`Setup`] already made.
+pub fn check_reference_in(setup: &Setup, reference: &Trajectory) -> Result<(), String> {
+    let t = tracking_of(setup)?;
     reference.check(setup.model)?;
-    let rc = tracking_reference_config(cfg)?;
+    let rc = reference_config(setup)?;
     let (_, problem) = trajopt::lookup(&rc.model, &rc.problem)?;
     let spec = problem.spec(&setup.params, &rc).map_err(|e| e.to_string())?;
     let start = &reference.states[0];
@@ -369,42 +406,34 @@ pub fn tracking_with_progress(
     progress: &mut dyn FnMut(f64, f64),
     cancel: Option<&AtomicBool>,
 ) -> Result<(LoopResult, Option<f64>), String> {
-    check_reference(cfg, reference)?;
     let setup = cfg.setup()?;
-    let t = setup.task.tracking().ok_or_else(|| format!("model {} has no tracking run", setup.model.name))?;
+    check_reference_in(&setup, reference)?;
+    tracking_in(cfg, &setup, reference, progress, cancel)
+}
+
+/// [`tracking_with_progress`] for a [`Setup`] already made and a
+/// reference that passed [`check_reference_in`].
+pub fn tracking_in(
+    cfg: &MpcConfig,
+    setup: &Setup,
+    reference: &Trajectory,
+    progress: &mut dyn FnMut(f64, f64),
+    cancel: Option<&AtomicBool>,
+) -> Result<(LoopResult, Option<f64>), String> {
     let mut plant = SimPlant::new(setup.model, setup.plant_params.as_slice(), cfg.sim_dt)?;
-    let balance = BalanceMpc::new(&setup.params, &setup.coords, &setup.rest, cfg.balance_settings(&setup)).map_err(|e| e.to_string())?;
-    let limits = setup.task.defaults(setup.model, cfg.u_max).input_limits;
-    let settings = TrackingSettings {
-        horizon: cfg.horizon,
-        dt: cfg.dt,
-        input_limits: limits,
-        state_weights: t.state_weights.clone(),
-        input_weights: t.input_weights.clone(),
-        terminal_factor: t.terminal_factor,
-        friction_margin: t.friction_margin,
-        handover_tolerance: t.handover_tolerance,
-        qp_time_limit: cfg.qp_time_limit,
-    };
+    let balance = BalanceMpc::new(&setup.params, &setup.coords, &setup.rest, cfg.balance_settings(setup)).map_err(|e| e.to_string())?;
     // The handover happens near the balance controller's resting pose.
-    let mut controller = TrackingMpc::new(&setup.params, &setup.coords, reference, settings, Box::new(balance), setup.rest.q.clone())?;
+    let mut controller = TrackingMpc::new(&setup.params, &setup.coords, reference, cfg.tracking_settings(setup)?, Box::new(balance), setup.rest.q.clone())?;
     let x0 = reference.states[0].clone();
-    let mut loop_settings = cfg.loop_settings(setup.model);
+    let mut loop_settings = cfg.loop_settings(setup);
     loop_settings.duration = cfg.duration.max(12.0);
     let criteria: Criteria = setup.task.criteria(setup.model, &setup.rest, 10.0)?;
-    let r = run(
-        &mut plant,
-        &mut controller,
-        setup.plant_params.as_slice(),
-        &x0,
-        &loop_settings,
-        &criteria,
-        &mut |_: f64, _: &[f64], _: &[f64]| {},
-        progress,
-        cancel,
-    );
+    let r = run(&mut plant, &mut controller, setup.plant_params.as_slice(), &x0, &loop_settings, &criteria, &mut no_observer, progress, cancel);
     Ok((r, controller.handover_time))
 }
+
+/// An observer of a closed loop that looks at nothing.
+fn no_observer(_: f64, _: &[f64], _: &[f64]) {}
 
 /// One row of the robustness sweep.
 #[derive(Clone, Debug, Serialize)]
@@ -522,6 +551,11 @@ pub fn sweep_csv(rows: &[SweepRow]) -> String {
 /// and the resident memory (KiB) before and after, where the platform
 /// tells it.
 pub fn soak(model: &str, duration: f64, push_every: f64, seed: u64) -> Result<(LoopResult, Option<(u64, u64)>), String> {
+    soak_with_criteria(model, duration, push_every, seed).map(|(r, memory, _)| (r, memory))
+}
+
+/// [`soak`], also returning the balance criteria it was judged by.
+pub fn soak_with_criteria(model: &str, duration: f64, push_every: f64, seed: u64) -> Result<(LoopResult, Option<(u64, u64)>, Criteria), String> {
     let cfg = MpcConfig { model: model.to_string(), offset: 0.05, duration, ..MpcConfig::default() };
     let setup = cfg.setup()?;
     let mut rng = cube_runtime::rng::SplitMix64::new(seed);
@@ -543,9 +577,9 @@ pub fn soak(model: &str, duration: f64, push_every: f64, seed: u64) -> Result<(L
     settings.seed = seed;
     let criteria = setup.task.criteria(setup.model, &setup.rest, duration)?;
     let before = resident_kib();
-    let r = run(&mut plant, &mut mpc, setup.plant_params.as_slice(), &x0, &settings, &criteria, &mut |_: f64, _: &[f64], _: &[f64]| {}, &mut |_, _| {}, None);
+    let r = run(&mut plant, &mut mpc, setup.plant_params.as_slice(), &x0, &settings, &criteria, &mut no_observer, &mut |_, _| {}, None);
     let after = resident_kib();
-    Ok((r, before.zip(after)))
+    Ok((r, before.zip(after), criteria))
 }
 
 /// Resident set size of this process in KiB (Linux), for memory checks.

@@ -9,7 +9,7 @@
 //! which part, looked up by the names the manifest gives.
 
 use cube_runtime::equilibrium::{rest_on_contact, solve_pose, Axis, PointTarget, RestingPose};
-use cube_runtime::trajopt::{Objective, Pin, Problem, ProblemDefaults, ProblemError, ProblemSpec, StateBound, TrajoptConfig};
+use cube_runtime::trajopt::{Friction, Objective, Pin, Problem, ProblemDefaults, ProblemError, ProblemSpec, StateBound, TrajoptConfig};
 use cube_runtime::{ModelInfo, ParamValues};
 
 /// The names this family's problems need from a model.
@@ -26,18 +26,9 @@ pub struct CubeNames {
 
 impl CubeNames {
     pub fn of(model: &ModelInfo, problem: &str) -> Result<Self, ProblemError> {
-        let missing = |what: &str, name: &str| ProblemError {
-            problem: problem.to_string(),
-            model: model.name,
-            message: format!(
-                "needs a {what} named {name:?} ({} has coordinates {} and contacts {})",
-                model.model_file,
-                model.coordinate_names.join(", "),
-                model.contact_names.join(", ")
-            ),
-        };
-        let coordinate = |n: &str| model.coordinate_names.iter().position(|c| *c == n).ok_or_else(|| missing("coordinate", n));
-        let contact = |n: &str| model.contact_names.iter().position(|c| *c == n).ok_or_else(|| missing("contact", n));
+        let missing = |message: String| ProblemError { problem: problem.to_string(), model: model.name, message };
+        let coordinate = |n: &str| model.coordinate(n).map_err(missing);
+        let contact = |n: &str| model.contact(n).map_err(missing);
         Ok(CubeNames { x: coordinate("x")?, y: coordinate("y")?, theta: coordinate("theta")?, alpha: coordinate("alpha")?, a: contact("A")?, b: contact("B")? })
     }
 }
@@ -147,6 +138,20 @@ fn one_face_mismatch(params: &ParamValues, q_start: &[f64], q_end: &[f64]) -> Re
     Ok(None)
 }
 
+/// The settings the cube's problems share (FORMULATION.md section 3): a
+/// 2 s time guess, T in [0.5, 15] s, |u| <= 1000 and |lambda| <= 100.
+const CUBE_DEFAULTS: ProblemDefaults = ProblemDefaults {
+    objective: Objective::None,
+    objectives: &[Objective::None, Objective::Effort, Objective::Time],
+    t_guess: 2.0,
+    t_min: 0.5,
+    t_max: 15.0,
+    u_max: 1000.0,
+    knots: 100,
+    friction: Friction::Cone,
+    f_max: 100.0,
+};
+
 /// Swing-up (paper III-A): from lying on face AB at rest to balanced on
 /// corner A at rest, A held where it starts, the centre never above its
 /// height at the upright.
@@ -162,7 +167,7 @@ impl Problem for SwingUp {
     }
 
     fn defaults(&self) -> ProblemDefaults {
-        ProblemDefaults { objective: Objective::None, objectives: &[Objective::None, Objective::Effort, Objective::Time], ..ProblemDefaults::default() }
+        ProblemDefaults { objective: Objective::None, objectives: &[Objective::None, Objective::Effort, Objective::Time], ..CUBE_DEFAULTS }
     }
 
     fn spec(&self, params: &ParamValues, cfg: &TrajoptConfig) -> Result<ProblemSpec, ProblemError> {
@@ -203,7 +208,7 @@ impl Problem for Roll {
     }
 
     fn defaults(&self) -> ProblemDefaults {
-        ProblemDefaults { objective: Objective::Effort, objectives: Objective::ALL, ..ProblemDefaults::default() }
+        ProblemDefaults { objective: Objective::Effort, objectives: Objective::ALL, ..CUBE_DEFAULTS }
     }
 
     fn spec(&self, params: &ParamValues, cfg: &TrajoptConfig) -> Result<ProblemSpec, ProblemError> {
@@ -346,6 +351,10 @@ impl Balancing for CornerBalance {
             terminal_factor: 10.0,
             friction_margin: 0.8,
             handover_tolerance: 0.05,
+            // A reference on the cone's edge stays feasible; the pivot keeps
+            // most of the reference's load.
+            cone_slack: 0.05,
+            min_normal_fraction: 0.8,
         })
     }
 }

@@ -16,6 +16,7 @@ use super::{BalanceDefaults, Balancing};
 /// The coordinates and contact the hopper's problems use, by name.
 struct Names {
     x: usize,
+    z: usize,
     phi: usize,
     psi: usize,
     l: usize,
@@ -24,9 +25,9 @@ struct Names {
 
 impl Names {
     fn of(model: &ModelInfo) -> Result<Self, String> {
-        let q = |n: &str| model.coordinate_names.iter().position(|c| *c == n).ok_or_else(|| format!("{} has no coordinate {n:?}", model.model_file));
-        let foot = model.contact_names.iter().position(|c| *c == "foot").ok_or_else(|| format!("{} has no contact \"foot\"", model.model_file))?;
-        Ok(Names { x: q("x")?, phi: q("phi")?, psi: q("psi")?, l: q("l")?, foot })
+        let q = |n: &str| model.coordinate(n);
+        let foot = model.contact("foot")?;
+        Ok(Names { x: q("x")?, z: q("z")?, phi: q("phi")?, psi: q("psi")?, l: q("l")?, foot })
     }
 }
 
@@ -37,7 +38,7 @@ fn standing(params: &ParamValues, foot_x: f64) -> Result<RestingPose, String> {
     let l0 = params.get("l0").map_err(|e| e.to_string())?;
     let mut q = vec![0.0; model.dims.nq];
     q[n.x] = foot_x;
-    q[1] = l0;
+    q[n.z] = l0;
     q[n.l] = l0;
     rest_on_contact(params, n.foot, foot_x, &q, &[n.phi, n.l], &vec![0.0; model.dims.nu], &[]).map_err(|e| e.to_string())
 }
@@ -102,12 +103,14 @@ impl Problem for Hop {
     /// force. The optimizer decides the real flight phase.
     fn guess(&self, params: &ParamValues, cfg: &TrajoptConfig, spec: &ProblemSpec) -> Trajectory {
         let mut g = naive_guess(params, cfg, spec);
+        // `spec` found the names already.
+        let Ok(names) = Names::of(params.model()) else { return g };
         let n = g.knots();
         for k in 0..=n {
             let s = k as f64 / n as f64;
             if (0.25..=0.75).contains(&s) {
                 let w = (s - 0.25) / 0.5;
-                g.states[k][1] += 0.4 * w * (1.0 - w);
+                g.states[k][names.z] += 0.4 * w * (1.0 - w);
             }
             if k < n && (0.25..0.75).contains(&s) {
                 g.forces[k].fill(0.0);
@@ -141,7 +144,7 @@ impl Balancing for FootBalance {
         let mut q = rest.q.clone();
         q[n.phi] += offset;
         let anchor = [PointTarget { contact: n.foot, axis: Axis::X, value: 0.0 }, PointTarget { contact: n.foot, axis: Axis::Y, value: 0.0 }];
-        let q = solve_pose(params, &q, &[n.x, 1], &anchor).map_err(|e| e.to_string())?;
+        let q = solve_pose(params, &q, &[n.x, n.z], &anchor).map_err(|e| e.to_string())?;
         Ok(q.iter().copied().chain(std::iter::repeat_n(0.0, model.dims.nq)).collect())
     }
 

@@ -66,6 +66,10 @@ pub struct TrackingDefaults {
     pub terminal_factor: f64,
     pub friction_margin: f64,
     pub handover_tolerance: f64,
+    /// Slack of the tracking MPC's cone rows and its least normal force,
+    /// as fractions of the reference's normal force.
+    pub cone_slack: f64,
+    pub min_normal_fraction: f64,
 }
 
 /// Balancing a model at rest on one contact: the closed-loop task of a

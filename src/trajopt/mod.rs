@@ -36,7 +36,7 @@ pub fn lookup(model: &str, problem: &str) -> Result<(&'static ModelInfo, &'stati
 /// settings leave out.
 pub fn resolve(raw: RawConfig) -> Result<TrajoptConfig, String> {
     let problem = raw.problem.clone().ok_or("invalid `problem`: missing")?;
-    let (model, p) = lookup(raw.model_name(), &problem).map_err(|e| format!("invalid `problem`: {e}"))?;
+    let (model, p) = lookup(raw.model.as_deref().unwrap_or(crate::models::DEFAULT), &problem).map_err(|e| format!("invalid `problem`: {e}"))?;
     raw.resolve(model, &p.defaults()).map_err(|e| e.to_string())
 }
 

@@ -43,14 +43,8 @@ pub struct PinnedCoordinates {
 impl PinnedCoordinates {
     /// Look the coordinates up by name.
     pub fn by_name(model: &ModelInfo, contact: &str, independent: &[&str], cyclic: &[&str]) -> Result<Self, String> {
-        let q = |n: &str| {
-            model.coordinate_names.iter().position(|c| *c == n).ok_or_else(|| {
-                format!("model {} ({}) has no coordinate {n:?}; it has {}", model.name, model.model_file, model.coordinate_names.join(", "))
-            })
-        };
-        let contact_index = model.contact_names.iter().position(|c| *c == contact).ok_or_else(|| {
-            format!("model {} ({}) has no contact {contact:?}; it has {}", model.name, model.model_file, model.contact_names.join(", "))
-        })?;
+        let q = |n: &str| model.coordinate(n);
+        let contact_index = model.contact(contact)?;
         let me = PinnedCoordinates {
             contact: contact_index,
             independent: independent.iter().map(|n| q(n)).collect::<Result<_, _>>()?,

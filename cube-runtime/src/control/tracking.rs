@@ -38,6 +38,11 @@ pub struct TrackingSettings {
     /// within this of the balance controller's resting pose.
     pub handover_tolerance: f64,
     pub qp_time_limit: f64,
+    /// Slack of each cone row, as a fraction of the reference's normal force:
+    /// a reference that itself sits on the cone's edge must stay feasible.
+    pub cone_slack: f64,
+    /// Least normal force, as a fraction of the reference's.
+    pub min_normal_fraction: f64,
 }
 
 /// One point of the reference, on the reduced state.
@@ -81,8 +86,8 @@ fn reduced_rhs(dynamics: &mut PinnedDynamics, q_guess: &[f64], x: &[f64], u: &[f
 
 /// Time-varying MPC along a pinned reference, then another controller.
 pub struct TrackingMpc {
+    /// One point per control period, `settings.dt` apart.
     reference: Vec<RefPoint>,
-    ref_dt: f64,
     /// Resting positions of the controller handed over to.
     target_q: Vec<f64>,
     mpc: SparseMpc,
@@ -92,7 +97,6 @@ pub struct TrackingMpc {
     stages: Vec<StageModel>,
     u_lo: Vec<f64>,
     u_hi: Vec<f64>,
-    x: Vec<f64>,
     dx: Vec<f64>,
     /// Where the reduced state's entries are in the full state.
     state_idx: Vec<usize>,
@@ -186,7 +190,6 @@ impl TrackingMpc {
         let mpc = SparseMpc::new_time_varying(&vec![dummy.clone(); h], cost, &lo, &hi, &qp_settings).map_err(|e| e.to_string())?;
         let mut me = TrackingMpc {
             reference: ref_points,
-            ref_dt: settings.dt,
             target_q,
             mpc,
             then,
@@ -194,7 +197,6 @@ impl TrackingMpc {
             stages: vec![dummy; h],
             u_lo: lo,
             u_hi: hi,
-            x: vec![0.0; n_red],
             dx: vec![0.0; n_red],
             state_idx: state_idx.clone(),
             kept: coords.kept(),
@@ -207,7 +209,7 @@ impl TrackingMpc {
     }
 
     pub fn reference_duration(&self) -> f64 {
-        (self.reference.len() - 1) as f64 * self.ref_dt
+        (self.reference.len() - 1) as f64 * self.settings.dt
     }
 
     /// Stage models in deviation coordinates from reference index `k0` on.
@@ -217,11 +219,10 @@ impl TrackingMpc {
             let r = &self.reference[(k0 + k).min(last)];
             let f0 = r.force;
             cone_rows(&r.fx, &r.fu, self.mu, &mut st.gx, &mut st.gu);
-            // A reference that itself sits on the cone's edge must stay feasible.
-            let slack = 0.05 * f0[1].abs();
+            let slack = self.settings.cone_slack * f0[1].abs();
             st.g[0] = (self.mu * f0[1] - f0[0]).max(0.0) + slack;
             st.g[1] = (self.mu * f0[1] + f0[0]).max(0.0) + slack;
-            st.g[2] = 0.8 * f0[1];
+            st.g[2] = self.settings.min_normal_fraction * f0[1];
             // Copies into the preallocated stages: no allocation per step.
             st.a.copy_from(&r.a);
             st.b.copy_from(&r.b);
@@ -254,7 +255,7 @@ impl Controller for TrackingMpc {
             return out;
         }
         let last = self.reference.len() - 1;
-        let k0 = ((t / self.ref_dt).round() as usize).min(last);
+        let k0 = ((t / self.settings.dt).round() as usize).min(last);
         self.fill_stages(k0);
         // Input bounds in deviation: u_ref + du within the limits.
         let nu = u.len();
@@ -267,7 +268,6 @@ impl Controller for TrackingMpc {
         }
         let r = &self.reference[k0];
         for (k, &i) in self.state_idx.iter().enumerate() {
-            self.x[k] = state[i];
             self.dx[k] = state[i] - r.x[k];
         }
         let solved = self.mpc.update_stages(&self.stages, &self.u_lo, &self.u_hi).ok().and_then(|_| self.mpc.step(&self.dx).ok()).is_some_and(|s| s.solved);

@@ -127,28 +127,12 @@ pub struct ProblemDefaults {
     pub f_max: f64,
 }
 
-impl Default for ProblemDefaults {
-    fn default() -> Self {
-        ProblemDefaults {
-            objective: Objective::None,
-            objectives: &[Objective::None, Objective::Effort, Objective::Time],
-            t_guess: 2.0,
-            t_min: 0.5,
-            t_max: 15.0,
-            u_max: 1000.0,
-            knots: 100,
-            friction: Friction::Cone,
-            f_max: 100.0,
-        }
-    }
-}
-
 /// A problem as a user writes it: anything left out comes from the preset
 /// and the problem's defaults.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RawConfig {
-    /// The model (default `cube2d`).
+    /// The model (the application's default when absent).
     pub model: Option<String>,
     pub problem: Option<String>,
     pub preset: Option<Preset>,
@@ -176,9 +160,6 @@ pub struct RawConfig {
     #[serde(default)]
     pub ipopt: IpoptConfig,
 }
-
-/// The default model of every command.
-pub const DEFAULT_MODEL: &str = "cube2d";
 
 /// The most stages a continuation may have: a factor close to 1 would
 /// otherwise make thousands.
@@ -267,11 +248,6 @@ impl RawConfig {
         self.params.extend(other.params);
         self.ipopt = self.ipopt.merged_with(other.ipopt);
         self
-    }
-
-    /// The model this configuration names (default [`DEFAULT_MODEL`]).
-    pub fn model_name(&self) -> &str {
-        self.model.as_deref().unwrap_or(DEFAULT_MODEL)
     }
 
     /// Complete the settings for `model` with the problem's `defaults` and

@@ -122,9 +122,7 @@ pub trait Problem: Sync {
     /// One line for `--help` and listings.
     fn about(&self) -> &'static str;
     /// What the problem's settings default to.
-    fn defaults(&self) -> ProblemDefaults {
-        ProblemDefaults::default()
-    }
+    fn defaults(&self) -> ProblemDefaults;
     /// Boundary conditions, pins and bounds for these parameters and settings.
     fn spec(&self, params: &ParamValues, cfg: &TrajoptConfig) -> Result<ProblemSpec, ProblemError>;
     /// The initial guess; by default the naive guess of FORMULATION.md
