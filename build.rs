@@ -37,7 +37,16 @@ fn models(root: &Path) -> Vec<String> {
 
 fn main() {
     let root = Path::new("generated");
-    println!("cargo:rerun-if-changed={}", root.display());
+    // Directories are scanned recursively. Not the whole of modelgen/: it
+    // holds the generator's virtual environment. A path that does not exist
+    // would rerun this script on every build: a packaged crate has no
+    // modelgen/.
+    println!("cargo:rerun-if-changed=generated");
+    if Path::new("modelgen").is_dir() {
+        for watched in ["modelgen/mechgen", "modelgen/models", "modelgen/generate.py", "modelgen/requirements.txt"] {
+            println!("cargo:rerun-if-changed={watched}");
+        }
+    }
     let names = models(root);
     if names.is_empty() {
         fail("no models under generated/ (each is a folder with NAME.c, NAME.h and manifest.json); run modelgen/regenerate.sh");
@@ -50,7 +59,6 @@ fn main() {
         let header = dir.join(format!("{model}.h"));
         let manifest = dir.join("manifest.json");
         for file in [&c_source, &header, &manifest] {
-            println!("cargo:rerun-if-changed={}", file.display());
             if !file.is_file() {
                 fail(&format!("{}: missing; regenerate with `{REGENERATE}`", file.display()));
             }
@@ -69,7 +77,7 @@ fn main() {
             .flag_if_supported("-fno-fast-math")
             .warnings(false)
             .compile(&format!("{model}_generated"));
-        builder.out_dir(&out_dir).generate().unwrap_or_else(|e| fail(&e));
+        builder.out_dir(&out_dir).generate_from(&loaded).unwrap_or_else(|e| fail(&e));
         warn_if_stale(model, &loaded.source_hash);
         let _ = writeln!(registry, "#[allow(clippy::all)]\npub mod {model} {{\n    include!(concat!(env!(\"OUT_DIR\"), \"/{model}.rs\"));\n}}\n");
     }
@@ -80,10 +88,7 @@ fn main() {
         names.len(),
         infos.join(", ")
     );
-    let path = out_dir.join("models.rs");
-    if std::fs::read_to_string(&path).ok().as_deref() != Some(registry.as_str()) {
-        std::fs::write(&path, registry).unwrap_or_else(|e| fail(&format!("cannot write {}: {e}", path.display())));
-    }
+    cube_gen::write_if_changed(&out_dir.join("models.rs"), &registry).unwrap_or_else(|e| fail(&e));
 }
 
 fn warn_if_stale(model: &str, recorded: &str) {
@@ -91,10 +96,6 @@ fn warn_if_stale(model: &str, recorded: &str) {
     if !sources.is_dir() {
         return; // packaged without the generator: nothing to compare
     }
-    for (_, path) in cube_gen::source_files(sources, model) {
-        println!("cargo:rerun-if-changed={}", path.display());
-    }
-    println!("cargo:rerun-if-changed=modelgen/models");
     match cube_gen::source_hash(sources, model) {
         Ok(current) if current != recorded => println!(
             "cargo:warning=generated code of {model} is stale: its sources under modelgen/ hash to {current}, \

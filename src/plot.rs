@@ -47,44 +47,33 @@ pub const FONT_CANDIDATES: [&str; 6] = [
 ];
 
 /// A trajectory CSV as columns of optional numbers (empty cell = `None`).
+/// A run's CSV as the figures read it: every value that cannot be drawn
+/// (non-finite, or beyond [`PLOTTABLE`]) is a gap, like an empty cell.
 #[derive(Debug, Clone)]
-pub struct TrajectoryTable {
-    pub columns: Vec<String>,
-    /// `values[column][row]`.
-    pub values: Vec<Vec<Option<f64>>>,
-}
+pub struct TrajectoryTable(CsvTable);
 
 impl TrajectoryTable {
-    /// Parses the text; `what` names the source in error messages. The
-    /// columns of `model`'s CSV (t, states, inputs, forces) must be present
-    /// and `t` set in every row; a non-finite number, or one beyond
-    /// [`PLOTTABLE`], is drawn as a gap, like an empty cell.
-    pub fn parse(model: &ModelInfo, text: &str, what: &str) -> Result<Self, String> {
-        let in_source = |e: String| format!("{what}: {e}");
-        let table = CsvTable::parse(text).map_err(in_source)?;
-        Self::from_table(model, table, what)
-    }
-
-    fn from_table(model: &ModelInfo, table: CsvTable, what: &str) -> Result<Self, String> {
+    /// The columns of `model`'s CSV (t, states, inputs, forces) must be
+    /// present and `t` drawable in every row; `what` names the source in
+    /// error messages.
+    fn from_table(model: &ModelInfo, mut table: CsvTable, what: &str) -> Result<Self, String> {
         let in_source = |e: String| format!("{what}: {e}");
         table.require(&cube_runtime::trajectory::csv_columns(model, false)).map_err(in_source)?;
         if let Some(row) = table.column("t").and_then(|t| t.iter().position(|v| !v.is_some_and(plottable))) {
             return Err(in_source(format!("line {}: the time t is empty, not finite or beyond +-{PLOTTABLE:e}", table.row_lines[row])));
         }
-        let values = table.values.into_iter().map(|c| c.into_iter().map(|v| v.filter(|&x| plottable(x))).collect()).collect();
-        Ok(Self { columns: table.columns, values })
+        for v in table.values.iter_mut().flatten() {
+            *v = v.filter(|&x| plottable(x));
+        }
+        Ok(Self(table))
     }
 
-    pub fn rows(&self) -> usize {
-        self.values.first().map_or(0, Vec::len)
+    fn has(&self, name: &str) -> bool {
+        self.0.index(name).is_some()
     }
 
-    pub fn has(&self, name: &str) -> bool {
-        self.columns.iter().any(|c| c == name)
-    }
-
-    pub fn column(&self, name: &str) -> Option<&[Option<f64>]> {
-        self.columns.iter().position(|c| c == name).map(|i| self.values[i].as_slice())
+    fn column(&self, name: &str) -> Option<&[Option<f64>]> {
+        self.0.column(name)
     }
 
     fn times(&self) -> Vec<f64> {
@@ -133,16 +122,10 @@ impl TrajectoryTable {
     }
 }
 
-/// Reads a trajectory CSV file of `model`.
-pub fn read_trajectory(model: &ModelInfo, path: &Path) -> Result<TrajectoryTable, String> {
-    let text = cube_runtime::input::read_text(path, cube_runtime::input::MAX_TRAJECTORY_BYTES)?;
-    TrajectoryTable::parse(model, &text, &path.display().to_string())
-}
 
 /// The loaded faces: regular, and bold when the family ships it beside the regular file.
 #[derive(Clone)]
 struct Faces {
-    path: PathBuf,
     normal: FontRef<'static>,
     bold: Option<FontRef<'static>>,
 }
@@ -177,7 +160,7 @@ fn faces() -> Result<Faces, String> {
                 let _ = register_font("sans-serif", FontStyle::Bold, b);
                 f
             });
-            return Ok(Faces { path, normal, bold });
+            return Ok(Faces { normal, bold });
         }
         Err(format!(
             "no font for the figures' text: tried {}; install Debian's fonts-dejavu-core or set {FONT_ENV} to a .ttf file",
@@ -187,10 +170,6 @@ fn faces() -> Result<Faces, String> {
     .clone()
 }
 
-/// Loads and registers the sans-serif font once per process; returns its file.
-pub fn ensure_font() -> Result<PathBuf, String> {
-    faces().map(|f| f.path)
-}
 
 mod glyph_text {
     use ab_glyph::{Font, GlyphId, PxScale, ScaleFont};

@@ -70,8 +70,8 @@ fn mpc_swings_up_from_lying_flat_and_holds() {
     assert!((last.state[2] - upright_theta()).abs() < 0.01 && last.state[6].abs() < 0.05);
     // A reference that is not a swing-up is refused (finding 18 of the adversarial pass).
     let roll = inertia_cube::trajopt::resolve(inertia_cube::trajopt::RawConfig { problem: Some("roll".into()), knots: Some(20), ..Default::default() }).unwrap();
-    let mut t = inertia_cube::trajopt::build(&roll).unwrap();
-    let rolled = inertia_cube::trajopt::solve(&mut t, None, None).trajectory;
+    // The roll's guess is enough: the check reads the trajectory's ends.
+    let rolled = inertia_cube::trajopt::initial_guess(&inertia_cube::trajopt::build(&roll).unwrap()).unwrap();
     let e = runs::tracking(&cfg, &rolled).err().unwrap();
     assert!(e.contains("does not end at the resting pose") || e.contains("does not start"), "{e}");
 }

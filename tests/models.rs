@@ -120,8 +120,6 @@ fn a_perturbed_hop_is_answered_by_the_point_ipopt_certified() {
     // perturbed guesses. The answer is now a point whose residuals pass.
     let raw = RawConfig { model: Some("hopper2d".into()), problem: Some("hop".into()), knots: Some(40), perturbation_seed: Some(1), ..RawConfig::default() };
     let mut t = trajopt::build(&trajopt::resolve(raw).unwrap()).unwrap();
-    let guess = trajopt::initial_guess(&t).unwrap();
-    t.set_guess(&guess);
     let out = trajopt::solve(&mut t, None, None);
     assert_strict(&t, &out);
     // Within Ipopt's relaxation of the row's bound (1e-8).

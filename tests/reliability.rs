@@ -181,7 +181,6 @@ fn an_endless_guess_file_is_refused_not_read_until_memory_runs_out() {
     // Finding 9 of the adversarial pass: `--guess /dev/zero`.
     let mut r = raw("roll", 10);
     r.guess = Some("/dev/zero".into());
-    let t = trajopt::build(&trajopt::resolve(r).unwrap()).unwrap();
-    let e = trajopt::initial_guess(&t).unwrap_err();
+    let e = trajopt::build(&trajopt::resolve(r).unwrap()).err().unwrap();
     assert!(e.contains("/dev/zero") && e.contains("MiB"), "{e}");
 }

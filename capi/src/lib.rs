@@ -1013,11 +1013,9 @@ pub unsafe extern "C" fn ic_trajopt_solve(
             // the handle's settings intact, so it does not poison the handle.
             let outcome = catch_unwind(AssertUnwindSafe(|| {
                 let mut t = trajopt::build(&cfg).map_err(|e| Error::new(IC_INVALID_ARGUMENT, format!("the problem cannot be built: {e}")))?;
-                let g = match guess {
-                    Some(g) => g.resample(cfg.knots),
-                    None => trajopt::initial_guess(&t).map_err(|e| Error::invalid("guess", e))?,
-                };
-                t.set_guess(&g);
+                if let Some(g) = guess {
+                    t.set_guess(&g.resample(cfg.knots));
+                }
                 let outcome = trajopt::solve(&mut t, Some(cancel.clone()), None);
                 // A cancel stops this solve only.
                 cancel.store(false, Ordering::SeqCst);

@@ -71,20 +71,30 @@ impl Builder {
 
     /// Write the bindings; returns the path of the written file.
     pub fn generate(&self) -> Result<PathBuf, String> {
-        let manifest = self.load_manifest()?;
-        let source = render(&manifest, &self.runtime_path)?;
+        self.generate_from(&self.load_manifest()?)
+    }
+
+    /// [`generate`](Self::generate) from a manifest already loaded.
+    pub fn generate_from(&self, manifest: &Manifest) -> Result<PathBuf, String> {
+        let source = render(manifest, &self.runtime_path)?;
         let dir = match &self.out_dir {
             Some(d) => d.clone(),
             None => PathBuf::from(std::env::var_os("OUT_DIR").ok_or("OUT_DIR is not set (not in build.rs?)")?),
         };
         fs::create_dir_all(&dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
         let path = dir.join(format!("{}.rs", manifest.model));
-        // Leave an unchanged file alone so dependants are not rebuilt.
-        if fs::read_to_string(&path).ok().as_deref() != Some(source.as_str()) {
-            fs::write(&path, source).map_err(|e| format!("cannot write {}: {e}", path.display()))?;
-        }
+        write_if_changed(&path, &source)?;
         Ok(path)
     }
+}
+
+/// Write `text` to `path` unless it already holds it, so that dependants
+/// of an unchanged file are not rebuilt.
+pub fn write_if_changed(path: &Path, text: &str) -> Result<(), String> {
+    if fs::read_to_string(path).ok().as_deref() != Some(text) {
+        fs::write(path, text).map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+    }
+    Ok(())
 }
 
 /// The generator sources `modelgen` hashes into `model`'s manifest:

@@ -173,8 +173,12 @@ impl Manifest {
                 return Err(format!("parameter {:?} of {} is not an identifier that Rust accepts as a field name", p.name, self.model_file));
             }
             let (lo, hi) = (p.lower.unwrap_or(f64::NEG_INFINITY), p.upper.unwrap_or(f64::INFINITY));
-            if !p.default.is_finite() || lo > hi || p.default < lo || p.default > hi {
-                return Err(format!("parameter {}: default {} is not inside [{lo}, {hi}] ({})", p.name, p.default, self.model_file));
+            // The rule of the runtime's ParamSpec::check and of mechgen: an
+            // exclusive lower bound excludes a default on it.
+            let above = if p.lower_inclusive { p.default >= lo } else { p.default > lo };
+            if !p.default.is_finite() || lo > hi || !above || p.default > hi {
+                let open = if p.lower_inclusive { '[' } else { '(' };
+                return Err(format!("parameter {}: default {} is not inside {open}{lo}, {hi}] ({})", p.name, p.default, self.model_file));
             }
         }
         if !self.params.iter().any(|p| p.name == self.friction_param) {

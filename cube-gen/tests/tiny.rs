@@ -50,6 +50,8 @@ fn bad_manifests_are_rejected_by_name() {
         (r#""of": "tiny_energy""#, r#""of": "tiny_nothing""#, "tiny_nothing"),
         (r#""wrt": ["q"]"#, r#""wrt": ["x"]"#, "wrt x"),
         (r#""name": "tiny_energy", "role""#, r#""name": "tiny-energy", "role""#, "tiny-energy"),
+        // A default on an exclusive lower bound, as mechgen and the runtime rule.
+        (r#""default": 2.5, "doc": "stiffness", "lower": 0.0"#, r#""default": 0.0, "doc": "stiffness", "lower": 0.0"#, "not inside (0, inf]"),
     ];
     for (from, to, needle) in cases {
         let text = tiny().replacen(from, to, 1);

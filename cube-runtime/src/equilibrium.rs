@@ -230,6 +230,8 @@ pub fn rest_on_contact(
     let free_q: Vec<usize> = (0..nq).filter(|i| !held.contains(i)).collect();
     let free_u: Vec<usize> = (0..nu).filter(|i| !held_inputs.contains(i)).collect();
     let mut f = Functions::new(model)?;
+    // The normal force starts at the model's weight.
+    let weight = gravity_load_with(&mut f, params, q_guess).unwrap_or(1.0);
     let p = params.as_slice();
     let v0 = vec![0.0; nq];
     let unpack = |z: &DVector<f64>| {
@@ -285,7 +287,6 @@ pub fn rest_on_contact(
     };
     let mut z0: Vec<f64> = free_q.iter().map(|&i| q_guess[i]).collect();
     z0.extend(free_u.iter().map(|&i| u_guess[i]));
-    let weight = gravity_load(params, q_guess).unwrap_or(1.0);
     z0.extend([0.0, weight]);
     let scale = weight.abs().max(1.0);
     let (z, _) = newton(DVector::from_vec(z0), residual, 1e-12 * scale).map_err(|(_, norm, why)| {
@@ -322,9 +323,12 @@ pub fn rest_on_contact(
 /// a coordinate does exactly that (every contact point moves with it as
 /// (0, 1)) that coordinate's unit vector, else the least-squares solution.
 pub fn vertical_translation(params: &ParamValues, q: &[f64]) -> Result<Vec<f64>, PoseError> {
+    vertical_translation_with(&mut Functions::new(params.model())?, params, q)
+}
+
+fn vertical_translation_with(f: &mut Functions, params: &ParamValues, q: &[f64]) -> Result<Vec<f64>, PoseError> {
     let model = params.model();
     let (nq, nc) = (model.dims.nq, model.dims.n_contacts);
-    let mut f = Functions::new(model)?;
     let jac = dense(&mut f.points_jac, &[q, params.as_slice()]).map_err(|e| pose_error(model, e))?;
     let target = DVector::from_fn(2 * nc, |r, _| if r % 2 == 1 { 1.0 } else { 0.0 });
     if let Some(j) = (0..nq).find(|&j| (0..2 * nc).all(|r| jac[(r, j)] == target[r])) {
@@ -344,11 +348,14 @@ pub fn vertical_translation(params: &ParamValues, q: &[f64]) -> Result<Vec<f64>,
 /// vertical translation, `-tau(q, 0, 0) . t_y` (gravity only, at rest and
 /// without input).
 pub fn gravity_load(params: &ParamValues, q: &[f64]) -> Result<f64, PoseError> {
+    gravity_load_with(&mut Functions::new(params.model())?, params, q)
+}
+
+fn gravity_load_with(f: &mut Functions, params: &ParamValues, q: &[f64]) -> Result<f64, PoseError> {
     let model = params.model();
-    let t = vertical_translation(params, q)?;
-    let mut tau = model.evaluator("tau").map_err(|e| pose_error(model, e.to_string()))?;
+    let t = vertical_translation_with(f, params, q)?;
     let v0 = vec![0.0; model.dims.nq];
     let u0 = vec![0.0; model.dims.nu];
-    let tv = dense(&mut tau, &[q, &v0, &u0, params.as_slice()]).map_err(|e| pose_error(model, e))?;
+    let tv = dense(&mut f.tau, &[q, &v0, &u0, params.as_slice()]).map_err(|e| pose_error(model, e))?;
     Ok(-(0..q.len()).map(|i| tv[(i, 0)] * t[i]).sum::<f64>())
 }

@@ -375,10 +375,6 @@ impl RunFolder {
         Ok(me)
     }
 
-    pub fn target(&self) -> &Path {
-        &self.target
-    }
-
     fn write_file_in_staging(&self, name: &str, bytes: &[u8]) -> Result<(), FolderError> {
         let path = self.staging.join(name);
         let mut f = File::create(&path).map_err(|e| io_error(&path, "cannot write", e))?;

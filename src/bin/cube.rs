@@ -849,8 +849,6 @@ fn run_trajopt(model: Option<&str>, a: TrajoptArgs) -> Result<bool, String> {
     cfg.ipopt.check_with_ipopt().map_err(|e| e.to_string())?;
     let folder = prepare(&a.out, a.overwrite)?;
     let mut t = trajopt::build(&cfg)?;
-    let guess = trajopt::initial_guess(&t)?;
-    t.set_guess(&guess);
     let spinner = progress::spinner(a.quiet || a.verbose);
     let shown = spinner.clone();
     let progress: trajopt::ProgressFn = Arc::new(move |pr: &trajopt::Progress| {

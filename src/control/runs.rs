@@ -203,7 +203,7 @@ impl MpcConfig {
     }
 
     pub fn balance_settings(&self, setup: &Setup) -> BalanceSettings {
-        let d = setup.task.defaults(setup.model, self.u_max);
+        let d = setup.task.defaults(self.u_max);
         let mut state_weights: BTreeMap<String, f64> = d.state_weights.into_iter().collect();
         state_weights.extend(self.state_weights.clone());
         let mut input_weights: BTreeMap<String, f64> = d.input_weights.into_iter().collect();
@@ -228,7 +228,7 @@ impl MpcConfig {
         Ok(TrackingSettings {
             horizon: self.horizon,
             dt: self.dt,
-            input_limits: setup.task.defaults(setup.model, self.u_max).input_limits,
+            input_limits: setup.task.defaults(self.u_max).input_limits,
             state_weights: t.state_weights,
             input_weights: t.input_weights,
             terminal_factor: t.terminal_factor,

@@ -305,7 +305,7 @@ impl Balancing for CornerBalance {
         })
     }
 
-    fn defaults(&self, _model: &ModelInfo, u_max: f64) -> BalanceDefaults {
+    fn defaults(&self, u_max: f64) -> BalanceDefaults {
         // Physical units (rad, rad/s): the same controller as the earlier
         // weights 100, 1, 1 on a normalized coordinate, (theta - theta*) *
         // sqrt(1.5) for the unit cube.

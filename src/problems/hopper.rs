@@ -164,7 +164,7 @@ impl Balancing for FootBalance {
         })
     }
 
-    fn defaults(&self, _model: &ModelInfo, u_max: f64) -> BalanceDefaults {
+    fn defaults(&self, u_max: f64) -> BalanceDefaults {
         BalanceDefaults {
             state_weights: vec![
                 ("phi".into(), 100.0),

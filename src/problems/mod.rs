@@ -8,15 +8,29 @@ pub mod hopper;
 use cube_runtime::trajopt::Problem;
 use cube_runtime::ModelInfo;
 
+/// The problem definitions of a family of models: the models by name,
+/// their trajectory-optimization problems and their balance task.
+struct Family {
+    models: &'static [&'static str],
+    problems: &'static [&'static dyn Problem],
+    balance: &'static dyn Balancing,
+}
+
+/// The one place a model's problem definitions are registered.
+static FAMILIES: &[Family] = &[
+    Family { models: &["cube2d", "cube2d_offset", "cube2d_rect"], problems: cube::PROBLEMS, balance: &cube::BALANCE },
+    Family { models: &["hopper2d"], problems: hopper::PROBLEMS, balance: &hopper::BALANCE },
+];
+
+fn family(model: &ModelInfo) -> Option<&'static Family> {
+    FAMILIES.iter().find(|f| f.models.contains(&model.name))
+}
+
 /// The trajectory-optimization problems of `model` (none for a model
 /// without problem definitions: its functions, checks and simulator still
 /// work).
 pub fn of(model: &ModelInfo) -> &'static [&'static dyn Problem] {
-    match model.name {
-        "cube2d" | "cube2d_offset" | "cube2d_rect" => cube::PROBLEMS,
-        "hopper2d" => hopper::PROBLEMS,
-        _ => &[],
-    }
+    family(model).map_or(&[], |f| f.problems)
 }
 
 /// A problem of `model` by name; the error lists what the model has.
@@ -85,7 +99,8 @@ pub trait Balancing: Sync {
     fn start(&self, params: &ParamValues, rest: &RestingPose, offset: f64) -> Result<Vec<f64>, String>;
     /// When a run counts as balanced.
     fn criteria(&self, model: &ModelInfo, rest: &RestingPose, deadline: f64) -> Result<Criteria, String>;
-    fn defaults(&self, model: &ModelInfo, u_max: f64) -> BalanceDefaults;
+    /// Weights and input limits of the balance controllers.
+    fn defaults(&self, u_max: f64) -> BalanceDefaults;
     /// A PD baseline, where the model has one.
     fn pd(&self, model: &ModelInfo, rest: &RestingPose, u_max: f64, dt: f64) -> Option<Pd> {
         let _ = (model, rest, u_max, dt);
@@ -103,9 +118,5 @@ pub trait Balancing: Sync {
 
 /// The balance task of `model`, if its problem definitions have one.
 pub fn balancing(model: &ModelInfo) -> Result<&'static dyn Balancing, String> {
-    match model.name {
-        "cube2d" | "cube2d_offset" | "cube2d_rect" => Ok(&cube::BALANCE),
-        "hopper2d" => Ok(&hopper::BALANCE),
-        _ => Err(format!("model {} has no balance task in its problem definitions", model.name)),
-    }
+    family(model).map(|f| f.balance).ok_or_else(|| format!("model {} has no balance task in its problem definitions", model.name))
 }

@@ -5,7 +5,7 @@ use std::fmt::Write as _;
 
 use serde::Serialize;
 
-use super::{build, perturb, resolve, solve, Friction, Preset, RawConfig};
+use super::{build, resolve, solve, Friction, Preset, RawConfig};
 use cube_runtime::ipopt::IpoptConfig;
 
 /// One solve of the grid.
@@ -42,14 +42,12 @@ pub fn run_case(model: &str, problem: &str, preset: Preset, knots: usize, fricti
         knots: Some(knots),
         friction: Some(friction),
         ipopt: ipopt.clone(),
+        perturbation_seed: seed,
+        perturbation_scale: Some(1.0),
         ..RawConfig::default()
     };
     let cfg = resolve(raw)?;
     let mut t = build(&cfg)?;
-    if let Some(s) = seed {
-        let guess = super::initial_guess(&t)?;
-        t.set_guess(&perturb(&guess, s, 1.0));
-    }
     let out = solve(&mut t, None, None);
     Ok(CaseResult {
         model: model.to_string(),

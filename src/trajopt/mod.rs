@@ -17,7 +17,7 @@ pub mod output;
 pub mod reference;
 
 use cube_runtime::trajectory::Trajectory;
-use cube_runtime::ModelInfo;
+use cube_runtime::{ModelInfo, ParamValues};
 
 pub use cube_runtime::trajopt::{
     config, naive_guess, objective_value, perturb, solve, ConfigError, FeasibilityStop, Friction, Integrator, Objective, Pin, Preset, Problem,
@@ -40,28 +40,31 @@ pub fn resolve(raw: RawConfig) -> Result<TrajoptConfig, String> {
     raw.resolve(model, &p.defaults()).map_err(|e| e.to_string())
 }
 
-/// The transcription of a resolved problem, with the problem's own guess
-/// (the naive guess unless the problem defines another).
+/// The transcription of a resolved problem, started from the guess the
+/// settings configure ([`initial_guess`]).
 pub fn build(cfg: &TrajoptConfig) -> Result<Transcription, String> {
     let (model, problem) = lookup(&cfg.model, &cfg.problem)?;
     let params = cfg.model_params(model).map_err(|e| e.to_string())?;
     let spec = problem.spec(&params, cfg).map_err(|e| e.to_string())?;
-    let guess = problem.guess(&params, cfg, &spec);
+    let guess = configured_guess(problem, &params, cfg, &spec)?;
     Transcription::build(&params, cfg, spec, &guess).map_err(|e| e.to_string())
 }
 
 /// The guess a run starts from: a trajectory file (resampled to N), else
 /// the problem's own guess; perturbed when the settings give a seed.
 pub fn initial_guess(t: &Transcription) -> Result<Trajectory, String> {
-    let cfg = &t.config;
-    let (_, problem) = lookup(&cfg.model, &cfg.problem)?;
+    let (_, problem) = lookup(&t.config.model, &t.config.problem)?;
+    configured_guess(problem, &t.params, &t.config, &t.spec)
+}
+
+fn configured_guess(problem: &dyn Problem, params: &ParamValues, cfg: &TrajoptConfig, spec: &ProblemSpec) -> Result<Trajectory, String> {
     let mut guess = match &cfg.guess {
         Some(path) => {
             let text = cube_runtime::input::read_text(path, cube_runtime::input::MAX_TRAJECTORY_BYTES)?;
-            let g = cube_runtime::trajectory::from_csv(t.model(), &text).map_err(|e| format!("{}: {e}", path.display()))?;
+            let g = cube_runtime::trajectory::from_csv(params.model(), &text).map_err(|e| format!("{}: {e}", path.display()))?;
             g.resample(cfg.knots)
         }
-        None => problem.guess(&t.params, cfg, &t.spec),
+        None => problem.guess(params, cfg, spec),
     };
     if let Some(seed) = cfg.perturbation_seed {
         guess = perturb(&guess, seed, cfg.perturbation_scale);

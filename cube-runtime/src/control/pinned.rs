@@ -271,7 +271,6 @@ pub struct PinnedDynamics {
     anchor: [f64; 2],
     f: Functions,
     points: Evaluator,
-    points_jac: Evaluator,
 }
 
 /// Accelerations of the independent coordinates and the pinned contact's force.
@@ -292,7 +291,6 @@ impl PinnedDynamics {
             anchor,
             f: Functions::new(model)?,
             points: e("contact_points")?,
-            points_jac: e("contact_points_jac")?,
         })
     }
 
@@ -317,14 +315,14 @@ impl PinnedDynamics {
             if r.amax() <= 1e-13 {
                 break;
             }
-            let jac = dense(&mut self.points_jac, &[&q, &p])?;
+            let jac = dense(&mut self.f.jac, &[&q, &p])?;
             let j_dep = DMatrix::from_fn(2, 2, |a, b| jac[(2 * c + a, dep[b])]);
             let step = j_dep.lu().solve(&r).ok_or("the pin does not determine the dependent coordinates")?;
             for (a, &i) in dep.iter().enumerate() {
                 q[i] -= step[a];
             }
         }
-        let jc = contact_rows(&dense(&mut self.points_jac, &[&q, &p])?, c);
+        let jc = contact_rows(&dense(&mut self.f.jac, &[&q, &p])?, c);
         let t = tangent_map(&jc, &self.coords)?;
         let v = &t * DVector::from_row_slice(zd);
         q.extend(v.iter());

@@ -212,7 +212,7 @@ impl IpoptConfig {
     /// The settings of one continuation stage. Everything the problem sets
     /// is applied after the stage's own choices, so the problem wins.
     pub fn stage_settings(&self, stage: StageKind) -> IpoptSettings {
-        let viol_tol = self.constr_viol_tol.unwrap_or(1e-9);
+        let viol_tol = self.constraint_tolerance();
         let mut settings = IpoptSettings::default()
             .tol(self.tol.unwrap_or(1e-8))
             .constr_viol_tol(viol_tol)

@@ -124,21 +124,4 @@ impl Residuals {
             && self.pin <= tol
             && self.periodicity <= tol
     }
-
-    /// Every residual that is not finite, by name (summaries write these
-    /// as text, not as JSON's null).
-    pub fn non_finite(&self) -> Vec<(&'static str, f64)> {
-        [
-            ("defect", self.defect),
-            ("complementarity", self.complementarity),
-            ("friction", self.friction),
-            ("penetration", self.penetration),
-            ("bounds", self.bounds),
-            ("pin", self.pin),
-            ("periodicity", self.periodicity),
-        ]
-        .into_iter()
-        .filter(|(_, v)| !v.is_finite())
-        .collect()
-    }
 }
