@@ -96,7 +96,7 @@ fn a_failed_or_rejected_rerun_never_replaces_a_successful_run() {
     assert!(stderr(&o).contains("mu_strategy"), "{}", stderr(&o));
     let o = run(&[&ROLL[..], &["--ipopt", "mumps_pivot_ordr=3", "--out", path(&out)]].concat());
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
-    assert!(stderr(&o).contains("Ipopt refused"), "{}", stderr(&o));
+    assert!(stderr(&o).contains("ipopt.mumps_pivot_ordr"), "{}", stderr(&o));
     // Finding 20: a linear solver Ipopt lacks, or an output file it cannot
     // create, is named with its value, not only "Invalid_Option".
     for (option, named) in [("linear_solver=ma57", "`ipopt.linear_solver`: \"ma57\" is not a linear solver"), ("output_file=/proc/none/log", "`ipopt.output_file`")] {

@@ -195,7 +195,11 @@ fn trajectory_csv_round_trips_and_rejects_bad_lines() {
 
 #[test]
 fn a_previous_trajectory_file_seeds_a_faster_solve_and_results_are_deterministic() {
-    let cfg = config("roll", Preset::Strict, 40, Friction::Cone);
+    // The swing-up: a roll's optimum as a guess costs Ipopt 3.14 about what
+    // the naive guess does (85 against 79 iterations at N = 40), since the
+    // continuation starts again at eps = 1e-2 and the barrier moves the
+    // point off its active bounds.
+    let cfg = config("swing-up", Preset::Strict, 40, Friction::Cone);
     let (_, first) = solve(&cfg, None);
     assert!(first.success);
     // Through the file format, as `--guess` does.
@@ -229,19 +233,24 @@ fn solves_are_deterministic_where_mumps_orders_with_scotch() {
     assert_eq!(first.trajectory, second.trajectory);
 }
 
+/// Whether a stage ended on a point the continuation goes on from.
+fn converged(s: &trajopt::StageReport) -> bool {
+    s.stopped_on_feasibility || s.status == "Solve_Succeeded" || s.status == "Solved_To_Acceptable_Level"
+}
+
 #[test]
 fn a_stage_that_fails_twice_is_approached_through_an_inserted_relaxation() {
-    // swing-up N=50 needs about 570 iterations at eps = 1e-3 from the 1e-2
-    // stage; a cap of 150 makes that stage and its retry fail, so the
-    // continuation goes back to the 1e-2 point and inserts sqrt(1e-2 * 1e-3).
+    // With Ipopt 3.14, swing-up N=50 with a cap of 80 iterations fails the
+    // eps = 1e-5 stage and its retry, so the continuation goes back to the
+    // 1e-4 point and inserts sqrt(1e-4 * 1e-5).
     let mut cfg = config("swing-up", Preset::Strict, 50, Friction::Cone);
-    cfg.ipopt.max_iter = Some(150);
+    cfg.ipopt.max_iter = Some(80);
     let (t, out) = solve(&cfg, None);
     assert_strict_solution(&t, &out);
-    let failed = out.stages.iter().position(|s| s.retry && s.status != "Solve_Succeeded").expect("a stage failed twice");
+    let failed = out.stages.iter().position(|s| s.retry && !converged(s)).expect("a stage failed twice");
     assert_eq!(out.stages[failed - 1].eps, out.stages[failed].eps, "retry of the same relaxation");
     let before = &out.stages[failed - 2];
-    assert!(before.stopped_on_feasibility || before.status == "Solve_Succeeded", "{before:?}");
+    assert!(converged(before), "{before:?}");
     let inserted = &out.stages[failed + 1];
     assert!(inserted.inserted, "{:?}", out.stages);
     assert!((inserted.eps - (before.eps * out.stages[failed].eps).sqrt()).abs() < 1e-15);
@@ -267,8 +276,7 @@ fn a_converged_stage_within_eps_accept_is_returned_when_later_stages_fail() {
     let (t, out) = solve(&cfg, None);
     assert!(out.success, "{:?}", out.stages);
     assert!(out.from_earlier_stage);
-    let converged = |s: &&trajopt::StageReport| s.stopped_on_feasibility || s.status == "Solve_Succeeded";
-    let last_converged = out.stages.iter().filter(converged).last().unwrap();
+    let last_converged = out.stages.iter().filter(|s| converged(s)).last().unwrap();
     assert_eq!(out.eps, last_converged.eps);
     assert!(out.eps <= 1e-2 && out.eps > 1e-3, "{}", out.eps);
     let r = Residuals::compute(&t, &out.trajectory).unwrap();

@@ -273,15 +273,15 @@ fn out_of_range_options_leave_the_settings_unchanged() {
         let t = ic_trajopt_new(c("roll").as_ptr());
         let h = t as *const c_void;
         for (fragment, part) in [
-            ("[ipopt.options]\nbogus_option = 1", "Ipopt option `bogus_option`"),
+            ("[ipopt.options]\nbogus_option = 1", "invalid `ipopt.bogus_option`: 1 is refused by Ipopt"),
             ("[ipopt]\nprint_level = 99", "invalid `ipopt.print_level`: 99 is outside the allowed range [0, 12]"),
-            ("[ipopt]\nlinear_solver = \"no-such-solver\"", "Ipopt refused the settings"),
+            ("[ipopt]\nlinear_solver = \"no-such-solver\"", "is not a linear solver this Ipopt has"),
             ("[ipopt]\ntol = 2.0", "invalid `ipopt.tol`: 2 is outside the allowed range (0, 1]"),
         ] {
             expect(ic_trajopt_merge_toml(t, c(fragment).as_ptr()), IC_INVALID_ARGUMENT, h, &[part]);
         }
         assert!(ic_trajopt_from_toml(c("problem = \"roll\"\n[ipopt.options]\nbogus_option = 1").as_ptr()).is_null());
-        assert!(thread_message().contains("Ipopt option `bogus_option`"), "{}", thread_message());
+        assert!(thread_message().contains("invalid `ipopt.bogus_option`"), "{}", thread_message());
         assert_eq!(ic_trajopt_merge_toml(t, c("knots = 10\n[ipopt.options]\nmumps_pivot_order = 5").as_ptr()), IC_OK, "{}", message(h));
         let status = ic_trajopt_solve(t, null_mut(), 0, null_mut(), 0, null_mut(), 0, null_mut(), 0, null_mut());
         assert_eq!(status, IC_OK, "the handle still solves after refused settings: {}", message(h));

@@ -79,7 +79,8 @@ fn build_and_run(static_link: bool) {
     if static_link {
         // The libraries `cargo rustc --print native-static-libs` names.
         cc.arg(lib.join("libinertia_cube_c.a"));
-        cc.args(["-lipopt", "-lstdc++", "-lgcc_s", "-lutil", "-lrt", "-lpthread", "-lm", "-ldl", "-lc"]);
+        cc.args(inertia_ipopt_sys::LINK_FLAGS.split_whitespace());
+        cc.args(["-lgcc_s", "-lutil", "-lrt", "-lpthread", "-lm", "-ldl", "-lc"]);
     } else {
         cc.arg("-L").arg(&lib).arg("-linertia_cube_c").arg(format!("-Wl,-rpath,{}", lib.display())).arg("-lm");
     }

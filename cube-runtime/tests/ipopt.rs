@@ -559,7 +559,7 @@ fn panic_in_a_callback_is_contained() {
         .expect("the solve itself starts fine");
 
     assert!(!r.is_success(), "status {}", r.status);
-    // What Ipopt 3.11 makes of evaluations failing for good.
+    // What Ipopt makes of evaluations failing for good.
     assert_eq!(r.status, ApplicationStatus::InvalidNumberDetected);
     let message = r.eval_error.as_deref().expect("the panic is reported");
     assert!(message.contains("constraints"), "{message}");
@@ -760,8 +760,9 @@ fn unknown_option_is_an_error_naming_it() {
 
 #[test]
 fn missing_hsl_solvers_fail_as_options_and_keep_the_process_alive() {
-    // Ipopt 3.11 exits the process when MA97's library cannot be loaded; the
-    // layer must turn that into an error. If this test binary dies, it failed.
+    // This Ipopt has MUMPS only: an HSL solver is an option error (Ipopt
+    // 3.11 used to exit the process when MA97's library could not be
+    // loaded). If this test binary dies, it failed.
     for solver in ["ma27", "ma57", "ma77", "ma86", "ma97"] {
         match IpoptSolver::new(IpoptSettings::default().linear_solver(solver))
             .solve(&mut Hs071::default(), None)
@@ -813,11 +814,11 @@ fn mistyped_or_out_of_range_options_are_errors() {
         "{err:?}"
     );
 
-    // Ipopt 3.11 has no wall-clock limit.
-    let err = IpoptSolver::new(IpoptSettings::default().option("max_wall_time", 1.0))
+    // An option Ipopt does not know.
+    let err = IpoptSolver::new(IpoptSettings::default().option("max_wal_time", 1.0))
         .solve(&mut Hs071::default(), None)
         .unwrap_err();
-    assert!(matches!(&err, IpoptError::InvalidOption { name, .. } if name == "max_wall_time"));
+    assert!(matches!(&err, IpoptError::InvalidOption { name, .. } if name == "max_wal_time"));
 
     // Too large for Ipopt's int, caught before Ipopt sees it.
     let err = IpoptSolver::new(IpoptSettings::default().max_iter(usize::MAX))

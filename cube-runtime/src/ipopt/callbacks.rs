@@ -17,14 +17,14 @@ use std::slice;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-use ipopt_sys::{CNLP_AlgorithmMode, CNLP_Bool, CNLP_Index, CNLP_Number, CNLP_UserDataPtr};
+use inertia_ipopt_sys::{ic_bool as CBool, ic_index as CIndex, ic_number as CNumber, ic_user_data as CUserData};
 
 use super::solver::EvalCounts;
 use super::status::{AlgorithmMode, IterationInfo};
 use super::{EvalError, NlpProblem};
 
-const TRUE: CNLP_Bool = 1;
-const FALSE: CNLP_Bool = 0;
+const TRUE: CBool = 1;
+const FALSE: CBool = 0;
 
 /// The user closure called once per iteration.
 pub(crate) type IterationFn<'a> = &'a mut (dyn FnMut(&IterationInfo) -> bool + Send);
@@ -73,7 +73,7 @@ impl<P: ?Sized> Session<'_, P> {
         }
     }
 
-    fn check_n(&self, n: CNLP_Index) -> Result<(), Failure> {
+    fn check_n(&self, n: CIndex) -> Result<(), Failure> {
         if usize::try_from(n).ok() == Some(self.n) {
             Ok(())
         } else {
@@ -83,7 +83,7 @@ impl<P: ?Sized> Session<'_, P> {
         }
     }
 
-    fn check_m(&self, m: CNLP_Index) -> Result<(), Failure> {
+    fn check_m(&self, m: CIndex) -> Result<(), Failure> {
         if usize::try_from(m).ok() == Some(self.m) {
             Ok(())
         } else {
@@ -93,7 +93,7 @@ impl<P: ?Sized> Session<'_, P> {
         }
     }
 
-    fn check_nnz(&self, nele: CNLP_Index, expected: usize) -> Result<(), Failure> {
+    fn check_nnz(&self, nele: CIndex, expected: usize) -> Result<(), Failure> {
         if usize::try_from(nele).ok() == Some(expected) {
             Ok(())
         } else {
@@ -139,7 +139,7 @@ pub(crate) fn discard_payload(payload: Box<dyn Any + Send>) {
 
 /// Run one callback body against the session behind `user_data`: time it,
 /// contain panics, and turn the outcome into Ipopt's boolean.
-fn run<P, F>(user_data: CNLP_UserDataPtr, callback: &'static str, body: F) -> CNLP_Bool
+fn run<P, F>(user_data: CUserData, callback: &'static str, body: F) -> CBool
 where
     P: NlpProblem + ?Sized,
     F: FnOnce(&mut Session<'_, P>) -> Result<bool, Failure>,
@@ -158,7 +158,7 @@ where
     let outcome = catch_unwind(AssertUnwindSafe(|| body(&mut *session)));
     session.callback_time = session.callback_time.saturating_add(start.elapsed());
     match outcome {
-        Ok(Ok(keep_going)) => CNLP_Bool::from(keep_going),
+        Ok(Ok(keep_going)) => CBool::from(keep_going),
         Ok(Err(Failure::Eval(e))) => {
             session.record(callback, format_args!("{}", e.message()));
             FALSE
@@ -211,12 +211,12 @@ unsafe fn output<'b, T>(ptr: *mut T, len: usize) -> Result<&'b mut [T], Failure>
 
 /// Reports the sizes fixed before the solve; cannot fail for a live session.
 pub(crate) unsafe extern "C" fn sizes<P: NlpProblem + ?Sized>(
-    n: *mut CNLP_Index,
-    m: *mut CNLP_Index,
-    nnz_jac_g: *mut CNLP_Index,
-    nnz_h_lag: *mut CNLP_Index,
-    user_data: CNLP_UserDataPtr,
-) -> CNLP_Bool {
+    n: *mut CIndex,
+    m: *mut CIndex,
+    nnz_jac_g: *mut CIndex,
+    nnz_h_lag: *mut CIndex,
+    user_data: CUserData,
+) -> CBool {
     // Deliberately no poison check: the C shim sizes its solution buffers
     // from these values even when we return 0, so they must always be set.
     let outcome = catch_unwind(|| {
@@ -231,12 +231,12 @@ pub(crate) unsafe extern "C" fn sizes<P: NlpProblem + ?Sized>(
         // SAFETY: see `run`; only read here.
         let session = unsafe { &*user_data.cast::<Session<'_, P>>() };
         // SAFETY: Ipopt passes pointers to its own integers. The sizes were
-        // checked to fit `CNLP_Index` before the solve started.
+        // checked to fit `CIndex` before the solve started.
         unsafe {
-            *n = session.n as CNLP_Index;
-            *m = session.m as CNLP_Index;
-            *nnz_jac_g = session.nnz_jac as CNLP_Index;
-            *nnz_h_lag = session.nnz_hess as CNLP_Index;
+            *n = session.n as CIndex;
+            *m = session.m as CIndex;
+            *nnz_jac_g = session.nnz_jac as CIndex;
+            *nnz_h_lag = session.nnz_hess as CIndex;
         }
         TRUE
     });
@@ -249,17 +249,17 @@ pub(crate) unsafe extern "C" fn sizes<P: NlpProblem + ?Sized>(
 /// Hands Ipopt the prepared starting point and, when asked, multipliers.
 #[allow(clippy::too_many_arguments)]
 pub(crate) unsafe extern "C" fn init<P: NlpProblem + ?Sized>(
-    n: CNLP_Index,
-    init_x: CNLP_Bool,
-    x: *mut CNLP_Number,
-    init_z: CNLP_Bool,
-    z_l: *mut CNLP_Number,
-    z_u: *mut CNLP_Number,
-    m: CNLP_Index,
-    init_lambda: CNLP_Bool,
-    lambda: *mut CNLP_Number,
-    user_data: CNLP_UserDataPtr,
-) -> CNLP_Bool {
+    n: CIndex,
+    init_x: CBool,
+    x: *mut CNumber,
+    init_z: CBool,
+    z_l: *mut CNumber,
+    z_u: *mut CNumber,
+    m: CIndex,
+    init_lambda: CBool,
+    lambda: *mut CNumber,
+    user_data: CUserData,
+) -> CBool {
     run::<P, _>(user_data, "initial point", |s| {
         s.check_n(n)?;
         s.check_m(m)?;
@@ -280,14 +280,14 @@ pub(crate) unsafe extern "C" fn init<P: NlpProblem + ?Sized>(
 
 /// Hands Ipopt the bounds read (and validated) before the solve.
 pub(crate) unsafe extern "C" fn bounds<P: NlpProblem + ?Sized>(
-    n: CNLP_Index,
-    x_l: *mut CNLP_Number,
-    x_u: *mut CNLP_Number,
-    m: CNLP_Index,
-    g_l: *mut CNLP_Number,
-    g_u: *mut CNLP_Number,
-    user_data: CNLP_UserDataPtr,
-) -> CNLP_Bool {
+    n: CIndex,
+    x_l: *mut CNumber,
+    x_u: *mut CNumber,
+    m: CIndex,
+    g_l: *mut CNumber,
+    g_u: *mut CNumber,
+    user_data: CUserData,
+) -> CBool {
     run::<P, _>(user_data, "bounds", |s| {
         s.check_n(n)?;
         s.check_m(m)?;
@@ -301,12 +301,12 @@ pub(crate) unsafe extern "C" fn bounds<P: NlpProblem + ?Sized>(
 }
 
 pub(crate) unsafe extern "C" fn eval_f<P: NlpProblem + ?Sized>(
-    n: CNLP_Index,
-    x: *const CNLP_Number,
-    new_x: CNLP_Bool,
-    obj_value: *mut CNLP_Number,
-    user_data: CNLP_UserDataPtr,
-) -> CNLP_Bool {
+    n: CIndex,
+    x: *const CNumber,
+    new_x: CBool,
+    obj_value: *mut CNumber,
+    user_data: CUserData,
+) -> CBool {
     run::<P, _>(user_data, "objective", |s| {
         s.check_n(n)?;
         // SAFETY: `x` holds `n` values (checked); `obj_value` is one number.
@@ -319,12 +319,12 @@ pub(crate) unsafe extern "C" fn eval_f<P: NlpProblem + ?Sized>(
 }
 
 pub(crate) unsafe extern "C" fn eval_grad_f<P: NlpProblem + ?Sized>(
-    n: CNLP_Index,
-    x: *const CNLP_Number,
-    new_x: CNLP_Bool,
-    grad_f: *mut CNLP_Number,
-    user_data: CNLP_UserDataPtr,
-) -> CNLP_Bool {
+    n: CIndex,
+    x: *const CNumber,
+    new_x: CBool,
+    grad_f: *mut CNumber,
+    user_data: CUserData,
+) -> CBool {
     run::<P, _>(user_data, "gradient", |s| {
         s.check_n(n)?;
         // SAFETY: both buffers hold `n` values (checked).
@@ -337,13 +337,13 @@ pub(crate) unsafe extern "C" fn eval_grad_f<P: NlpProblem + ?Sized>(
 }
 
 pub(crate) unsafe extern "C" fn eval_g<P: NlpProblem + ?Sized>(
-    n: CNLP_Index,
-    x: *const CNLP_Number,
-    new_x: CNLP_Bool,
-    m: CNLP_Index,
-    g: *mut CNLP_Number,
-    user_data: CNLP_UserDataPtr,
-) -> CNLP_Bool {
+    n: CIndex,
+    x: *const CNumber,
+    new_x: CBool,
+    m: CIndex,
+    g: *mut CNumber,
+    user_data: CUserData,
+) -> CBool {
     run::<P, _>(user_data, "constraints", |s| {
         s.check_n(n)?;
         s.check_m(m)?;
@@ -360,16 +360,16 @@ pub(crate) unsafe extern "C" fn eval_g<P: NlpProblem + ?Sized>(
 /// value requests go to the problem.
 #[allow(clippy::too_many_arguments)]
 pub(crate) unsafe extern "C" fn eval_jac_g<P: NlpProblem + ?Sized>(
-    n: CNLP_Index,
-    x: *const CNLP_Number,
-    new_x: CNLP_Bool,
-    m: CNLP_Index,
-    nele_jac: CNLP_Index,
-    i_row: *mut CNLP_Index,
-    j_col: *mut CNLP_Index,
-    values: *mut CNLP_Number,
-    user_data: CNLP_UserDataPtr,
-) -> CNLP_Bool {
+    n: CIndex,
+    x: *const CNumber,
+    new_x: CBool,
+    m: CIndex,
+    nele_jac: CIndex,
+    i_row: *mut CIndex,
+    j_col: *mut CIndex,
+    values: *mut CNumber,
+    user_data: CUserData,
+) -> CBool {
     run::<P, _>(user_data, "jacobian_values", |s| {
         s.check_n(n)?;
         s.check_m(m)?;
@@ -392,19 +392,19 @@ pub(crate) unsafe extern "C" fn eval_jac_g<P: NlpProblem + ?Sized>(
 /// As [`eval_jac_g`], for the lower triangle of the Lagrangian Hessian.
 #[allow(clippy::too_many_arguments)]
 pub(crate) unsafe extern "C" fn eval_h<P: NlpProblem + ?Sized>(
-    n: CNLP_Index,
-    x: *const CNLP_Number,
-    new_x: CNLP_Bool,
-    obj_factor: CNLP_Number,
-    m: CNLP_Index,
-    lambda: *const CNLP_Number,
-    new_lambda: CNLP_Bool,
-    nele_hess: CNLP_Index,
-    i_row: *mut CNLP_Index,
-    j_col: *mut CNLP_Index,
-    values: *mut CNLP_Number,
-    user_data: CNLP_UserDataPtr,
-) -> CNLP_Bool {
+    n: CIndex,
+    x: *const CNumber,
+    new_x: CBool,
+    obj_factor: CNumber,
+    m: CIndex,
+    lambda: *const CNumber,
+    new_lambda: CBool,
+    nele_hess: CIndex,
+    i_row: *mut CIndex,
+    j_col: *mut CIndex,
+    values: *mut CNumber,
+    user_data: CUserData,
+) -> CBool {
     run::<P, _>(user_data, "hessian_values", |s| {
         s.check_n(n)?;
         s.check_m(m)?;
@@ -430,19 +430,19 @@ pub(crate) unsafe extern "C" fn eval_h<P: NlpProblem + ?Sized>(
 /// cancellation token (so the closure still sees the iteration that stops).
 #[allow(clippy::too_many_arguments)]
 pub(crate) unsafe extern "C" fn intermediate<P: NlpProblem + ?Sized>(
-    alg_mod: CNLP_AlgorithmMode,
-    iter_count: CNLP_Index,
-    obj_value: CNLP_Number,
-    inf_pr: CNLP_Number,
-    inf_du: CNLP_Number,
-    mu: CNLP_Number,
-    d_norm: CNLP_Number,
-    regularization_size: CNLP_Number,
-    alpha_du: CNLP_Number,
-    alpha_pr: CNLP_Number,
-    ls_trials: CNLP_Index,
-    user_data: CNLP_UserDataPtr,
-) -> CNLP_Bool {
+    alg_mod: CIndex,
+    iter_count: CIndex,
+    obj_value: CNumber,
+    inf_pr: CNumber,
+    inf_du: CNumber,
+    mu: CNumber,
+    d_norm: CNumber,
+    regularization_size: CNumber,
+    alpha_du: CNumber,
+    alpha_pr: CNumber,
+    ls_trials: CIndex,
+    user_data: CUserData,
+) -> CBool {
     run::<P, _>(user_data, "intermediate callback", |s| {
         let info = IterationInfo {
             iter: usize::try_from(iter_count).unwrap_or(0),

@@ -7,7 +7,7 @@ use std::fmt;
 
 use serde::{Deserialize, Serialize};
 
-use super::{ApplicationStatus, EvalError, IpoptSettings, IpoptSolver, MuStrategy, NlpProblem};
+use super::{ApplicationStatus, EvalError, IpoptError, IpoptSettings, IpoptSolver, MuStrategy, NlpProblem};
 
 /// A pass-through option value as it is typed in TOML or on a command line.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -261,7 +261,7 @@ impl IpoptConfig {
         for (name, shown, single) in self.one_by_one() {
             if !single.accepted_by_ipopt().unwrap_or(false) {
                 let why = match name.as_str() {
-                    "linear_solver" => "is not a linear solver this Ipopt has (Debian's Ipopt 3.11 has mumps; the HSL solvers need libhsl.so)",
+                    "linear_solver" => "is not a linear solver this Ipopt has (it has mumps)",
                     "output_file" => "is a file Ipopt cannot create",
                     _ => "is refused by Ipopt: an option it does not know, or a value outside its range or of the wrong type",
                 };
@@ -275,8 +275,11 @@ impl IpoptConfig {
 
     fn accepted_by_ipopt(&self) -> Result<bool, String> {
         let settings = self.stage_settings(StageKind::Retry).option("print_level", 0).option("max_iter", 0);
-        let result = IpoptSolver::new(settings).solve(&mut OptionProbe, None).map_err(|e| e.to_string())?;
-        Ok(result.status != ApplicationStatus::InvalidOption)
+        match IpoptSolver::new(settings).solve(&mut OptionProbe, None) {
+            Ok(result) => Ok(result.status != ApplicationStatus::InvalidOption),
+            Err(IpoptError::InvalidOption { .. }) => Ok(false),
+            Err(e) => Err(e.to_string()),
+        }
     }
 
     /// Every setting given, each as a configuration of its own.

@@ -1,4 +1,5 @@
-//! A thin safe layer over Ipopt, through the C shim ("CNLP") of `ipopt-sys`.
+//! A thin safe layer over Ipopt 3.14 with MUMPS, through the small C
+//! interface of `inertia-ipopt-sys`.
 //!
 //! The pieces follow the usual solver-crate shape:
 //!
@@ -91,7 +92,7 @@ use std::fmt;
 
 pub use config::{ConfigValue, IpoptConfig, IpoptConfigError, StageKind};
 pub use settings::{IpoptSettings, MuStrategy, OptionValue};
-pub use solver::{in_ipopt, EvalCounts, IntermediateCallback, IpoptSolver, SolveResult, WarmStart};
+pub use solver::{in_ipopt, EvalCounts, IntermediateCallback, IpoptSolver, LinearSolverProfile, SolveResult, WarmStart};
 pub use status::{AlgorithmMode, ApplicationStatus, IterationInfo};
 
 /// Why a problem callback could not produce a value at the requested point.
@@ -287,9 +288,8 @@ pub enum IpoptError {
     /// Ipopt rejected an option (unknown name, wrong type, value out of
     /// range), or it cannot be passed to C.
     ///
-    /// Ipopt 3.11 also prints its own explanation of the rejection to stdout:
-    /// options are set before the print level takes effect, and the C API
-    /// offers no way to silence that message.
+    /// Ipopt also prints its own explanation of the rejection to stdout:
+    /// options are set before the print level takes effect.
     InvalidOption {
         /// The option name.
         name: String,

@@ -109,12 +109,11 @@ pub struct IpoptSettings {
     /// `print_level`: 0 to 12. The default here is 0 (silent), not Ipopt's 5,
     /// because an embedded solver should not write to stdout.
     pub print_level: i32,
-    /// `max_cpu_time` in seconds (default 1e6). Ipopt 3.11 has no wall-clock
-    /// limit (`max_wall_time` only exists from 3.14).
+    /// `max_cpu_time` in seconds (default 1e6). The wall-clock limit is
+    /// `max_wall_time`, through [`IpoptSettings::option`].
     pub max_cpu_time: Option<f64>,
-    /// `linear_solver`, e.g. `"mumps"`; `None` keeps Ipopt's default (MUMPS in
-    /// the Debian build). HSL solvers are accepted here but fail at solve time
-    /// when the HSL library is not installed.
+    /// `linear_solver`: `"mumps"`, the only one this build has and its
+    /// default (`None`). Others are refused as an invalid option.
     pub linear_solver: Option<String>,
     /// `warm_start_bound_push` (default 1e-3): how far a warm-started `x` is
     /// pushed inside its bounds. Small values keep the warm point.

@@ -5,13 +5,12 @@ use std::cmp::Ordering;
 use std::fmt;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::ptr;
-use std::slice;
 use std::sync::atomic::AtomicBool;
 use std::sync::{Arc, Mutex, PoisonError};
 use std::sync::OnceLock;
 use std::time::{Duration, Instant};
 
-use ipopt_sys as ffi;
+use inertia_ipopt_sys as ffi;
 
 use super::callbacks::{self, discard_payload, panic_message, Session};
 use super::settings::{COption, CValue};
@@ -213,6 +212,41 @@ pub struct SolveResult {
     /// Time spent waiting for other solves in the process (not included in
     /// `solve_seconds`).
     pub lock_wait_seconds: f64,
+    /// Where Ipopt's own time went: the KKT factorizations and back-solves.
+    pub linear_solver: LinearSolverProfile,
+}
+
+/// The linear solver's share of a solve, counted and timed around MUMPS.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct LinearSolverProfile {
+    /// Numeric factorizations of the KKT matrix, inertia corrections
+    /// included (so `factorizations / iterations` is at least 1).
+    pub factorizations: usize,
+    /// Their wall time, each with the solve that follows it.
+    pub factorization_seconds: f64,
+    /// Solves that reuse a factorization (iterative refinement, second-order
+    /// corrections, the restoration phase's extra systems).
+    pub backsolves: usize,
+    pub backsolve_seconds: f64,
+    /// Symbolic analysis and ordering (once per matrix structure).
+    pub symbolic_seconds: f64,
+}
+
+impl LinearSolverProfile {
+    fn from_raw(raw: &ffi::ic_profile) -> Self {
+        LinearSolverProfile {
+            factorizations: usize::try_from(raw.factorizations).unwrap_or(0),
+            factorization_seconds: raw.factorization_seconds,
+            backsolves: usize::try_from(raw.backsolves).unwrap_or(0),
+            backsolve_seconds: raw.backsolve_seconds,
+            symbolic_seconds: raw.symbolic_seconds,
+        }
+    }
+
+    /// All the linear solver's time.
+    pub fn seconds(&self) -> f64 {
+        self.factorization_seconds + self.backsolve_seconds + self.symbolic_seconds
+    }
 }
 
 impl SolveResult {
@@ -391,7 +425,11 @@ impl IpoptSolver {
         // problem takes minutes.
         let raw = if self.cancel.load(std::sync::atomic::Ordering::SeqCst) {
             session.cancelled = true;
-            Ok(RawOutcome { status: ApplicationStatus::UserRequestedStop, point: None })
+            Ok(RawOutcome {
+                status: ApplicationStatus::UserRequestedStop,
+                point: None,
+                profile: LinearSolverProfile::default(),
+            })
         } else {
             let inside = InIpopt::enter();
             let raw = run_ipopt(&mut session, &options);
@@ -446,6 +484,7 @@ impl IpoptSolver {
             eval_seconds: eval_time.as_secs_f64(),
             ipopt_seconds: (solve_time - eval_time).as_secs_f64(),
             lock_wait_seconds: lock_wait.as_secs_f64(),
+            linear_solver: raw.profile,
         })
     }
 }
@@ -617,23 +656,24 @@ impl Setup {
     }
 }
 
-/// Owns a CNLP problem so that it is freed on every path, including early
-/// returns for rejected options.
-struct ProblemHandle(ffi::CNLP_ProblemPtr);
+/// Owns an Ipopt application so that it is freed on every path, including
+/// early returns for rejected options.
+struct ProblemHandle(*mut ffi::ic_problem);
 
 impl Drop for ProblemHandle {
     fn drop(&mut self) {
-        // SAFETY: the pointer came from a successful cnlp_create_problem and
-        // is freed exactly once, here.
-        unsafe { ffi::cnlp_free_problem(self.0) };
+        // SAFETY: the pointer came from ic_problem_new and is freed exactly
+        // once, here.
+        unsafe { ffi::ic_problem_free(self.0) };
     }
 }
 
-/// What came back from Ipopt, copied out of the CNLP problem before it is freed.
+/// What came back from Ipopt.
 struct RawOutcome {
     status: ApplicationStatus,
     /// `None` when Ipopt never called finalize_solution.
     point: Option<RawPoint>,
+    profile: LinearSolverProfile,
 }
 
 struct RawPoint {
@@ -665,43 +705,22 @@ fn reports_values(status: ApplicationStatus) -> bool {
     )
 }
 
-fn create_status_message(status: ffi::CNLP_CreateProblemStatus) -> String {
-    let text = match status {
-        ffi::CNLP_CreateProblemStatus_CNLP_MISSING_SIZES => "missing sizes callback",
-        ffi::CNLP_CreateProblemStatus_CNLP_MISSING_INITIAL_GUESS => {
-            "missing initial-point callback"
-        }
-        ffi::CNLP_CreateProblemStatus_CNLP_MISSING_BOUNDS => "missing bounds callback",
-        ffi::CNLP_CreateProblemStatus_CNLP_MISSING_EVAL_F => "missing objective callback",
-        ffi::CNLP_CreateProblemStatus_CNLP_MISSING_EVAL_GRAD_F => "missing gradient callback",
-        ffi::CNLP_CreateProblemStatus_CNLP_INVALID_PROBLEM_DEFINITION_ON_CREATE => {
-            "invalid problem definition"
-        }
-        ffi::CNLP_CreateProblemStatus_CNLP_UNRECOVERABLE_EXCEPTION_ON_CREATE => {
-            "unrecoverable Ipopt exception"
-        }
-        _ => "unknown status",
-    };
-    format!("{text} (CNLP status {status})")
-}
-
-fn set_option(problem: ffi::CNLP_ProblemPtr, option: &COption) -> Result<(), IpoptError> {
-    refuse_process_exiting_solver(option)?;
+fn set_option(problem: *mut ffi::ic_problem, option: &COption) -> Result<(), IpoptError> {
     // SAFETY: `problem` is live; the strings are NUL-terminated CStrings that
     // outlive the call (Ipopt copies them).
     let accepted = unsafe {
         match &option.value {
             CValue::Str(value) => {
-                ffi::cnlp_add_str_option(problem, option.c_name.as_ptr(), value.as_ptr()) != 0
+                ffi::ic_add_str_option(problem, option.c_name.as_ptr(), value.as_ptr()) != 0
             }
             // An integer is also a valid value of a real option
             // (`bound_relax_factor=0`): Ipopt's int setter refuses it there.
             CValue::Int(value) => {
-                ffi::cnlp_add_int_option(problem, option.c_name.as_ptr(), *value) != 0
-                    || ffi::cnlp_add_num_option(problem, option.c_name.as_ptr(), f64::from(*value)) != 0
+                ffi::ic_add_int_option(problem, option.c_name.as_ptr(), *value) != 0
+                    || ffi::ic_add_num_option(problem, option.c_name.as_ptr(), f64::from(*value)) != 0
             }
             CValue::Num(value) => {
-                ffi::cnlp_add_num_option(problem, option.c_name.as_ptr(), *value) != 0
+                ffi::ic_add_num_option(problem, option.c_name.as_ptr(), *value) != 0
             }
         }
     };
@@ -716,152 +735,68 @@ fn set_option(problem: ffi::CNLP_ProblemPtr, option: &COption) -> Result<(), Ipo
     }
 }
 
-/// Copy `len` values Ipopt owns; `None` when it handed back no buffer.
-///
-/// # Safety
-/// A non-null `ptr` must point to at least `len` readable values.
-unsafe fn copy_out(ptr: *const f64, len: usize) -> Option<Vec<f64>> {
-    if len == 0 {
-        Some(Vec::new())
-    } else if ptr.is_null() {
-        None
-    } else {
-        // SAFETY: non-null, and the caller vouches for `len` values.
-        Some(unsafe { slice::from_raw_parts(ptr, len) }.to_vec())
-    }
-}
-
-/// Create, configure, run and free one CNLP problem. Must be called with
-/// `IPOPT_LOCK` held.
+/// Create, configure, run and free one Ipopt application. Must be called
+/// with `IPOPT_LOCK` held.
 fn run_ipopt<P: NlpProblem + ?Sized>(
     session: &mut Session<'_, P>,
     options: &[COption],
 ) -> Result<RawOutcome, IpoptError> {
     let (n, m) = (session.n, session.m);
 
-    let mut raw: ffi::CNLP_ProblemPtr = ptr::null_mut();
-    // SAFETY: `raw` is a valid out-pointer; the callbacks are monomorphized
-    // for `P`, matching the session passed as user data below.
-    let created = unsafe {
-        ffi::cnlp_create_problem(
-            &mut raw,
-            0,
-            Some(callbacks::sizes::<P>),
-            Some(callbacks::init::<P>),
-            Some(callbacks::bounds::<P>),
-            Some(callbacks::eval_f::<P>),
-            Some(callbacks::eval_g::<P>),
-            Some(callbacks::eval_grad_f::<P>),
-            Some(callbacks::eval_jac_g::<P>),
-            Some(callbacks::eval_h::<P>),
-            None,
-        )
-    };
+    // SAFETY: no arguments; NULL only when out of memory.
+    let raw = unsafe { ffi::ic_problem_new() };
     if raw.is_null() {
-        return Err(IpoptError::CreateFailed(create_status_message(created)));
+        return Err(IpoptError::CreateFailed("Ipopt could not create its application (out of memory?)".into()));
     }
     let handle = ProblemHandle(raw);
-    if created != ffi::CNLP_CreateProblemStatus_CNLP_SUCCESS {
-        return Err(IpoptError::CreateFailed(create_status_message(created)));
-    }
-
     for option in options {
         set_option(handle.0, option)?;
     }
-    // Always installed: it also carries cancellation and the final inf_pr/inf_du.
-    // SAFETY: `handle.0` is live.
-    unsafe { ffi::cnlp_set_intermediate_callback(handle.0, Some(callbacks::intermediate::<P>)) };
 
-    // Makes the shim size its solution buffers and fill them with the
-    // starting values before the solve, so that reading them afterwards is
-    // sound even if Ipopt stops before reporting a point.
-    let user_data = ptr::from_mut(session).cast::<std::ffi::c_void>();
-    // SAFETY: `user_data` is the live session the callbacks expect.
-    if unsafe { ffi::cnlp_init_solution(handle.0, user_data) } == 0 {
-        return Err(IpoptError::CreateFailed(
-            "the shim could not initialize its solution buffers".into(),
-        ));
-    }
-    // NaN in x marks "no final point": the shim overwrites x only when Ipopt
-    // calls finalize_solution.
-    // SAFETY: the buffers were just sized to n by cnlp_init_solution.
-    unsafe {
-        let data = ffi::cnlp_get_solver_data(handle.0);
-        if !data.x.is_null() {
-            slice::from_raw_parts_mut(data.x, n).fill(f64::NAN);
-        }
-    }
-
-    // SAFETY: as for cnlp_init_solution; the session is not touched from
-    // here until cnlp_solve returns.
-    let solution = unsafe { ffi::cnlp_solve(handle.0, user_data) };
-
-    // SAFETY: the shim's buffers hold n (x, bound multipliers) and m (g,
-    // constraint multipliers) values and live until `handle` drops.
-    let (x, g, mult_g, mult_x_l, mult_x_u) = unsafe {
-        (
-            copy_out(solution.data.x, n),
-            copy_out(solution.g, m),
-            copy_out(solution.data.mult_g, m),
-            copy_out(solution.data.mult_x_L, n),
-            copy_out(solution.data.mult_x_U, n),
-        )
+    // The callbacks are monomorphized for `P`, matching the session passed
+    // as user data below. The intermediate one is always installed: it also
+    // carries cancellation and the final inf_pr/inf_du.
+    let callbacks = ffi::ic_callbacks {
+        sizes: Some(callbacks::sizes::<P>),
+        init: Some(callbacks::init::<P>),
+        bounds: Some(callbacks::bounds::<P>),
+        eval_f: Some(callbacks::eval_f::<P>),
+        eval_grad_f: Some(callbacks::eval_grad_f::<P>),
+        eval_g: Some(callbacks::eval_g::<P>),
+        eval_jac_g: Some(callbacks::eval_jac_g::<P>),
+        eval_h: Some(callbacks::eval_h::<P>),
+        intermediate: Some(callbacks::intermediate::<P>),
     };
+    let mut x = vec![0.0; n];
+    let mut mult_x_l = vec![0.0; n];
+    let mut mult_x_u = vec![0.0; n];
+    let mut g = vec![0.0; m];
+    let mut mult_g = vec![0.0; m];
+    let mut solution = ffi::ic_solution {
+        x: x.as_mut_ptr(),
+        z_l: mult_x_l.as_mut_ptr(),
+        z_u: mult_x_u.as_mut_ptr(),
+        g: g.as_mut_ptr(),
+        lambda: mult_g.as_mut_ptr(),
+        objective: f64::NAN,
+        finalized: 0,
+    };
+    let mut profile = ffi::ic_profile::default();
+    let user_data = ptr::from_mut(session).cast::<std::ffi::c_void>();
+    // SAFETY: `handle.0` is live; the solution buffers hold n and m values
+    // as Ipopt's sizes (checked by the sizes callback) say; `user_data` is
+    // the live session the callbacks expect, not touched from here until
+    // ic_solve returns.
+    let code = unsafe { ffi::ic_solve(handle.0, &callbacks, user_data, &mut solution, &mut profile) };
     drop(handle);
 
-    let status = ApplicationStatus::from_code(solution.status);
-    let point = match (x, g, mult_g, mult_x_l, mult_x_u) {
-        (Some(x), Some(g), Some(mult_g), Some(mult_x_l), Some(mult_x_u))
-            if !x.iter().all(|v| v.is_nan()) =>
-        {
-            Some(RawPoint {
-                objective: solution.obj_val,
-                x,
-                g,
-                mult_g,
-                mult_x_l,
-                mult_x_u,
-            })
-        }
-        _ => None,
-    };
-    Ok(RawOutcome { status, point })
-}
-
-/// Ipopt 3.11's MA97 interface loads `libhsl.so` when the option is applied
-/// and calls `exit()` if that fails: no status, no last iterate, the caller's
-/// process is gone. Probe the library first so the choice fails as an option
-/// error instead. (MA27/57/77/86 and the others report a missing library as
-/// an invalid option on their own.)
-fn refuse_process_exiting_solver(option: &COption) -> Result<(), IpoptError> {
-    let CValue::Str(value) = &option.value else {
-        return Ok(());
-    };
-    if option.name != "linear_solver" || !value.to_bytes().eq_ignore_ascii_case(b"ma97") {
-        return Ok(());
-    }
-    if hsl_library_loads() {
-        Ok(())
-    } else {
-        Err(IpoptError::InvalidOption {
-            name: option.name.clone(),
-            value: option.shown.clone(),
-            reason: "needs the HSL library libhsl.so, which cannot be loaded \
-                     (this Ipopt would exit the process); use mumps",
-        })
-    }
-}
-
-fn hsl_library_loads() -> bool {
-    // SAFETY: dlopen with a NUL-terminated name; a handle it returns is only
-    // released again (the library's initializers are all it runs).
-    unsafe {
-        let handle = libc::dlopen(c"libhsl.so".as_ptr(), libc::RTLD_LAZY | libc::RTLD_LOCAL);
-        if handle.is_null() {
-            false
-        } else {
-            libc::dlclose(handle);
-            true
-        }
-    }
+    let point = (solution.finalized != 0).then(|| RawPoint {
+        objective: solution.objective,
+        x,
+        g,
+        mult_g,
+        mult_x_l,
+        mult_x_u,
+    });
+    Ok(RawOutcome { status: ApplicationStatus::from_code(code), point, profile: LinearSolverProfile::from_raw(&profile) })
 }

@@ -2,9 +2,10 @@
 
 use std::fmt;
 
-use ipopt_sys as ffi;
+use inertia_ipopt_sys::status as code;
+use inertia_ipopt_sys as ffi;
 
-/// How an Ipopt solve ended: one variant per `CNLP_ApplicationReturnStatus`.
+/// How an Ipopt solve ended: one variant per Ipopt `ApplicationReturnStatus`.
 ///
 /// `Display` prints Ipopt's own name (e.g. `Solve_Succeeded`), which is what
 /// Ipopt's documentation and mailing lists use.
@@ -32,6 +33,8 @@ pub enum ApplicationStatus {
     ErrorInStepComputation,
     /// `max_cpu_time` was reached.
     MaximumCpuTimeExceeded,
+    /// `max_wall_time` was reached.
+    MaximumWallTimeExceeded,
     /// More equality constraints than free variables.
     NotEnoughDegreesOfFreedom,
     /// Ipopt found the problem definition invalid.
@@ -48,13 +51,13 @@ pub enum ApplicationStatus {
     /// Ipopt ran out of memory.
     InsufficientMemory,
     /// Ipopt reported an internal error (also used for codes this layer does
-    /// not know, which the C shim already maps here).
+    /// not know).
     InternalError,
 }
 
 impl ApplicationStatus {
     /// Every status, in the order of Ipopt's header.
-    pub const ALL: [ApplicationStatus; 19] = [
+    pub const ALL: [ApplicationStatus; 20] = [
         ApplicationStatus::SolveSucceeded,
         ApplicationStatus::SolvedToAcceptableLevel,
         ApplicationStatus::InfeasibleProblemDetected,
@@ -66,6 +69,7 @@ impl ApplicationStatus {
         ApplicationStatus::RestorationFailed,
         ApplicationStatus::ErrorInStepComputation,
         ApplicationStatus::MaximumCpuTimeExceeded,
+        ApplicationStatus::MaximumWallTimeExceeded,
         ApplicationStatus::NotEnoughDegreesOfFreedom,
         ApplicationStatus::InvalidProblemDefinition,
         ApplicationStatus::InvalidOption,
@@ -76,100 +80,102 @@ impl ApplicationStatus {
         ApplicationStatus::InternalError,
     ];
 
-    /// The status for a raw `CNLP_ApplicationReturnStatus` code; unknown codes
+    /// The status for a raw `ApplicationReturnStatus` code; unknown codes
     /// become [`InternalError`](Self::InternalError).
     pub fn from_code(code: i32) -> Self {
         use ApplicationStatus as S;
         match code {
-            ffi::CNLP_ApplicationReturnStatus_CNLP_SOLVE_SUCCEEDED => S::SolveSucceeded,
-            ffi::CNLP_ApplicationReturnStatus_CNLP_SOLVED_TO_ACCEPTABLE_LEVEL => {
+            code::SOLVE_SUCCEEDED => S::SolveSucceeded,
+            code::SOLVED_TO_ACCEPTABLE_LEVEL => {
                 S::SolvedToAcceptableLevel
             }
-            ffi::CNLP_ApplicationReturnStatus_CNLP_INFEASIBLE_PROBLEM_DETECTED => {
+            code::INFEASIBLE_PROBLEM_DETECTED => {
                 S::InfeasibleProblemDetected
             }
-            ffi::CNLP_ApplicationReturnStatus_CNLP_SEARCH_DIRECTION_BECOMES_TOO_SMALL => {
+            code::SEARCH_DIRECTION_BECOMES_TOO_SMALL => {
                 S::SearchDirectionBecomesTooSmall
             }
-            ffi::CNLP_ApplicationReturnStatus_CNLP_DIVERGING_ITERATES => S::DivergingIterates,
-            ffi::CNLP_ApplicationReturnStatus_CNLP_USER_REQUESTED_STOP => S::UserRequestedStop,
-            ffi::CNLP_ApplicationReturnStatus_CNLP_FEASIBLE_POINT_FOUND => S::FeasiblePointFound,
-            ffi::CNLP_ApplicationReturnStatus_CNLP_MAXIMUM_ITERATIONS_EXCEEDED => {
+            code::DIVERGING_ITERATES => S::DivergingIterates,
+            code::USER_REQUESTED_STOP => S::UserRequestedStop,
+            code::FEASIBLE_POINT_FOUND => S::FeasiblePointFound,
+            code::MAXIMUM_ITERATIONS_EXCEEDED => {
                 S::MaximumIterationsExceeded
             }
-            ffi::CNLP_ApplicationReturnStatus_CNLP_RESTORATION_FAILED => S::RestorationFailed,
-            ffi::CNLP_ApplicationReturnStatus_CNLP_ERROR_IN_STEP_COMPUTATION => {
+            code::RESTORATION_FAILED => S::RestorationFailed,
+            code::ERROR_IN_STEP_COMPUTATION => {
                 S::ErrorInStepComputation
             }
-            ffi::CNLP_ApplicationReturnStatus_CNLP_MAXIMUM_CPUTIME_EXCEEDED => {
+            code::MAXIMUM_CPUTIME_EXCEEDED => {
                 S::MaximumCpuTimeExceeded
             }
-            ffi::CNLP_ApplicationReturnStatus_CNLP_NOT_ENOUGH_DEGREES_OF_FREEDOM => {
+            code::MAXIMUM_WALLTIME_EXCEEDED => S::MaximumWallTimeExceeded,
+            code::NOT_ENOUGH_DEGREES_OF_FREEDOM => {
                 S::NotEnoughDegreesOfFreedom
             }
-            ffi::CNLP_ApplicationReturnStatus_CNLP_INVALID_PROBLEM_DEFINITION => {
+            code::INVALID_PROBLEM_DEFINITION => {
                 S::InvalidProblemDefinition
             }
-            ffi::CNLP_ApplicationReturnStatus_CNLP_INVALID_OPTION => S::InvalidOption,
-            ffi::CNLP_ApplicationReturnStatus_CNLP_INVALID_NUMBER_DETECTED => {
+            code::INVALID_OPTION => S::InvalidOption,
+            code::INVALID_NUMBER_DETECTED => {
                 S::InvalidNumberDetected
             }
-            ffi::CNLP_ApplicationReturnStatus_CNLP_UNRECOVERABLE_EXCEPTION => {
+            code::UNRECOVERABLE_EXCEPTION => {
                 S::UnrecoverableException
             }
-            ffi::CNLP_ApplicationReturnStatus_CNLP_NONIPOPT_EXCEPTION_THROWN => {
+            code::NONIPOPT_EXCEPTION_THROWN => {
                 S::NonIpoptExceptionThrown
             }
-            ffi::CNLP_ApplicationReturnStatus_CNLP_INSUFFICIENT_MEMORY => S::InsufficientMemory,
+            code::INSUFFICIENT_MEMORY => S::InsufficientMemory,
             _ => S::InternalError,
         }
     }
 
-    /// The raw `CNLP_ApplicationReturnStatus` code.
+    /// The raw `ApplicationReturnStatus` code.
     pub fn code(self) -> i32 {
         use ApplicationStatus as S;
         match self {
-            S::SolveSucceeded => ffi::CNLP_ApplicationReturnStatus_CNLP_SOLVE_SUCCEEDED,
+            S::SolveSucceeded => code::SOLVE_SUCCEEDED,
             S::SolvedToAcceptableLevel => {
-                ffi::CNLP_ApplicationReturnStatus_CNLP_SOLVED_TO_ACCEPTABLE_LEVEL
+                code::SOLVED_TO_ACCEPTABLE_LEVEL
             }
             S::InfeasibleProblemDetected => {
-                ffi::CNLP_ApplicationReturnStatus_CNLP_INFEASIBLE_PROBLEM_DETECTED
+                code::INFEASIBLE_PROBLEM_DETECTED
             }
             S::SearchDirectionBecomesTooSmall => {
-                ffi::CNLP_ApplicationReturnStatus_CNLP_SEARCH_DIRECTION_BECOMES_TOO_SMALL
+                code::SEARCH_DIRECTION_BECOMES_TOO_SMALL
             }
-            S::DivergingIterates => ffi::CNLP_ApplicationReturnStatus_CNLP_DIVERGING_ITERATES,
-            S::UserRequestedStop => ffi::CNLP_ApplicationReturnStatus_CNLP_USER_REQUESTED_STOP,
-            S::FeasiblePointFound => ffi::CNLP_ApplicationReturnStatus_CNLP_FEASIBLE_POINT_FOUND,
+            S::DivergingIterates => code::DIVERGING_ITERATES,
+            S::UserRequestedStop => code::USER_REQUESTED_STOP,
+            S::FeasiblePointFound => code::FEASIBLE_POINT_FOUND,
             S::MaximumIterationsExceeded => {
-                ffi::CNLP_ApplicationReturnStatus_CNLP_MAXIMUM_ITERATIONS_EXCEEDED
+                code::MAXIMUM_ITERATIONS_EXCEEDED
             }
-            S::RestorationFailed => ffi::CNLP_ApplicationReturnStatus_CNLP_RESTORATION_FAILED,
+            S::RestorationFailed => code::RESTORATION_FAILED,
             S::ErrorInStepComputation => {
-                ffi::CNLP_ApplicationReturnStatus_CNLP_ERROR_IN_STEP_COMPUTATION
+                code::ERROR_IN_STEP_COMPUTATION
             }
             S::MaximumCpuTimeExceeded => {
-                ffi::CNLP_ApplicationReturnStatus_CNLP_MAXIMUM_CPUTIME_EXCEEDED
+                code::MAXIMUM_CPUTIME_EXCEEDED
             }
+            S::MaximumWallTimeExceeded => code::MAXIMUM_WALLTIME_EXCEEDED,
             S::NotEnoughDegreesOfFreedom => {
-                ffi::CNLP_ApplicationReturnStatus_CNLP_NOT_ENOUGH_DEGREES_OF_FREEDOM
+                code::NOT_ENOUGH_DEGREES_OF_FREEDOM
             }
             S::InvalidProblemDefinition => {
-                ffi::CNLP_ApplicationReturnStatus_CNLP_INVALID_PROBLEM_DEFINITION
+                code::INVALID_PROBLEM_DEFINITION
             }
-            S::InvalidOption => ffi::CNLP_ApplicationReturnStatus_CNLP_INVALID_OPTION,
+            S::InvalidOption => code::INVALID_OPTION,
             S::InvalidNumberDetected => {
-                ffi::CNLP_ApplicationReturnStatus_CNLP_INVALID_NUMBER_DETECTED
+                code::INVALID_NUMBER_DETECTED
             }
             S::UnrecoverableException => {
-                ffi::CNLP_ApplicationReturnStatus_CNLP_UNRECOVERABLE_EXCEPTION
+                code::UNRECOVERABLE_EXCEPTION
             }
             S::NonIpoptExceptionThrown => {
-                ffi::CNLP_ApplicationReturnStatus_CNLP_NONIPOPT_EXCEPTION_THROWN
+                code::NONIPOPT_EXCEPTION_THROWN
             }
-            S::InsufficientMemory => ffi::CNLP_ApplicationReturnStatus_CNLP_INSUFFICIENT_MEMORY,
-            S::InternalError => ffi::CNLP_ApplicationReturnStatus_CNLP_INTERNAL_ERROR,
+            S::InsufficientMemory => code::INSUFFICIENT_MEMORY,
+            S::InternalError => code::INTERNAL_ERROR,
         }
     }
 
@@ -199,6 +205,7 @@ impl ApplicationStatus {
             S::RestorationFailed => "Restoration_Failed",
             S::ErrorInStepComputation => "Error_In_Step_Computation",
             S::MaximumCpuTimeExceeded => "Maximum_CpuTime_Exceeded",
+            S::MaximumWallTimeExceeded => "Maximum_WallTime_Exceeded",
             S::NotEnoughDegreesOfFreedom => "Not_Enough_Degrees_Of_Freedom",
             S::InvalidProblemDefinition => "Invalid_Problem_Definition",
             S::InvalidOption => "Invalid_Option",
@@ -227,8 +234,8 @@ pub enum AlgorithmMode {
 }
 
 impl AlgorithmMode {
-    pub(crate) fn from_raw(mode: ffi::CNLP_AlgorithmMode) -> Self {
-        if mode == ffi::CNLP_AlgorithmMode_CNLP_RESTORATION_PHASE_MODE {
+    pub(crate) fn from_raw(mode: ffi::ic_index) -> Self {
+        if mode == ffi::RESTORATION_PHASE_MODE {
             AlgorithmMode::Restoration
         } else {
             AlgorithmMode::Regular

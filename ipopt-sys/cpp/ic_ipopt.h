@@ -1,0 +1,105 @@
+/* A small C interface to Ipopt 3.14 (compiled from the ipopt-src crate)
+ * with MUMPS as its linear solver, for inertia-cube's Rust layer.
+ *
+ * Why not Ipopt's own IpStdCInterface: it cannot hand Ipopt a linear
+ * solver (this Ipopt is built without one and gets MUMPS through the
+ * `custom` hook), it reports no last iterate of a failed solve, and it has
+ * no way to count and time the KKT factorizations. */
+#ifndef IC_IPOPT_H
+#define IC_IPOPT_H
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+typedef double ic_number;
+typedef int ic_index;
+typedef int ic_bool;
+typedef void* ic_user_data;
+
+typedef ic_bool (*ic_sizes_cb)(ic_index* n, ic_index* m, ic_index* nnz_jac_g, ic_index* nnz_h_lag,
+                               ic_user_data user_data);
+typedef ic_bool (*ic_init_cb)(ic_index n, ic_bool init_x, ic_number* x, ic_bool init_z, ic_number* z_l,
+                              ic_number* z_u, ic_index m, ic_bool init_lambda, ic_number* lambda,
+                              ic_user_data user_data);
+typedef ic_bool (*ic_bounds_cb)(ic_index n, ic_number* x_l, ic_number* x_u, ic_index m, ic_number* g_l,
+                                ic_number* g_u, ic_user_data user_data);
+typedef ic_bool (*ic_eval_f_cb)(ic_index n, const ic_number* x, ic_bool new_x, ic_number* obj_value,
+                                ic_user_data user_data);
+typedef ic_bool (*ic_eval_grad_f_cb)(ic_index n, const ic_number* x, ic_bool new_x, ic_number* grad_f,
+                                     ic_user_data user_data);
+typedef ic_bool (*ic_eval_g_cb)(ic_index n, const ic_number* x, ic_bool new_x, ic_index m, ic_number* g,
+                                ic_user_data user_data);
+typedef ic_bool (*ic_eval_jac_g_cb)(ic_index n, const ic_number* x, ic_bool new_x, ic_index m,
+                                    ic_index nele_jac, ic_index* i_row, ic_index* j_col, ic_number* values,
+                                    ic_user_data user_data);
+typedef ic_bool (*ic_eval_h_cb)(ic_index n, const ic_number* x, ic_bool new_x, ic_number obj_factor,
+                                ic_index m, const ic_number* lambda, ic_bool new_lambda, ic_index nele_hess,
+                                ic_index* i_row, ic_index* j_col, ic_number* values, ic_user_data user_data);
+typedef ic_bool (*ic_intermediate_cb)(ic_index alg_mod, ic_index iter_count, ic_number obj_value,
+                                      ic_number inf_pr, ic_number inf_du, ic_number mu, ic_number d_norm,
+                                      ic_number regularization_size, ic_number alpha_du, ic_number alpha_pr,
+                                      ic_index ls_trials, ic_user_data user_data);
+
+typedef struct {
+    ic_sizes_cb sizes;
+    ic_init_cb init;
+    ic_bounds_cb bounds;
+    ic_eval_f_cb eval_f;
+    ic_eval_grad_f_cb eval_grad_f;
+    ic_eval_g_cb eval_g;
+    ic_eval_jac_g_cb eval_jac_g;
+    ic_eval_h_cb eval_h;
+    ic_intermediate_cb intermediate; /* may be NULL */
+} ic_callbacks;
+
+/* Where the solve writes its point. The caller owns the buffers (x, z_l,
+ * z_u: n values; g, lambda: m values); `finalized` is set to 1 only when
+ * Ipopt reported a point (finalize_solution). */
+typedef struct {
+    ic_number* x;
+    ic_number* z_l;
+    ic_number* z_u;
+    ic_number* g;
+    ic_number* lambda;
+    ic_number objective;
+    ic_bool finalized;
+} ic_solution;
+
+/* Where the time went: the linear solver's calls are counted and timed
+ * around MUMPS; `solve_seconds` is the whole IpoptApplication call. */
+typedef struct {
+    ic_index iterations;
+    long factorizations;       /* calls with a new matrix (inertia corrections included) */
+    double factorization_seconds; /* those calls: numeric factorization and its first solve */
+    long backsolves;           /* calls with the factorization kept */
+    double backsolve_seconds;
+    double symbolic_seconds;   /* InitializeStructure: analysis and ordering */
+    double solve_seconds;
+} ic_profile;
+
+typedef struct ic_problem ic_problem;
+
+/* NULL only when out of memory. */
+ic_problem* ic_problem_new(void);
+void ic_problem_free(ic_problem* problem);
+
+/* 1 when Ipopt accepted the option. `linear_solver` takes `mumps` (the
+ * default) or any value this Ipopt accepts. */
+ic_bool ic_add_str_option(ic_problem* problem, const char* name, const char* value);
+ic_bool ic_add_int_option(ic_problem* problem, const char* name, ic_index value);
+ic_bool ic_add_num_option(ic_problem* problem, const char* name, ic_number value);
+
+/* Runs one solve and returns Ipopt's ApplicationReturnStatus. Never
+ * throws: an exception inside Ipopt is its status. `profile` may be NULL. */
+int ic_solve(ic_problem* problem, const ic_callbacks* callbacks, ic_user_data user_data,
+             ic_solution* solution, ic_profile* profile);
+
+/* The Ipopt version this library was built from, e.g. "3.14.16". */
+const char* ic_ipopt_version(void);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif
