@@ -91,6 +91,37 @@ fn build_and_run(static_link: bool) {
 }
 
 #[test]
+fn c_example_builds_against_an_installed_prefix_through_pkg_config() {
+    let prefix = Path::new(env!("CARGO_TARGET_TMPDIR")).join("installed-prefix");
+    let _ = std::fs::remove_dir_all(&prefix);
+    let installed = Command::new(env!("CARGO_BIN_EXE_inertia-cube-install")).arg("--prefix").arg(&prefix).output().unwrap();
+    assert!(installed.status.success(), "{}", show(&installed));
+    for file in ["lib/libinertia_cube_c.so", "lib/libinertia_cube_c.a", "include/inertia_cube.h", "lib/pkgconfig/inertia_cube.pc"] {
+        assert!(prefix.join(file).is_file(), "{file} not installed");
+    }
+    let flags = Command::new("pkg-config")
+        .args(["--cflags", "--libs", "inertia_cube"])
+        .env("PKG_CONFIG_PATH", prefix.join("lib/pkgconfig"))
+        .output()
+        .expect("pkg-config (apt-get install pkg-config)");
+    assert!(flags.status.success(), "{}", show(&flags));
+    let flags = String::from_utf8(flags.stdout).unwrap();
+    assert!(flags.contains(&format!("-I{}", prefix.join("include").display())), "{flags}");
+    let exe = Path::new(env!("CARGO_TARGET_TMPDIR")).join("swing_up_and_balance_pkg_config");
+    let mut cc = Command::new(compiler());
+    cc.args(["-std=c11", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic"])
+        .arg(repo().join("examples/c/swing_up_and_balance.c"))
+        .arg("-o")
+        .arg(&exe)
+        .args(flags.split_whitespace())
+        .arg("-lm");
+    let built = cc.output().unwrap();
+    assert!(built.status.success(), "compiling against the installed prefix failed ({cc:?}):\n{}", show(&built));
+    let out = Command::new(&exe).env("LD_LIBRARY_PATH", prefix.join("lib")).output().expect("run the C example");
+    check_results(&out);
+}
+
+#[test]
 fn c_example_dynamic() {
     build_and_run(false);
 }

@@ -8,9 +8,11 @@
  * Build (from the repository root, after `cargo build --release -p inertia-cube-capi`):
  *   cc -std=c11 -Icapi/include examples/c/swing_up_and_balance.c \
  *      -Ltarget/release -linertia_cube_c -Wl,-rpath,$PWD/target/release -lm -o swing_up_and_balance
- * or statically:
- *   cc -std=c11 -Icapi/include examples/c/swing_up_and_balance.c target/release/libinertia_cube_c.a \
- *      -lipopt -lstdc++ -lgcc_s -lutil -lrt -lpthread -lm -ldl -lc -o swing_up_and_balance
+ * or against an installed copy (cargo run --release -p inertia-cube-capi
+ * --bin inertia-cube-install -- --prefix PREFIX, then
+ * PKG_CONFIG_PATH=PREFIX/lib/pkgconfig):
+ *   cc -std=c11 examples/c/swing_up_and_balance.c $(pkg-config --cflags --libs inertia_cube) -lm -o swing_up_and_balance
+ * (`pkg-config --static --libs inertia_cube` lists what the static library needs).
  *
  * Exit code 0 only when both parts succeed.
  */

@@ -254,8 +254,40 @@ struct TrajoptArgs {
     overwrite: bool,
 }
 
+/// The continuation's knobs, for measuring a variant on the grid or the
+/// benchmark (the same flags as `cube trajopt`).
+#[derive(Args, Clone, Default)]
+struct ContinuationArgs {
+    /// Final relaxation (strict default 1e-6).
+    #[arg(long)]
+    eps: Option<f64>,
+    /// Factor between stages (default 0.01: 1e-2, 1e-4, 1e-6).
+    #[arg(long)]
+    eps_factor: Option<f64>,
+    /// Duration of the guess in seconds.
+    #[arg(long)]
+    t_guess: Option<f64>,
+    #[arg(long)]
+    feasibility_stop: Option<FeasibilityStop>,
+}
+
+impl ContinuationArgs {
+    fn base(&self, ipopt: cube_runtime::ipopt::IpoptConfig) -> RawConfig {
+        RawConfig {
+            eps: self.eps,
+            eps_factor: self.eps_factor,
+            t_guess: self.t_guess,
+            feasibility_stop: self.feasibility_stop,
+            ipopt,
+            ..RawConfig::default()
+        }
+    }
+}
+
 #[derive(Args)]
 struct GridArgs {
+    #[command(flatten)]
+    continuation: ContinuationArgs,
     /// Comma-separated, e.g. `swing-up,roll` [default: every problem of the model].
     #[arg(long, value_delimiter = ',')]
     problems: Vec<String>,
@@ -283,12 +315,17 @@ struct GridArgs {
 
 #[derive(Args)]
 struct BenchArgs {
+    #[command(flatten)]
+    continuation: ContinuationArgs,
     /// Comma-separated, e.g. `swing-up,roll` [default: every problem of the model].
     #[arg(long, value_delimiter = ',')]
     problems: Vec<String>,
     /// Comma-separated numbers of intervals, e.g. `50,100,200,400`.
     #[arg(long, value_delimiter = ',', default_values_t = [50usize, 100, 200, 400])]
     knots: Vec<usize>,
+    /// Comma-separated, e.g. `cone,coulomb`.
+    #[arg(long, value_delimiter = ',', default_values = ["cone"])]
+    frictions: Vec<Friction>,
     /// Also solve each problem with the CasADi-Python reference (bench/casadi_reference.py)
     /// and print the ratios.
     #[arg(long)]
@@ -707,7 +744,7 @@ fn run_demo(model: &str, out: &Path, overwrite: bool) -> Result<bool, String> {
 fn run_grid(model: &str, a: GridArgs) -> Result<bool, String> {
     use inertia_cube::trajopt::grid;
     run_folder::check_owned_file(&a.out, a.overwrite).map_err(|e| e.to_string())?;
-    let ipopt = ipopt_config(a.ipopt_options)?;
+    let base = a.continuation.base(ipopt_config(a.ipopt_options)?);
     let problems = problems_or_all(model, a.problems)?;
     let mut results = vec![];
     let total = problems.len() * a.frictions.len() * a.knots.len() * a.count as usize;
@@ -717,7 +754,7 @@ fn run_grid(model: &str, a: GridArgs) -> Result<bool, String> {
             for &n in &a.knots {
                 for k in 0..a.count {
                     let seed = if k == 0 { None } else { Some(k) };
-                    let r = grid::run_case(model, p, a.preset, n, f, seed, &ipopt)?;
+                    let r = grid::run_case(model, p, a.preset, n, f, seed, &base)?;
                     bar.suspend(|| {
                         eprintln!(
                             "{p} {f} N={n} guess {}: {} ({}, {} it, {:.2} s)",
@@ -757,44 +794,63 @@ fn problems_or_all(model: &str, asked: Vec<String>) -> Result<Vec<String>, Strin
 
 fn run_bench(model: &str, a: BenchArgs) -> Result<bool, String> {
     use inertia_cube::trajopt::{grid, reference};
-    let ipopt = ipopt_config(a.ipopt_options)?;
+    let base = a.continuation.base(ipopt_config(a.ipopt_options)?);
     let problems = problems_or_all(model, a.problems)?;
+    // Where the time goes, per solve (all stages of the continuation): the
+    // linear solver's calls are counted and timed around MUMPS, Ipopt's own
+    // overhead is the rest of its time, and the evaluations of the
+    // generated functions with their assembly are timed in our callbacks.
+    let mut header = String::from(
+        "| problem | friction | N | success | solve s | iterations | first stage | ms / iteration | factorizations / iteration | ms / factorization | ms / back-solve | linear solver s | Ipopt overhead s | evaluation s |",
+    );
     if a.reference {
-        println!("| problem | N | success | solve s | iterations | ms / iteration | evaluation share | reference success | reference s | reference iterations | time ratio (ours/ref) | iteration ratio |");
-        println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
-    } else {
-        println!("| problem | N | success | solve s | iterations | ms / iteration | evaluation share |");
-        println!("|---|---|---|---|---|---|---|");
+        header += " reference success | reference s | reference iterations | reference ms / iteration | time ratio (ours/ref) | ms / iteration ratio | iteration ratio |";
     }
+    println!("{header}");
+    println!("{}", "|---".repeat(header.matches(" |").count()) + "|");
+    let per = |total: f64, count: usize| if count > 0 { format!("{:.2}", 1e3 * total / count as f64) } else { "-".into() };
     let mut any_success = false;
     for p in &problems {
-        for &n in &a.knots {
-            let r = grid::run_case(model, p, Preset::Strict, n, Friction::Cone, None, &ipopt)?;
-            any_success |= r.success;
-            let per_iteration = if r.iterations > 0 { format!("{:.2}", 1e3 * r.solve_seconds / r.iterations as f64) } else { "-".into() };
-            let mut line = format!(
-                "| {p} | {n} | {} | {:.2} | {} | {per_iteration} | {:.1} % |",
-                r.success,
-                r.solve_seconds,
-                r.iterations,
-                100.0 * r.eval_seconds / r.solve_seconds
-            );
-            if a.reference {
-                match reference::run_reference(&a.python, &reference::default_script(), p, n) {
-                    Ok(rr) => {
-                        line += &format!(
-                            " {} | {:.2} | {} | {:.2} | {:.2} |",
-                            rr.success,
-                            rr.solve_seconds,
-                            rr.iterations,
-                            r.solve_seconds / rr.solve_seconds,
-                            r.iterations as f64 / rr.iterations.max(1) as f64
-                        )
+        for &friction in &a.frictions {
+            for &n in &a.knots {
+                let r = grid::run_case(model, p, Preset::Strict, n, friction, None, &base)?;
+                any_success |= r.success;
+                let ls = &r.linear_solver;
+                let mut line = format!(
+                    "| {p} | {friction} | {n} | {} | {:.2} | {} | {} | {} | {} | {} | {} | {:.2} | {:.2} | {:.2} |",
+                    r.success,
+                    r.solve_seconds,
+                    r.iterations,
+                    r.first_stage_iterations,
+                    per(r.solve_seconds, r.iterations),
+                    if r.iterations > 0 { format!("{:.2}", ls.factorizations as f64 / r.iterations as f64) } else { "-".into() },
+                    per(ls.factorization_seconds, ls.factorizations),
+                    per(ls.backsolve_seconds, ls.backsolves),
+                    ls.seconds(),
+                    (r.ipopt_seconds - ls.seconds()).max(0.0),
+                    r.eval_seconds,
+                );
+                if a.reference {
+                    match reference::run_reference(&a.python, &reference::default_script(), p, n, friction.as_str()) {
+                        Ok(rr) => {
+                            let ours = r.solve_seconds / r.iterations.max(1) as f64;
+                            let theirs = rr.solve_seconds / rr.iterations.max(1) as f64;
+                            line += &format!(
+                                " {} | {:.2} | {} | {:.2} | {:.2} | {:.2} | {:.2} |",
+                                rr.success,
+                                rr.solve_seconds,
+                                rr.iterations,
+                                1e3 * theirs,
+                                r.solve_seconds / rr.solve_seconds,
+                                ours / theirs,
+                                r.iterations as f64 / rr.iterations.max(1) as f64
+                            )
+                        }
+                        Err(e) => line += &format!(" error: {e} | | | | | | |"),
                     }
-                    Err(e) => line += &format!(" error: {e} | | | | |"),
                 }
+                println!("{line}");
             }
-            println!("{line}");
         }
     }
     // A benchmark in which every solve failed measured nothing.

@@ -6,7 +6,6 @@ use std::fmt::Write as _;
 use serde::Serialize;
 
 use super::{build, resolve, solve, Friction, Preset, RawConfig};
-use cube_runtime::ipopt::IpoptConfig;
 
 /// One solve of the grid.
 #[derive(Clone, Debug, Serialize)]
@@ -20,12 +19,21 @@ pub struct CaseResult {
     pub success: bool,
     pub status: String,
     pub iterations: usize,
+    /// Iterations of the first stage, from the guess (where most of the work is).
+    pub first_stage_iterations: usize,
     /// Stages that failed once and were retried.
     pub retries: usize,
     /// Relaxations inserted after a failed retry.
     pub inserted: usize,
     pub solve_seconds: f64,
+    /// Ipopt's time: `solve_seconds` without the evaluations.
+    pub ipopt_seconds: f64,
+    /// Evaluations of the generated functions and their assembly into
+    /// Ipopt's arrays.
     pub eval_seconds: f64,
+    /// MUMPS's share of `ipopt_seconds`: KKT factorizations, back-solves.
+    #[serde(skip)]
+    pub linear_solver: cube_runtime::ipopt::LinearSolverProfile,
     pub objective: f64,
     pub duration: f64,
     pub max_defect: f64,
@@ -34,17 +42,19 @@ pub struct CaseResult {
 
 /// One solve from the problem's guess (`seed` None) or a perturbation of
 /// it, with `ipopt` as a problem file's `[ipopt]`.
-pub fn run_case(model: &str, problem: &str, preset: Preset, knots: usize, friction: Friction, seed: Option<u64>, ipopt: &IpoptConfig) -> Result<CaseResult, String> {
+/// One solve of `problem` from the naive guess (`seed` None) or a seeded
+/// perturbation of it; `base` carries Ipopt settings and any other field
+/// to measure a variant with.
+pub fn run_case(model: &str, problem: &str, preset: Preset, knots: usize, friction: Friction, seed: Option<u64>, base: &RawConfig) -> Result<CaseResult, String> {
     let raw = RawConfig {
         model: Some(model.to_string()),
         problem: Some(problem.to_string()),
         preset: Some(preset),
         knots: Some(knots),
         friction: Some(friction),
-        ipopt: ipopt.clone(),
         perturbation_seed: seed,
         perturbation_scale: Some(1.0),
-        ..RawConfig::default()
+        ..base.clone()
     };
     let cfg = resolve(raw)?;
     let mut t = build(&cfg)?;
@@ -58,10 +68,13 @@ pub fn run_case(model: &str, problem: &str, preset: Preset, knots: usize, fricti
         success: out.success,
         status: out.status.to_string(),
         iterations: out.iterations,
+        first_stage_iterations: out.stages.first().map_or(0, |s| s.iterations),
         retries: out.stages.iter().filter(|s| s.retry).count(),
         inserted: out.stages.iter().filter(|s| s.inserted && !s.retry).count(),
         solve_seconds: out.solve_seconds,
+        ipopt_seconds: out.ipopt_seconds,
         eval_seconds: out.eval_seconds,
+        linear_solver: out.linear_solver,
         objective: out.objective,
         duration: out.trajectory.duration(),
         max_defect: out.residuals.defect,

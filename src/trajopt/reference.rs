@@ -77,10 +77,10 @@ pub fn parse_reference_output(stdout: &str) -> Result<ReferenceResult, String> {
 /// script. Errors name what failed: the interpreter could not start, the
 /// script exited with an error (its stderr tail is included), or the output
 /// is not the expected JSON for this problem.
-pub fn run_reference(python: &Path, script: &Path, problem: &str, knots: usize) -> Result<ReferenceResult, String> {
+pub fn run_reference(python: &Path, script: &Path, problem: &str, knots: usize, friction: &str) -> Result<ReferenceResult, String> {
     let output = Command::new(python)
         .arg(script)
-        .args(["--problem", problem, "--knots", &knots.to_string()])
+        .args(["--problem", problem, "--knots", &knots.to_string(), "--friction", friction])
         .output()
         .map_err(|e| format!("cannot run {} {}: {e}", python.display(), script.display()))?;
     let stdout = String::from_utf8_lossy(&output.stdout);
@@ -89,7 +89,7 @@ pub fn run_reference(python: &Path, script: &Path, problem: &str, knots: usize) 
         let tail: Vec<&str> = stderr.lines().rev().take(20).collect();
         let tail: Vec<&str> = tail.into_iter().rev().collect();
         return Err(format!(
-            "{} {} --problem {} --knots {knots} failed ({}):\n{}",
+            "{} {} --problem {} --knots {knots} --friction {friction} failed ({}):\n{}",
             python.display(),
             script.display(),
             problem,
@@ -130,7 +130,7 @@ mod tests {
 
     #[test]
     fn a_missing_interpreter_is_an_error() {
-        let e = run_reference(Path::new("/nonexistent/python"), &default_script(), "roll", 10).unwrap_err();
+        let e = run_reference(Path::new("/nonexistent/python"), &default_script(), "roll", 10, "cone").unwrap_err();
         assert!(e.contains("cannot run"), "{e}");
     }
 }

@@ -243,6 +243,15 @@ impl LinearSolverProfile {
         }
     }
 
+    /// This and `other` together (stages of one continuation).
+    pub fn add(&mut self, other: &LinearSolverProfile) {
+        self.factorizations += other.factorizations;
+        self.factorization_seconds += other.factorization_seconds;
+        self.backsolves += other.backsolves;
+        self.backsolve_seconds += other.backsolve_seconds;
+        self.symbolic_seconds += other.symbolic_seconds;
+    }
+
     /// All the linear solver's time.
     pub fn seconds(&self) -> f64 {
         self.factorization_seconds + self.backsolve_seconds + self.symbolic_seconds

@@ -14,7 +14,7 @@ use serde::Serialize;
 use super::config::{FeasibilityStop, Objective};
 use super::residuals::Residuals;
 use super::{objective_value, Transcription};
-use crate::ipopt::{ApplicationStatus, IpoptSolver, IterationInfo, StageKind, WarmStart};
+use crate::ipopt::{ApplicationStatus, IpoptSolver, IterationInfo, LinearSolverProfile, StageKind, WarmStart};
 use crate::trajectory::Trajectory;
 
 /// One stage of the eps continuation.
@@ -70,6 +70,8 @@ pub struct SolveOutcome {
     pub solve_seconds: f64,
     pub ipopt_seconds: f64,
     pub eval_seconds: f64,
+    /// The KKT factorizations and back-solves of all stages.
+    pub linear_solver: LinearSolverProfile,
     /// How a problem without objective was stopped.
     pub stopping_rule: &'static str,
 }
@@ -102,6 +104,7 @@ pub fn solve(t: &mut Transcription, cancel: Option<Arc<AtomicBool>>, progress: O
     let mut stages = vec![];
     let started = Instant::now();
     let (mut ipopt_s, mut eval_s, mut iters) = (0.0, 0.0, 0);
+    let mut linear_solver = LinearSolverProfile::default();
     let mut last = None;
     // A stage that still fails after its retry sends the continuation back
     // to the last converged stage, with a relaxation halfway (geometrically)
@@ -164,6 +167,7 @@ pub fn solve(t: &mut Transcription, cancel: Option<Arc<AtomicBool>>, progress: O
             ipopt_s += result.ipopt_seconds;
             eval_s += result.eval_seconds;
             iters += result.iterations;
+            linear_solver.add(&result.linear_solver);
             stages.push(StageReport {
                 eps,
                 status: result.status.to_string(),
@@ -225,6 +229,7 @@ pub fn solve(t: &mut Transcription, cancel: Option<Arc<AtomicBool>>, progress: O
             solve_seconds: started.elapsed().as_secs_f64(),
             ipopt_seconds: 0.0,
             eval_seconds: 0.0,
+            linear_solver,
             stopping_rule: "not started",
         };
     };
@@ -265,6 +270,7 @@ pub fn solve(t: &mut Transcription, cancel: Option<Arc<AtomicBool>>, progress: O
         solve_seconds: started.elapsed().as_secs_f64(),
         ipopt_seconds: ipopt_s,
         eval_seconds: eval_s,
+        linear_solver,
         stopping_rule: if cfg.objective != Objective::None {
             "ipopt convergence"
         } else if feasibility {
