@@ -90,8 +90,10 @@ fn the_hopper_hops_with_a_flight_phase_found_by_the_optimizer() {
             phi[0]
         })
         .collect();
-    // Interval k's force acts up to knot k + 1.
-    let flight = (0..traj.knots()).filter(|&k| traj.forces[k][1] <= 1e-6 && heights[k + 1] > 1e-3).count();
+    // Interval k's force acts up to knot k + 1. In flight the relaxed
+    // complementarity allows a normal force of eps / height (9e-7 / 1e-3
+    // m at most): "no force" is below 1e-3 N, against a weight of tens of N.
+    let flight = (0..traj.knots()).filter(|&k| traj.forces[k][1] <= 1e-3 && heights[k + 1] > 1e-3).count();
     assert!(flight >= 3, "no flight phase: heights {heights:?}");
     let (start, end) = (&traj.states[0], traj.states.last().unwrap());
     assert!((end[0] - start[0] - inertia_cube::problems::hopper::HOP_DISTANCE).abs() < 1e-9, "0.5 m forward");

@@ -240,11 +240,11 @@ fn converged(s: &trajopt::StageReport) -> bool {
 
 #[test]
 fn a_stage_that_fails_twice_is_approached_through_an_inserted_relaxation() {
-    // With Ipopt 3.14, swing-up N=50 with a cap of 80 iterations fails the
-    // eps = 1e-5 stage and its retry, so the continuation goes back to the
-    // 1e-4 point and inserts sqrt(1e-4 * 1e-5).
+    // With Ipopt 3.14, swing-up N=50 with a cap of 25 iterations fails the
+    // eps = 1e-4 stage and its retry, so the continuation goes back to the
+    // 1e-2 point and inserts sqrt(1e-2 * 1e-4).
     let mut cfg = config("swing-up", Preset::Strict, 50, Friction::Cone);
-    cfg.ipopt.max_iter = Some(80);
+    cfg.ipopt.max_iter = Some(25);
     let (t, out) = solve(&cfg, None);
     assert_strict_solution(&t, &out);
     let failed = out.stages.iter().position(|s| s.retry && !converged(s)).expect("a stage failed twice");
@@ -256,9 +256,11 @@ fn a_stage_that_fails_twice_is_approached_through_an_inserted_relaxation() {
     assert!((inserted.eps - (before.eps * out.stages[failed].eps).sqrt()).abs() < 1e-15);
     assert_eq!(out.stages.last().unwrap().eps, cfg.eps);
 
-    // A cap too small for every relaxation: after two insertions the
-    // continuation gives up and reports the failure, not a success.
-    cfg.ipopt.max_iter = Some(40);
+    // A cap too small for every relaxation (N = 100, 22 iterations): after
+    // two insertions the continuation gives up and reports the failure, not
+    // a success.
+    let mut cfg = config("swing-up", Preset::Strict, 100, Friction::Cone);
+    cfg.ipopt.max_iter = Some(22);
     let (_, out) = solve(&cfg, None);
     assert!(!out.success);
     assert_eq!(out.stages.iter().filter(|s| s.inserted && !s.retry).count(), trajopt::MAX_INSERTED_STAGES);
@@ -267,23 +269,23 @@ fn a_stage_that_fails_twice_is_approached_through_an_inserted_relaxation() {
 
 #[test]
 fn a_converged_stage_within_eps_accept_is_returned_when_later_stages_fail() {
-    // With a cap of 40 iterations the continuation never gets below
-    // eps = 1e-3 (see above); allowing 1e-2 as the answer returns the last
-    // converged stage's point.
-    let mut cfg = config("swing-up", Preset::Strict, 50, Friction::Cone);
-    cfg.ipopt.max_iter = Some(40);
+    // With a cap of 22 iterations at N = 100 the continuation never gets
+    // below eps = 1e-4 (see above); allowing 1e-2 as the answer returns the
+    // last converged stage's point.
+    let mut cfg = config("swing-up", Preset::Strict, 100, Friction::Cone);
+    cfg.ipopt.max_iter = Some(22);
     cfg.eps_accept = 1e-2;
     let (t, out) = solve(&cfg, None);
     assert!(out.success, "{:?}", out.stages);
     assert!(out.from_earlier_stage);
     let last_converged = out.stages.iter().filter(|s| converged(s)).last().unwrap();
     assert_eq!(out.eps, last_converged.eps);
-    assert!(out.eps <= 1e-2 && out.eps > 1e-3, "{}", out.eps);
+    assert!(out.eps <= 1e-2 && out.eps > cfg.eps, "{}", out.eps);
     let r = Residuals::compute(&t, &out.trajectory).unwrap();
     assert!(r.defect <= 1e-6 && r.penetration <= 1e-6 && r.bounds <= 1e-6 && r.pin <= 1e-6, "{r:?}");
     assert!(r.complementarity <= out.eps + 1e-6, "{r:?}");
     assert!(out.stages.last().unwrap().status.starts_with("Maximum_Iterations"), "the later stages failed");
-    // The strict default (1e-6) does not take a 1e-2 point.
+    // The strict default (1e-6) does not take a 1e-4 point.
     cfg.eps_accept = 1e-6;
     let (_, out) = solve(&cfg, None);
     assert!(!out.success && !out.from_earlier_stage);

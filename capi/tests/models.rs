@@ -58,7 +58,9 @@ fn the_hopper_hops_through_the_c_api() {
         // with no foot force.
         let last = &states[n * d.nx..];
         assert!((last[0] - 0.5).abs() < 1e-9 && last[d.nq..].iter().all(|v| v.abs() < 1e-9), "{last:?}");
-        let airborne = forces.chunks(2).filter(|f| f[1].abs() < 1e-6).count();
+        // The relaxed complementarity allows eps / height in flight: "no
+        // force" is below 1e-3 N (the hopper weighs tens of N).
+        let airborne = forces.chunks(2).filter(|f| f[1].abs() < 1e-3).count();
         assert!(airborne >= 3, "{airborne} intervals without foot force");
         // Arrays sized for the cube are refused before the solve.
         let short = ic_trajopt_solve(t, times.as_mut_ptr(), times.len(), states.as_mut_ptr(), (n + 1) * 8, null::<f64>() as *mut f64, 0, null::<f64>() as *mut f64, 0, &mut s);

@@ -138,12 +138,16 @@ fn one_face_mismatch(params: &ParamValues, q_start: &[f64], q_end: &[f64]) -> Re
     Ok(None)
 }
 
-/// The settings the cube's problems share (FORMULATION.md section 3): a
-/// 2 s time guess, T in [0.5, 15] s, |u| <= 1000 and |lambda| <= 100.
+/// The settings the cube's problems share (FORMULATION.md section 3): T in
+/// [0.5, 15] s and a guess at its midpoint (the naive guess's h), |u| <=
+/// 1000 and |lambda| <= 100. The midpoint against the earlier 2 s, on the
+/// 5-guess grid with Ipopt 3.14: median iterations of the swing-up
+/// 100/259/325 against 277/478/399 (cone, N = 50/100/200), of the roll
+/// 61/69 against 87/105 (cone, N = 50/100).
 const CUBE_DEFAULTS: ProblemDefaults = ProblemDefaults {
     objective: Objective::None,
     objectives: &[Objective::None, Objective::Effort, Objective::Time],
-    t_guess: 2.0,
+    t_guess: (0.5 + 15.0) / 2.0,
     t_min: 0.5,
     t_max: 15.0,
     u_max: 1000.0,

@@ -263,7 +263,7 @@ impl RawConfig {
         let preset = self.preset.unwrap_or(Preset::Strict);
         let (pen_max, defect_tol, eps, eps_start, eps_accept): (f64, f64, f64, f64, f64) = match preset {
             Preset::Paper => (0.1, 0.01, 0.01, 0.01, 0.01),
-            Preset::Strict => (0.0, 0.0, 1e-7, 1e-2, 1e-6),
+            Preset::Strict => (0.0, 0.0, STRICT_EPS, 1e-2, 1e-6),
         };
         let t_min = self.t_min.unwrap_or(defaults.t_min);
         let t_max = self.t_max.unwrap_or(defaults.t_max);
@@ -287,7 +287,7 @@ impl RawConfig {
             defect_tol: self.defect_tol.unwrap_or(defect_tol),
             eps,
             eps_start: self.eps_start.unwrap_or(eps_start.max(eps)),
-            eps_factor: self.eps_factor.unwrap_or(0.1),
+            eps_factor: self.eps_factor.unwrap_or(0.01),
             eps_accept,
             feasibility_stop: self.feasibility_stop.unwrap_or(FeasibilityStop::Primal),
             guess: self.guess,
@@ -372,10 +372,14 @@ impl TrajoptConfig {
     }
 
     /// The relaxations of the continuation, largest first, ending at `eps`.
+    /// A step that would land within a factor 2 above `eps` goes to `eps`
+    /// itself (1e-2, 1e-4, 9e-7, not 1e-2, 1e-4, 1e-6, 9e-7): a stage that
+    /// only shaves a tenth off the relaxation costs as much as a full one
+    /// on the Coulomb problems (measured: 118 iterations from 1e-6 to 5e-7).
     pub fn eps_schedule(&self) -> Vec<f64> {
         let mut out = vec![];
         let mut e = self.eps_start;
-        while e > self.eps * (1.0 + 1e-9) && out.len() < MAX_STAGES {
+        while e > 2.0 * self.eps && out.len() < MAX_STAGES {
             out.push(e);
             e *= self.eps_factor;
         }
@@ -387,6 +391,14 @@ impl TrajoptConfig {
         toml::to_string(self).expect("a validated config serializes")
     }
 }
+
+/// The strict preset's final relaxation: FORMULATION.md asks eps <= 1e-6
+/// at the end and products <= 1e-6; Ipopt meets a row `p <= eps` to its
+/// feasibility tolerance and relaxes bounds by 1e-8 (relative), so eps =
+/// 1e-6 itself ends at products of 1.001e-6. A tenth below leaves room
+/// without another stage (1e-7 cost the Coulomb roll 932 more iterations
+/// at N = 50).
+pub const STRICT_EPS: f64 = 9e-7;
 
 /// The most intervals of a transcription.
 pub const MAX_KNOTS: usize = 100_000;

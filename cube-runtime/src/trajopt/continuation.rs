@@ -247,11 +247,13 @@ pub fn solve(t: &mut Transcription, cancel: Option<Arc<AtomicBool>>, progress: O
     // friction force, while Ipopt's own point, at which it evaluated the
     // constraints, satisfies them (measured: the hopper's perturbed hops,
     // complementarity 3e-6 against 1e-7, with the leg on its travel bound).
-    // That point then answers, with its bound violation in the residuals.
-    if !residuals.accept(&cfg, eps, ACCEPT_TOL) && x_unprojected != x {
+    // Of the two points, the one whose worst residual exceeds the problem's
+    // allowance by less answers, with its bound violation (at most 1e-8
+    // relative) in the residuals.
+    if x_unprojected != x {
         let own = t.trajectory(&x_unprojected);
         if let Ok(r) = Residuals::compute(t, &own) {
-            if r.accept(&cfg, eps, ACCEPT_TOL) {
+            if r.excess(&cfg, eps) < residuals.excess(&cfg, eps) {
                 trajectory = own;
                 residuals = r;
             }

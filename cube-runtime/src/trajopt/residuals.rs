@@ -116,12 +116,24 @@ impl Residuals {
     /// problem allows, for a point solved at relaxation `eps`. A residual
     /// that is not a number fails.
     pub fn accept(&self, cfg: &TrajoptConfig, eps: f64, tol: f64) -> bool {
-        self.defect <= cfg.defect_tol + tol
-            && self.complementarity <= eps.max(0.0) + tol
-            && self.friction <= tol
-            && self.penetration <= cfg.pen_max + tol
-            && self.bounds <= tol
-            && self.pin <= tol
-            && self.periodicity <= tol
+        self.excess(cfg, eps) <= tol
+    }
+
+    /// The largest amount by which a residual exceeds what the problem
+    /// allows at relaxation `eps` (infinite for a residual that is not a
+    /// number): `accept` is `excess <= tol`.
+    pub fn excess(&self, cfg: &TrajoptConfig, eps: f64) -> f64 {
+        [
+            self.defect - cfg.defect_tol,
+            self.complementarity - eps.max(0.0),
+            self.friction,
+            self.penetration - cfg.pen_max,
+            self.bounds,
+            self.pin,
+            self.periodicity,
+        ]
+        .into_iter()
+        .map(|e| if e.is_nan() { f64::INFINITY } else { e })
+        .fold(f64::NEG_INFINITY, f64::max)
     }
 }
