@@ -11,7 +11,7 @@ directly in CasADi's Python API and solved with CasADi's bundled Ipopt:
   u_k, the 8 forces lam_k (and the 12 Coulomb slacks), then the shared h),
   the same bounds, the same constraint rows in the same order with the same
   row bounds, the same objective;
-- the same naive initial guess, the same eps continuation 1e-2 .. 1e-7 with
+- the same naive initial guess, the same eps continuation 1e-2, 1e-4, 9e-7 with
   primal-dual warm starts, the same Ipopt options, the same stop on primal
   feasibility for a problem without objective, the same one retry of a
   failed stage and the same inserted relaxation after a stage that fails
@@ -56,10 +56,13 @@ NF = 2 * NC           # (lt, ln) per corner, ground frame
 NSLACK = 3 * NC       # Coulomb: lp, lm, gamma per corner
 
 # The strict preset (src/trajopt/config.rs).
-T_MIN, T_MAX, T_GUESS = 0.5, 15.0, 2.0
+T_MIN, T_MAX = 0.5, 15.0
+# The midpoint of T's bounds, as the naive guess of FORMULATION.md and the
+# cube's problems (src/problems/cube.rs).
+T_GUESS = (T_MIN + T_MAX) / 2
 U_MAX, F_MAX = 1000.0, 100.0
 PEN_MAX, DEFECT_TOL = 0.0, 0.0
-EPS_START, EPS_END, EPS_FACTOR = 1e-2, 1e-7, 0.1
+EPS_START, EPS_END, EPS_FACTOR = 1e-2, 9e-7, 0.01
 # A converged stage at eps <= EPS_ACCEPT is the answer if the later ones fail.
 EPS_ACCEPT = 1e-6
 ACCEPT_TOL = 1e-6
@@ -82,7 +85,8 @@ MAX_INSERTED_STAGES = 2  # relaxations inserted after failed stages, per solve
 def eps_schedule():
     """The relaxations of the continuation, as TrajoptConfig::eps_schedule."""
     out, e = [], EPS_START
-    while e > EPS_END * (1.0 + 1e-9) and len(out) < 50:
+    # A step that would land within a factor 2 of EPS_END goes to it.
+    while e > 2.0 * EPS_END and len(out) < 50:
         out.append(e)
         e *= EPS_FACTOR
     out.append(EPS_END)

@@ -411,7 +411,9 @@ fn tiny_iteration_limit_gives_solve_failed_and_the_last_iterate() {
         );
         assert!(!summary.success);
         assert_eq!(summary.knots, 20);
-        assert!(summary.iterations >= 2 && summary.iterations <= 4, "{summary:?}");
+        // The stage and its retry, then both again from the shorter guess
+        // (nothing converged from the problem's own).
+        assert!(summary.iterations >= 2 && summary.iterations <= 8 && summary.stages == 4, "{summary:?}");
         assert!(times.iter().chain(&states).chain(&inputs).chain(&forces).all(|v| v.is_finite()), "the last iterate is written");
         assert_eq!(times[0], 0.0);
         assert!((times[n] - summary.duration).abs() < 1e-12);

@@ -1035,3 +1035,18 @@ fn status_codes_round_trip_and_classify() {
         "Maximum_CpuTime_Exceeded"
     );
 }
+
+#[test]
+fn the_linear_solver_profile_counts_every_factorization() {
+    // HS071 with Ipopt 3.14 + MUMPS: one factorization per iteration at
+    // least (the first at the starting point), inside the solve's time.
+    let r = solve_hs071(IpoptSettings::default());
+    assert!(r.is_success());
+    let p = r.linear_solver;
+    assert!(p.factorizations > r.iterations, "{p:?} for {} iterations", r.iterations);
+    assert!(p.backsolves > 0, "{p:?}");
+    assert!(p.seconds() > 0.0 && p.seconds() <= r.solve_seconds, "{p:?} in {} s", r.solve_seconds);
+    // A solve that never starts counts nothing.
+    let refused = solve_hs071(IpoptSettings::default().linear_solver("custom"));
+    assert_eq!(refused.linear_solver.factorizations, 0);
+}

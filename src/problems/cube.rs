@@ -343,11 +343,13 @@ impl Balancing for CornerBalance {
             problem: "swing-up",
             // A strict swing-up under |u| <= 8 (margin to the MPC's 10),
             // minimum effort in T in [3, 8] s, planned with 70 % of mu so it
-            // stays inside the real cone with margin.
+            // stays inside the real cone with margin. The guess at the
+            // midpoint of T's bounds: from 4 s Ipopt 3.14's first stage took
+            // 2154 iterations, from 5.5 s 182.
             reference_u_max: 8.0,
             reference_t_min: 3.0,
             reference_t_max: 8.0,
-            reference_t_guess: 4.0,
+            reference_t_guess: (3.0 + 8.0) / 2.0,
             reference_knots: 100,
             reference_friction_fraction: 0.7,
             state_weights: vec![200.0, 5.0, 0.01],

@@ -16,11 +16,14 @@ pub mod grid;
 pub mod output;
 pub mod reference;
 
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+
 use cube_runtime::trajectory::Trajectory;
 use cube_runtime::{ModelInfo, ParamValues};
 
 pub use cube_runtime::trajopt::{
-    config, naive_guess, objective_value, perturb, solve, ConfigError, FeasibilityStop, Friction, Integrator, Objective, Pin, Preset, Problem,
+    config, naive_guess, objective_value, perturb, ConfigError, FeasibilityStop, Friction, Integrator, Objective, Pin, Preset, Problem,
     ProblemDefaults, ProblemError, ProblemSpec, Progress, ProgressFn, RawConfig, Residuals, SolveOutcome, StageReport, Transcription,
     TrajoptConfig, ACCEPT_TOL, MAX_INSERTED_STAGES,
 };
@@ -48,6 +51,43 @@ pub fn build(cfg: &TrajoptConfig) -> Result<Transcription, String> {
     let spec = problem.spec(&params, cfg).map_err(|e| e.to_string())?;
     let guess = configured_guess(problem, &params, cfg, &spec)?;
     Transcription::build(&params, cfg, spec, &guess).map_err(|e| e.to_string())
+}
+
+/// Run the eps continuation from the transcription's guess.
+///
+/// When no stage converges from the problem's own guess (no `--guess`
+/// file), the continuation runs once more from that guess over a shorter
+/// duration, a quarter of the way from `t_min` to `t_guess`: the midpoint
+/// guess is the fastest on the grid, but from it Ipopt can end the first
+/// stage in a local infeasibility (measured: the off-centre-wheel cube's
+/// swing-up at N = 100, which then solves from 2.3 s in 332 iterations).
+/// The stages of both runs are reported.
+pub fn solve(t: &mut Transcription, cancel: Option<Arc<AtomicBool>>, progress: Option<ProgressFn>) -> SolveOutcome {
+    let first = cube_runtime::trajopt::solve(t, cancel.clone(), progress.clone());
+    let stopped = cancel.as_ref().is_some_and(|c| c.load(Ordering::SeqCst));
+    let any_converged = first.stages.iter().any(|s| s.stopped_on_feasibility || s.status == "Solve_Succeeded" || s.status == "Solved_To_Acceptable_Level");
+    if first.success || any_converged || stopped || t.config.guess.is_some() {
+        return first;
+    }
+    let Ok((_, problem)) = lookup(&t.config.model, &t.config.problem) else {
+        return first;
+    };
+    let mut shorter = t.config.clone();
+    shorter.t_guess = t.config.t_min + (t.config.t_guess - t.config.t_min) / 4.0;
+    let Ok(guess) = configured_guess(problem, &t.params, &shorter, &t.spec) else {
+        return first;
+    };
+    t.set_guess(&guess);
+    let mut second = cube_runtime::trajopt::solve(t, cancel, progress);
+    let mut stages = first.stages;
+    stages.append(&mut second.stages);
+    second.stages = stages;
+    second.iterations += first.iterations;
+    second.solve_seconds += first.solve_seconds;
+    second.ipopt_seconds += first.ipopt_seconds;
+    second.eval_seconds += first.eval_seconds;
+    second.linear_solver.add(&first.linear_solver);
+    second
 }
 
 /// The guess a run starts from: a trajectory file (resampled to N), else
