@@ -233,11 +233,6 @@ fn solves_are_deterministic_where_mumps_orders_with_scotch() {
     assert_eq!(first.trajectory, second.trajectory);
 }
 
-/// Whether a stage ended on a point the continuation goes on from.
-fn converged(s: &trajopt::StageReport) -> bool {
-    s.stopped_on_feasibility || s.status == "Solve_Succeeded" || s.status == "Solved_To_Acceptable_Level"
-}
-
 #[test]
 fn a_stage_that_fails_twice_is_approached_through_an_inserted_relaxation() {
     // With Ipopt 3.14, swing-up N=50 with a cap of 25 iterations fails the
@@ -247,10 +242,10 @@ fn a_stage_that_fails_twice_is_approached_through_an_inserted_relaxation() {
     cfg.ipopt.max_iter = Some(25);
     let (t, out) = solve(&cfg, None);
     assert_strict_solution(&t, &out);
-    let failed = out.stages.iter().position(|s| s.retry && !converged(s)).expect("a stage failed twice");
+    let failed = out.stages.iter().position(|s| s.retry && !s.converged).expect("a stage failed twice");
     assert_eq!(out.stages[failed - 1].eps, out.stages[failed].eps, "retry of the same relaxation");
     let before = &out.stages[failed - 2];
-    assert!(converged(before), "{before:?}");
+    assert!(before.converged, "{before:?}");
     let inserted = &out.stages[failed + 1];
     assert!(inserted.inserted, "{:?}", out.stages);
     assert!((inserted.eps - (before.eps * out.stages[failed].eps).sqrt()).abs() < 1e-15);
@@ -278,7 +273,7 @@ fn a_converged_stage_within_eps_accept_is_returned_when_later_stages_fail() {
     let (t, out) = solve(&cfg, None);
     assert!(out.success, "{:?}", out.stages);
     assert!(out.from_earlier_stage);
-    let last_converged = out.stages.iter().filter(|s| converged(s)).last().unwrap();
+    let last_converged = out.stages.iter().filter(|s| s.converged).last().unwrap();
     assert_eq!(out.eps, last_converged.eps);
     assert!(out.eps <= 1e-2 && out.eps > cfg.eps, "{}", out.eps);
     let r = Residuals::compute(&t, &out.trajectory).unwrap();

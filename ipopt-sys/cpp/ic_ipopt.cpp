@@ -83,8 +83,8 @@ private:
 
 class CallbackTnlp : public TNLP {
 public:
-    CallbackTnlp(const ic_callbacks& cb, ic_user_data user_data, ic_solution* solution, ic_profile* profile)
-        : cb_(cb), user_data_(user_data), solution_(solution), profile_(profile) {}
+    CallbackTnlp(const ic_callbacks& cb, ic_user_data user_data, ic_solution* solution)
+        : cb_(cb), user_data_(user_data), solution_(solution) {}
 
     bool get_nlp_info(Index& n, Index& m, Index& nnz_jac_g, Index& nnz_h_lag, IndexStyleEnum& style) override {
         style = C_STYLE;
@@ -127,7 +127,6 @@ public:
                                Number mu, Number d_norm, Number regularization_size, Number alpha_du,
                                Number alpha_pr, Index ls_trials, const IpoptData*,
                                IpoptCalculatedQuantities*) override {
-        profile_->iterations = iter;
         if (cb_.intermediate == nullptr) {
             return true;
         }
@@ -157,7 +156,6 @@ private:
     ic_callbacks cb_;
     ic_user_data user_data_;
     ic_solution* solution_;
-    ic_profile* profile_;
 };
 
 bool is_mumps(const char* value) {
@@ -229,7 +227,6 @@ int ic_solve(ic_problem* problem, const ic_callbacks* callbacks, ic_user_data us
     ic_profile* stats = profile != nullptr ? profile : &scratch;
     std::memset(stats, 0, sizeof(ic_profile));
     solution->finalized = 0;
-    auto start = std::chrono::steady_clock::now();
     int status = static_cast<int>(Internal_Error);
     try {
         // An empty file name: options come from the caller only.
@@ -237,7 +234,7 @@ int ic_solve(ic_problem* problem, const ic_callbacks* callbacks, ic_user_data us
         if (init != Solve_Succeeded) {
             return static_cast<int>(init);
         }
-        SmartPtr<TNLP> tnlp = new CallbackTnlp(*callbacks, user_data, solution, stats);
+        SmartPtr<TNLP> tnlp = new CallbackTnlp(*callbacks, user_data, solution);
         SmartPtr<NLP> nlp = new TNLPAdapter(tnlp, ConstPtr(problem->app->Jnlst()));
         SmartPtr<AlgorithmBuilder> builder;
         if (problem->mumps) {
@@ -254,7 +251,6 @@ int ic_solve(ic_problem* problem, const ic_callbacks* callbacks, ic_user_data us
     } catch (...) {
         status = static_cast<int>(NonIpopt_Exception_Thrown);
     }
-    stats->solve_seconds = seconds_since(start);
     return status;
 }
 

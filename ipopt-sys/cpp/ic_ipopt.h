@@ -66,16 +66,14 @@ typedef struct {
     ic_bool finalized;
 } ic_solution;
 
-/* Where the time went: the linear solver's calls are counted and timed
- * around MUMPS; `solve_seconds` is the whole IpoptApplication call. */
+/* The linear solver's share of a solve: its calls counted and timed
+ * around MUMPS. */
 typedef struct {
-    ic_index iterations;
     long factorizations;       /* calls with a new matrix (inertia corrections included) */
     double factorization_seconds; /* those calls: numeric factorization and its first solve */
     long backsolves;           /* calls with the factorization kept */
     double backsolve_seconds;
     double symbolic_seconds;   /* InitializeStructure: analysis and ordering */
-    double solve_seconds;
 } ic_profile;
 
 typedef struct ic_problem ic_problem;

@@ -127,13 +127,11 @@ pub struct ic_solution {
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default)]
 pub struct ic_profile {
-    pub iterations: ic_index,
     pub factorizations: c_long,
     pub factorization_seconds: f64,
     pub backsolves: c_long,
     pub backsolve_seconds: f64,
     pub symbolic_seconds: f64,
-    pub solve_seconds: f64,
 }
 
 #[repr(C)]

@@ -201,9 +201,8 @@ struct TrajoptArgs {
     t_min: Option<f64>,
     #[arg(long)]
     t_max: Option<f64>,
-    /// Initial guess of the total time N h.
-    #[arg(long)]
-    t_guess: Option<f64>,
+    #[command(flatten)]
+    continuation: ContinuationArgs,
     #[arg(long)]
     u_max: Option<f64>,
     #[arg(long)]
@@ -212,20 +211,13 @@ struct TrajoptArgs {
     pen_max: Option<f64>,
     #[arg(long)]
     defect_tol: Option<f64>,
-    /// Final complementarity relaxation.
-    #[arg(long)]
-    eps: Option<f64>,
     /// First relaxation of the continuation.
     #[arg(long)]
     eps_start: Option<f64>,
-    #[arg(long)]
-    eps_factor: Option<f64>,
     /// Largest relaxation accepted as the answer when later stages fail
     /// (strict: 1e-6; eps itself when --eps is given).
     #[arg(long)]
     eps_accept: Option<f64>,
-    #[arg(long)]
-    feasibility_stop: Option<FeasibilityStop>,
     /// A previous trajectory.csv as initial guess (resampled to N).
     #[arg(long)]
     guess: Option<PathBuf>,
@@ -258,13 +250,13 @@ struct TrajoptArgs {
 /// benchmark (the same flags as `cube trajopt`).
 #[derive(Args, Clone, Default)]
 struct ContinuationArgs {
-    /// Final relaxation (strict default 1e-6).
+    /// Final complementarity relaxation (strict default 9e-7).
     #[arg(long)]
     eps: Option<f64>,
-    /// Factor between stages (default 0.01: 1e-2, 1e-4, 1e-6).
+    /// Factor between stages (default 0.01: 1e-2, 1e-4, 9e-7).
     #[arg(long)]
     eps_factor: Option<f64>,
-    /// Duration of the guess in seconds.
+    /// Initial guess of the total time N h (default: the midpoint of its bounds).
     #[arg(long)]
     t_guess: Option<f64>,
     #[arg(long)]
@@ -878,16 +870,16 @@ fn run_trajopt(model: Option<&str>, a: TrajoptArgs) -> Result<bool, String> {
         integrator: a.integrator,
         t_min: a.t_min,
         t_max: a.t_max,
-        t_guess: a.t_guess,
+        t_guess: a.continuation.t_guess,
         u_max: a.u_max,
         f_max: a.f_max,
         pen_max: a.pen_max,
         defect_tol: a.defect_tol,
-        eps: a.eps,
+        eps: a.continuation.eps,
         eps_start: a.eps_start,
-        eps_factor: a.eps_factor,
+        eps_factor: a.continuation.eps_factor,
         eps_accept: a.eps_accept,
-        feasibility_stop: a.feasibility_stop,
+        feasibility_stop: a.continuation.feasibility_stop,
         guess: a.guess.clone(),
         perturbation_seed: a.seed,
         ..RawConfig::default()

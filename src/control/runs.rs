@@ -327,7 +327,6 @@ pub fn reference_config(setup: &Setup) -> Result<trajopt::TrajoptConfig, String>
         u_max: Some(t.reference_u_max),
         t_min: Some(t.reference_t_min),
         t_max: Some(t.reference_t_max),
-        t_guess: Some(t.reference_t_guess),
         knots: Some(t.reference_knots),
         ..trajopt::RawConfig::default()
     };

@@ -139,15 +139,15 @@ fn one_face_mismatch(params: &ParamValues, q_start: &[f64], q_end: &[f64]) -> Re
 }
 
 /// The settings the cube's problems share (FORMULATION.md section 3): T in
-/// [0.5, 15] s and a guess at its midpoint (the naive guess's h), |u| <=
-/// 1000 and |lambda| <= 100. The midpoint against the earlier 2 s, on the
+/// [0.5, 15] s and a guess at the midpoint of those bounds (the naive
+/// guess's h), |u| <= 1000 and |lambda| <= 100. The midpoint against the earlier 2 s, on the
 /// 5-guess grid with Ipopt 3.14: median iterations of the swing-up
 /// 100/259/325 against 277/478/399 (cone, N = 50/100/200), of the roll
 /// 61/69 against 87/105 (cone, N = 50/100).
 const CUBE_DEFAULTS: ProblemDefaults = ProblemDefaults {
     objective: Objective::None,
     objectives: &[Objective::None, Objective::Effort, Objective::Time],
-    t_guess: (0.5 + 15.0) / 2.0,
+    t_guess: None,
     t_min: 0.5,
     t_max: 15.0,
     u_max: 1000.0,
@@ -343,13 +343,12 @@ impl Balancing for CornerBalance {
             problem: "swing-up",
             // A strict swing-up under |u| <= 8 (margin to the MPC's 10),
             // minimum effort in T in [3, 8] s, planned with 70 % of mu so it
-            // stays inside the real cone with margin. The guess at the
-            // midpoint of T's bounds: from 4 s Ipopt 3.14's first stage took
-            // 2154 iterations, from 5.5 s 182.
+            // stays inside the real cone with margin. Its guess is at the
+            // midpoint of these T bounds, 5.5 s: from 4 s Ipopt 3.14's first
+            // stage took 2154 iterations, from 5.5 s 182.
             reference_u_max: 8.0,
             reference_t_min: 3.0,
             reference_t_max: 8.0,
-            reference_t_guess: (3.0 + 8.0) / 2.0,
             reference_knots: 100,
             reference_friction_fraction: 0.7,
             state_weights: vec![200.0, 5.0, 0.01],

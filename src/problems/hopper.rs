@@ -64,7 +64,7 @@ impl Problem for Hop {
         ProblemDefaults {
             objective: Objective::Effort,
             objectives: &[Objective::Effort, Objective::Time],
-            t_guess: 1.0,
+            t_guess: Some(1.0),
             t_min: 0.3,
             t_max: 3.0,
             u_max: 100.0,

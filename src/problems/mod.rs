@@ -69,8 +69,8 @@ pub struct TrackingDefaults {
     pub problem: &'static str,
     pub reference_u_max: f64,
     pub reference_t_min: f64,
+    /// The reference's guess lasts the midpoint of its T bounds.
     pub reference_t_max: f64,
-    pub reference_t_guess: f64,
     pub reference_knots: usize,
     /// The reference is planned with this fraction of the friction coefficient.
     pub reference_friction_fraction: f64,

@@ -65,8 +65,7 @@ pub fn build(cfg: &TrajoptConfig) -> Result<Transcription, String> {
 pub fn solve(t: &mut Transcription, cancel: Option<Arc<AtomicBool>>, progress: Option<ProgressFn>) -> SolveOutcome {
     let first = cube_runtime::trajopt::solve(t, cancel.clone(), progress.clone());
     let stopped = cancel.as_ref().is_some_and(|c| c.load(Ordering::SeqCst));
-    let any_converged = first.stages.iter().any(|s| s.stopped_on_feasibility || s.status == "Solve_Succeeded" || s.status == "Solved_To_Acceptable_Level");
-    if first.success || any_converged || stopped || t.config.guess.is_some() {
+    if first.success || first.stages.iter().any(|s| s.converged) || stopped || t.config.guess.is_some() {
         return first;
     }
     let Ok((_, problem)) = lookup(&t.config.model, &t.config.problem) else {

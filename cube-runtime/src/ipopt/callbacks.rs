@@ -217,8 +217,8 @@ pub(crate) unsafe extern "C" fn sizes<P: NlpProblem + ?Sized>(
     nnz_h_lag: *mut CIndex,
     user_data: CUserData,
 ) -> CBool {
-    // Deliberately no poison check: the C shim sizes its solution buffers
-    // from these values even when we return 0, so they must always be set.
+    // Deliberately no poison check: the sizes were fixed and checked before
+    // the solve, and Ipopt cannot even report a failure without them.
     let outcome = catch_unwind(|| {
         if user_data.is_null()
             || n.is_null()

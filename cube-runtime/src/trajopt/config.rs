@@ -116,8 +116,9 @@ pub struct ProblemDefaults {
     pub objective: Objective,
     /// The objectives the problem is defined for.
     pub objectives: &'static [Objective],
-    /// Initial guess of the total time N h.
-    pub t_guess: f64,
+    /// Initial guess of the total time N h; `None`: the midpoint of the
+    /// resolved bounds [t_min, t_max], as FORMULATION.md's naive guess.
+    pub t_guess: Option<f64>,
     pub t_min: f64,
     pub t_max: f64,
     pub u_max: f64,
@@ -280,7 +281,7 @@ impl RawConfig {
             integrator: self.integrator.unwrap_or(Integrator::SemiImplicitEuler),
             t_min,
             t_max,
-            t_guess: self.t_guess.unwrap_or(defaults.t_guess.max(t_min).min(t_max)),
+            t_guess: self.t_guess.unwrap_or_else(|| defaults.t_guess.map_or(0.5 * (t_min + t_max), |g| g.max(t_min).min(t_max))),
             u_max: self.u_max.unwrap_or(defaults.u_max),
             f_max: self.f_max.unwrap_or(defaults.f_max),
             pen_max: self.pen_max.unwrap_or(pen_max),

@@ -37,6 +37,9 @@ pub struct StageReport {
     /// A relaxation between the last converged one and one that failed,
     /// inserted by the continuation after that failure.
     pub inserted: bool,
+    /// The stage ended on a point the continuation goes on from: Ipopt's
+    /// success (acceptable level included) or the feasibility stop.
+    pub converged: bool,
 }
 
 /// Progress of a running solve, for a display.
@@ -158,12 +161,13 @@ pub fn solve(t: &mut Transcription, cancel: Option<Arc<AtomicBool>>, progress: O
             let result = match solver.solve(&mut t.nlp, warm.as_ref()) {
                 Ok(r) => r,
                 Err(e) => {
-                    stages.push(StageReport { eps, status: format!("error: {e}"), iterations: 0, objective: f64::NAN, inf_pr: f64::NAN, seconds: 0.0, stopped_on_feasibility: false, retry, inserted });
+                    stages.push(StageReport { eps, status: format!("error: {e}"), iterations: 0, objective: f64::NAN, inf_pr: f64::NAN, seconds: 0.0, stopped_on_feasibility: false, retry, inserted, converged: false });
                     break 'stages;
                 }
             };
             drop(solver);
             let stopped = stopped_flag.load(Ordering::Relaxed);
+            let ok = result.is_success() || (stopped && result.status == ApplicationStatus::UserRequestedStop);
             ipopt_s += result.ipopt_seconds;
             eval_s += result.eval_seconds;
             iters += result.iterations;
@@ -178,8 +182,8 @@ pub fn solve(t: &mut Transcription, cancel: Option<Arc<AtomicBool>>, progress: O
                 stopped_on_feasibility: stopped,
                 retry,
                 inserted,
+                converged: ok,
             });
-            let ok = result.is_success() || (stopped && result.status == ApplicationStatus::UserRequestedStop);
             cancelled = result.cancelled;
             if ok {
                 let w = result.warm_start();
