@@ -31,7 +31,7 @@ def bound(value):
 def manifest_extra(system, model_file):
     contacts = [c.name for c in system.contacts]
     _, drawing = system.shape_values()
-    return {
+    extra = {
         "generator": GENERATOR,
         "model_file": model_file,
         "source_hash": source_hash(HERE, system.name),
@@ -65,6 +65,9 @@ def manifest_extra(system, model_file):
         "friction_param": system.friction_param(),
         "drawing": drawing,
     }
+    if system.brakes:
+        extra["brakes"] = [{"input": b.input, "capacity_param": b.capacity} for b in system.brakes]
+    return extra
 
 
 def models():

@@ -230,6 +230,16 @@ pub(crate) fn generate(m: &Manifest, runtime_path: &str) -> Result<TokenStream, 
         })
         .collect();
 
+    let brakes: Vec<TokenStream> = m
+        .brakes
+        .iter()
+        .map(|b| {
+            let input = m.names.u.iter().position(|u| *u == b.input).map(Literal::usize_unsuffixed);
+            let capacity = m.params.iter().position(|p| p.name == b.capacity_param).map(Literal::usize_unsuffixed);
+            quote!(#rt::Brake { input: #input, capacity_param: #capacity })
+        })
+        .collect();
+
     let param_fields: Vec<Ident> = m.params.iter().map(|p| ident(&p.name)).collect();
     let param_names: Vec<&String> = m.params.iter().map(|p| &p.name).collect();
     let param_docs: Vec<String> = m.params.iter().map(|p| doc_text(&format!("{} (default {}).", p.doc, p.default))).collect();
@@ -361,6 +371,7 @@ pub(crate) fn generate(m: &Manifest, runtime_path: &str) -> Result<TokenStream, 
             model_file: #model_file,
             friction_param: #friction_param,
             drawing: &[#(#shapes),*],
+            brakes: &[#(#brakes),*],
             casadi_version: #casadi_version,
             source_hash: #source_hash,
             dims: #rt::Dimensions { nq: NQ, nx: NX, nu: NU, n_contacts: N_CONTACTS, n_forces: N_FORCES, n_slacks: N_SLACKS },

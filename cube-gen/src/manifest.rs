@@ -28,6 +28,9 @@ pub struct Manifest {
     /// The shapes of the generated `drawing` function's output, in order.
     #[serde(default)]
     pub drawing: Vec<Shape>,
+    /// Inputs that are brakes on a joint (absent: none).
+    #[serde(default)]
+    pub brakes: Vec<Brake>,
     pub c_source: String,
     pub c_header: String,
     pub codegen_options: serde_json::Map<String, serde_json::Value>,
@@ -67,6 +70,15 @@ pub struct Param {
     pub lower_inclusive: bool,
     /// `None`: unbounded above.
     pub upper: Option<f64>,
+}
+
+/// An input that is a brake: its torque opposes its joint's rate (the
+/// model's `brake_power` rows), up to the parameter `capacity_param`.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Brake {
+    pub input: String,
+    pub capacity_param: String,
 }
 
 /// One shape of the model's drawing: `points` (x, y) pairs from `offset`
@@ -183,6 +195,18 @@ impl Manifest {
         }
         if !self.params.iter().any(|p| p.name == self.friction_param) {
             return Err(format!("friction_param {:?} is not a parameter of {}", self.friction_param, self.model_file));
+        }
+        for b in &self.brakes {
+            if !self.names.u.contains(&b.input) || !self.params.iter().any(|p| p.name == b.capacity_param) {
+                return Err(format!("brake {:?} (capacity {:?}) is not an input with a parameter of {}", b.input, b.capacity_param, self.model_file));
+            }
+        }
+        if !self.brakes.is_empty() {
+            for role in ["brake_jacobian", "brake_power"] {
+                if !self.functions.iter().any(|f| f.role == role) {
+                    return Err(format!("the model has brakes but no `{role}` function"));
+                }
+            }
         }
         let d = &self.dimensions;
         if self.names.q.len() != d.nq

@@ -84,6 +84,20 @@ class Param:
 
 
 @dataclass
+class Brake:
+    """An input that is a brake on a joint, not a motor: it does work on
+    `coordinate` like an actuator, but only ever against the joint's rate
+    (u * d(coordinate)/dt <= 0), with a capacity |u| <= the parameter
+    `capacity`. Trajectory optimization treats the input as the brake's
+    torque; the simulator as the commanded capacity of a Coulomb-like
+    friction on the joint (stick or slip, decided by complementarity)."""
+
+    input: str
+    coordinate: ca.SX
+    capacity: str
+
+
+@dataclass
 class ContactPoint:
     name: str
     position: ca.SX  # world position (2x1) as a function of q and p
@@ -131,6 +145,7 @@ class MechanicalSystem:
     potential: ca.SX = field(init=False, default=None)
     dissipation: ca.SX = field(init=False, default=None)
     actuated_coordinates: list = field(init=False, default_factory=list)
+    brakes: list = field(init=False, default_factory=list)
     contacts: list = field(init=False, default_factory=list)
     friction_coefficient: ca.SX = field(init=False, default=None)
     shapes: list = field(init=False, default_factory=list)
@@ -170,6 +185,13 @@ class MechanicalSystem:
     def actuate(self, input_name, work_coordinate):
         """The input does work on `work_coordinate(q)`: Q = (d work_coordinate / dq)^T u."""
         self.actuated_coordinates[self.input_names.index(input_name)] = work_coordinate
+
+    def add_brake(self, input_name, work_coordinate, capacity_param):
+        """The input is a brake on `work_coordinate(q)` (see `Brake`): it acts
+        like `actuate`, and the generated `brake_power` rows keep it
+        dissipative."""
+        self.actuate(input_name, work_coordinate)
+        self.brakes.append(Brake(input_name, work_coordinate, capacity_param))
 
     def add_contact(self, name, position):
         self.contacts.append(ContactPoint(name, position))
@@ -230,6 +252,15 @@ class MechanicalSystem:
                 problems.append(f"input {name!r}: the coordinate it works on must depend on q only")
             elif not ca.depends_on(coord, self.q):
                 problems.append(f"input {name!r}: the coordinate it works on does not depend on q")
+        for brk in self.brakes:
+            if brk.input not in self.input_names:
+                problems.append(f"brake {brk.input!r} is not a declared input")
+            if brk.capacity not in [p.name for p in self.params]:
+                problems.append(f"brake {brk.input!r}: its capacity {brk.capacity!r} is not a declared parameter")
+        if len({b.input for b in self.brakes}) != len(self.brakes):
+            problems.append("an input is declared a brake twice")
+        if self.brakes and len(self.brakes) == len(self.input_names):
+            problems.append("every input is a brake: a model needs at least one motor")
         if not self.contacts:
             problems.append("no contact points: add_contact(name, position) at least once")
         for c in self.contacts:
@@ -328,6 +359,16 @@ class MechanicalSystem:
                 raise ModelError(f"input {self.input_names[k]} acts on no coordinate")
             tau = tau + ca.gradient(coord, self.q) * self.u[k]
         return tau
+
+    def brake_indices(self):
+        return [self.input_names.index(b.input) for b in self.brakes]
+
+    def brake_jacobian(self):
+        """d(coordinate)/dq of every brake, one row each: the joint rates
+        are brake_jacobian() v."""
+        if not self.brakes:
+            return ca.SX(0, self.nq)
+        return ca.vertcat(*[ca.jacobian(b.coordinate, self.q) for b in self.brakes])
 
     def contact_positions(self):
         """Stacked (x_i, y_i) of every contact point."""

@@ -128,6 +128,18 @@ def add_stage_functions(fs: FunctionSet, system):
                "lp (gamma + psi) <= eps; lm (gamma - psi) <= eps; gamma (mu ln - lp - lm) <= eps], "
                "psi = chord sliding velocity of each point over the interval.")
 
+    # -- brakes (only models that declare one) ----------------------------
+    if system.brakes:
+        brake_jac = _retarget(system, lambda lam: system.brake_jacobian())
+        fs.add("brake_jacobian", [("q", q), ("p", p)], ("Jb", brake_jac(q, v, zero_u, zero_lam, p)),
+               doc="d(coordinate)/dq of every brake, one row each: the braked joints' rates are Jb v.")
+        qn, vn = split(s_next)
+        rates = ca.mtimes(brake_jac(qn, vn, zero_u, zero_lam, p), vn)
+        torques = ca.vertcat(*[u[i] for i in system.brake_indices()])
+        fs.add("brake_power", [("s_next", s_next), ("u", u), ("p", p)], ("power", torques * rates),
+               wrt=["s_next", "u"], hessian=True,
+               doc="Per brake, its torque times its joint's rate at the end of the interval: <= 0 keeps the brake dissipative.")
+
     # -- drawing ------------------------------------------------------------
     shape_values, _ = system.shape_values()
     if shape_values:

@@ -349,6 +349,7 @@ pub static MODEL_INFO: ::cube_runtime::ModelInfo = ::cube_runtime::ModelInfo {
     model_file: "modelgen/models/tiny.py",
     friction_param: 0,
     drawing: &[],
+    brakes: &[],
     casadi_version: "3.8.2",
     source_hash: "sha256:00",
     dims: ::cube_runtime::Dimensions {
