@@ -204,7 +204,8 @@ impl RestingPose {
 /// and the inputs `held_inputs` theirs in `u_guess`; everything else (the
 /// other coordinates, the other inputs, the contact force) is solved for.
 /// `held.len() + held_inputs.len()` must equal the number of inputs, so
-/// that the equations are square.
+/// that the equations are square; brakes count neither way (released, at
+/// their value in `u_guess`).
 ///
 /// The answer is checked: the normal force pushes, the friction cone holds
 /// the tangential force, and no other contact is below the ground. An
@@ -224,11 +225,16 @@ pub fn rest_on_contact(
     let d = model.dims;
     let (nq, nu) = (d.nq, d.nu);
     let cname = model.contact_names.get(contact).copied().unwrap_or("?");
-    if contact >= d.n_contacts || q_guess.len() != nq || u_guess.len() != nu || held.len() + held_inputs.len() != nu {
-        return Err(pose_error(model, format!("rest_on_contact: hold as many coordinates and inputs as there are inputs ({nu})")));
+    // A brake is released at rest: held at its value in `u_guess`, like the
+    // inputs `held_inputs`, and not counted among the motors.
+    let held_u = |i: usize| held_inputs.contains(&i) || model.is_brake(i);
+    let motors = (0..nu).filter(|&i| !model.is_brake(i)).count();
+    let held_motors = held_inputs.iter().filter(|&&i| !model.is_brake(i)).count();
+    if contact >= d.n_contacts || q_guess.len() != nq || u_guess.len() != nu || held.len() + held_motors != motors {
+        return Err(pose_error(model, format!("rest_on_contact: hold as many coordinates and motor inputs as there are motor inputs ({motors})")));
     }
     let free_q: Vec<usize> = (0..nq).filter(|i| !held.contains(i)).collect();
-    let free_u: Vec<usize> = (0..nu).filter(|i| !held_inputs.contains(i)).collect();
+    let free_u: Vec<usize> = (0..nu).filter(|&i| !held_u(i)).collect();
     let mut f = Functions::new(model)?;
     // The normal force starts at the model's weight.
     let weight = gravity_load_with(&mut f, params, q_guess).unwrap_or(1.0);

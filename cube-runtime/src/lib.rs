@@ -27,7 +27,7 @@ pub mod trajopt;
 pub use function::{
     CEntryPoints, EvalError, Evaluator, FunctionKind, FunctionSpec, IoSpec, SpecMismatch, WorkSizes,
 };
-pub use model::{Dimensions, Model, ModelInfo, ParamError, ParamSpec, Shape, ShapeKind, UnknownFunction};
+pub use model::{Brake, Dimensions, Model, ModelInfo, ParamError, ParamSpec, Shape, ShapeKind, UnknownFunction};
 pub use params::ParamValues;
 pub use sparsity::Sparsity;
 

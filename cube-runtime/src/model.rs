@@ -144,6 +144,18 @@ impl Shape {
     }
 }
 
+/// An input that is a brake on a joint, not a motor. Trajectory
+/// optimization treats the input as the brake's torque (kept dissipative
+/// by the model's `brake_power` rows, within the capacity); the simulator
+/// as the commanded capacity `0 <= c <= capacity`; linear controllers
+/// leave it at zero.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Brake {
+    pub input: usize,
+    /// The parameter that is the most the brake holds.
+    pub capacity_param: usize,
+}
+
 /// Everything the runtime needs to know about a generated model.
 #[derive(Debug)]
 pub struct ModelInfo {
@@ -155,6 +167,8 @@ pub struct ModelInfo {
     pub friction_param: usize,
     /// What `drawing` computes (empty: the model has no drawing).
     pub drawing: &'static [Shape],
+    /// The inputs that are brakes (empty: every input is a motor).
+    pub brakes: &'static [Brake],
     pub casadi_version: &'static str,
     /// Hash of the generator sources the code was generated from.
     pub source_hash: &'static str,
@@ -198,6 +212,11 @@ impl ModelInfo {
                 model: self.name,
                 role: role.to_string(),
             })
+    }
+
+    /// Whether input `i` is a brake.
+    pub fn is_brake(&self, i: usize) -> bool {
+        self.brakes.iter().any(|b| b.input == i)
     }
 
     pub fn evaluator(&self, role: &str) -> Result<Evaluator, UnknownFunction> {

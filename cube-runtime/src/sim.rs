@@ -2,7 +2,8 @@
 //!
 //! The plant for closed-loop experiments: the controller chooses the inputs
 //! `u`, never the contact forces. The simulator is model-agnostic; it needs
-//! four generated functions of a planar point-contact model, found by role:
+//! four generated functions of a planar point-contact model (five with
+//! brakes), found by role:
 //!
 //! | role | inputs -> output |
 //! |---|---|
@@ -10,8 +11,15 @@
 //! | `tau` | `q, v, u, p -> tau` (generalized force without contact) |
 //! | `contact_gap` | `q, p -> phi` (one gap per contact) |
 //! | `contact_jacobian` | `q, p -> J` (`2 n_contacts x nq`, rows: tangential then normal of each contact) |
+//! | `brake_jacobian` | `q, p -> Jb` (`n_brakes x nq`, the braked joints' rates are `Jb v`; only a model with brakes) |
 //!
-//! and the manifest's friction parameter (`friction_param`).
+//! and the manifest's friction parameter (`friction_param`) and brakes
+//! ([`ModelInfo::brakes`]).
+//!
+//! A brake input is not a torque: its value is the commanded capacity `c`,
+//! `0 <= c <=` its capacity parameter, and the brake acts as Coulomb friction
+//! on its joint (below). `tau` is evaluated with every brake input at zero,
+//! since the generated `tau` would add the input as a generalized force.
 //!
 //! # Time stepping
 //!
@@ -19,8 +27,10 @@
 //! impulses `P` (not forces):
 //!
 //! ```text
-//! v+ = v + M(q)^-1 (dt tau(q, v, u) + J(q)^T P),      q+ = q + dt v+
+//! v+ = v + M(q)^-1 (dt tau(q, v, u0) + J(q)^T P + Jb(q)^T (b+ - b-)),      q+ = q + dt v+
 //! ```
+//!
+//! (`u0`: `u` with the brake inputs at zero; `b+ - b-` the brake impulses.)
 //!
 //! `P` is found in every step from the Stewart-Trinkle linear complementarity
 //! problem (Stewart & Trinkle 1996; Anitescu & Potra 1997). Per contact the
@@ -38,30 +48,50 @@
 //! with `phi* = phi` when `phi >= 0` and `phi* = r phi` when the contact
 //! penetrates (`r` = [`SimSettings::penetration_recovery`]: the fraction of a
 //! penetration undone per step, a Baumgarte-like stabilization that keeps a
-//! deep initial overlap from launching the body). Eliminating `v+` gives an
-//! LCP `w = A z + b, z >= 0, w >= 0, z'w = 0` of size `4 k` for `k` contacts,
-//! solved by Lemke's complementary pivoting ([`Lemke`]) with a lexicographic
-//! ratio test (no cycling on degenerate problems) in a tableau allocated
-//! once. For this LCP Lemke's method terminates with a solution in exact
-//! arithmetic (the matrix is copositive and the problem feasible), so a
-//! failure is numerical.
+//! deep initial overlap from launching the body).
+//!
+//! A brake with capacity `c > 0` is friction on its joint with a fixed
+//! bound: the impulses `b+` (along +) and `b-` (along -) and the slip-rate
+//! multiplier `gb`, all `>= 0`, complementary to
+//!
+//! ```text
+//! gb + Jb v+           >= 0     (b+ > 0 only while turning along -,
+//! gb - Jb v+           >= 0      b- > 0 only along +)
+//! c dt - b+ - b-       >= 0     (capacity; gb > 0 only while slipping)
+//! ```
+//!
+//! in the same LCP as the contacts, so a brake that holds its joint holds
+//! it exactly (`Jb v+ = 0`, no chattering at rate 0), and the contacts react
+//! to its torque in the same solve. A brake at `c = 0` adds no rows.
+//! [`Simulator::brake_torques`] reports `(b+ - b-) / dt`.
+//!
+//! Eliminating `v+` gives an LCP `w = A z + b, z >= 0, w >= 0, z'w = 0` of
+//! size `4 k + 3 m` for `k` contacts and `m` engaged brakes, solved by
+//! Lemke's complementary pivoting ([`Lemke`]) with a lexicographic ratio test
+//! (no cycling on degenerate problems) in a tableau allocated once. For this
+//! LCP Lemke's method terminates with a solution in exact arithmetic (the
+//! matrix is copositive and the problem feasible), so a failure is
+//! numerical.
 //!
 //! Contacts whose gap, also predicted one step ahead from the contact-free
 //! velocity, is above [`SimSettings::contact_margin`] are left out of the
 //! LCP. After the solve every left-out contact is checked at `v+`; if one
 //! would penetrate it is added and the LCP solved again, so the impulses
 //! always solve the LCP of all contacts (a left-out contact has `pn = beta =
-//! 0`, `gamma = |Jt v+|`). The margin only changes speed (and, where the
-//! impulses are not unique, which solution Lemke picks: on the cube the
-//! trajectories with margin 1 cm, 0 and infinity agree to 1e-10).
+//! 0`, `gamma = |Jt v+|`); the engaged brakes are in every solve. The margin
+//! only changes speed (and, where the impulses are not unique, which
+//! solution Lemke picks: on the cube the trajectories with margin 1 cm, 0
+//! and infinity agree to 1e-10).
 //!
 //! Energy: for a model with a constant mass matrix, a potential linear in
 //! `q` and damping `tau_d = -B v`, one step changes `E = T + V` by exactly
-//! `-dt v+' B v + P' J v+ - |v+ - v|^2_M / 2`. Complementarity makes
-//! `P' J v+ = -sum pn phi*/dt - sum gamma (beta+ + beta-) <= 0` while no
-//! contact penetrates, so the simulator never adds energy (for `dt` small
-//! against the damping time constants); only [`SimSettings::penetration_recovery`]
-//! does, when it pushes a penetrating contact out.
+//! `-dt v+' B v + P' J v+ + (b+ - b-)' Jb v+ - |v+ - v|^2_M / 2`.
+//! Complementarity makes `P' J v+ = -sum pn phi*/dt - sum gamma (beta+ +
+//! beta-) <= 0` while no contact penetrates, and, for every brake,
+//! `(b+ - b-) Jb v+ = -gb (b+ + b-) <= 0`: brakes only dissipate. So the
+//! simulator never adds energy (for `dt` small against the damping time
+//! constants); only [`SimSettings::penetration_recovery`] does, when it
+//! pushes a penetrating contact out.
 //!
 //! # Known artifacts
 //!
@@ -81,6 +111,9 @@
 //!   one step; the reported force of an impact step is its impulse over `dt`.
 //!   A body tumbling onto a face keeps its angular momentum about the
 //!   impacting corner (it may rock on over that corner), as it should.
+//!   Likewise a brake whose `c dt` exceeds the impulse that stops its joint
+//!   stops it in one step, and [`Simulator::brake_torques`] reports that
+//!   impulse over `dt`.
 //! - **Non-unique impulses.** With several contacts on one face the split of
 //!   the normal and friction impulses between them can be non-unique (the
 //!   velocities are unique); Lemke returns one of the solutions.
@@ -117,6 +150,9 @@ use crate::sparsity::Sparsity;
 
 /// Contacts a model may have: [`StepInfo`] carries its forces inline.
 pub const MAX_CONTACTS: usize = 32;
+
+/// Brakes a model may have: [`StepInfo`] carries their torques inline.
+pub const MAX_BRAKES: usize = 4;
 
 /// Lemke attempts per LCP before a step fails (see the module docs).
 pub const LCP_ATTEMPTS: usize = 4;
@@ -269,6 +305,17 @@ pub enum SimError {
         n_contacts: usize,
         max: usize,
     },
+    TooManyBrakes {
+        n_brakes: usize,
+        max: usize,
+    },
+    /// A brake input (its commanded capacity) is not in `[0, capacity]`.
+    BrakeCapacity {
+        input: &'static str,
+        value: f64,
+        capacity: f64,
+        capacity_param: &'static str,
+    },
     Length {
         what: &'static str,
         expected: usize,
@@ -308,6 +355,16 @@ impl fmt::Display for SimError {
             SimError::TooManyContacts { n_contacts, max } => {
                 write!(f, "model has {n_contacts} contacts, the simulator supports at most {max}")
             }
+            SimError::TooManyBrakes { n_brakes, max } => {
+                write!(f, "model has {n_brakes} brakes, the simulator supports at most {max}")
+            }
+            SimError::BrakeCapacity { input, value, capacity, capacity_param } => write!(
+                f,
+                "brake capacity {input} = {} is outside [0, {}] (a brake input is the torque the brake may \
+                 hold, at most the parameter {capacity_param})",
+                crate::fmt_number(*value),
+                crate::fmt_number(*capacity)
+            ),
             SimError::Length { what, expected, got } => write!(f, "{what} has {got} entries, expected {expected}"),
             SimError::NonFinite { what, index, value } => write!(f, "{what}[{index}] = {value} is not finite"),
             SimError::Eval(e) => write!(f, "{e}"),
@@ -316,8 +373,9 @@ impl fmt::Display for SimError {
             }
             SimError::Lcp { time, failure, pivots, size } => write!(
                 f,
-                "contact LCP (size {size}) at t = {time}: Lemke failed in all three attempts (covering vector 1, \
-                 perturbed covering vector, regularized; {pivots} pivots in all), last: {failure}; state left unchanged"
+                "contact LCP (size {size}) at t = {time}: Lemke failed in all {LCP_ATTEMPTS} attempts (covering \
+                 vector 1, perturbed covering vector, tight tolerances, regularized; {pivots} pivots in all), last: \
+                 {failure}; state left unchanged"
             ),
             SimError::NonFiniteResult { time, what } => {
                 write!(f, "step at t = {time} produced a non-finite {what}; state left unchanged")
@@ -853,7 +911,7 @@ pub struct StepInfo {
     pub time: f64,
     /// Lemke pivots over all solves of the step.
     pub lcp_pivots: usize,
-    /// Size of the last LCP (`4 x` contacts in it).
+    /// Size of the last LCP (4 per contact in it, 3 per engaged brake).
     pub lcp_size: usize,
     /// LCP solves (more than one when a left-out contact had to be added).
     pub lcp_solves: usize,
@@ -868,10 +926,12 @@ pub struct StepInfo {
     pub loaded: u64,
     n_forces: usize,
     forces: [f64; 2 * MAX_CONTACTS],
+    n_brakes: usize,
+    brake_torques: [f64; MAX_BRAKES],
 }
 
 impl StepInfo {
-    fn empty(n_contacts: usize) -> Self {
+    fn empty(n_contacts: usize, n_brakes: usize) -> Self {
         StepInfo {
             time: 0.0,
             lcp_pivots: 0,
@@ -883,7 +943,15 @@ impl StepInfo {
             loaded: 0,
             n_forces: 2 * n_contacts,
             forces: [0.0; 2 * MAX_CONTACTS],
+            n_brakes,
+            brake_torques: [0.0; MAX_BRAKES],
         }
+    }
+
+    /// Mean brake torques over the step (impulse / dt) on the braked
+    /// joints, in [`ModelInfo::brakes`] order; 0 for a brake at capacity 0.
+    pub fn brake_torques(&self) -> &[f64] {
+        &self.brake_torques[..self.n_brakes]
     }
 
     /// Mean contact forces over the step (impulse / dt), `(lt, ln)` per contact.
@@ -925,11 +993,14 @@ pub struct Simulator {
     nq: usize,
     nu: usize,
     nc: usize,
+    nb: usize,
 
     mass: Evaluator,
     tau: Evaluator,
     gap: Evaluator,
     jac: Evaluator,
+    /// `brake_jacobian`, for a model with brakes.
+    brake_jac: Option<(Evaluator, Sparsity)>,
     mass_sp: Sparsity,
     tau_sp: Sparsity,
     gap_sp: Sparsity,
@@ -938,6 +1009,7 @@ pub struct Simulator {
     state: Vec<f64>,
     steps: u64,
     forces: Vec<f64>,
+    brake_torques: Vec<f64>,
 
     // scratch, sized at construction
     m_nz: Vec<f64>,
@@ -952,13 +1024,25 @@ pub struct Simulator {
     j: Vec<f64>,
     /// Row-major copy: row `r` is `j_rows[r * nq..(r + 1) * nq]`.
     j_rows: Vec<f64>,
+    /// `u` with the brake inputs at zero: the input of `tau`.
+    u_tau: Vec<f64>,
+    /// Commanded capacity of each brake in this step.
+    brake_c: Vec<f64>,
+    jb_nz: Vec<f64>,
+    /// Column-major `nb x nq`.
+    jb: Vec<f64>,
+    /// Row-major copy, like `j_rows`.
+    jb_rows: Vec<f64>,
     v_free: Vec<f64>,
     v_next: Vec<f64>,
     q_next: Vec<f64>,
-    /// `M^-1 Jn_a'` then `M^-1 Jt_a'` for the active contacts, `nq` each.
+    /// `M^-1 Jn_a'`, `M^-1 Jt_a'` for the active contacts, then `M^-1 Jb_j'`
+    /// for the engaged brakes, `nq` each.
     x_cols: Vec<f64>,
     active: Vec<bool>,
     act: Vec<usize>,
+    /// The engaged brakes (capacity > 0), indices into `model.brakes`.
+    bact: Vec<usize>,
     lcp_a: Vec<f64>,
     lcp_b: Vec<f64>,
     lcp_z: Vec<f64>,
@@ -1052,7 +1136,33 @@ impl Simulator {
             &[("q", nq), ("p", np)],
             (2 * nc, nq),
         )?;
-        let n_max = 4 * nc;
+        let nb = model.brakes.len();
+        if nb > MAX_BRAKES {
+            return Err(SimError::TooManyBrakes {
+                n_brakes: nb,
+                max: MAX_BRAKES,
+            });
+        }
+        for (j, b) in model.brakes.iter().enumerate() {
+            let twice = model.brakes[..j].iter().any(|o| o.input == b.input);
+            if b.input >= nu || b.capacity_param >= np || twice {
+                return Err(SimError::ModelShape {
+                    function: model.name,
+                    what: format!(
+                        "brake {j} (input {}, capacity parameter {}) needs a distinct input < {nu} and a parameter < {np}",
+                        b.input, b.capacity_param
+                    ),
+                });
+            }
+        }
+        let brake_jac = if nb > 0 {
+            let spec = check_function(model, "brake_jacobian", &[("q", nq), ("p", np)], (nb, nq))?;
+            Some((Evaluator::new(spec), spec.outputs[0].sparsity))
+        } else {
+            None
+        };
+        let jb_len = brake_jac.as_ref().map_or(0, |(_, sp)| sp.nnz());
+        let n_max = 4 * nc + 3 * nb;
         Ok(Simulator {
             model,
             settings,
@@ -1061,10 +1171,12 @@ impl Simulator {
             nq,
             nu,
             nc,
+            nb,
             mass: Evaluator::new(mass),
             tau: Evaluator::new(tau),
             gap: Evaluator::new(gap),
             jac: Evaluator::new(jac),
+            brake_jac,
             mass_sp: mass.outputs[0].sparsity,
             tau_sp: tau.outputs[0].sparsity,
             gap_sp: gap.outputs[0].sparsity,
@@ -1072,6 +1184,7 @@ impl Simulator {
             state: vec![0.0; 2 * nq],
             steps: 0,
             forces: vec![0.0; 2 * nc],
+            brake_torques: vec![0.0; nb],
             m_nz: vec![0.0; mass.outputs[0].len()],
             chol: None,
             tau_nz: vec![0.0; tau.outputs[0].len()],
@@ -1081,12 +1194,18 @@ impl Simulator {
             j_nz: vec![0.0; jac.outputs[0].len()],
             j: vec![0.0; 2 * nc * nq],
             j_rows: vec![0.0; 2 * nc * nq],
+            u_tau: vec![0.0; nu],
+            brake_c: vec![0.0; nb],
+            jb_nz: vec![0.0; jb_len],
+            jb: vec![0.0; nb * nq],
+            jb_rows: vec![0.0; nb * nq],
             v_free: vec![0.0; nq],
             v_next: vec![0.0; nq],
             q_next: vec![0.0; nq],
-            x_cols: vec![0.0; 2 * nc * nq],
+            x_cols: vec![0.0; (2 * nc + nb) * nq],
             active: vec![false; nc],
             act: Vec::with_capacity(nc),
+            bact: Vec::with_capacity(nb),
             lcp_a: vec![0.0; n_max * n_max],
             lcp_b: vec![0.0; n_max],
             lcp_z: vec![0.0; n_max],
@@ -1124,6 +1243,7 @@ impl Simulator {
         self.state.copy_from_slice(state);
         self.steps = 0;
         self.forces.fill(0.0);
+        self.brake_torques.fill(0.0);
         Ok(())
     }
 
@@ -1145,6 +1265,12 @@ impl Simulator {
     /// Mean contact forces of the last step (impulse / dt), `(lt, ln)` per contact.
     pub fn contact_forces(&self) -> &[f64] {
         &self.forces
+    }
+
+    /// Mean brake torques of the last step (impulse / dt) on the braked
+    /// joints, in [`ModelInfo::brakes`] order; 0 for a brake at capacity 0.
+    pub fn brake_torques(&self) -> &[f64] {
+        &self.brake_torques
     }
 
     /// Add `M(q)^-1 impulse` to the velocities (an instantaneous push given
@@ -1190,10 +1316,48 @@ impl Simulator {
         Ok(())
     }
 
-    /// One step of `dt` with input `u`.
-    pub fn step(&mut self, u: &[f64]) -> Result<StepInfo, SimError> {
+    /// Check the brake inputs of `u` (the commanded capacities) and split
+    /// `u` into `brake_c`, the engaged brakes `bact` and the motor inputs
+    /// `u_tau` (brakes at zero).
+    fn read_inputs(&mut self, u: &[f64]) -> Result<(), SimError> {
+        if u.len() != self.nu {
+            return Err(SimError::Length {
+                what: "u",
+                expected: self.nu,
+                got: u.len(),
+            });
+        }
+        // Before the finiteness check: a NaN brake input gets the error that
+        // names the brake.
+        self.bact.clear();
+        for (j, b) in self.model.brakes.iter().enumerate() {
+            let (c, capacity) = (u[b.input], self.params[b.capacity_param]);
+            if !(c >= 0.0 && c <= capacity) {
+                return Err(SimError::BrakeCapacity {
+                    input: self.model.input_names.get(b.input).copied().unwrap_or("?"),
+                    value: c,
+                    capacity,
+                    capacity_param: self.model.params[b.capacity_param].name,
+                });
+            }
+            self.brake_c[j] = c;
+            if c > 0.0 {
+                self.bact.push(j);
+            }
+        }
         check_slice("u", u, self.nu)?;
-        let (nq, nc) = (self.nq, self.nc);
+        self.u_tau.copy_from_slice(u);
+        for b in self.model.brakes {
+            self.u_tau[b.input] = 0.0;
+        }
+        Ok(())
+    }
+
+    /// One step of `dt` with input `u` (a brake input is the brake's
+    /// capacity in this step, see the module docs).
+    pub fn step(&mut self, u: &[f64]) -> Result<StepInfo, SimError> {
+        self.read_inputs(u)?;
+        let (nq, nc, nb) = (self.nq, self.nc, self.nb);
         let dt = self.settings.dt;
         let time = self.time();
 
@@ -1201,7 +1365,7 @@ impl Simulator {
         self.factor_mass()?;
         {
             let (q, v) = self.state.split_at(nq);
-            eval1(&mut self.tau, &[q, v, u, &self.params], &mut self.tau_nz)?;
+            eval1(&mut self.tau, &[q, v, &self.u_tau, &self.params], &mut self.tau_nz)?;
             eval1(&mut self.gap, &[q, &self.params], &mut self.phi_nz)?;
             eval1(&mut self.jac, &[q, &self.params], &mut self.j_nz)?;
         }
@@ -1228,6 +1392,23 @@ impl Simulator {
                 self.j_rows[r * nq + c] = self.j[r + c * nr];
             }
         }
+        if !self.bact.is_empty() {
+            if let Some((ev, sp)) = &mut self.brake_jac {
+                eval1(ev, &[&self.state[..nq], &self.params], &mut self.jb_nz)?;
+                sp.to_dense_column_major(&self.jb_nz, &mut self.jb);
+            }
+            if self.jb.iter().any(|x| !x.is_finite()) {
+                return Err(SimError::NonFiniteResult {
+                    time,
+                    what: "model evaluation (brake Jacobian)",
+                });
+            }
+            for r in 0..nb {
+                for c in 0..nq {
+                    self.jb_rows[r * nq + c] = self.jb[r + c * nb];
+                }
+            }
+        }
 
         // Contact-free velocity.
         self.v_free.copy_from_slice(&self.tau_v);
@@ -1251,11 +1432,10 @@ impl Simulator {
             self.active[c] = self.phi[c].min(predicted) <= margin;
         }
 
-        let mut info = StepInfo::empty(nc);
+        let mut info = StepInfo::empty(nc, nb);
         loop {
-            let k = self.solve_contacts(time, &mut info)?;
+            info.lcp_size = self.solve_lcp(time, &mut info)?;
             info.lcp_solves += 1;
-            info.lcp_size = 4 * k;
             // Left-out contacts must not penetrate at v+.
             let mut added = false;
             for c in 0..nc {
@@ -1296,17 +1476,25 @@ impl Simulator {
                 what: "contact force",
             });
         }
+        if info.brake_torques().iter().any(|x| !x.is_finite()) {
+            return Err(SimError::NonFiniteResult {
+                time,
+                what: "brake torque",
+            });
+        }
         self.state[..nq].copy_from_slice(&self.q_next);
         self.state[nq..].copy_from_slice(&self.v_next);
         self.forces.copy_from_slice(&info.forces[..2 * nc]);
+        self.brake_torques.copy_from_slice(info.brake_torques());
         self.steps += 1;
         info.time = self.time();
         Ok(info)
     }
 
-    /// Build and solve the LCP of the active contacts; fills `v_next` and the
-    /// forces in `info`. Returns the number of contacts in the LCP.
-    fn solve_contacts(&mut self, time: f64, info: &mut StepInfo) -> Result<usize, SimError> {
+    /// Build and solve the LCP of the active contacts and the engaged
+    /// brakes; fills `v_next`, the forces and the brake torques in `info`.
+    /// Returns the size of the LCP.
+    fn solve_lcp(&mut self, time: f64, info: &mut StepInfo) -> Result<usize, SimError> {
         let (nq, nc) = (self.nq, self.nc);
         let dt = self.settings.dt;
         let mu = self.params[self.mu_index];
@@ -1317,16 +1505,20 @@ impl Simulator {
             }
         }
         let k = self.act.len();
-        let n = 4 * k;
+        let m = self.bact.len();
+        // Unknowns: pn, beta+, beta-, gamma (k each), then b+, b-, gb (m each).
+        let n = 4 * k + 3 * m;
+        let kb = 4 * k;
         info.active = self.act.iter().fold(0u64, |m, &c| m | (1 << c));
         info.loaded = 0;
         info.forces.fill(0.0);
+        info.brake_torques.fill(0.0);
         self.v_next.copy_from_slice(&self.v_free);
-        if k == 0 {
+        if n == 0 {
             return Ok(0);
         }
 
-        // x_cols: M^-1 Jn_a' (a < k) then M^-1 Jt_a' (k + a).
+        // x_cols: M^-1 Jn_a' (a < k), M^-1 Jt_a' (k + a), M^-1 Jb_j' (2 k + j).
         for (a, &c) in self.act.iter().enumerate() {
             for (slot, row) in [(a, 2 * c + 1), (k + a, 2 * c)] {
                 let x = &mut self.x_cols[slot * nq..(slot + 1) * nq];
@@ -1334,6 +1526,13 @@ impl Simulator {
                 mass_solve(&self.chol, x);
             }
         }
+        for (j, &bj) in self.bact.iter().enumerate() {
+            let slot = 2 * k + j;
+            let x = &mut self.x_cols[slot * nq..(slot + 1) * nq];
+            x.copy_from_slice(&self.jb_rows[bj * nq..(bj + 1) * nq]);
+            mass_solve(&self.chol, x);
+        }
+        let xb = |j: usize| (2 * k + j) * nq..(2 * k + j + 1) * nq;
         let jn = |c: usize| 2 * c + 1;
         let jt = |c: usize| 2 * c;
         let a_m = &mut self.lcp_a[..n * n];
@@ -1361,6 +1560,17 @@ impl Simulator {
                 a_m[(2 * k + a) * n + k + b] = -tt;
                 a_m[(2 * k + a) * n + 2 * k + b] = tt;
             }
+            for j in 0..m {
+                let x_j = &self.x_cols[xb(j)];
+                let n_b = dot(jn_a, x_j);
+                let tb = dot(jt_a, x_j);
+                a_m[a * n + kb + j] = n_b;
+                a_m[a * n + kb + m + j] = -n_b;
+                a_m[(k + a) * n + kb + j] = tb;
+                a_m[(k + a) * n + kb + m + j] = -tb;
+                a_m[(2 * k + a) * n + kb + j] = -tb;
+                a_m[(2 * k + a) * n + kb + m + j] = tb;
+            }
             a_m[(k + a) * n + 3 * k + a] = 1.0;
             a_m[(2 * k + a) * n + 3 * k + a] = 1.0;
             a_m[(3 * k + a) * n + a] = mu;
@@ -1378,6 +1588,36 @@ impl Simulator {
             self.lcp_b[k + a] = vt;
             self.lcp_b[2 * k + a] = -vt;
             self.lcp_b[3 * k + a] = 0.0;
+        }
+        for (j, &bj) in self.bact.iter().enumerate() {
+            let jb_j = &self.jb_rows[bj * nq..(bj + 1) * nq];
+            let (rp, rm, rg) = (kb + j, kb + m + j, kb + 2 * m + j);
+            for b in 0..k {
+                let bn = dot(jb_j, &self.x_cols[b * nq..(b + 1) * nq]);
+                let bt = dot(jb_j, &self.x_cols[(k + b) * nq..(k + b + 1) * nq]);
+                // Row b+_j, then b-_j.
+                a_m[rp * n + b] = bn;
+                a_m[rp * n + k + b] = bt;
+                a_m[rp * n + 2 * k + b] = -bt;
+                a_m[rm * n + b] = -bn;
+                a_m[rm * n + k + b] = -bt;
+                a_m[rm * n + 2 * k + b] = bt;
+            }
+            for i in 0..m {
+                let bb = dot(jb_j, &self.x_cols[xb(i)]);
+                a_m[rp * n + kb + i] = bb;
+                a_m[rp * n + kb + m + i] = -bb;
+                a_m[rm * n + kb + i] = -bb;
+                a_m[rm * n + kb + m + i] = bb;
+            }
+            a_m[rp * n + rg] = 1.0;
+            a_m[rm * n + rg] = 1.0;
+            a_m[rg * n + rp] = -1.0;
+            a_m[rg * n + rm] = -1.0;
+            let vb = dot(jb_j, &self.v_free);
+            self.lcp_b[rp] = vb;
+            self.lcp_b[rm] = -vb;
+            self.lcp_b[rg] = self.brake_c[bj] * dt;
         }
 
         let (max_pivots, tol, eps) = (
@@ -1423,7 +1663,14 @@ impl Simulator {
                 info.loaded |= 1 << c;
             }
         }
-        Ok(k)
+        for (j, &bj) in self.bact.iter().enumerate() {
+            let lb = z[kb + j] - z[kb + m + j];
+            for (v, &x) in self.v_next.iter_mut().zip(&self.x_cols[xb(j)]) {
+                *v += x * lb;
+            }
+            info.brake_torques[bj] = lb / dt;
+        }
+        Ok(n)
     }
 }
 

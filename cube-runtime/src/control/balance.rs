@@ -144,6 +144,9 @@ pub struct BalanceModel {
     /// Contact force `(lt, ln)` = `lin.rest.force + force_x x + force_u du`.
     pub force_x: DMatrix<f64>,
     pub force_u: DMatrix<f64>,
+    /// The model's brake inputs: a linear controller leaves them released
+    /// (exactly 0; their columns of `b` and `force_u` are zero).
+    pub brakes: Vec<usize>,
 }
 
 impl BalanceModel {
@@ -151,7 +154,8 @@ impl BalanceModel {
         let lin = linearize_at_rest(params, coords, rest)?;
         let (a, b) = discretize_zoh(&lin.a, &lin.b, dt);
         let names = coords.reduced_names(params.model());
-        Ok(BalanceModel { force_x: lin.force_x.clone(), force_u: lin.force_u.clone(), names, a, b, lin })
+        let brakes = params.model().brakes.iter().map(|b| b.input).collect();
+        Ok(BalanceModel { force_x: lin.force_x.clone(), force_u: lin.force_u.clone(), names, a, b, lin, brakes })
     }
 
     /// The reduced state of a full state (deviation from the resting pose). No allocation.
@@ -161,6 +165,12 @@ impl BalanceModel {
 
     pub fn dim(&self) -> usize {
         self.names.len()
+    }
+
+    fn release_brakes(&self, u: &mut [f64]) {
+        for &i in &self.brakes {
+            u[i] = 0.0;
+        }
     }
 }
 
@@ -308,6 +318,7 @@ impl Controller for BalanceMpc {
             saturated_lqr(&self.lqr_gain, &self.x, u0, &self.settings.input_limits, u);
             true
         };
+        self.model.release_brakes(u);
         ControlOutput { solve_seconds: start.elapsed().as_secs_f64(), fallback }
     }
 }
@@ -348,6 +359,7 @@ impl Controller for Lqr {
         let start = std::time::Instant::now();
         self.model.reduce(state, &mut self.x);
         saturated_lqr(&self.gain, &self.x, &self.model.lin.rest.u, &self.settings.input_limits, u);
+        self.model.release_brakes(u);
         ControlOutput { solve_seconds: start.elapsed().as_secs_f64(), fallback: false }
     }
 }

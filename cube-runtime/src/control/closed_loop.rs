@@ -28,6 +28,8 @@ pub trait Plant {
     fn dt(&self) -> f64;
     /// Add a generalized impulse (a push), length `nq`.
     fn push(&mut self, impulse: &[f64]) -> Result<(), String>;
+    /// The plant's physical parameters (a brake's capacity is one).
+    fn params(&self) -> &[f64];
 }
 
 /// The runtime's exact-contact simulator as a [`Plant`].
@@ -71,6 +73,10 @@ impl Plant for SimPlant {
 
     fn push(&mut self, impulse: &[f64]) -> Result<(), String> {
         self.sim.apply_impulse(impulse).map_err(|e| e.to_string())
+    }
+
+    fn params(&self) -> &[f64] {
+        self.sim.params()
     }
 }
 
@@ -169,9 +175,13 @@ pub struct Metrics {
     /// First time from which every settle check holds to the end.
     #[serde(serialize_with = "crate::json::optional_number")]
     pub settle_time: Option<f64>,
-    /// The largest |u| of any input.
+    /// The largest |u| of any motor (brakes are not torques the plant is
+    /// commanded: see `max_brake`).
     #[serde(serialize_with = "crate::json::number")]
     pub max_abs_u: f64,
+    /// The largest brake capacity commanded (0 for a model without brakes).
+    #[serde(serialize_with = "crate::json::number")]
+    pub max_brake: f64,
     /// The watched contact's name.
     pub contact: String,
     /// Largest height of the watched contact above the ground.
@@ -270,6 +280,10 @@ pub fn run(
     let mut rng = SplitMix64::new(settings.seed);
     let mut u = vec![0.0; d.nu];
     let mut noisy_u = vec![0.0; d.nu];
+    // A brake's command is its capacity: the actuator saturates it to
+    // [0, capacity] as a motor saturates its torque (and a linear
+    // controller's zero with round-off stays zero).
+    let brakes: Vec<(usize, f64)> = plant.model().brakes.iter().map(|b| (b.input, plant.params()[b.capacity_param])).collect();
     let mut measured = vec![0.0; d.nx];
     let mut push = vec![0.0; d.nq];
     let mut settled_since: Option<f64> = None;
@@ -315,6 +329,9 @@ pub fn run(
                     *n += settings.input_noise_std * rng.normal();
                 }
             }
+            for &(i, capacity) in &brakes {
+                noisy_u[i] = noisy_u[i].clamp(0.0, capacity);
+            }
         }
         while next_push < pushes.len() && pushes[next_push].time <= t {
             next_push += 1;
@@ -343,7 +360,13 @@ pub fn run(
         forces.copy_from_slice(plant.forces());
         let s = plant.state();
         observer.observe(reached as f64 * dt, s, &u);
-        metrics.max_abs_u = u.iter().fold(metrics.max_abs_u, |m, v| m.max(v.abs()));
+        for (i, v) in u.iter().enumerate() {
+            if brakes.iter().any(|&(b, _)| b == i) {
+                metrics.max_brake = metrics.max_brake.max(v.abs());
+            } else {
+                metrics.max_abs_u = metrics.max_abs_u.max(v.abs());
+            }
+        }
         match contact_at(&mut points, s, &mut pts) {
             Ok((xa, ya)) => {
                 metrics.contact_lift = metrics.contact_lift.max(ya);

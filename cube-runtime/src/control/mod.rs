@@ -5,6 +5,7 @@
 //! - [`balance`]: the balance MPC on a pinned contact (Clarabel) and its LQR;
 //! - [`tracking`]: a time-varying MPC along a pinned reference trajectory;
 //! - [`Pd`]: a PD law on one coordinate;
+//! - [`playback`]: a plan's inputs fed forward, then a feedback controller;
 //! - [`closed_loop`]: plant, controller, pushes and noise, and the metrics
 //!   of a run (through an [`closed_loop::Observer`]).
 
@@ -12,6 +13,7 @@ pub mod balance;
 pub mod closed_loop;
 pub mod lti;
 pub mod pinned;
+pub mod playback;
 pub mod tracking;
 
 /// What a controller reports about one control step.

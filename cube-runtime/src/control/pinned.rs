@@ -250,6 +250,12 @@ pub fn linearize_at_rest(params: &ParamValues, coords: &PinnedCoordinates, rest:
     }
     let mut b = DMatrix::zeros(n, nu);
     b.view_mut((nk, 0), (r, nu)).copy_from(&acc_u);
+    // A brake is not a torque a linear controller may command (its sign
+    // follows the joint's rate): its columns are zero, so it stays released.
+    let brakes: Vec<usize> = params.model().brakes.iter().map(|br| br.input).collect();
+    for &i in &brakes {
+        b.column_mut(i).fill(0.0);
+    }
     let force = force.into_owned();
     let force_q = force.columns(0, nq) * &t;
     let force_v = force.columns(nq, nq) * &t;
@@ -258,7 +264,10 @@ pub fn linearize_at_rest(params: &ParamValues, coords: &PinnedCoordinates, rest:
         force_x.set_column(j, &force_q.column(col));
     }
     force_x.view_mut((0, nk), (2, r)).copy_from(&force_v);
-    let force_u = force.columns(2 * nq, nu).into_owned();
+    let mut force_u = force.columns(2 * nq, nu).into_owned();
+    for &i in &brakes {
+        force_u.column_mut(i).fill(0.0);
+    }
     Ok(PinnedLinearization { coords: coords.clone(), rest: rest.clone(), a, b, force_x, force_u })
 }
 

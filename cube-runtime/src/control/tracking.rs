@@ -103,6 +103,8 @@ pub struct TrackingMpc {
     kept: Vec<usize>,
     pub handover_time: Option<f64>,
     pub fallbacks: usize,
+    /// The model's brake inputs, left released (0).
+    brakes: Vec<usize>,
 }
 
 impl TrackingMpc {
@@ -164,7 +166,8 @@ impl TrackingMpc {
             }
             let mut b = DMatrix::zeros(n_red, nu);
             let mut fu = DMatrix::zeros(2, nu);
-            for j in 0..nu {
+            // Brakes stay released (see pinned::linearize_at_rest): zero columns.
+            for j in (0..nu).filter(|&j| !model.is_brake(j)) {
                 let h = 1e-6 * u[j].abs().max(1.0);
                 let (mut up, mut um) = (u.clone(), u.clone());
                 up[j] += h;
@@ -203,6 +206,7 @@ impl TrackingMpc {
             settings,
             handover_time: None,
             fallbacks: 0,
+            brakes: model.brakes.iter().map(|b| b.input).collect(),
         };
         me.fill_stages(0);
         Ok(me)
@@ -275,6 +279,10 @@ impl Controller for TrackingMpc {
         for j in 0..nu {
             let du = if solved { self.mpc.input()[j] } else { 0.0 };
             u[j] = (r.u[j] + du).clamp(self.settings.input_limits[j].0, self.settings.input_limits[j].1);
+        }
+        // Brakes stay released: the linearization has no column for them.
+        for &j in &self.brakes {
+            u[j] = 0.0;
         }
         if !solved {
             self.fallbacks += 1;

@@ -161,6 +161,9 @@ impl Transcription {
         let push_rows = |rows: &ConstraintRows, range: std::ops::Range<usize>, out: &mut Vec<usize>| {
             out.extend(range.filter_map(|k| rows.rows[k]));
         };
+        // A brake only opposes its joint's rate; released brakes (fixed at
+        // 0) leave the NLP exactly as for a model without them.
+        let braking = model.brakes.iter().any(|br| spec.input_bounds[br.input] != (0.0, 0.0));
         for k in 0..n {
             let sv = Arg::from(layout.s[k]);
             let sn = Arg::from(layout.s[k + 1]);
@@ -171,6 +174,10 @@ impl Transcription {
                 &vec![-dt; nx],
                 &vec![dt; nx],
             )?;
+            if braking {
+                let nb = model.brakes.len();
+                b.add_constraint("brake_power", vec![layout.s[k + 1].into(), layout.u[k].into(), Arg::Const(p.clone())], &vec![-inf; nb], &vec![0.0; nb])?;
+            }
             let mut lo = vec![-config.pen_max; nc];
             lo.extend(vec![-inf; nc]);
             let mut hi = vec![inf; nc];

@@ -36,7 +36,9 @@ pub struct ProblemSpec {
     pub end: Vec<Option<f64>>,
     /// Bounds at every knot (on top of the start and end values).
     pub state_bounds: Vec<StateBound>,
-    /// Per input: `(lower, upper)` on every interval.
+    /// Per input: `(lower, upper)` on every interval. A brake whose bounds
+    /// are not both 0 brings the model's `brake_power` rows (<= 0) into
+    /// the transcription.
     pub input_bounds: Vec<(f64, f64)>,
     pub pins: Vec<Pin>,
     /// States with `s_N = s_0` (e.g. the velocities of a periodic gait).
@@ -47,14 +49,15 @@ pub struct ProblemSpec {
 }
 
 impl ProblemSpec {
-    /// Free start and end, inputs within `+-u_max`, nothing pinned.
+    /// Free start and end, motors within `+-u_max`, brakes released
+    /// (fixed at 0: a problem that brakes says so), nothing pinned.
     pub fn free(model: &ModelInfo, u_max: f64) -> Self {
         let nx = model.dims.nx;
         ProblemSpec {
             start: vec![None; nx],
             end: vec![None; nx],
             state_bounds: vec![],
-            input_bounds: vec![(-u_max, u_max); model.dims.nu],
+            input_bounds: (0..model.dims.nu).map(|i| if model.is_brake(i) { (0.0, 0.0) } else { (-u_max, u_max) }).collect(),
             pins: vec![],
             periodic: vec![],
             weight_on: None,

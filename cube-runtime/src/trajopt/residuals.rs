@@ -31,6 +31,10 @@ pub struct Residuals {
     /// max |s_N - s_0| over the periodic states (0 when there are none).
     #[serde(serialize_with = "crate::json::number")]
     pub periodicity: f64,
+    /// max(u_b * rate, 0) over the brakes at the end of every interval:
+    /// power a brake would put in (0 for a model without brakes).
+    #[serde(serialize_with = "crate::json::number")]
+    pub brake: f64,
 }
 
 impl Residuals {
@@ -38,7 +42,7 @@ impl Residuals {
     /// acceptance test fails.
     pub fn not_computed() -> Residuals {
         let nan = f64::NAN;
-        Residuals { defect: nan, complementarity: nan, friction: nan, penetration: nan, bounds: nan, pin: nan, periodicity: nan }
+        Residuals { defect: nan, complementarity: nan, friction: nan, penetration: nan, bounds: nan, pin: nan, periodicity: nan, brake: nan }
     }
 
     /// The residuals of `traj` as a solution of `t`'s problem, from the
@@ -104,6 +108,14 @@ impl Residuals {
                 r.pin = r.pin.max((pk[ix] - p0[ix]).abs()).max((pk[iy] - p0[iy]).abs());
             }
         }
+        if !model.brakes.is_empty() {
+            let mut power = model.evaluator("brake_power").map_err(|e| e.to_string())?;
+            let mut out = vec![0.0; model.brakes.len()];
+            for k in 0..n {
+                power.eval(&[&traj.states[k + 1], &traj.inputs[k], p], &mut [&mut out]).map_err(err)?;
+                r.brake = out.iter().fold(r.brake, |m, &w| m.max(w));
+            }
+        }
         let x = t.decision_vector(traj);
         r.bounds = t.nlp.bound_violation(&x);
         for &i in &t.spec.periodic {
@@ -131,6 +143,7 @@ impl Residuals {
             self.bounds,
             self.pin,
             self.periodicity,
+            self.brake,
         ]
         .into_iter()
         .map(|e| if e.is_nan() { f64::INFINITY } else { e })
