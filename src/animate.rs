@@ -12,6 +12,15 @@
 //! magnitude, and the time; below it are play/pause, a time slider and a
 //! speed control.
 //!
+//! A model with brakes (`ModelInfo::brakes`) gets the brakes' input indices
+//! in the data (`brakes`) and [`BRAKE_JS`] in the page: on every frame where
+//! a brake input is nonzero (|u| > 1e-6: the optimizer's brake torque, or
+//! the closed loop's commanded capacity), every circle of the drawing is drawn
+//! braked (a thick rim in `colors.brake` and a "brake" label; `state()`
+//! reports the circle with `braked: true`) and the readout of the inputs marks
+//! each brake "brake on" / "brake off". A model without brakes gets neither
+//! (its page is as it was).
+//!
 //! For tests and scripting the page exposes
 //! `window.cubeAnimation = { setTime(t), state(), play(), pause(), errors() }`;
 //! `state()` returns the time shown, the drawn canvas pixel positions of
@@ -200,7 +209,7 @@ pub fn render_html(params: &ParamValues, frames: &Frames, title: &str) -> Result
             serde_json::json!({"name": s.name, "kind": kind, "points": s.points, "offset": s.offset})
         })
         .collect();
-    let data = serde_json::json!({
+    let mut data = serde_json::json!({
         "title": title,
         "model": model.name,
         "size": size,
@@ -213,13 +222,50 @@ pub fn render_html(params: &ParamValues, frames: &Frames, title: &str) -> Result
         "u": frames.u,
         "f": frames.forces,
     });
+    let brake_js = if model.brakes.is_empty() {
+        ""
+    } else {
+        data["brakes"] = model.brakes.iter().map(|b| b.input).collect();
+        BRAKE_JS
+    };
     let json = serde_json::to_string(&data)
         .map_err(|e| e.to_string())?
         .replace('<', "\\u003c")
         .replace('>', "\\u003e")
         .replace('&', "\\u0026");
-    Ok(PAGE.replace("__TITLE__", &html_escape(title)).replace("__DATA__", &json))
+    Ok(PAGE.replace("__BRAKES__\n", brake_js).replace("__TITLE__", &html_escape(title)).replace("__DATA__", &json))
 }
+
+/// The page's code for models with brakes (in place of `__BRAKES__`): wraps
+/// `draw` to draw the braked circles over the frame and mark the brakes in
+/// the readout of the inputs.
+pub const BRAKE_JS: &str = r##"  // Brakes: on a frame where a brake input is nonzero, every circle gets a
+  // thick rim and a "brake" label; the readout says which brakes are on.
+  COLORS.brake = "#e8101c";
+  var BRAKES = D.brakes, drawUnbraked = draw;
+  function braking(s, i) { return !!s.u && Math.abs(s.u[i]) > 1e-6; }
+  document.getElementById("legend").textContent += " Red rim and \"brake\": a brake (" +
+    BRAKES.map(function (i) { return D.inputs[i]; }).join(", ") + ") is on.";
+  draw = function (s) {
+    drawUnbraked(s);
+    ctx.font = "13px monospace"; ctx.textAlign = "left"; ctx.textBaseline = "alphabetic";
+    BRAKES.forEach(function (i) {
+      var shown = D.inputs[i] + " = " + (s.u ? s.u[i].toFixed(3) : "-");
+      ctx.fillStyle = braking(s, i) ? COLORS.brake : "#777777";
+      ctx.fillText(braking(s, i) ? "brake on" : "brake off", 22 + ctx.measureText(shown).width, 44 + 18 * i);
+    });
+    if (!BRAKES.some(function (i) { return braking(s, i); })) return;
+    drawn.shapes.forEach(function (sh) {
+      if (sh.kind !== "circle") return;
+      var c = sh.points[0];
+      ctx.beginPath(); ctx.arc(c.x, c.y, sh.radius + 2, 0, 2 * Math.PI);
+      ctx.strokeStyle = COLORS.brake; ctx.lineWidth = 5; ctx.stroke();
+      ctx.font = "bold 12px sans-serif"; ctx.textAlign = "center"; ctx.textBaseline = "bottom";
+      ctx.fillStyle = COLORS.brake; ctx.fillText("brake", c.x, c.y - sh.radius - 6);
+      sh.braked = true;
+    });
+  };
+"##;
 
 const PAGE: &str = r##"<!DOCTYPE html>
 <html lang="en">
@@ -440,6 +486,7 @@ const PAGE: &str = r##"<!DOCTYPE html>
     "model " + D.model + "; " + n + " rows, t = " + t0.toFixed(3) + " .. " + t1.toFixed(3) + " s; " +
     (forceScale > 0 ? "green arrows: contact forces, an arrow of length " + L.toPrecision(3) + " m is " + (L / forceScale).toPrecision(3) + " N; " : "no contact forces in the file; ") +
     "red spokes: the angles of the model's wheels. Keys: space play/pause, arrows step.";
+__BRAKES__
 
   var current = t0, playing = false, lastFrame = null, speed = 1;
   function show(t) {

@@ -2,10 +2,11 @@
 //! drawn with `plotters` (no Python).
 //!
 //! Figures, from the run's model's names (its manifest): `inputs` (one panel
-//! per input), `forces` (every contact's tangential and normal force, two
-//! panels), `states` (every coordinate, and its rate below it) and, for
-//! closed-loop runs (a `solve_seconds` column), `solve_time` (per-step
-//! controller time in ms).
+//! per input; a brake's panel says so: its torque in a trajectory-optimization
+//! run, its commanded capacity in a closed loop), `forces` (every contact's
+//! tangential and normal force, two panels), `states` (every coordinate, and
+//! its rate below it) and, for closed-loop runs (a `solve_seconds` column),
+//! `solve_time` (per-step controller time in ms).
 //!
 //! Fonts: pure Rust, no fontconfig or font-kit. A TrueType file is read at
 //! run time — `$CUBE_PLOT_FONT` if set, else DejaVu Sans from Debian's
@@ -211,7 +212,32 @@ mod glyph_text {
             self.inner.draw_rect(ul, br, style, fill)
         }
         fn draw_path<S: BackendStyle, I: IntoIterator<Item = BackendCoord>>(&mut self, path: I, style: &S) -> Result<(), DrawingErrorKind<Self::ErrorType>> {
-            self.inner.draw_path(path, style)
+            // plotters fills a wide line as one polygon around the whole path.
+            // Where the path turns back on itself (a pulse a pixel or two wide:
+            // up and straight down again) the polygon overlaps itself, the
+            // overlap cancels and the pulse is lost. So an opaque wide line is
+            // drawn in runs broken at every turn of 90 degrees or more (between
+            // distinct pixels), with a round join there.
+            let w = style.stroke_width();
+            if w <= 1 || style.color().alpha < 1.0 {
+                return self.inner.draw_path(path, style);
+            }
+            let mut points: Vec<BackendCoord> = path.into_iter().collect();
+            points.dedup();
+            let mut start = 0;
+            for i in 1..points.len() {
+                let last = i + 1 == points.len();
+                let (a, b, c) = (points[i - 1], points[i], points[(i + 1).min(points.len() - 1)]);
+                let turns_back = !last && i64::from(b.0 - a.0) * i64::from(c.0 - b.0) + i64::from(b.1 - a.1) * i64::from(c.1 - b.1) <= 0;
+                if last || turns_back {
+                    self.inner.draw_path(points[start..=i].iter().copied(), style)?;
+                    start = i;
+                }
+                if turns_back {
+                    self.inner.draw_circle(b, w / 2, &style.color(), true)?;
+                }
+            }
+            Ok(())
         }
         fn draw_circle<S: BackendStyle>(&mut self, center: BackendCoord, radius: u32, style: &S, fill: bool) -> Result<(), DrawingErrorKind<Self::ErrorType>> {
             self.inner.draw_circle(center, radius, style, fill)
@@ -529,7 +555,15 @@ fn figures(model: &ModelInfo, table: &TrajectoryTable, run_name: &str, markers: 
                 .input_names
                 .iter()
                 .enumerate()
-                .map(|(i, u)| mk(&format!("input {u} (held over each interval)"), u, vec![line(u, color(i), table.steps(u))]))
+                .map(|(i, u)| {
+                    // A brake's input is its torque to the optimizer, its commanded capacity to the simulator.
+                    let what = match (model.is_brake(i), closed_loop) {
+                        (false, _) => "",
+                        (true, false) => ": brake torque",
+                        (true, true) => ": brake capacity",
+                    };
+                    mk(&format!("input {u}{what} (held over each interval)"), u, vec![line(u, color(i), table.steps(u))])
+                })
                 .collect(),
         },
         Figure {

@@ -6,7 +6,8 @@
 //! and outline pixels against the model's own geometry, the wheel's spoke,
 //! and a screenshot (decoded by the `png` crate) at the body: for the cube
 //! with a non-default side, for the off-centre-wheel and rectangle edits,
-//! and for the hopper.
+//! for the brake (the wheel's rim red while the brake is on) and for the
+//! hopper.
 //!
 //! Needs `apt-get install -y chromium chromium-driver`; without them the test
 //! fails, unless `INERTIA_CUBE_SKIP_BROWSER=1` (then it prints a skip line).
@@ -70,7 +71,8 @@ fn write_run(dir: &Path, model: &'static ModelInfo, overrides: &[(&str, f64)]) -
     let traj = Trajectory {
         h: H,
         states,
-        inputs: (0..n).map(|k| vec![0.5 - 0.2 * k as f64 * H; d.nu]).collect(),
+        // A brake is off for the first half (t < 1), then on.
+        inputs: (0..n).map(|k| (0..d.nu).map(|i| if model.is_brake(i) && k < n / 2 { 0.0 } else { 0.5 - 0.2 * k as f64 * H }).collect()).collect(),
         forces: (0..n).map(|k| [0.6 + 0.3 * k as f64 * H, 9.81 - 2.0 * k as f64 * H].into_iter().chain(vec![0.0; d.n_forces - 2]).collect()).collect(),
         slacks: vec![],
     };
@@ -146,9 +148,17 @@ fn page_is_self_contained() {
     for needle in ["<canvas", "id=\"play\"", "id=\"slider\"", "id=\"speed\"", "window.cubeAnimation", "\"model\":\"cube2d\"", "\"name\":\"wheel\""] {
         assert!(html.contains(needle), "page lacks {needle}");
     }
+    assert!(!html.contains("brake"), "a model without brakes gets no brake data or code");
     for remote in ["http://", "https://", "<link", "src=\""] {
         assert!(!html.contains(remote), "page refers to something outside itself: {remote}");
     }
+    let brake = inertia_cube::models::by_name("cube2d_brake").unwrap();
+    let brake_dir = dir.join("brake");
+    std::fs::create_dir_all(&brake_dir).unwrap();
+    write_run(&brake_dir, brake, &[]);
+    animate_run(&brake_dir, &brake_dir.join("anim.html"), false).unwrap();
+    let html = std::fs::read_to_string(brake_dir.join("anim.html")).unwrap();
+    assert!(html.contains(&format!("\"brakes\":[{}]", brake.brakes[0].input)) && html.contains("drawUnbraked"), "no brake data or code");
     // a CSV path works too, and errors name the file and line
     animate_run(&dir.join("trajectory.csv"), &out, false).unwrap();
     std::fs::write(dir.join("bad.csv"), "t,x,y,theta,alpha\n0,0,0.5,0,0\n0.1,0,0.5,0,x\n").unwrap();
@@ -435,6 +445,18 @@ fn corners_in_screenshot(img: &Image, state: &Value, expected: &[Px]) -> f64 {
     err
 }
 
+/// Of points just outside every circle's rim, (how many are in the brake's
+/// colour, or red on a page without brakes; how many).
+fn braked_rim(img: &Image, state: &Value) -> (usize, usize) {
+    let (dpr, left, top) = (state["devicePixelRatio"].as_f64().unwrap(), state["canvas"]["left"].as_f64().unwrap(), state["canvas"]["top"].as_f64().unwrap());
+    let red = parse_hex(state["colors"]["brake"].as_str().unwrap_or("#ff0000"));
+    let circles: Vec<&Value> = state["shapes"].as_array().unwrap().iter().filter(|s| s["kind"] == "circle").collect();
+    let rim = |c: &Value, a: f64| (px(&c["points"][0]), c["radius"].as_f64().unwrap() + 2.0, a);
+    let points: Vec<_> = circles.iter().flat_map(|c| (0..12).map(move |j| rim(c, j as f64 * std::f64::consts::PI / 6.0 + 0.2))).collect();
+    let hits = points.iter().filter(|(c, r, a)| dist(img.pixel(((left + c.x + r * a.cos()) * dpr) as i64, ((top + c.y + r * a.sin()) * dpr) as i64), red) < 40.0).count();
+    (hits, points.len())
+}
+
 /// One model's page: geometry, wheel, screenshot, interpolation.
 fn check_page(driver: &Driver, model: &'static ModelInfo, overrides: &[(&str, f64)], controls: bool, measure_edges: bool) {
     let dir = temp_dir(&format!("anim-{}", model.name));
@@ -500,6 +522,11 @@ fn check_page(driver: &Driver, model: &'static ModelInfo, overrides: &[(&str, f6
         assert!(dist(inside, background) > 40.0 && dist(inside, ground) > 40.0, "corner {i}: 3 px inside is not drawn: {inside:?}");
         assert!(dist(outside, background) <= 6.0 || dist(outside, ground) <= 6.0, "corner {i}: 5 px outside is drawn: {outside:?}");
     }
+    // At t = 1.25 a brake is on: every circle is drawn braked (with brakes).
+    let braked = !model.brakes.is_empty();
+    let (hits, n_rim) = braked_rim(&img, &state);
+    assert!(if braked { hits + 2 >= n_rim } else { hits == 0 }, "{}: {hits} of {n_rim} rim points in the brake's colour", model.name);
+    assert!(state["shapes"].as_array().unwrap().iter().all(|s| s["braked"].as_bool().unwrap_or(false) == (braked && s["kind"] == "circle")));
     let body = model.drawing.iter().find(|s| s.name == "body").unwrap();
     // The hopper's leg is drawn across its body's bottom edge: the edge fit
     // is for outlines that stand alone.
@@ -516,6 +543,8 @@ fn check_page(driver: &Driver, model: &'static ModelInfo, overrides: &[(&str, f6
     let state = driver.script(&format!("return window.cubeAnimation.setTime({t_mid});"));
     let err_mid = geometry_error(&state, &p, &frames, t_mid, false);
     let err_mid_exact = geometry_error(&state, &p, &frames, t_mid, true);
+    assert_eq!(braked_rim(&Image::decode(&driver.screenshot()), &state).0, 0, "at t = {t_mid} the brake is off");
+    assert!(state["shapes"].as_array().unwrap().iter().all(|s| s.get("braked").is_none()));
     eprintln!(
         "{}: pixel error vs the interpolated rows {err_knot:.2e} px at the knot, {err_mid:.2e} px between knots; \
          vs the exact geometry {err_exact:.2e} / {err_mid_exact:.2e} px; measured in the screenshot {err_image:.2} px",
@@ -558,6 +587,8 @@ fn animation_in_a_real_browser() {
     check_page(&driver, inertia_cube::models::by_name("cube2d_offset").unwrap(), &[("e", 0.15)], false, true);
     // The rectangle, with a height of its own: its outline, not a square.
     check_page(&driver, inertia_cube::models::by_name("cube2d_rect").unwrap(), &[("H", 0.5)], false, true);
+    // The brake: off, then on (the wheel drawn braked).
+    check_page(&driver, inertia_cube::models::by_name("cube2d_brake").unwrap(), &[], false, true);
     // A second robot: its body box, leg and foot.
     check_page(&driver, inertia_cube::models::by_name("hopper2d").unwrap(), &[], false, false);
 }

@@ -1,5 +1,6 @@
 //! `cube plot`: figures of synthetic trajectory CSVs (trajectory optimizer
-//! layout, and closed-loop layout with `solve_seconds`), decoded and checked.
+//! layout, and closed-loop layout with `solve_seconds`; of cube2d, and of
+//! cube2d_brake with its brake input), decoded and checked.
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -131,6 +132,36 @@ fn closed_loop_csv_with_solve_time_into_other_folder() {
     check_png(&out.join("inputs.png"), (900, 500));
     check_svg(&out.join("solve_time.svg"), &["solve time (ms)", "median"]);
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// A run folder of `cube2d_brake` (named in its problem.toml): the synthetic
+/// CSV with a brake input `u_b` after `u`.
+fn brake_run(closed_loop: bool) -> PathBuf {
+    let dir = scratch(if closed_loop { "brake-mpc" } else { "brake-trajopt" });
+    let csv: Vec<String> = synthetic_csv(closed_loop)
+        .lines()
+        .enumerate()
+        .map(|(k, line)| {
+            let mut cells: Vec<String> = line.split(',').map(String::from).collect();
+            let u_b = if k == 0 { "u_b".into() } else if cells[9].is_empty() { String::new() } else { format!("{:.3}", (k % 7) as f64) };
+            cells.insert(10, u_b);
+            cells.join(",") + "\n"
+        })
+        .collect();
+    std::fs::write(dir.join("trajectory.csv"), csv.concat()).unwrap();
+    std::fs::write(dir.join("problem.toml"), "model = \"cube2d_brake\"\nproblem = \"jump-up\"\n").unwrap();
+    dir
+}
+
+#[test]
+fn a_brake_panel_says_brake_torque_or_capacity() {
+    for (closed_loop, what) in [(false, "input u_b: brake torque (held"), (true, "input u_b: brake capacity (held")] {
+        let dir = brake_run(closed_loop);
+        plot_run(&dir, None, false).unwrap();
+        check_png(&dir.join("inputs.png"), (900, 700));
+        check_svg(&dir.join("inputs.svg"), &[what, "input u (held over each interval)", "cube2d_brake"]);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }
 
 #[test]

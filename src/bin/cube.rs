@@ -101,6 +101,9 @@ enum MpcAction {
     Balance(MpcArgs),
     /// Track a trajectory-optimization reference (the cube: swing up from lying flat), then balance.
     SwingUp(SwingArgs),
+    /// Jump up by braking the wheel (model cube2d_brake, motor |u| <= 4 N m,
+    /// below the tipping torque): the jump-up plan fed forward, then balance.
+    JumpUp(JumpArgs),
     /// Robustness sweep: offsets, model mismatch, pushes, noise; MPC vs LQR vs PD.
     Sweep {
         #[arg(long, default_value = "out/mpc-sweep.csv")]
@@ -177,6 +180,25 @@ struct SwingArgs {
     /// A trajectory.csv to track (default: solve the model's reference).
     #[arg(long)]
     reference: Option<PathBuf>,
+}
+
+#[derive(Args)]
+struct JumpArgs {
+    #[command(flatten)]
+    common: MpcArgs,
+    /// A jump-up trajectory.csv to play (default: solve the strict jump-up
+    /// with the run's model, parameters and motor limit).
+    #[arg(long)]
+    plan: Option<PathBuf>,
+    /// Brake first when the wheel turns this many times as fast as the plan
+    /// has it at its first brake (default: brake on the plan's clock).
+    #[arg(long)]
+    brake_speed_scale: Option<f64>,
+    /// Instead of one run: the margin, one run per scale of the wheel speed
+    /// at the brake (comma-separated, e.g. 0.8,0.9,1,1.1), as a table and
+    /// margins.csv in --out.
+    #[arg(long, value_delimiter = ',')]
+    margins: Vec<f64>,
 }
 
 #[derive(Args)]
@@ -550,6 +572,64 @@ fn run_mpc(given: Option<&str>, action: MpcAction) -> Result<bool, String> {
             )?;
             report_committed(&c, &a.common.out);
             if !a.common.quiet {
+                println!("  wrote {}", c.path.display());
+            }
+            Ok(r.metrics.success)
+        }
+        MpcAction::JumpUp(a) => {
+            let mut args = a.common;
+            args.u_max = args.u_max.or(Some(inertia_cube::problems::cube::JUMP_U_MAX));
+            let cfg = mpc_config(Some(given.unwrap_or(inertia_cube::problems::default_model("jump-up"))), &args)?;
+            let setup = cfg.setup()?;
+            let folder = prepare(&args.out, args.overwrite)?;
+            let plan = match &a.plan {
+                Some(p) => {
+                    let text = cube_runtime::input::read_text(p, cube_runtime::input::MAX_TRAJECTORY_BYTES)?;
+                    trajectory::from_csv(setup.model, &text).map_err(|e| format!("{}: {e}", p.display()))?
+                }
+                None => {
+                    if !args.quiet {
+                        eprintln!("solving the jump-up plan ...");
+                    }
+                    runs::jump_plan(&cfg)?
+                }
+            };
+            if !a.margins.is_empty() {
+                let bar = progress::bar("runs", a.margins.len() as f64, args.quiet);
+                let rows = runs::jump_margins(&cfg, &setup, &plan, &a.margins, &mut |d, t| progress::set(&bar, d as f64, t as f64))?;
+                bar.finish_and_clear();
+                let mut csv = String::from("scale,wheel_speed,success,settle_time,overshoot,contact_slip,contact_lift\n");
+                println!("| wheel speed at the brake / plan's | rad/s | balanced | settle s | past the upright rad | slip of A m |");
+                println!("|---|---|---|---|---|---|");
+                for r in &rows {
+                    let settle = r.settle_time.map_or("-".to_string(), |t| format!("{t:.2}"));
+                    println!("| {:.2} | {:.2} | {} | {settle} | {:.3} | {:.1e} |", r.scale, r.wheel_speed, if r.success { "yes" } else { "no" }, r.overshoot, r.contact_slip);
+                    csv += &format!("{},{},{},{},{},{},{}\n", r.scale, r.wheel_speed, r.success, r.settle_time.map_or(String::new(), |t| t.to_string()), r.overshoot, r.contact_slip, r.contact_lift);
+                }
+                let plan_csv = trajectory::to_csv(setup.model, &plan);
+                let files = [("margins.csv", csv.as_bytes()), ("plan.csv", plan_csv.as_bytes())];
+                let c = folder.commit("jump-margins", rows.iter().any(|r| r.success), &files).map_err(|e| e.to_string())?;
+                report_committed(&c, &args.out);
+                return Ok(rows.iter().any(|r| r.success));
+            }
+            let bar = progress::bar("simulated s", cfg.duration.max(12.0), args.quiet);
+            let (r, handover) = runs::jump_up_in(&cfg, &setup, &plan, a.brake_speed_scale, &mut |d, t| progress::set(&bar, d, t), Some(&cancel))?;
+            bar.finish_and_clear();
+            let jump = inertia_cube::problems::cube::jump_metrics(&setup.params, &plan)?;
+            if !args.quiet {
+                print_metrics("mpc jump-up", &r.metrics);
+                println!("  plan {:.2} s: {jump}; handover to balance at {:?} s", plan.duration(), handover);
+            }
+            let c = write_loop(
+                folder,
+                setup.model,
+                &cfg,
+                &r,
+                serde_json::json!({"handover_time": handover, "plan_duration": plan.duration(), "plan": jump}),
+                vec![("plan.csv", trajectory::to_csv(setup.model, &plan))],
+            )?;
+            report_committed(&c, &args.out);
+            if !args.quiet {
                 println!("  wrote {}", c.path.display());
             }
             Ok(r.metrics.success)
@@ -958,8 +1038,8 @@ fn run_trajopt(model: Option<&str>, a: TrajoptArgs) -> Result<bool, String> {
             outcome.trajectory.peak_inputs()
         );
         println!(
-            "  residuals: defect {:.1e}, complementarity {:.1e}, friction {:.1e}, penetration {:.1e}, bounds {:.1e}, pin {:.1e}, periodicity {:.1e}",
-            r.defect, r.complementarity, r.friction, r.penetration, r.bounds, r.pin, r.periodicity
+            "  residuals: defect {:.1e}, complementarity {:.1e}, friction {:.1e}, penetration {:.1e}, bounds {:.1e}, pin {:.1e}, periodicity {:.1e}, brake {:.1e}",
+            r.defect, r.complementarity, r.friction, r.penetration, r.bounds, r.pin, r.periodicity, r.brake
         );
         println!("  wrote {}", committed.path.display());
     }

@@ -207,11 +207,14 @@ impl MpcConfig {
         let mut state_weights: BTreeMap<String, f64> = d.state_weights.into_iter().collect();
         state_weights.extend(self.state_weights.clone());
         let mut input_weights: BTreeMap<String, f64> = d.input_weights.into_iter().collect();
+        for b in setup.model.brakes {
+            input_weights.insert(setup.model.input_names[b.input].to_string(), 1.0);
+        }
         input_weights.extend(self.input_weights.clone());
         BalanceSettings {
             horizon: self.horizon,
             dt: self.dt,
-            input_limits: d.input_limits,
+            input_limits: with_released_brakes(setup, d.input_limits),
             state_weights: state_weights.into_iter().collect(),
             input_weights: input_weights.into_iter().collect(),
             friction_margin: self.friction_margin,
@@ -228,9 +231,12 @@ impl MpcConfig {
         Ok(TrackingSettings {
             horizon: self.horizon,
             dt: self.dt,
-            input_limits: setup.task.defaults(self.u_max).input_limits,
+            input_limits: with_released_brakes(setup, setup.task.defaults(self.u_max).input_limits),
             state_weights: t.state_weights,
-            input_weights: t.input_weights,
+            input_weights: {
+                let mut motors = t.input_weights.into_iter();
+                (0..setup.model.dims.nu).map(|i| if setup.model.is_brake(i) { 1.0 } else { motors.next().unwrap_or(1.0) }).collect()
+            },
             terminal_factor: t.terminal_factor,
             friction_margin: t.friction_margin,
             handover_tolerance: t.handover_tolerance,
@@ -431,6 +437,107 @@ pub fn tracking_in(
     Ok((r, controller.handover_time))
 }
 
+/// The jump-up's plan for a closed loop: the strict `jump-up` of the
+/// controller's model and parameters (minimum time, the motor within
+/// `cfg.u_max`).
+pub fn jump_plan_config(cfg: &MpcConfig) -> Result<trajopt::TrajoptConfig, String> {
+    let mut raw = trajopt::RawConfig {
+        model: Some(cfg.model.clone()),
+        problem: Some("jump-up".into()),
+        u_max: Some(cfg.u_max),
+        ..trajopt::RawConfig::default()
+    };
+    raw.params = cfg.setup()?.params.to_map();
+    trajopt::resolve(raw)
+}
+
+/// Solve [`jump_plan_config`]; an error if it does not converge.
+pub fn jump_plan(cfg: &MpcConfig) -> Result<Trajectory, String> {
+    let mut t = trajopt::build(&jump_plan_config(cfg)?)?;
+    let out = trajopt::solve(&mut t, None, None);
+    if !out.success {
+        return Err(format!("the jump-up plan did not converge: {} {:?}", out.status, out.residuals));
+    }
+    Ok(out.trajectory)
+}
+
+/// Jump-up on the simulator: the plan's motor torques and brake
+/// capacities fed forward from lying on the face ([`Playback`]), then the
+/// balance MPC (with the same motor limit) once the body is near the
+/// upright and slow, after the plan's last brake; success: the balance
+/// criteria hold from some time within 10 s on. Returns the run and the
+/// handover time.
+///
+/// With `brake_speed_scale`, the first brake fires when the wheel turns
+/// that many times as fast as the plan had it ([`Playback::brake_at_rate`]).
+pub fn jump_up_in(
+    cfg: &MpcConfig,
+    setup: &Setup,
+    plan: &Trajectory,
+    brake_speed_scale: Option<f64>,
+    progress: &mut dyn FnMut(f64, f64),
+    cancel: Option<&AtomicBool>,
+) -> Result<(LoopResult, Option<f64>), String> {
+    use cube_runtime::control::playback::{Handover, Playback};
+    let mut plant = SimPlant::new(setup.model, setup.plant_params.as_slice(), cfg.sim_dt)?;
+    let balance = BalanceMpc::new(&setup.params, &setup.coords, &setup.rest, cfg.balance_settings(setup)).map_err(|e| e.to_string())?;
+    // The plan's end, not the balance rest (at A = 0): A stays where it lies.
+    let target_q = plan.states.last().ok_or("the plan has no knots")?[..setup.model.dims.nq].to_vec();
+    let handover = Handover { kept: setup.coords.kept(), target_q, tolerance: 0.05, rate_tolerance: 0.3 };
+    let mut controller = Playback::new(setup.model, plan.clone(), handover, Box::new(balance), cfg.sim_dt)?;
+    if let Some(scale) = brake_speed_scale {
+        controller = controller.brake_at_rate(scale, setup.params.as_slice())?;
+    }
+    let x0 = plan.states[0].clone();
+    let mut loop_settings = cfg.loop_settings(setup);
+    loop_settings.duration = cfg.duration.max(12.0);
+    let criteria: Criteria = setup.task.criteria(setup.model, &setup.rest, 10.0)?;
+    let r = run(&mut plant, &mut controller, setup.plant_params.as_slice(), &x0, &loop_settings, &criteria, &mut no_observer, progress, cancel);
+    Ok((r, controller.handover_time))
+}
+
+/// One closed-loop jump with the first brake at a scaled wheel speed.
+#[derive(Clone, Debug, Serialize)]
+pub struct JumpMarginRow {
+    pub scale: f64,
+    /// The wheel's relative rate the brake fired at (rad/s).
+    pub wheel_speed: f64,
+    pub success: bool,
+    pub settle_time: Option<f64>,
+    /// How far the body's angle went past the upright (rad; 0 if never).
+    pub overshoot: f64,
+    pub contact_slip: f64,
+    pub contact_lift: f64,
+}
+
+/// The margin of the jump: the closed loop of [`jump_up_in`] with the first
+/// brake at `scales` times the plan's wheel speed. The body's angle and the
+/// wheel's rate are looked up by the names of the cube's family (`theta`,
+/// `alphad`).
+pub fn jump_margins(cfg: &MpcConfig, setup: &Setup, plan: &Trajectory, scales: &[f64], progress: &mut dyn FnMut(usize, usize)) -> Result<Vec<JumpMarginRow>, String> {
+    let model = setup.model;
+    let theta = model.coordinate("theta")?;
+    let jump = problems::cube::jump_metrics(&setup.params, plan)?;
+    let upright = plan.states.last().ok_or("the plan has no knots")?[theta];
+    let mut rows = vec![];
+    for (i, &scale) in scales.iter().enumerate() {
+        progress(i, scales.len());
+        let (r, _) = jump_up_in(cfg, setup, plan, Some(scale), &mut |_, _| {}, None)?;
+        let overshoot = r.records.iter().fold(0.0f64, |m, rec| m.max(rec.state[theta] - upright));
+        rows.push(JumpMarginRow {
+            scale,
+            wheel_speed: scale * jump.wheel_speed_at_brake,
+            success: r.metrics.success,
+            settle_time: r.metrics.settle_time,
+            overshoot,
+            contact_slip: r.metrics.contact_slip,
+            contact_lift: r.metrics.contact_lift,
+        });
+    }
+    progress(scales.len(), scales.len());
+    Ok(rows)
+}
+
 /// An observer of a closed loop that looks at nothing.
 fn no_observer(_: f64, _: &[f64], _: &[f64]) {}
 
@@ -586,4 +693,27 @@ pub fn resident_kib() -> Option<u64> {
     let statm = std::fs::read_to_string("/proc/self/statm").ok()?;
     let pages: u64 = statm.split_whitespace().nth(1)?.parse().ok()?;
     Some(pages * 4)
+}
+
+/// Per input the limits of the balance and tracking controllers: the
+/// task's limits are its motors' (in order), and a brake stays released
+/// (its columns of the linearization are zero, the controllers write 0
+/// for it, and its QP bounds never bind).
+fn with_released_brakes(setup: &Setup, motor_limits: Vec<(f64, f64)>) -> Vec<(f64, f64)> {
+    let model = setup.model;
+    if model.brakes.is_empty() {
+        return motor_limits;
+    }
+    let mut motors = motor_limits.into_iter();
+    (0..model.dims.nu)
+        .map(|i| match model.brakes.iter().find(|b| b.input == i) {
+            Some(b) => {
+                // Symmetric about the idle brake's optimum 0, so the QP's
+                // interior-point path is not pulled by a bound at its answer.
+                let c = setup.params.as_slice()[b.capacity_param].max(1.0);
+                (-c, c)
+            }
+            None => motors.next().unwrap_or((-1.0, 1.0)),
+        })
+        .collect()
 }

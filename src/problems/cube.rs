@@ -1,5 +1,5 @@
 //! The problems of the reaction-wheel cube and its edits (`cube2d`,
-//! `cube2d_offset`, `cube2d_rect`): FORMULATION.md section 3.
+//! `cube2d_offset`, `cube2d_rect`, `cube2d_brake`): FORMULATION.md section 3.
 //!
 //! Every pose comes from the model's functions: lying on face AB is where
 //! the corners A and B touch the ground; the upright is where the model
@@ -9,7 +9,8 @@
 //! which part, looked up by the names the manifest gives.
 
 use cube_runtime::equilibrium::{rest_on_contact, solve_pose, Axis, PointTarget, RestingPose};
-use cube_runtime::trajopt::{Friction, Objective, Pin, Problem, ProblemDefaults, ProblemError, ProblemSpec, StateBound, TrajoptConfig};
+use cube_runtime::trajectory::Trajectory;
+use cube_runtime::trajopt::{naive_guess, Friction, Objective, Pin, Problem, ProblemDefaults, ProblemError, ProblemSpec, StateBound, TrajoptConfig};
 use cube_runtime::{ModelInfo, ParamValues};
 
 /// The names this family's problems need from a model.
@@ -156,6 +157,31 @@ const CUBE_DEFAULTS: ProblemDefaults = ProblemDefaults {
     f_max: 100.0,
 };
 
+/// From lying on face AB at rest (wheel at rest) to balanced on corner A
+/// at rest, A held where it starts, the centre never above its height at
+/// the upright: the boundary values the swing-up and the jump-up share.
+fn face_to_corner(problem: &str, params: &ParamValues, cfg: &TrajoptConfig) -> Result<ProblemSpec, ProblemError> {
+    let model = params.model();
+    let names = CubeNames::of(model, problem)?;
+    let nq = model.dims.nq;
+    let fail = |e: String| problem_error(problem, model, e);
+    let q0 = lying_on_ab(params, &names).map_err(fail)?;
+    let upright = upright_on_a(params, &names, &q0).map_err(fail)?;
+    let mut spec = ProblemSpec::free(model, cfg.u_max);
+    for i in 0..nq {
+        spec.start[i] = Some(q0[i]);
+        spec.start[nq + i] = Some(0.0);
+        spec.end[nq + i] = Some(0.0);
+        if i != names.alpha {
+            spec.end[i] = Some(upright.q[i]);
+        }
+    }
+    spec.state_bounds.push(StateBound { state: names.y, lower: f64::NEG_INFINITY, upper: upright.q[names.y] });
+    spec.pins.push(Pin { contact: names.a, from: 0, to: cfg.knots });
+    spec.weight_on = Some(names.a);
+    Ok(spec)
+}
+
 /// Swing-up (paper III-A): from lying on face AB at rest to balanced on
 /// corner A at rest, A held where it starts, the centre never above its
 /// height at the upright.
@@ -175,26 +201,161 @@ impl Problem for SwingUp {
     }
 
     fn spec(&self, params: &ParamValues, cfg: &TrajoptConfig) -> Result<ProblemSpec, ProblemError> {
+        face_to_corner(self.name(), params, cfg)
+    }
+}
+
+/// The motor limit of the jump-up: below the tipping torque (m_c + m_w) g
+/// L/2 = 4.9 N m of the default cube, so no swing-up exists without the
+/// brake, and above what spinning the wheel up against its damping needs
+/// (steady wheel speed u / b_w = 8 rad/s against the 4.94 rad/s an instant
+/// brake needs; the body's damping during the rise asks for more).
+pub const JUMP_U_MAX: f64 = 4.0;
+
+/// Jump-up (Cubli, Gajamohan et al. 2012, one axis): the swing-up's
+/// boundary values with a motor too weak to tip the cube and the model's
+/// brake free within its capacity. The optimizer spins the wheel up and
+/// brakes it; the wheel's momentum turns the body about A, B leaves the
+/// ground through complementarity. Minimum time by default.
+pub struct JumpUp;
+
+impl Problem for JumpUp {
+    fn name(&self) -> &'static str {
+        "jump-up"
+    }
+
+    fn about(&self) -> &'static str {
+        "spin the wheel up and brake it: from face AB onto corner A with a motor below the tipping torque (a model with a brake)"
+    }
+
+    fn defaults(&self) -> ProblemDefaults {
+        ProblemDefaults { objective: Objective::Time, objectives: &[Objective::Time, Objective::None], u_max: JUMP_U_MAX, t_guess: Some(3.0), ..CUBE_DEFAULTS }
+    }
+
+    fn spec(&self, params: &ParamValues, cfg: &TrajoptConfig) -> Result<ProblemSpec, ProblemError> {
         let model = params.model();
-        let names = CubeNames::of(model, self.name())?;
-        let nq = model.dims.nq;
-        let fail = |e: String| problem_error(self.name(), model, e);
-        let q0 = lying_on_ab(params, &names).map_err(fail)?;
-        let upright = upright_on_a(params, &names, &q0).map_err(fail)?;
-        let mut spec = ProblemSpec::free(model, cfg.u_max);
-        for i in 0..nq {
-            spec.start[i] = Some(q0[i]);
-            spec.start[nq + i] = Some(0.0);
-            spec.end[nq + i] = Some(0.0);
-            if i != names.alpha {
-                spec.end[i] = Some(upright.q[i]);
-            }
+        if model.brakes.is_empty() {
+            return Err(problem_error(self.name(), model, "the model has no brake (an input declared with add_brake); the jump-up is posed on cube2d_brake"));
         }
-        spec.state_bounds.push(StateBound { state: names.y, lower: f64::NEG_INFINITY, upper: upright.q[names.y] });
-        spec.pins.push(Pin { contact: names.a, from: 0, to: cfg.knots });
-        spec.weight_on = Some(names.a);
+        let mut spec = face_to_corner(self.name(), params, cfg)?;
+        for brake in model.brakes {
+            let capacity = params.as_slice()[brake.capacity_param];
+            spec.input_bounds[brake.input] = (-capacity, capacity);
+        }
         Ok(spec)
     }
+
+    /// The naive guess says nothing of a spin-up and lets no solver find
+    /// one (from it Ipopt shortens T below any spin-up and reports the
+    /// problem locally infeasible). This guess has the physics' shape: the
+    /// first half at rest on AB with the motors at 90 % of their limit and
+    /// the wheel's rate ramping to 1.3 times the instant-brake bound, one
+    /// interval of braking, then the naive straight line to the upright with
+    /// the wheel locked and the weight on A.
+    fn guess(&self, params: &ParamValues, cfg: &TrajoptConfig, spec: &ProblemSpec) -> Trajectory {
+        let mut g = naive_guess(params, cfg, spec);
+        let model = params.model();
+        let (Ok(names), Ok(bound)) = (CubeNames::of(model, self.name()), instant_brake_bound(params)) else { return g };
+        let (nq, n) = (model.dims.nq, cfg.knots);
+        let kb = n / 2;
+        let t1 = kb as f64 * g.h;
+        let omega = 1.3 * bound.wheel_speed;
+        let s0 = g.states[0].clone();
+        let s1 = g.states[n].clone();
+        let weight = g.forces[0][2 * names.a + 1];
+        for k in 0..=kb {
+            let t = k as f64 * g.h;
+            let s = &mut g.states[k];
+            s.copy_from_slice(&s0);
+            s[names.alpha] = 0.5 * omega * t * t / t1;
+            s[nq + names.alpha] = omega * t / t1;
+        }
+        let alpha_locked = g.states[kb][names.alpha];
+        for k in kb + 1..=n {
+            let f = (k - kb) as f64 / (n - kb) as f64;
+            let s = &mut g.states[k];
+            for i in 0..nq {
+                s[i] = s0[i] + f * (s1[i] - s0[i]);
+                s[nq + i] = if k == n { 0.0 } else { (s1[i] - s0[i]) / ((n - kb) as f64 * g.h) };
+            }
+            s[names.alpha] = alpha_locked;
+            s[nq + names.alpha] = 0.0;
+        }
+        for k in 0..n {
+            for i in 0..model.dims.nu {
+                let (lo, hi) = spec.input_bounds[i];
+                g.inputs[k][i] = if model.is_brake(i) {
+                    if k == kb { (-bound.wheel_coupling * omega / g.h).max(lo) } else { 0.0 }
+                } else if k < kb {
+                    0.9 * hi
+                } else {
+                    0.0
+                };
+            }
+            let f = &mut g.forces[k];
+            f.fill(0.0);
+            if k < kb {
+                f[2 * names.a + 1] = 0.5 * weight;
+                f[2 * names.b + 1] = 0.5 * weight;
+            } else {
+                f[2 * names.a + 1] = weight;
+            }
+        }
+        g
+    }
+}
+
+/// What an instant brake on face AB needs (issue "jump-up by braking"):
+/// braked while the body rests, the wheel's angular momentum about A is
+/// kept, and the body with the locked wheel turns about A at omega = h_w /
+/// I_A. It reaches the upright if I_A omega^2 / 2 covers the rise of the
+/// potential energy: h_w >= sqrt(2 I_A dV). Everything from the model's
+/// functions at the lying pose.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct InstantBrakeBound {
+    /// Inertia about A of the body with the wheel locked [kg m^2].
+    pub inertia_about_a: f64,
+    /// Angular momentum about A per unit relative wheel rate [kg m^2]
+    /// (I_w for the cube).
+    pub wheel_coupling: f64,
+    /// Potential energy from lying to the upright [J].
+    pub rise_energy: f64,
+    /// The least relative wheel rate at the brake [rad/s].
+    pub wheel_speed: f64,
+}
+
+pub fn instant_brake_bound(params: &ParamValues) -> Result<InstantBrakeBound, String> {
+    use cube_runtime::equilibrium::dense;
+    let model = params.model();
+    let names = CubeNames::of(model, "jump-up").map_err(|e| e.to_string())?;
+    let (nq, p) = (model.dims.nq, params.as_slice());
+    let q0 = lying_on_ab(params, &names)?;
+    let upright = upright_on_a(params, &names, &q0)?;
+    let err = |e: cube_runtime::UnknownFunction| e.to_string();
+    let mass = dense(&mut model.evaluator("mass_matrix").map_err(err)?, &[&q0, p])?;
+    let jac = dense(&mut model.evaluator("contact_jacobian").map_err(err)?, &[&q0, p])?;
+    // Turning about A with the wheel locked: theta-rate 1, alpha-rate 0, and
+    // x, y such that A does not move.
+    let rows = [2 * names.a, 2 * names.a + 1];
+    let ja = nalgebra::Matrix2::new(jac[(rows[0], names.x)], jac[(rows[0], names.y)], jac[(rows[1], names.x)], jac[(rows[1], names.y)]);
+    let rhs = -nalgebra::Vector2::new(jac[(rows[0], names.theta)], jac[(rows[1], names.theta)]);
+    let xy = ja.lu().solve(&rhs).ok_or("corner A's Jacobian in x and y is singular")?;
+    let mut turn = nalgebra::DVector::zeros(nq);
+    turn[names.x] = xy[0];
+    turn[names.y] = xy[1];
+    turn[names.theta] = 1.0;
+    let mut wheel = nalgebra::DVector::zeros(nq);
+    wheel[names.alpha] = 1.0;
+    let inertia_about_a = (turn.transpose() * &mass * &turn)[0];
+    let wheel_coupling = (turn.transpose() * &mass * &wheel)[0];
+    let mut energy = model.evaluator("energy").map_err(err)?;
+    let (mut lying, mut up) = ([0.0; 2], [0.0; 2]);
+    let v0 = vec![0.0; nq];
+    energy.eval(&[&q0, &v0, p], &mut [&mut lying]).map_err(|e| e.to_string())?;
+    energy.eval(&[&upright.q, &v0, p], &mut [&mut up]).map_err(|e| e.to_string())?;
+    let rise_energy = up[1] - lying[1];
+    let wheel_speed = (2.0 * inertia_about_a * rise_energy).sqrt() / wheel_coupling;
+    Ok(InstantBrakeBound { inertia_about_a, wheel_coupling, rise_energy, wheel_speed })
 }
 
 /// Roll (paper III-B, the limit cycle): from lying on face AB over corner A
@@ -245,7 +406,7 @@ impl Problem for Roll {
 }
 
 /// The cube family's trajectory-optimization problems.
-pub static PROBLEMS: &[&dyn Problem] = &[&SwingUp, &Roll];
+pub static PROBLEMS: &[&dyn Problem] = &[&SwingUp, &Roll, &JumpUp];
 
 // --------------------------------------------------------------- control
 
@@ -366,3 +527,54 @@ impl Balancing for CornerBalance {
 
 /// The cube family's balance task.
 pub static BALANCE: CornerBalance = CornerBalance;
+
+/// The figures of a jump-up trajectory the README reports.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct JumpMetrics {
+    /// Time of the first interval of braking [s].
+    pub spin_up_time: f64,
+    /// The wheel's relative rate at that moment [rad/s].
+    pub wheel_speed_at_brake: f64,
+    /// What an instant brake with no motor after it would need
+    /// ([`instant_brake_bound`]) [rad/s].
+    pub instant_brake_bound: f64,
+    /// The first braking's duration (consecutive intervals) [s].
+    pub braking_duration: f64,
+    /// The largest brake torque of the trajectory [N m].
+    pub peak_brake_torque: f64,
+    /// The first time the body's angle is within 0.01 rad of the end's [s].
+    pub upright_time: f64,
+}
+
+impl std::fmt::Display for JumpMetrics {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "spin-up {:.3} s to {:.3} rad/s (instant-brake bound {:.3} rad/s), braking {:.3} s, peak brake {:.1} N m, upright at {:.3} s",
+            self.spin_up_time, self.wheel_speed_at_brake, self.instant_brake_bound, self.braking_duration, self.peak_brake_torque, self.upright_time
+        )
+    }
+}
+
+/// The jump-up figures of `traj`. An interval brakes when its brake torque
+/// is above 5 % of the trajectory's peak.
+pub fn jump_metrics(params: &ParamValues, traj: &Trajectory) -> Result<JumpMetrics, String> {
+    let model = params.model();
+    let names = CubeNames::of(model, "jump-up").map_err(|e| e.to_string())?;
+    let brake = model.brakes.first().ok_or_else(|| format!("model {} has no brake", model.name))?.input;
+    let nq = model.dims.nq;
+    let peak = traj.inputs.iter().fold(0.0f64, |m, u| m.max(u[brake].abs()));
+    let braking = |k: usize| traj.inputs[k][brake].abs() > 0.05 * peak;
+    let first = (0..traj.knots()).find(|&k| braking(k)).ok_or("the trajectory never brakes")?;
+    let last = (first..traj.knots()).take_while(|&k| braking(k)).last().unwrap_or(first);
+    let theta_end = traj.states[traj.knots()][names.theta];
+    let upright = (0..=traj.knots()).find(|&k| (traj.states[k][names.theta] - theta_end).abs() < 0.01).unwrap_or(traj.knots());
+    Ok(JumpMetrics {
+        spin_up_time: first as f64 * traj.h,
+        wheel_speed_at_brake: traj.states[first][nq + names.alpha],
+        instant_brake_bound: instant_brake_bound(params)?.wheel_speed,
+        braking_duration: (last + 1 - first) as f64 * traj.h,
+        peak_brake_torque: peak,
+        upright_time: upright as f64 * traj.h,
+    })
+}

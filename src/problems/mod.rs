@@ -18,9 +18,18 @@ struct Family {
 
 /// The one place a model's problem definitions are registered.
 static FAMILIES: &[Family] = &[
-    Family { models: &["cube2d", "cube2d_offset", "cube2d_rect"], problems: cube::PROBLEMS, balance: &cube::BALANCE },
+    Family { models: &["cube2d", "cube2d_offset", "cube2d_rect", "cube2d_brake"], problems: cube::PROBLEMS, balance: &cube::BALANCE },
     Family { models: &["hopper2d"], problems: hopper::PROBLEMS, balance: &hopper::BALANCE },
 ];
+
+/// Problems that need what the default model lacks, and the model they
+/// are solved on when none is named (the jump-up needs a brake).
+static DEFAULT_MODELS: &[(&str, &str)] = &[("jump-up", "cube2d_brake")];
+
+/// The model `problem` is solved on when the settings name none.
+pub fn default_model(problem: &str) -> &'static str {
+    DEFAULT_MODELS.iter().find(|(p, _)| *p == problem).map_or(crate::models::DEFAULT, |(_, m)| m)
+}
 
 fn family(model: &ModelInfo) -> Option<&'static Family> {
     FAMILIES.iter().find(|f| f.models.contains(&model.name))

@@ -34,12 +34,13 @@ pub fn lookup(model: &str, problem: &str) -> Result<(&'static ModelInfo, &'stati
     Ok((model, crate::problems::find(model, problem)?))
 }
 
-/// Complete and validate settings: the model (default `cube2d`) and the
+/// Complete and validate settings: the model (default `cube2d`, or the
+/// model the problem needs: [`crate::problems::default_model`]) and the
 /// problem are looked up by name, and the problem's defaults fill what the
 /// settings leave out.
 pub fn resolve(raw: RawConfig) -> Result<TrajoptConfig, String> {
     let problem = raw.problem.clone().ok_or("invalid `problem`: missing")?;
-    let (model, p) = lookup(raw.model.as_deref().unwrap_or(crate::models::DEFAULT), &problem).map_err(|e| format!("invalid `problem`: {e}"))?;
+    let (model, p) = lookup(raw.model.as_deref().unwrap_or(crate::problems::default_model(&problem)), &problem).map_err(|e| format!("invalid `problem`: {e}"))?;
     raw.resolve(model, &p.defaults()).map_err(|e| e.to_string())
 }
 
