@@ -68,6 +68,19 @@ fn released_brakes_change_no_trajectory_and_no_closed_loop() {
         assert!(worst < tol, "{controller}: states differ by {worst:e}");
         assert!((a.metrics.settle_time.unwrap() - b.metrics.settle_time.unwrap()).abs() < 1e-2, "{controller}");
     }
+    // The MPC swing-up: its reference and the tracking MPC.
+    let swing = |model: &str| {
+        let mut c = MpcConfig { model: model.into(), ..MpcConfig::default() };
+        if model == "cube2d_brake" {
+            c.params.insert("mu".into(), 0.1);
+        }
+        let reference = runs::tracking_reference(&c).unwrap();
+        (runs::tracking(&c, &reference).unwrap().0, reference)
+    };
+    let ((a, ra), (b, rb)) = (swing("cube2d"), swing("cube2d_brake"));
+    assert!(a.metrics.success && b.metrics.success && rb.inputs.iter().all(|u| u[1] == 0.0));
+    assert!((ra.duration() - rb.duration()).abs() < 1e-9);
+    assert!((a.metrics.settle_time.unwrap() - b.metrics.settle_time.unwrap()).abs() < 1e-2 && b.metrics.max_brake == 0.0);
 }
 
 #[test]

@@ -729,9 +729,17 @@ fn run_demo(model: &str, out: &Path, overwrite: bool) -> Result<bool, String> {
     let swing_folder = prepare(&out.join("trajopt-swing-up"), overwrite)?;
     let mpc_swing_folder = prepare(&out.join("mpc-swing-up"), overwrite)?;
     let balance_folder = prepare(&out.join("mpc-balance"), overwrite)?;
+    // The jump-up needs a model with a brake: with the default model the
+    // demo also jumps its braked twin.
+    let jump_model = (model == inertia_cube::models::DEFAULT).then(|| inertia_cube::problems::default_model("jump-up"));
+    let jump_folders = match jump_model {
+        Some(_) => Some((prepare(&out.join("trajopt-jump-up"), overwrite)?, prepare(&out.join("mpc-jump-up"), overwrite)?)),
+        None => None,
+    };
+    let steps = if jump_folders.is_some() { 5 } else { 3 };
     let mut rows: Vec<(String, bool, String)> = vec![];
 
-    eprintln!("[1/3] trajectory optimization: the tracking reference (strict swing-up, |u| <= 8, minimum effort) ...");
+    eprintln!("[1/{steps}] trajectory optimization: the tracking reference (strict swing-up, |u| <= 8, minimum effort) ...");
     let cfg = runs::reference_config(&setup)?;
     let mut t = trajopt::build(&cfg)?;
     let sol = trajopt::solve(&mut t, Some(cancel_flag()), None);
@@ -754,7 +762,7 @@ fn run_demo(model: &str, out: &Path, overwrite: bool) -> Result<bool, String> {
         return Err(format!("the trajectory optimization failed ({}); the MPC runs need it", sol.status));
     }
 
-    eprintln!("[2/3] MPC swing-up on the simulator, tracking it ...");
+    eprintln!("[2/{steps}] MPC swing-up on the simulator, tracking it ...");
     // The reference is the one just solved for this setup.
     let (r, handover) = runs::tracking_in(&cfg_mpc, &setup, &sol.trajectory, &mut |_, _| {}, Some(&cancel_flag()))?;
     let dir = write_loop(mpc_swing_folder, setup.model, &cfg_mpc, &r, serde_json::json!({"handover_time": handover}), vec![])?.path;
@@ -773,7 +781,7 @@ fn run_demo(model: &str, out: &Path, overwrite: bool) -> Result<bool, String> {
     ));
     dirs.push(dir);
 
-    eprintln!("[3/3] MPC balance from 0.3 rad ...");
+    eprintln!("[3/{steps}] MPC balance from 0.3 rad ...");
     let cfg_b = MpcConfig { offset: 0.3, ..cfg_mpc.clone() };
     let r = runs::balance_in(&cfg_b, &setup, &mut |_, _| {}, Some(&cancel_flag()))?;
     let dir = write_loop(balance_folder, setup.model, &cfg_b, &r, serde_json::json!({}), vec![])?.path;
@@ -791,6 +799,31 @@ fn run_demo(model: &str, out: &Path, overwrite: bool) -> Result<bool, String> {
         ),
     ));
     dirs.push(dir);
+
+    if let (Some(jump_model), Some((plan_folder, loop_folder))) = (jump_model, jump_folders) {
+        eprintln!("[4/{steps}] trajectory optimization: the jump-up by braking ({jump_model}, strict, |u| <= {} N m) ...", inertia_cube::problems::cube::JUMP_U_MAX);
+        let cfg_jump = MpcConfig { model: jump_model.to_string(), u_max: inertia_cube::problems::cube::JUMP_U_MAX, ..MpcConfig::default() };
+        let jump_setup = cfg_jump.setup()?;
+        let plan_cfg = runs::jump_plan_config(&cfg_jump)?;
+        let mut t = trajopt::build(&plan_cfg)?;
+        let sol = trajopt::solve(&mut t, Some(cancel_flag()), None);
+        writing_results();
+        dirs.push(output::write_run(plan_folder, &plan_cfg, &sol)?.path);
+        let jump = inertia_cube::problems::cube::jump_metrics(&jump_setup.params, &sol.trajectory)?;
+        rows.push((format!("trajopt jump-up (strict, {jump_model})"), sol.success, format!("T = {:.2} s, {jump}, {} iterations", sol.trajectory.duration(), sol.iterations)));
+        if sol.success {
+            eprintln!("[5/{steps}] MPC jump-up on the simulator: the plan fed forward, then balance ...");
+            let (r, handover) = runs::jump_up_in(&cfg_jump, &jump_setup, &sol.trajectory, None, &mut |_, _| {}, Some(&cancel_flag()))?;
+            let dir = write_loop(loop_folder, jump_setup.model, &cfg_jump, &r, serde_json::json!({"handover_time": handover, "plan": jump}), vec![])?.path;
+            let m = &r.metrics;
+            rows.push((
+                "MPC jump-up (simulator)".into(),
+                m.success,
+                format!("settled at {:.2} s, max |u| = {:.2}, peak brake {:.1} N m, contact {} slip {:.1e} m", m.settle_time.unwrap_or(f64::NAN), m.max_abs_u, m.max_brake, m.contact, m.contact_slip),
+            ));
+            dirs.push(dir);
+        }
+    }
 
     let mut figures = vec![];
     for d in &dirs {
@@ -1041,6 +1074,12 @@ fn run_trajopt(model: Option<&str>, a: TrajoptArgs) -> Result<bool, String> {
             "  residuals: defect {:.1e}, complementarity {:.1e}, friction {:.1e}, penetration {:.1e}, bounds {:.1e}, pin {:.1e}, periodicity {:.1e}, brake {:.1e}",
             r.defect, r.complementarity, r.friction, r.penetration, r.bounds, r.pin, r.periodicity, r.brake
         );
+        if cfg.problem == "jump-up" {
+            let params = cfg.model_params(inertia_cube::models::by_name(&cfg.model)?).map_err(|e| e.to_string())?;
+            if let Ok(jump) = inertia_cube::problems::cube::jump_metrics(&params, &outcome.trajectory) {
+                println!("  jump: {jump}");
+            }
+        }
         println!("  wrote {}", committed.path.display());
     }
     Ok(outcome.success)
