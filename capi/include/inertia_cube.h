@@ -509,10 +509,13 @@ void ic_sim_free(struct ic_sim *sim);
 enum ic_status ic_sim_reset(struct ic_sim *sim, const double *state);
 
 /**
- * One step of dt under the inputs `u` (`nu` values, finite). Writes the
- * new state (`nx` values) to `state` and the step's mean contact forces
- * (`n_forces` values) to `forces` (either may be NULL). IC_SOLVE_FAILED
- * when the contact LCP cannot be solved (the state is then left unchanged).
+ * One step of dt under the inputs `u` (`nu` values, finite). A brake
+ * input (a model with brakes, e.g. `cube2d_brake`'s `u_b`) is the brake's
+ * capacity, in [0, its capacity parameter]; outside it IC_INVALID_ARGUMENT.
+ * Writes the new state (`nx` values) to `state` and the step's mean
+ * contact forces (`n_forces` values) to `forces` (either may be NULL).
+ * IC_SOLVE_FAILED when the contact LCP cannot be solved (the state is then
+ * left unchanged).
  */
 enum ic_status ic_sim_step(struct ic_sim *sim, const double *u, double *state, double *forces);
 

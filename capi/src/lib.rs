@@ -1320,16 +1320,22 @@ pub unsafe extern "C" fn ic_sim_reset(sim: *mut ic_sim, state: *const f64) -> ic
     }
 }
 
-/// One step of dt under the inputs `u` (`nu` values, finite). Writes the
-/// new state (`nx` values) to `state` and the step's mean contact forces
-/// (`n_forces` values) to `forces` (either may be NULL). IC_SOLVE_FAILED
-/// when the contact LCP cannot be solved (the state is then left unchanged).
+/// One step of dt under the inputs `u` (`nu` values, finite). A brake
+/// input (a model with brakes, e.g. `cube2d_brake`'s `u_b`) is the brake's
+/// capacity, in [0, its capacity parameter]; outside it IC_INVALID_ARGUMENT.
+/// Writes the new state (`nx` values) to `state` and the step's mean
+/// contact forces (`n_forces` values) to `forces` (either may be NULL).
+/// IC_SOLVE_FAILED when the contact LCP cannot be solved (the state is then
+/// left unchanged).
 #[no_mangle]
 pub unsafe extern "C" fn ic_sim_step(sim: *mut ic_sim, u: *const f64, state: *mut f64, forces: *mut f64) -> ic_status {
     unsafe {
         call(sim, "ic_sim_step", |s| {
             read_into(u, &mut s.u, "u")?;
-            let info = s.sim.step(&s.u).map_err(|e| Error::new(IC_SOLVE_FAILED, e.to_string()))?;
+            let info = s.sim.step(&s.u).map_err(|e| {
+                let code = if matches!(e, cube::runtime::sim::SimError::BrakeCapacity { .. }) { IC_INVALID_ARGUMENT } else { IC_SOLVE_FAILED };
+                Error::new(code, e.to_string())
+            })?;
             write_optional(state, s.sim.state());
             write_optional(forces, info.contact_forces());
             Ok(())

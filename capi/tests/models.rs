@@ -122,3 +122,25 @@ fn names_a_model_lacks_are_errors() {
         assert!(message(null()).contains("hopper2d") && message(null()).contains("\"L\""), "{}", message(null()));
     }
 }
+
+#[test]
+fn a_brake_input_is_a_capacity_and_a_bad_one_is_an_invalid_argument() {
+    let d = dims("cube2d_brake");
+    assert_eq!(d.nu, 2);
+    unsafe {
+        let model = c("cube2d_brake");
+        let sim = ic_sim_new_model(model.as_ptr(), 1e-3, null(), null(), 0);
+        assert!(!sim.is_null(), "{}", message(null()));
+        // Lying on face AB with the wheel spinning; a 2 N m brake stops it.
+        let mut state = [0.0, 0.5, 0.0, 0.0, 0.0, 0.0, 0.0, 4.0];
+        assert_eq!(ic_sim_reset(sim, state.as_ptr()), IC_OK);
+        assert_eq!(ic_sim_step(sim, [0.0, -1.0].as_ptr(), state.as_mut_ptr(), std::ptr::null_mut()), IC_INVALID_ARGUMENT);
+        let m = message(sim as *const c_void);
+        assert!(m.contains("u_b") && m.contains("[0, 100]"), "{m}");
+        for _ in 0..100 {
+            assert_eq!(ic_sim_step(sim, [0.0, 2.0].as_ptr(), state.as_mut_ptr(), std::ptr::null_mut()), IC_OK);
+        }
+        assert!(state[7] < 4.0 - 0.3, "the wheel slows under the brake: {}", state[7]);
+        ic_sim_free(sim);
+    }
+}
