@@ -1097,7 +1097,7 @@ fn model_info(model: &'static ModelInfo) {
     }
     let problems = inertia_cube::problems::of(model);
     println!("trajectory-optimization problems:");
-    for p in problems {
+    for p in &problems {
         println!("  {:10} {}", p.name(), p.about());
     }
     if problems.is_empty() {

@@ -232,11 +232,16 @@ impl Problem for JumpUp {
         ProblemDefaults { objective: Objective::Time, objectives: &[Objective::Time, Objective::None], u_max: JUMP_U_MAX, t_guess: Some(3.0), ..CUBE_DEFAULTS }
     }
 
+    fn poses(&self, model: &ModelInfo) -> Result<(), String> {
+        if model.brakes.is_empty() {
+            return Err(format!("model {} has no brake (an input declared with add_brake); the jump-up is posed on cube2d_brake", model.name));
+        }
+        Ok(())
+    }
+
     fn spec(&self, params: &ParamValues, cfg: &TrajoptConfig) -> Result<ProblemSpec, ProblemError> {
         let model = params.model();
-        if model.brakes.is_empty() {
-            return Err(problem_error(self.name(), model, "the model has no brake (an input declared with add_brake); the jump-up is posed on cube2d_brake"));
-        }
+        self.poses(model).map_err(|e| problem_error(self.name(), model, e))?;
         let mut spec = face_to_corner(self.name(), params, cfg)?;
         for brake in model.brakes {
             let capacity = params.as_slice()[brake.capacity_param];

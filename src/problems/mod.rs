@@ -35,24 +35,26 @@ fn family(model: &ModelInfo) -> Option<&'static Family> {
     FAMILIES.iter().find(|f| f.models.contains(&model.name))
 }
 
-/// The trajectory-optimization problems of `model` (none for a model
-/// without problem definitions: its functions, checks and simulator still
-/// work).
-pub fn of(model: &ModelInfo) -> &'static [&'static dyn Problem] {
-    family(model).map_or(&[], |f| f.problems)
+/// The trajectory-optimization problems of `model`: its family's that
+/// it can pose (none for a model without problem definitions: its
+/// functions, checks and simulator still work).
+pub fn of(model: &ModelInfo) -> Vec<&'static dyn Problem> {
+    family(model).map_or(vec![], |f| f.problems.iter().copied().filter(|p| p.poses(model).is_ok()).collect())
 }
 
-/// A problem of `model` by name; the error lists what the model has.
+/// A problem of `model` by name; the error lists what the model has, or
+/// says why its family's problem of that name does not apply to it.
 pub fn find(model: &ModelInfo, name: &str) -> Result<&'static dyn Problem, String> {
-    let all = of(model);
-    all.iter().copied().find(|p| p.name() == name).ok_or_else(|| {
-        let names: Vec<&str> = all.iter().map(|p| p.name()).collect();
-        if names.is_empty() {
-            format!("model {} has no trajectory-optimization problems", model.name)
-        } else {
-            format!("{name:?} is not a problem of model {}; it has {}", model.name, names.join(", "))
-        }
-    })
+    if let Some(p) = family(model).and_then(|f| f.problems.iter().copied().find(|p| p.name() == name)) {
+        p.poses(model)?;
+        return Ok(p);
+    }
+    let names: Vec<&str> = of(model).iter().map(|p| p.name()).collect();
+    if names.is_empty() {
+        Err(format!("model {} has no trajectory-optimization problems", model.name))
+    } else {
+        Err(format!("{name:?} is not a problem of model {}; it has {}", model.name, names.join(", ")))
+    }
 }
 
 use cube_runtime::control::closed_loop::Criteria;

@@ -126,6 +126,12 @@ pub trait Problem: Sync {
     fn about(&self) -> &'static str;
     /// What the problem's settings default to.
     fn defaults(&self) -> ProblemDefaults;
+    /// Whether the problem can be posed on `model` at all (e.g. a jump by
+    /// braking needs a brake); the error says what is missing.
+    fn poses(&self, model: &ModelInfo) -> Result<(), String> {
+        let _ = model;
+        Ok(())
+    }
     /// Boundary conditions, pins and bounds for these parameters and settings.
     fn spec(&self, params: &ParamValues, cfg: &TrajoptConfig) -> Result<ProblemSpec, ProblemError>;
     /// The initial guess; by default the naive guess of FORMULATION.md
