@@ -133,7 +133,7 @@ fn a_swing_up_with_a_motor_below_the_tipping_torque_is_reported_infeasible() {
     let res = Residuals::compute(&t, &out.trajectory).unwrap();
     assert!(res.defect > 1e-3 || res.pin > 1e-3, "{res:?}");
     // The jump-up refuses a model without a brake by name.
-    let e = trajopt::build(&trajopt::resolve(raw("cube2d", "jump-up", 50)).unwrap()).err().unwrap();
+    let e = trajopt::resolve(raw("cube2d", "jump-up", 50)).err().unwrap();
     assert!(e.contains("no brake"), "{e}");
 }
 
