@@ -99,3 +99,24 @@ fn the_param_flag_sets_the_controllers_model() {
     assert_eq!(c.setup().unwrap().plant_params.friction(), 0.1);
     assert!(toml::to_string(&c).unwrap().contains("[params]\nmu = 0.2"));
 }
+
+/// The swing-up from the ground with the contact-implicit MPC alone (no
+/// offline trajectory): balanced on corner A within 10 s by FORMULATION.md's
+/// criteria, from flat and from a perturbed start with a heavier plant.
+#[test]
+fn the_contact_implicit_mpc_swings_up_from_the_ground_without_a_reference() {
+    use inertia_cube::control::runs::{self, MpcConfig};
+    let cfg = MpcConfig::default();
+    let setup = cfg.setup().unwrap();
+    let (r, report) = runs::reference_free_in(&cfg, &setup, &[], false, &mut |_, _| {}, None).unwrap();
+    assert!(r.metrics.success, "{:?}", r.metrics);
+    assert!(r.metrics.settle_time.unwrap() < 10.0 && r.metrics.contact_slip < 1e-2 && r.metrics.max_abs_u <= 10.0 + 1e-9);
+    assert!(report.solves > 0 && report.fallbacks == 0 && report.upright_time.unwrap() < 3.0, "{report:?}");
+    // It started lying flat: B carried weight at first, then left the ground.
+    assert!(r.records[0].state[2].abs() < 1e-12 && (r.metrics.final_state[2] - std::f64::consts::FRAC_PI_4).abs() < 0.01);
+    let mut heavy = cfg.clone();
+    heavy.plant_params.insert("m_c".into(), 0.6);
+    let s = heavy.setup().unwrap();
+    let (r, _) = runs::reference_free_in(&heavy, &s, &[("thetad", 0.3)], false, &mut |_, _| {}, None).unwrap();
+    assert!(r.metrics.success, "{:?}", r.metrics);
+}

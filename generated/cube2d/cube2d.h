@@ -791,6 +791,60 @@ int cube2d_effort_hess_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi
 #define cube2d_effort_hess_SZ_RES 1
 #define cube2d_effort_hess_SZ_IW 0
 #define cube2d_effort_hess_SZ_W 0
+int cube2d_state_cost(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int cube2d_state_cost_checkout(void);
+void cube2d_state_cost_release(int mem);
+void cube2d_state_cost_incref(void);
+void cube2d_state_cost_decref(void);
+casadi_int cube2d_state_cost_n_in(void);
+casadi_int cube2d_state_cost_n_out(void);
+casadi_real cube2d_state_cost_default_in(casadi_int i);
+const char* cube2d_state_cost_name_in(casadi_int i);
+const char* cube2d_state_cost_name_out(casadi_int i);
+const casadi_int* cube2d_state_cost_sparsity_in(casadi_int i);
+const casadi_int* cube2d_state_cost_sparsity_out(casadi_int i);
+int cube2d_state_cost_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int cube2d_state_cost_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define cube2d_state_cost_SZ_ARG 3
+#define cube2d_state_cost_SZ_RES 1
+#define cube2d_state_cost_SZ_IW 0
+#define cube2d_state_cost_SZ_W 0
+int cube2d_state_cost_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int cube2d_state_cost_jac_checkout(void);
+void cube2d_state_cost_jac_release(int mem);
+void cube2d_state_cost_jac_incref(void);
+void cube2d_state_cost_jac_decref(void);
+casadi_int cube2d_state_cost_jac_n_in(void);
+casadi_int cube2d_state_cost_jac_n_out(void);
+casadi_real cube2d_state_cost_jac_default_in(casadi_int i);
+const char* cube2d_state_cost_jac_name_in(casadi_int i);
+const char* cube2d_state_cost_jac_name_out(casadi_int i);
+const casadi_int* cube2d_state_cost_jac_sparsity_in(casadi_int i);
+const casadi_int* cube2d_state_cost_jac_sparsity_out(casadi_int i);
+int cube2d_state_cost_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int cube2d_state_cost_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define cube2d_state_cost_jac_SZ_ARG 3
+#define cube2d_state_cost_jac_SZ_RES 1
+#define cube2d_state_cost_jac_SZ_IW 0
+#define cube2d_state_cost_jac_SZ_W 0
+int cube2d_state_cost_hess(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int cube2d_state_cost_hess_checkout(void);
+void cube2d_state_cost_hess_release(int mem);
+void cube2d_state_cost_hess_incref(void);
+void cube2d_state_cost_hess_decref(void);
+casadi_int cube2d_state_cost_hess_n_in(void);
+casadi_int cube2d_state_cost_hess_n_out(void);
+casadi_real cube2d_state_cost_hess_default_in(casadi_int i);
+const char* cube2d_state_cost_hess_name_in(casadi_int i);
+const char* cube2d_state_cost_hess_name_out(casadi_int i);
+const casadi_int* cube2d_state_cost_hess_sparsity_in(casadi_int i);
+const casadi_int* cube2d_state_cost_hess_sparsity_out(casadi_int i);
+int cube2d_state_cost_hess_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int cube2d_state_cost_hess_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define cube2d_state_cost_hess_SZ_ARG 4
+#define cube2d_state_cost_hess_SZ_RES 1
+#define cube2d_state_cost_hess_SZ_IW 0
+#define cube2d_state_cost_hess_SZ_W 0
 int cube2d_inverse_duration(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int cube2d_inverse_duration_checkout(void);
 void cube2d_inverse_duration_release(int mem);

@@ -70,6 +70,9 @@ extern "C" {
 #define casadi_f43 CASADI_PREFIX(f43)
 #define casadi_f44 CASADI_PREFIX(f44)
 #define casadi_f45 CASADI_PREFIX(f45)
+#define casadi_f46 CASADI_PREFIX(f46)
+#define casadi_f47 CASADI_PREFIX(f47)
+#define casadi_f48 CASADI_PREFIX(f48)
 #define casadi_f5 CASADI_PREFIX(f5)
 #define casadi_f6 CASADI_PREFIX(f6)
 #define casadi_f7 CASADI_PREFIX(f7)
@@ -103,6 +106,8 @@ extern "C" {
 #define casadi_s3 CASADI_PREFIX(s3)
 #define casadi_s30 CASADI_PREFIX(s30)
 #define casadi_s31 CASADI_PREFIX(s31)
+#define casadi_s32 CASADI_PREFIX(s32)
+#define casadi_s33 CASADI_PREFIX(s33)
 #define casadi_s4 CASADI_PREFIX(s4)
 #define casadi_s5 CASADI_PREFIX(s5)
 #define casadi_s6 CASADI_PREFIX(s6)
@@ -335,6 +340,11 @@ static const casadi_int casadi_s29[91] =
   27, 28, 28};
 static const casadi_int casadi_s30[3] = {1, 2, 1};
 static const casadi_int casadi_s31[7] = {2, 2, 0, 2, 2, 0, 1};
+static const casadi_int casadi_s32[3] = {1, 8, 1};
+static const casadi_int casadi_s33[19] = 
+  {8, 8, 0, 1, 2, 3, 4, 5,
+  6, 7, 8, 0, 1, 2, 3, 4,
+  5, 6, 7};
 
 /* cube2d_rect_mass_matrix:(q[4],p[10])->(M[4x4,6nz]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
@@ -8668,8 +8678,398 @@ CASADI_SYMBOL_EXPORT int cube2d_rect_effort_hess_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
-/* cube2d_rect_inverse_duration:(h,n_intervals)->(inverse_duration) */
+/* cube2d_rect_state_cost:(s[8],s_ref[8],w[8])->(cost) */
 static int casadi_f43(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a0, a1, a2, a3;
+  a0=arg[2]? arg[2][0] : 0;
+  a1=arg[0]? arg[0][0] : 0;
+  a2=arg[1]? arg[1][0] : 0;
+  a1=(a1-a2);
+  a1=casadi_sq(a1);
+  a0=(a0*a1);
+  a1=arg[2]? arg[2][1] : 0;
+  a2=arg[0]? arg[0][1] : 0;
+  a3=arg[1]? arg[1][1] : 0;
+  a2=(a2-a3);
+  a2=casadi_sq(a2);
+  a1=(a1*a2);
+  a0=(a0+a1);
+  a1=arg[2]? arg[2][2] : 0;
+  a2=arg[0]? arg[0][2] : 0;
+  a3=arg[1]? arg[1][2] : 0;
+  a2=(a2-a3);
+  a2=casadi_sq(a2);
+  a1=(a1*a2);
+  a0=(a0+a1);
+  a1=arg[2]? arg[2][3] : 0;
+  a2=arg[0]? arg[0][3] : 0;
+  a3=arg[1]? arg[1][3] : 0;
+  a2=(a2-a3);
+  a2=casadi_sq(a2);
+  a1=(a1*a2);
+  a0=(a0+a1);
+  a1=arg[2]? arg[2][4] : 0;
+  a2=arg[0]? arg[0][4] : 0;
+  a3=arg[1]? arg[1][4] : 0;
+  a2=(a2-a3);
+  a2=casadi_sq(a2);
+  a1=(a1*a2);
+  a0=(a0+a1);
+  a1=arg[2]? arg[2][5] : 0;
+  a2=arg[0]? arg[0][5] : 0;
+  a3=arg[1]? arg[1][5] : 0;
+  a2=(a2-a3);
+  a2=casadi_sq(a2);
+  a1=(a1*a2);
+  a0=(a0+a1);
+  a1=arg[2]? arg[2][6] : 0;
+  a2=arg[0]? arg[0][6] : 0;
+  a3=arg[1]? arg[1][6] : 0;
+  a2=(a2-a3);
+  a2=casadi_sq(a2);
+  a1=(a1*a2);
+  a0=(a0+a1);
+  a1=arg[2]? arg[2][7] : 0;
+  a2=arg[0]? arg[0][7] : 0;
+  a3=arg[1]? arg[1][7] : 0;
+  a2=(a2-a3);
+  a2=casadi_sq(a2);
+  a1=(a1*a2);
+  a0=(a0+a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int cube2d_rect_state_cost(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f43(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int cube2d_rect_state_cost_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void cube2d_rect_state_cost_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void cube2d_rect_state_cost_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void cube2d_rect_state_cost_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int cube2d_rect_state_cost_n_in(void) { return 3;}
+
+CASADI_SYMBOL_EXPORT casadi_int cube2d_rect_state_cost_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real cube2d_rect_state_cost_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* cube2d_rect_state_cost_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "s";
+    case 1: return "s_ref";
+    case 2: return "w";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* cube2d_rect_state_cost_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "cost";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* cube2d_rect_state_cost_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    case 1: return casadi_s5;
+    case 2: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* cube2d_rect_state_cost_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s3;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int cube2d_rect_state_cost_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int cube2d_rect_state_cost_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* cube2d_rect_state_cost_jac:(s[8],s_ref[8],w[8])->(dcost[1x8]) */
+static int casadi_f44(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a0, a1;
+  a0=arg[0]? arg[0][0] : 0;
+  a1=arg[1]? arg[1][0] : 0;
+  a0=(a0-a1);
+  a0=(2.*a0);
+  a1=arg[2]? arg[2][0] : 0;
+  a0=(a0*a1);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0]? arg[0][1] : 0;
+  a1=arg[1]? arg[1][1] : 0;
+  a0=(a0-a1);
+  a0=(2.*a0);
+  a1=arg[2]? arg[2][1] : 0;
+  a0=(a0*a1);
+  if (res[0]!=0) res[0][1]=a0;
+  a0=arg[0]? arg[0][2] : 0;
+  a1=arg[1]? arg[1][2] : 0;
+  a0=(a0-a1);
+  a0=(2.*a0);
+  a1=arg[2]? arg[2][2] : 0;
+  a0=(a0*a1);
+  if (res[0]!=0) res[0][2]=a0;
+  a0=arg[0]? arg[0][3] : 0;
+  a1=arg[1]? arg[1][3] : 0;
+  a0=(a0-a1);
+  a0=(2.*a0);
+  a1=arg[2]? arg[2][3] : 0;
+  a0=(a0*a1);
+  if (res[0]!=0) res[0][3]=a0;
+  a0=arg[0]? arg[0][4] : 0;
+  a1=arg[1]? arg[1][4] : 0;
+  a0=(a0-a1);
+  a0=(2.*a0);
+  a1=arg[2]? arg[2][4] : 0;
+  a0=(a0*a1);
+  if (res[0]!=0) res[0][4]=a0;
+  a0=arg[0]? arg[0][5] : 0;
+  a1=arg[1]? arg[1][5] : 0;
+  a0=(a0-a1);
+  a0=(2.*a0);
+  a1=arg[2]? arg[2][5] : 0;
+  a0=(a0*a1);
+  if (res[0]!=0) res[0][5]=a0;
+  a0=arg[0]? arg[0][6] : 0;
+  a1=arg[1]? arg[1][6] : 0;
+  a0=(a0-a1);
+  a0=(2.*a0);
+  a1=arg[2]? arg[2][6] : 0;
+  a0=(a0*a1);
+  if (res[0]!=0) res[0][6]=a0;
+  a0=arg[0]? arg[0][7] : 0;
+  a1=arg[1]? arg[1][7] : 0;
+  a0=(a0-a1);
+  a0=(2.*a0);
+  a1=arg[2]? arg[2][7] : 0;
+  a0=(a0*a1);
+  if (res[0]!=0) res[0][7]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int cube2d_rect_state_cost_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f44(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int cube2d_rect_state_cost_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void cube2d_rect_state_cost_jac_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void cube2d_rect_state_cost_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void cube2d_rect_state_cost_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int cube2d_rect_state_cost_jac_n_in(void) { return 3;}
+
+CASADI_SYMBOL_EXPORT casadi_int cube2d_rect_state_cost_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real cube2d_rect_state_cost_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* cube2d_rect_state_cost_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "s";
+    case 1: return "s_ref";
+    case 2: return "w";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* cube2d_rect_state_cost_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dcost";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* cube2d_rect_state_cost_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    case 1: return casadi_s5;
+    case 2: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* cube2d_rect_state_cost_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s32;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int cube2d_rect_state_cost_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int cube2d_rect_state_cost_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* cube2d_rect_state_cost_hess:(s[8],s_ref[8],w[8],weights)->(d2cost[8x8,8nz]) */
+static int casadi_f45(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a0, a1;
+  a0=arg[2]? arg[2][0] : 0;
+  a1=arg[3]? arg[3][0] : 0;
+  a0=(a0*a1);
+  a0=(2.*a0);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[2]? arg[2][1] : 0;
+  a0=(a0*a1);
+  a0=(2.*a0);
+  if (res[0]!=0) res[0][1]=a0;
+  a0=arg[2]? arg[2][2] : 0;
+  a0=(a0*a1);
+  a0=(2.*a0);
+  if (res[0]!=0) res[0][2]=a0;
+  a0=arg[2]? arg[2][3] : 0;
+  a0=(a0*a1);
+  a0=(2.*a0);
+  if (res[0]!=0) res[0][3]=a0;
+  a0=arg[2]? arg[2][4] : 0;
+  a0=(a0*a1);
+  a0=(2.*a0);
+  if (res[0]!=0) res[0][4]=a0;
+  a0=arg[2]? arg[2][5] : 0;
+  a0=(a0*a1);
+  a0=(2.*a0);
+  if (res[0]!=0) res[0][5]=a0;
+  a0=arg[2]? arg[2][6] : 0;
+  a0=(a0*a1);
+  a0=(2.*a0);
+  if (res[0]!=0) res[0][6]=a0;
+  a0=arg[2]? arg[2][7] : 0;
+  a0=(a0*a1);
+  a0=(2.*a0);
+  if (res[0]!=0) res[0][7]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int cube2d_rect_state_cost_hess(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f45(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int cube2d_rect_state_cost_hess_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void cube2d_rect_state_cost_hess_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void cube2d_rect_state_cost_hess_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void cube2d_rect_state_cost_hess_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int cube2d_rect_state_cost_hess_n_in(void) { return 4;}
+
+CASADI_SYMBOL_EXPORT casadi_int cube2d_rect_state_cost_hess_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real cube2d_rect_state_cost_hess_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* cube2d_rect_state_cost_hess_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "s";
+    case 1: return "s_ref";
+    case 2: return "w";
+    case 3: return "weights";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* cube2d_rect_state_cost_hess_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "d2cost";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* cube2d_rect_state_cost_hess_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    case 1: return casadi_s5;
+    case 2: return casadi_s5;
+    case 3: return casadi_s3;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* cube2d_rect_state_cost_hess_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s33;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int cube2d_rect_state_cost_hess_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int cube2d_rect_state_cost_hess_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* cube2d_rect_inverse_duration:(h,n_intervals)->(inverse_duration) */
+static int casadi_f46(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1;
   a0=arg[1]? arg[1][0] : 0;
   a1=arg[0]? arg[0][0] : 0;
@@ -8680,7 +9080,7 @@ static int casadi_f43(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_rect_inverse_duration(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f43(arg, res, iw, w, mem);
+  return casadi_f46(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_rect_inverse_duration_checkout(void) {
@@ -8753,7 +9153,7 @@ CASADI_SYMBOL_EXPORT int cube2d_rect_inverse_duration_work_bytes(casadi_int *sz_
 }
 
 /* cube2d_rect_inverse_duration_jac:(h,n_intervals)->(dinverse_duration) */
-static int casadi_f44(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f47(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2;
   a0=arg[1]? arg[1][0] : 0;
   a1=arg[0]? arg[0][0] : 0;
@@ -8767,7 +9167,7 @@ static int casadi_f44(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_rect_inverse_duration_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f44(arg, res, iw, w, mem);
+  return casadi_f47(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_rect_inverse_duration_jac_checkout(void) {
@@ -8840,7 +9240,7 @@ CASADI_SYMBOL_EXPORT int cube2d_rect_inverse_duration_jac_work_bytes(casadi_int 
 }
 
 /* cube2d_rect_inverse_duration_hess:(h,n_intervals,weights)->(d2inverse_duration) */
-static int casadi_f45(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f48(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3;
   a0=arg[1]? arg[1][0] : 0;
   a1=arg[2]? arg[2][0] : 0;
@@ -8859,7 +9259,7 @@ static int casadi_f45(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_rect_inverse_duration_hess(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f45(arg, res, iw, w, mem);
+  return casadi_f48(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int cube2d_rect_inverse_duration_hess_checkout(void) {

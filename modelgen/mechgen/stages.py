@@ -150,6 +150,10 @@ def add_stage_functions(fs: FunctionSet, system):
     # -- objective terms ---------------------------------------------------
     fs.add("effort", [("u", u), ("h", h)], ("effort", h * ca.dot(u, u)), wrt=["u", "h"], hessian=True,
            doc="Control effort of one interval, h |u|^2.")
+    s_ref, weights = sym("s_ref", nx), sym("w", nx)
+    fs.add("state_cost", [("s", s), ("s_ref", s_ref), ("w", weights)],
+           ("cost", ca.dot(weights, (s - s_ref) ** 2)), wrt=["s"], hessian=True,
+           doc="Weighted squared distance of a state from a target, sum w_i (s_i - s_ref_i)^2 (a receding horizon's cost).")
     n_intervals = sym("n_intervals", 1)
     fs.add("inverse_duration", [("h", h), ("n_intervals", n_intervals)],
            ("inverse_duration", 1 / (n_intervals * h)), wrt=["h"], hessian=True,

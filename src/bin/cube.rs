@@ -177,9 +177,18 @@ struct MpcArgs {
 struct SwingArgs {
     #[command(flatten)]
     common: MpcArgs,
-    /// A trajectory.csv to track (default: solve the model's reference).
+    /// A trajectory.csv to track (default: solve the model's reference), or
+    /// `none`: the contact-implicit MPC from the ground, no reference.
     #[arg(long)]
     reference: Option<PathBuf>,
+    /// With `--reference none`: hand over to the balance MPC near the
+    /// upright (default: the contact-implicit MPC balances too).
+    #[arg(long)]
+    handover: bool,
+    /// With `--reference none`: the robustness table (perturbed starts,
+    /// +-20 % mass and friction in the plant) instead of one run.
+    #[arg(long)]
+    table: bool,
 }
 
 #[derive(Args)]
@@ -542,6 +551,42 @@ fn run_mpc(given: Option<&str>, action: MpcAction) -> Result<bool, String> {
             let cfg = mpc_config(given, &a.common)?;
             let setup = cfg.setup()?;
             let folder = prepare(&a.common.out, a.common.overwrite)?;
+            if a.reference.as_deref() == Some(std::path::Path::new("none")) {
+                if a.table {
+                    let bar = progress::bar("runs", 1.0, a.common.quiet);
+                    let rows = runs::reference_free_table(&cfg, &mut |d, t| progress::set(&bar, d as f64, t as f64))?;
+                    bar.finish_and_clear();
+                    println!("| case | balanced | near the upright s | settle s | max abs u | slip of A m | fallbacks | solve / period median | p99 |");
+                    println!("|---|---|---|---|---|---|---|---|---|");
+                    let mut csv = String::from("case,success,upright_time,settle_time,max_abs_u,contact_slip,fallbacks,real_time_factor_median,real_time_factor_p99\n");
+                    let opt = |v: Option<f64>| v.map_or("-".to_string(), |t| format!("{t:.2}"));
+                    for r in &rows {
+                        println!("| {} | {} | {} | {} | {:.2} | {:.1e} | {} | {:.2} | {:.2} |", r.case, if r.success { "yes" } else { "no" }, opt(r.upright_time), opt(r.settle_time), r.max_abs_u, r.contact_slip, r.fallbacks, r.real_time_factor_median, r.real_time_factor_p99);
+                        csv += &format!("{},{},{},{},{},{},{},{},{}\n", r.case, r.success, r.upright_time.map_or(String::new(), |t| t.to_string()), r.settle_time.map_or(String::new(), |t| t.to_string()), r.max_abs_u, r.contact_slip, r.fallbacks, r.real_time_factor_median, r.real_time_factor_p99);
+                    }
+                    let c = folder.commit("reference-free-table", rows.iter().all(|r| r.success), &[("table.csv", csv.as_bytes())]).map_err(|e| e.to_string())?;
+                    report_committed(&c, &a.common.out);
+                    return Ok(rows.iter().all(|r| r.success));
+                }
+                let bar = progress::bar("simulated s", cfg.duration.max(12.0), a.common.quiet);
+                let (r, report) = runs::reference_free_in(&cfg, &setup, &[], a.handover, &mut |d, t| progress::set(&bar, d, t), Some(&cancel))?;
+                bar.finish_and_clear();
+                if !a.common.quiet {
+                    print_metrics("mpc swing-up (no reference)", &r.metrics);
+                    println!(
+                        "  near the upright at {:?} s, handover {:?} s; {} solves, {} fallbacks, {} iterations; solve / period median {:.2}, p99 {:.2}, max {:.2}",
+                        report.upright_time, report.handover_time, report.solves, report.fallbacks, report.iterations,
+                        report.real_time_factor_median, report.real_time_factor_p99, report.real_time_factor_max
+                    );
+                }
+                let extra = serde_json::json!({ "reference_free": report });
+                let c = write_loop(folder, setup.model, &cfg, &r, extra, vec![])?;
+                report_committed(&c, &a.common.out);
+                if !a.common.quiet {
+                    println!("  wrote {}", c.path.display());
+                }
+                return Ok(r.metrics.success);
+            }
             let reference = match &a.reference {
                 Some(p) => {
                     let text = cube_runtime::input::read_text(p, cube_runtime::input::MAX_TRAJECTORY_BYTES)?;

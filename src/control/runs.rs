@@ -15,7 +15,9 @@ use cube_runtime::{ModelInfo, ParamValues};
 use serde::{Deserialize, Serialize};
 
 use super::{BalanceMpc, BalanceSettings, Controller, Formulation, Lqr, TrackingMpc, TrackingSettings};
-use crate::problems::{self, Balancing, TrackingDefaults};
+use crate::problems::{self, Balancing, ReferenceFreeDefaults, TrackingDefaults};
+use cube_runtime::control::contact_implicit::{ContactImplicitMpc, ContactImplicitSettings, NearTarget};
+use cube_runtime::trajopt::TargetCost;
 use crate::trajopt;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -716,4 +718,168 @@ fn with_released_brakes(setup: &Setup, motor_limits: Vec<(f64, f64)>) -> Vec<(f6
             None => motors.next().unwrap_or((-1.0, 1.0)),
         })
         .collect()
+}
+
+/// The contact-implicit MPC's settings, its start and its held contact
+/// for the model's reference-free swing-up ([`ReferenceFreeDefaults`]).
+pub fn reference_free_settings(cfg: &MpcConfig, setup: &Setup) -> Result<(ContactImplicitSettings, Vec<f64>, ReferenceFreeDefaults), String> {
+    let model = setup.model;
+    let d = setup.task.reference_free().ok_or_else(|| format!("model {} has no reference-free swing-up", model.name))?;
+    let (_, problem) = trajopt::lookup(model.name, d.problem)?;
+    let raw = trajopt::RawConfig { model: Some(model.name.to_string()), problem: Some(d.problem.to_string()), ..trajopt::RawConfig::default() };
+    let tcfg = trajopt::resolve(raw)?;
+    let spec = problem.spec(&setup.plant_params, &tcfg).map_err(|e| e.to_string())?;
+    let start: Vec<f64> = spec.start.iter().map(|v| v.unwrap_or(0.0)).collect();
+    let target: Vec<f64> = spec.end.iter().zip(&start).map(|(e, s)| e.unwrap_or(*s)).collect();
+    let mut w = vec![0.0; model.dims.nx];
+    for (name, value) in &d.state_weights {
+        let i = model.state_names.iter().position(|n| n == name).ok_or_else(|| format!("the reference-free weights name {name:?}, not a state of {}", model.name))?;
+        w[i] = *value;
+    }
+    let terminal = w.iter().map(|v| v * d.terminal_factor).collect();
+    let settings = ContactImplicitSettings {
+        horizon: d.horizon,
+        dt: d.dt,
+        eps: d.eps,
+        max_iter: d.max_iter,
+        time_limit: d.time_limit,
+        feasibility_tol: d.feasibility_tol,
+        input_limits: (0..model.dims.nu).map(|i| if model.is_brake(i) { (0.0, 0.0) } else { (-cfg.u_max, cfg.u_max) }).collect(),
+        friction: trajopt::Friction::Cone,
+        f_max: tcfg.f_max,
+        target: TargetCost { state: target, stage_weights: w, terminal_weights: terminal, input_weight: d.input_weight },
+        hold: spec.pins.first().map(|p| p.contact),
+    };
+    Ok((settings, start, d))
+}
+
+/// What a reference-free swing-up adds to its run's summary.
+#[derive(Clone, Debug, Serialize)]
+pub struct ReferenceFreeReport {
+    pub handover_time: Option<f64>,
+    pub solves: usize,
+    pub fallbacks: usize,
+    pub iterations: usize,
+    /// The contact-implicit MPC's solve times [s] and over the period.
+    pub solve_median: f64,
+    pub solve_p99: f64,
+    pub solve_max: f64,
+    pub real_time_factor_median: f64,
+    pub real_time_factor_p99: f64,
+    pub real_time_factor_max: f64,
+    /// First time the body is within the handover tolerance of the target.
+    pub upright_time: Option<f64>,
+}
+
+/// The swing-up with the contact-implicit MPC alone, from the model's
+/// problem's start (plus `perturbation`, by state name), on the
+/// simulator with the plant's parameters. With `handover`, the balance
+/// MPC takes over near the upright; otherwise the contact-implicit MPC
+/// balances too. Success as for the tracking run (FORMULATION.md's
+/// mpc-swing-up): balanced within 10 s, the contact never sliding more
+/// than 1 cm.
+pub fn reference_free_in(
+    cfg: &MpcConfig,
+    setup: &Setup,
+    perturbation: &[(&str, f64)],
+    handover: bool,
+    progress: &mut dyn FnMut(f64, f64),
+    cancel: Option<&AtomicBool>,
+) -> Result<(LoopResult, ReferenceFreeReport), String> {
+    let model = setup.model;
+    let (settings, mut x0, d) = reference_free_settings(cfg, setup)?;
+    for (name, dv) in perturbation {
+        let i = model.state_names.iter().position(|n| n == name).ok_or_else(|| format!("{name:?} is not a state of {}", model.name))?;
+        x0[i] += dv;
+    }
+    let dt = settings.dt;
+    let mut planning = setup.params.clone();
+    let mu = model.params[model.friction_param].name;
+    planning.set(mu, d.friction_fraction * setup.params.friction()).map_err(|e| e.to_string())?;
+    let near = NearTarget { kept: setup.coords.kept(), tolerance: 0.05, rate_tolerance: 0.3 };
+    let target = settings.target.state.clone();
+    let mut controller = ContactImplicitMpc::new(&planning, settings, &x0)?;
+    if handover {
+        let balance = BalanceMpc::new(&setup.params, &setup.coords, &setup.rest, cfg.balance_settings(setup)).map_err(|e| e.to_string())?;
+        controller = controller.then(Box::new(balance), near.clone());
+    }
+    let mut plant = SimPlant::new(model, setup.plant_params.as_slice(), cfg.sim_dt)?;
+    let mut loop_settings = cfg.loop_settings(setup);
+    loop_settings.duration = cfg.duration.max(12.0);
+    let criteria: Criteria = setup.task.criteria(model, &setup.rest, 10.0)?;
+    let r = run(&mut plant, &mut controller, setup.plant_params.as_slice(), &x0, &loop_settings, &criteria, &mut no_observer, progress, cancel);
+    let mut times = controller.stats.solve_seconds.clone();
+    times.sort_by(f64::total_cmp);
+    let pick = |q: f64| if times.is_empty() { f64::NAN } else { times[((q * (times.len() - 1) as f64).round() as usize).min(times.len() - 1)] };
+    let nq = model.dims.nq;
+    let upright_time = r.records.iter().find(|rec| near.kept.iter().all(|&i| (rec.state[i] - target[i]).abs() < near.tolerance && rec.state[nq + i].abs() < near.rate_tolerance)).map(|rec| rec.t);
+    let report = ReferenceFreeReport {
+        handover_time: controller.handover_time,
+        solves: controller.stats.solves,
+        fallbacks: controller.stats.fallbacks,
+        iterations: controller.stats.iterations,
+        solve_median: pick(0.5),
+        solve_p99: pick(0.99),
+        solve_max: pick(1.0),
+        real_time_factor_median: pick(0.5) / dt,
+        real_time_factor_p99: pick(0.99) / dt,
+        real_time_factor_max: pick(1.0) / dt,
+        upright_time,
+    };
+    Ok((r, report))
+}
+
+/// One row of the reference-free swing-up's robustness table.
+#[derive(Clone, Debug, Serialize)]
+pub struct ReferenceFreeRow {
+    pub case: String,
+    pub success: bool,
+    pub upright_time: Option<f64>,
+    pub settle_time: Option<f64>,
+    pub max_abs_u: f64,
+    pub contact_slip: f64,
+    pub fallbacks: usize,
+    pub real_time_factor_median: f64,
+    pub real_time_factor_p99: f64,
+}
+
+/// The nominal start, the model's perturbed starts, and +-20 % of each
+/// mismatched parameter of the balance task's mass and friction in the
+/// plant (`m_*` and the friction coefficient).
+pub fn reference_free_table(cfg: &MpcConfig, progress: &mut dyn FnMut(usize, usize)) -> Result<Vec<ReferenceFreeRow>, String> {
+    let setup = cfg.setup()?;
+    let d = setup.task.reference_free().ok_or_else(|| format!("model {} has no reference-free swing-up", setup.model.name))?;
+    let model = setup.model;
+    let mu = model.params[model.friction_param].name;
+    let mut cases: Vec<(String, MpcConfig, Vec<(&str, f64)>)> = vec![("nominal".into(), cfg.clone(), vec![])];
+    for p in &d.perturbed_starts {
+        let name = p.iter().map(|(n, v)| format!("{n} {v:+}")).collect::<Vec<_>>().join(", ");
+        cases.push((format!("start {name}"), cfg.clone(), p.clone()));
+    }
+    for name in setup.task.mismatch_params().iter().filter(|n| n.starts_with("m_") || **n == mu) {
+        for f in [0.8, 1.2] {
+            let mut c = cfg.clone();
+            c.plant_params.insert(name.to_string(), f * setup.params.get(name).map_err(|e| e.to_string())?);
+            cases.push((format!("plant {name} x{f}"), c, vec![]));
+        }
+    }
+    let mut rows = vec![];
+    for (i, (case, c, perturbation)) in cases.iter().enumerate() {
+        progress(i, cases.len());
+        let s = c.setup()?;
+        let (r, rep) = reference_free_in(c, &s, perturbation, false, &mut |_, _| {}, None)?;
+        rows.push(ReferenceFreeRow {
+            case: case.clone(),
+            success: r.metrics.success,
+            upright_time: rep.upright_time,
+            settle_time: r.metrics.settle_time,
+            max_abs_u: r.metrics.max_abs_u,
+            contact_slip: r.metrics.contact_slip,
+            fallbacks: rep.fallbacks,
+            real_time_factor_median: rep.real_time_factor_median,
+            real_time_factor_p99: rep.real_time_factor_p99,
+        });
+    }
+    progress(cases.len(), cases.len());
+    Ok(rows)
 }

@@ -419,7 +419,7 @@ use cube_runtime::control::closed_loop::{Criteria, SettleCheck};
 use cube_runtime::control::pinned::PinnedCoordinates;
 use cube_runtime::control::Pd;
 
-use super::{Balancing, BalanceDefaults, TrackingDefaults};
+use super::{Balancing, BalanceDefaults, ReferenceFreeDefaults, TrackingDefaults};
 
 /// Balancing on corner A (paper IV-A; FORMULATION.md's criteria): pinned
 /// at A, moving on the body's angle and the wheel's (whose angle is cyclic).
@@ -526,6 +526,26 @@ impl Balancing for CornerBalance {
             // most of the reference's load.
             cone_slack: 0.05,
             min_normal_fraction: 0.8,
+        })
+    }
+
+    fn reference_free(&self) -> Option<ReferenceFreeDefaults> {
+        // Chosen on the closed loop (README, "MPC swing-up without a
+        // reference"): a 1 s horizon at the 40 ms period; the terminal
+        // state 30 times a stage's.
+        Some(ReferenceFreeDefaults {
+            problem: "swing-up",
+            horizon: 25,
+            dt: 0.04,
+            eps: 1e-3,
+            max_iter: 100,
+            time_limit: 1.0,
+            feasibility_tol: 1e-4,
+            state_weights: vec![("theta", 100.0), ("thetad", 1.0), ("alphad", 0.001)],
+            terminal_factor: 30.0,
+            input_weight: 0.01,
+            friction_fraction: 0.7,
+            perturbed_starts: vec![vec![("thetad", 0.3)], vec![("alphad", 5.0)], vec![("alphad", -5.0), ("xd", 0.05)]],
         })
     }
 }

@@ -125,6 +125,35 @@ pub trait Balancing: Sync {
     fn tracking(&self) -> Option<TrackingDefaults> {
         None
     }
+    /// The swing-up by the contact-implicit MPC alone, where the model has it.
+    fn reference_free(&self) -> Option<ReferenceFreeDefaults> {
+        None
+    }
+}
+
+/// How a model swings up with the contact-implicit MPC and no reference:
+/// from the start of a trajectory-optimization problem toward its end
+/// (the problem's fixed end values are the target; its pinned contact, if
+/// any, is held in every plan).
+#[derive(Clone, Debug, PartialEq)]
+pub struct ReferenceFreeDefaults {
+    pub problem: &'static str,
+    pub horizon: usize,
+    /// Control period = the horizon's step [s].
+    pub dt: f64,
+    pub eps: f64,
+    pub max_iter: usize,
+    /// Wall-clock limit of one solve [s] (a late solve falls back).
+    pub time_limit: f64,
+    pub feasibility_tol: f64,
+    /// Weights of the full state's entries by name (the rest 0).
+    pub state_weights: Vec<(&'static str, f64)>,
+    pub terminal_factor: f64,
+    pub input_weight: f64,
+    /// The plans use this fraction of the friction coefficient.
+    pub friction_fraction: f64,
+    /// Perturbed starts of the robustness table: (state name, added value).
+    pub perturbed_starts: Vec<Vec<(&'static str, f64)>>,
 }
 
 /// The balance task of `model`, if its problem definitions have one.

@@ -4,6 +4,8 @@
 //!
 //! - [`balance`]: the balance MPC on a pinned contact (Clarabel) and its LQR;
 //! - [`tracking`]: a time-varying MPC along a pinned reference trajectory;
+//! - [`contact_implicit`]: a nonlinear MPC over the full contact model
+//!   (Ipopt every period), no reference needed;
 //! - [`Pd`]: a PD law on one coordinate;
 //! - [`playback`]: a plan's inputs fed forward, then a feedback controller;
 //! - [`closed_loop`]: plant, controller, pushes and noise, and the metrics
@@ -11,6 +13,7 @@
 
 pub mod balance;
 pub mod closed_loop;
+pub mod contact_implicit;
 pub mod lti;
 pub mod pinned;
 pub mod playback;

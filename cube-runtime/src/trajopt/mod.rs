@@ -24,7 +24,7 @@ use crate::trajectory::Trajectory;
 pub use config::{ConfigError, FeasibilityStop, Friction, Integrator, Objective, Preset, ProblemDefaults, RawConfig, TrajoptConfig};
 pub use continuation::{solve, Progress, ProgressFn, SolveOutcome, StageReport, ACCEPT_TOL, MAX_INSERTED_STAGES};
 pub use guess::{naive_guess, perturb};
-pub use problem::{Pin, Problem, ProblemError, ProblemSpec, StateBound};
+pub use problem::{Pin, Problem, ProblemError, ProblemSpec, StateBound, TargetCost};
 pub use residuals::Residuals;
 
 /// Where every knot's and interval's variables sit in the decision vector.
@@ -243,6 +243,15 @@ impl Transcription {
             Objective::Effort => effort(&mut b, 1.0)?,
             Objective::Time => b.add_linear_cost(h, n as f64),
             Objective::Speed => b.add_cost("inverse_duration", vec![Arg::Vars(vec![h]), Arg::Const(vec![n as f64])], -1.0)?,
+        }
+        if let Some(tc) = &spec.target {
+            for k in 1..=n {
+                let w = if k == n { &tc.terminal_weights } else { &tc.stage_weights };
+                b.add_cost("state_cost", vec![layout.s[k].into(), Arg::Const(tc.state.clone()), Arg::Const(w.clone())], 1.0)?;
+            }
+            if tc.input_weight > 0.0 {
+                effort(&mut b, tc.input_weight)?;
+            }
         }
 
         let nlp = b.build()?;

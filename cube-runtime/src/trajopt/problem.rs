@@ -27,6 +27,17 @@ pub struct StateBound {
     pub upper: f64,
 }
 
+/// A cost toward a state at every knot after the first (a receding
+/// horizon's): `sum_k sum_i w_i (s_k,i - target_i)^2` with the terminal
+/// weights at the last knot, plus `input_weight` times the effort.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TargetCost {
+    pub state: Vec<f64>,
+    pub stage_weights: Vec<f64>,
+    pub terminal_weights: Vec<f64>,
+    pub input_weight: f64,
+}
+
 /// Boundary conditions, pins and bounds of one problem for one model.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ProblemSpec {
@@ -46,6 +57,9 @@ pub struct ProblemSpec {
     /// The contact that carries the weight in the naive guess (none: no
     /// force in the guess).
     pub weight_on: Option<usize>,
+    /// A cost toward a state, on top of the configured objective (none
+    /// for the benchmark problems).
+    pub target: Option<TargetCost>,
 }
 
 impl ProblemSpec {
@@ -61,6 +75,7 @@ impl ProblemSpec {
             pins: vec![],
             periodic: vec![],
             weight_on: None,
+            target: None,
         }
     }
 
@@ -88,6 +103,12 @@ impl ProblemSpec {
         for p in &self.pins {
             if p.contact >= d.n_contacts || p.from > p.to || p.to > knots {
                 return Err(format!("pin {p:?} is not a contact held over knots within 0..={knots}"));
+            }
+        }
+        if let Some(tc) = &self.target {
+            let finite = |v: &[f64]| v.len() == d.nx && v.iter().all(|x| x.is_finite());
+            if !finite(&tc.state) || !finite(&tc.stage_weights) || !finite(&tc.terminal_weights) || !(tc.input_weight.is_finite() && tc.input_weight >= 0.0) {
+                return Err(format!("the target cost needs {} finite states and weights and a finite input weight >= 0", d.nx));
             }
         }
         if self.periodic.iter().any(|&i| i >= d.nx) || self.weight_on.is_some_and(|c| c >= d.n_contacts) {

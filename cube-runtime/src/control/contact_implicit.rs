@@ -1,0 +1,258 @@
+//! A nonlinear contact-implicit MPC: at every control period, Ipopt solves a
+//! short-horizon transcription of the full model (every contact's
+//! complementarity, the friction cone, the input limits) from the measured
+//! state, with a cost toward a target state, warm-started from the shifted
+//! previous plan. Nothing is pinned: a contact may slide or lift if the
+//! optimizer likes it. No offline trajectory is needed.
+//!
+//! The horizon's step is the control period, so shifting the previous plan
+//! by one knot is the warm start. A solve that fails, or is stopped by its
+//! wall-clock limit without a feasible point, falls back to the last
+//! feasible plan (its next input), and is counted. Near the target the
+//! controller hands over to `then` (e.g. the balance MPC) once the kept
+//! coordinates and their rates are within tolerance, if one is given.
+
+use std::time::Instant;
+
+use super::{ControlOutput, Controller};
+use crate::ipopt::{IpoptSettings, IpoptSolver, WarmStart};
+use crate::params::ParamValues;
+use crate::trajectory::Trajectory;
+use crate::trajopt::{Friction, Objective, ProblemDefaults, ProblemSpec, RawConfig, TargetCost, Transcription};
+
+/// Settings of the contact-implicit MPC.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ContactImplicitSettings {
+    /// Intervals of the horizon.
+    pub horizon: usize,
+    /// Control period = the horizon's step [s].
+    pub dt: f64,
+    /// The complementarity relaxation phi * ln <= eps of every solve.
+    pub eps: f64,
+    /// Iteration cap and wall-clock limit [s] of one solve.
+    pub max_iter: usize,
+    pub time_limit: f64,
+    /// A solve stopped by its cap is still used if its constraint
+    /// violation is below this.
+    pub feasibility_tol: f64,
+    /// Per input `(lower, upper)` (a brake: `(0, 0)`).
+    pub input_limits: Vec<(f64, f64)>,
+    pub friction: Friction,
+    /// Bound on every contact force component.
+    pub f_max: f64,
+    pub target: TargetCost,
+    /// A contact the plans hold where it is measured (neither sliding nor
+    /// lifting over the horizon); none: every contact is free.
+    pub hold: Option<usize>,
+}
+
+/// When [`ContactImplicitMpc`] hands over to its `then`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct NearTarget {
+    /// Coordinates (indices into q) that must be near the target's.
+    pub kept: Vec<usize>,
+    pub tolerance: f64,
+    pub rate_tolerance: f64,
+}
+
+/// Statistics of the solves so far.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct SolveStats {
+    pub solves: usize,
+    pub fallbacks: usize,
+    pub iterations: usize,
+    /// Wall-clock time of every solve [s].
+    pub solve_seconds: Vec<f64>,
+}
+
+pub struct ContactImplicitMpc {
+    transcription: Transcription,
+    settings: ContactImplicitSettings,
+    ipopt: IpoptSettings,
+    /// The last feasible plan and the control step it was made at.
+    plan: Option<(Trajectory, usize)>,
+    step: usize,
+    then: Option<(Box<dyn Controller + Send>, NearTarget)>,
+    pub handover_time: Option<f64>,
+    pub stats: SolveStats,
+}
+
+impl ContactImplicitMpc {
+    /// The transcription of the model with `params`, its start fixed at
+    /// `start` (replaced by the measured state at every step), the
+    /// target's cost, nothing pinned.
+    pub fn new(params: &ParamValues, settings: ContactImplicitSettings, start: &[f64]) -> Result<Self, String> {
+        let model = params.model();
+        let d = model.dims;
+        if settings.horizon < 2 || settings.horizon > 500 {
+            return Err(format!("invalid `horizon`: {} is outside the allowed range [2, 500]", settings.horizon));
+        }
+        for (field, v, lo, hi) in [("dt", settings.dt, 1e-4, 1.0), ("eps", settings.eps, 1e-9, 1.0), ("time_limit", settings.time_limit, 1e-3, 60.0)] {
+            if !(v.is_finite() && v >= lo && v <= hi) {
+                return Err(format!("invalid `{field}`: {v} is outside the allowed range [{lo}, {hi}]"));
+            }
+        }
+        if settings.input_limits.len() != d.nu || start.len() != d.nx {
+            return Err(format!("the contact-implicit MPC needs {} input limits and a start of {} states", d.nu, d.nx));
+        }
+        let t = settings.horizon as f64 * settings.dt;
+        let defaults = ProblemDefaults {
+            objective: Objective::None,
+            objectives: &[Objective::None],
+            t_guess: Some(t),
+            t_min: t,
+            t_max: t,
+            u_max: 1.0,
+            knots: settings.horizon,
+            friction: settings.friction,
+            f_max: settings.f_max,
+        };
+        let raw = RawConfig {
+            model: Some(model.name.to_string()),
+            problem: Some("contact-implicit-mpc".into()),
+            eps: Some(settings.eps),
+            eps_start: Some(settings.eps),
+            eps_accept: Some(settings.eps),
+            params: params.to_map(),
+            ..RawConfig::default()
+        };
+        let cfg = raw.resolve(model, &defaults).map_err(|e| e.to_string())?;
+        let mut spec = ProblemSpec::free(model, 1.0);
+        spec.input_bounds = settings.input_limits.clone();
+        spec.start = start.iter().map(|&v| Some(v)).collect();
+        spec.target = Some(settings.target.clone());
+        spec.weight_on = None;
+        if let Some(c) = settings.hold {
+            spec.pins.push(crate::trajopt::Pin { contact: c, from: 0, to: settings.horizon });
+        }
+        // The guess: at rest at the start over the horizon.
+        let guess = Trajectory {
+            h: settings.dt,
+            states: vec![start.to_vec(); settings.horizon + 1],
+            inputs: vec![vec![0.0; d.nu]; settings.horizon],
+            forces: vec![vec![0.0; d.n_forces]; settings.horizon],
+            slacks: if settings.friction == Friction::Coulomb { vec![vec![0.0; d.n_slacks]; settings.horizon] } else { vec![] },
+        };
+        let transcription = Transcription::build(params, &cfg, spec, &guess).map_err(|e| e.to_string())?;
+        let ipopt = cfg
+            .ipopt
+            .stage_settings(crate::ipopt::StageKind::Cold)
+            .max_iter(settings.max_iter)
+            .mu_init(1e-2)
+            .option("max_wall_time", settings.time_limit);
+        Ok(ContactImplicitMpc { transcription, settings, ipopt, plan: None, step: 0, then: None, handover_time: None, stats: SolveStats::default() })
+    }
+
+    /// Hand over to `then` near the target.
+    pub fn then(mut self, then: Box<dyn Controller + Send>, near: NearTarget) -> Self {
+        self.then = Some((then, near));
+        self
+    }
+
+    /// The last feasible plan (the predicted horizon).
+    pub fn plan(&self) -> Option<&Trajectory> {
+        self.plan.as_ref().map(|(p, _)| p)
+    }
+
+    fn near_target(&self, state: &[f64]) -> bool {
+        let Some((_, near)) = &self.then else { return false };
+        let nq = self.transcription.model().dims.nq;
+        let target = &self.settings.target.state;
+        near.kept.iter().all(|&i| (state[i] - target[i]).abs() < near.tolerance && state[nq + i].abs() < near.rate_tolerance)
+    }
+
+    /// The warm start: the last plan shifted by the steps since it was made.
+    fn shifted_guess(&self, state: &[f64]) -> Trajectory {
+        match &self.plan {
+            Some((p, made)) => {
+                let shift = self.step - made;
+                let n = p.knots();
+                let at = |k: usize| (k + shift).min(n);
+                let mut g = Trajectory {
+                    h: p.h,
+                    states: (0..=n).map(|k| p.states[at(k)].clone()).collect(),
+                    inputs: (0..n).map(|k| p.inputs[at(k).min(n - 1)].clone()).collect(),
+                    forces: (0..n).map(|k| p.forces[at(k).min(n - 1)].clone()).collect(),
+                    slacks: p.slacks.iter().enumerate().map(|(k, _)| p.slacks[at(k).min(n - 1)].clone()).collect(),
+                };
+                g.states[0] = state.to_vec();
+                g
+            }
+            None => {
+                let d = self.transcription.model().dims;
+                let n = self.settings.horizon;
+                Trajectory {
+                    h: self.settings.dt,
+                    states: vec![state.to_vec(); n + 1],
+                    inputs: vec![vec![0.0; d.nu]; n],
+                    forces: vec![vec![0.0; d.n_forces]; n],
+                    slacks: if self.settings.friction == Friction::Coulomb { vec![vec![0.0; d.n_slacks]; n] } else { vec![] },
+                }
+            }
+        }
+    }
+}
+
+impl Controller for ContactImplicitMpc {
+    fn name(&self) -> &str {
+        "contact-implicit-mpc"
+    }
+
+    fn period(&self) -> f64 {
+        self.settings.dt
+    }
+
+    fn control(&mut self, t: f64, state: &[f64], u: &mut [f64]) -> ControlOutput {
+        let start = Instant::now();
+        if self.handover_time.is_none() && self.near_target(state) {
+            self.handover_time = Some(t);
+        }
+        if self.handover_time.is_some() {
+            let (then, _) = self.then.as_mut().expect("a handover needs a controller");
+            let mut out = then.control(t, state, u);
+            out.solve_seconds = start.elapsed().as_secs_f64();
+            return out;
+        }
+        let layout = self.transcription.layout.clone();
+        for (i, &v) in state.iter().enumerate() {
+            self.transcription.nlp.set_variable_bounds(layout.s[0].index(i), v, v);
+        }
+        let guess = self.shifted_guess(state);
+        self.transcription.set_guess(&guess);
+        let warm = WarmStart::primal(self.transcription.nlp.guess().to_vec());
+        let mut solver = IpoptSolver::new(self.ipopt.clone());
+        let result = solver.solve(&mut self.transcription.nlp, Some(&warm));
+        self.stats.solves += 1;
+        let feasible = match &result {
+            Ok(r) => {
+                self.stats.iterations += r.iterations;
+                // Ipopt's own inf_pr is of its scaled problem: judge the
+                // plan by its unscaled constraint violation.
+                let plan = self.transcription.trajectory(&r.x);
+                let violation = self.transcription.constraint_violation(&plan).unwrap_or(f64::INFINITY);
+                r.is_success() || violation <= self.settings.feasibility_tol
+            }
+            Err(_) => false,
+        };
+        let mut fallback = false;
+        match result {
+            Ok(r) if feasible => {
+                let plan = self.transcription.trajectory(&r.x);
+                u.copy_from_slice(&plan.inputs[0]);
+                self.plan = Some((plan, self.step));
+            }
+            _ => {
+                fallback = true;
+                self.stats.fallbacks += 1;
+                match &self.plan {
+                    Some((p, made)) => u.copy_from_slice(&p.inputs[(self.step - made).min(p.knots() - 1)]),
+                    None => u.fill(0.0),
+                }
+            }
+        }
+        self.step += 1;
+        let seconds = start.elapsed().as_secs_f64();
+        self.stats.solve_seconds.push(seconds);
+        ControlOutput { solve_seconds: seconds, fallback }
+    }
+}
