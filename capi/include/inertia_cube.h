@@ -38,6 +38,33 @@
 #define IC_FORMULATION_CONDENSED 1
 
 /**
+ * `ic_controller_new`'s kinds: the balance MPC on the model's balance
+ * contact (Clarabel).
+ */
+#define IC_CONTROLLER_BALANCE_MPC 0
+
+/**
+ * The LQR of the balance MPC's model and weights, saturated at u_max.
+ */
+#define IC_CONTROLLER_LQR 1
+
+/**
+ * The paper's PD + QP baseline (the model's, where it has one).
+ */
+#define IC_CONTROLLER_PD 2
+
+/**
+ * The time-varying MPC along a reference passed in, then the balance MPC.
+ */
+#define IC_CONTROLLER_TRACKING_MPC 3
+
+/**
+ * The contact-implicit MPC (Ipopt on the full model every period) from
+ * the ground, no reference: the swing-up and the balance.
+ */
+#define IC_CONTROLLER_CONTACT_IMPLICIT_MPC 4
+
+/**
  * `ic_mpc_options.size` of this version of the header (`sizeof(ic_mpc_options)`).
  */
 #define IC_MPC_OPTIONS_SIZE 64
@@ -69,6 +96,11 @@ typedef enum ic_status {
      */
     IC_INTERNAL = 4,
 } ic_status;
+
+/**
+ * Any controller of a model, one kind of `IC_CONTROLLER_*` (opaque).
+ */
+typedef struct ic_controller ic_controller;
 
 /**
  * A balance MPC on the model's balance contact (opaque).
@@ -448,6 +480,72 @@ struct ic_mpc *ic_mpc_new_model(const char *model,
                                 const char *const *weight_names,
                                 const double *weight_values,
                                 size_t n_weights);
+
+/**
+ * A controller of `model` (NULL: `cube2d`) of kind `kind`
+ * (`IC_CONTROLLER_*`), with `options` (NULL: the defaults; `horizon`,
+ * `dt`, the friction and QP fields are those of the balance MPC, which the
+ * LQR shares and the tracking and contact-implicit MPCs hand over to or
+ * are compared with; `u_max` bounds every kind), the model parameters it
+ * believes and weights by name as for `ic_mpc_new_model`.
+ *
+ * `reference_*` are used by IC_CONTROLLER_TRACKING_MPC only (NULL and 0
+ * for the others): a swing-up trajectory in the layout `ic_trajopt_solve`
+ * writes, `reference_knots` = N intervals of `reference_h` seconds,
+ * states `(N + 1) * nx`, inputs `N * nu`, forces `N * n_forces`; it must
+ * start where the model's swing-up starts and end at its upright.
+ *
+ * IC_CONTROLLER_CONTACT_IMPLICIT_MPC builds its transcription here, its
+ * first guess at the model's swing-up start (lying on face AB at rest for
+ * the cube), and solves from the measured state at every step; its
+ * period is 40 ms (`ic_controller_period`), its settings are the model's
+ * (README, "MPC swing-up without a reference").
+ *
+ * NULL on error (see `ic_last_error(NULL)`).
+ */
+struct ic_controller *ic_controller_new(const char *model,
+                                        int32_t kind,
+                                        const struct ic_mpc_options *options,
+                                        const char *const *param_names,
+                                        const double *param_values,
+                                        size_t n_params,
+                                        const char *const *weight_names,
+                                        const double *weight_values,
+                                        size_t n_weights,
+                                        size_t reference_knots,
+                                        double reference_h,
+                                        const double *reference_states,
+                                        const double *reference_inputs,
+                                        const double *reference_forces);
+
+/**
+ * Frees a controller (NULL: nothing).
+ */
+void ic_controller_free(struct ic_controller *controller);
+
+/**
+ * One control step at time `t` [s] since the start of the run (the
+ * tracking MPC reads its reference at `t`; the others ignore it): the
+ * inputs (`nu` values into `u`, held for `ic_controller_period`) for the
+ * measured full state (`nx` values, finite; the balance controllers read
+ * the pinned coordinates only, for `cube2d` theta, thetad and alphad, not
+ * x and y; the tracking and contact-implicit MPCs read all of it). Angles
+ * are not wrapped: a balance coordinate more than pi from its resting
+ * value (theta near pi/4 + 2 pi) is IC_INVALID_ARGUMENT. `solve_seconds`
+ * may be NULL. A failed or late solve falls back (the balance MPC to its
+ * LQR, the contact-implicit MPC to its last feasible plan) and is still
+ * IC_OK.
+ */
+enum ic_status ic_controller_step(struct ic_controller *controller,
+                                  double t,
+                                  const double *state,
+                                  double *u,
+                                  double *solve_seconds);
+
+/**
+ * The controller's period [s] (NaN for an invalid handle).
+ */
+double ic_controller_period(const struct ic_controller *controller);
 
 /**
  * Frees an MPC (NULL: nothing).

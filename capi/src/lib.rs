@@ -58,6 +58,19 @@ pub const IC_FORMULATION_SPARSE: i32 = 0;
 /// `ic_mpc_options.formulation`: states eliminated (dense KKT).
 pub const IC_FORMULATION_CONDENSED: i32 = 1;
 
+/// `ic_controller_new`'s kinds: the balance MPC on the model's balance
+/// contact (Clarabel).
+pub const IC_CONTROLLER_BALANCE_MPC: i32 = 0;
+/// The LQR of the balance MPC's model and weights, saturated at u_max.
+pub const IC_CONTROLLER_LQR: i32 = 1;
+/// The paper's PD + QP baseline (the model's, where it has one).
+pub const IC_CONTROLLER_PD: i32 = 2;
+/// The time-varying MPC along a reference passed in, then the balance MPC.
+pub const IC_CONTROLLER_TRACKING_MPC: i32 = 3;
+/// The contact-implicit MPC (Ipopt on the full model every period) from
+/// the ground, no reference: the swing-up and the balance.
+pub const IC_CONTROLLER_CONTACT_IMPLICIT_MPC: i32 = 4;
+
 /// `ic_mpc_options.size` of this version of the header (`sizeof(ic_mpc_options)`).
 pub const IC_MPC_OPTIONS_SIZE: usize = 64;
 const _: () = assert!(IC_MPC_OPTIONS_SIZE == std::mem::size_of::<ic_mpc_options>());
@@ -185,6 +198,11 @@ pub struct ic_sim {
     _private: [u8; 0],
 }
 
+/// Any controller of a model, one kind of `IC_CONTROLLER_*` (opaque).
+pub struct ic_controller {
+    _private: [u8; 0],
+}
+
 // ---------------------------------------------------------------------------
 // Errors and handles
 // ---------------------------------------------------------------------------
@@ -253,6 +271,7 @@ struct Handle<T> {
 const MAGIC_TRAJOPT: u64 = 0x1c7a_0001_7a1e_c70f;
 const MAGIC_MPC: u64 = 0x1c7a_0002_3bc0_0a11;
 const MAGIC_SIM: u64 = 0x1c7a_0003_5113_0c0e;
+const MAGIC_CONTROLLER: u64 = 0x1c7a_0004_c0e7_2011;
 
 trait Opaque {
     type Inner;
@@ -276,6 +295,12 @@ impl Opaque for ic_sim {
     type Inner = SimState;
     const MAGIC: u64 = MAGIC_SIM;
     const NAME: &'static str = "ic_sim";
+}
+
+impl Opaque for ic_controller {
+    type Inner = ControllerState;
+    const MAGIC: u64 = MAGIC_CONTROLLER;
+    const NAME: &'static str = "ic_controller";
 }
 
 /// Every live handle. The pointer a C caller holds is not an address but
@@ -1110,6 +1135,7 @@ pub unsafe extern "C" fn ic_trajopt_solve(
 pub struct MpcState {
     mpc: BalanceMpc,
     dt: f64,
+    wrap: WrapCheck,
     /// The step's state and inputs, kept so that a step allocates nothing.
     x: Vec<f64>,
     u: Vec<f64>,
@@ -1188,38 +1214,216 @@ pub unsafe extern "C" fn ic_mpc_new_model(
     create::<ic_mpc>("ic_mpc_new", || {
         let m = unsafe { model_arg(model) }?;
         let o = unsafe { read_options(options) }?;
-        let formulation = match o.formulation {
-            IC_FORMULATION_SPARSE => Formulation::Sparse,
-            IC_FORMULATION_CONDENSED => Formulation::Condensed,
-            f => {
-                return Err(Error::invalid("formulation", format!("{f} is not IC_FORMULATION_SPARSE (0) or IC_FORMULATION_CONDENSED (1)")))
-            }
-        };
-        let p = unsafe { read_params(m, param_names, param_values, n_params) }?;
-        let mut cfg = MpcConfig {
-            model: m.name.to_string(),
-            horizon: o.horizon,
-            dt: o.dt,
-            u_max: o.u_max,
-            friction_margin: o.friction_margin,
-            min_normal_fraction: o.min_normal_fraction,
-            qp_time_limit: o.qp_time_limit,
-            formulation,
-            params: p.to_map(),
-            ..MpcConfig::default()
-        };
-        for (name, value) in unsafe { read_named(weight_names, weight_values, n_weights, "weight") }? {
-            if m.input_names.contains(&name.as_str()) {
-                cfg.input_weights.insert(name, value);
-            } else {
-                cfg.state_weights.insert(name, value);
-            }
-        }
+        let cfg = unsafe { mpc_config(m, &o, param_names, param_values, n_params, weight_names, weight_values, n_weights) }?;
         let setup = cfg.setup().map_err(|e| Error::new(IC_INVALID_ARGUMENT, e))?;
         let mpc = BalanceMpc::new(&setup.params, &setup.coords, &setup.rest, cfg.balance_settings(&setup))
             .map_err(|e| Error::new(IC_INVALID_ARGUMENT, format!("no balance MPC for these options and parameters: {e}")))?;
-        Ok(MpcState { mpc, dt: o.dt, x: vec![0.0; m.dims.nx], u: vec![0.0; m.dims.nu] })
+        let wrap = WrapCheck::new(&setup);
+        Ok(MpcState { mpc, dt: o.dt, x: vec![0.0; m.dims.nx], u: vec![0.0; m.dims.nu], wrap })
     })
+}
+
+/// The configuration an MPC handle is made from: options, parameters and
+/// weights by name, as `ic_mpc_new_model` reads them.
+unsafe fn mpc_config(
+    model: &'static ModelInfo,
+    o: &ic_mpc_options,
+    param_names: *const *const c_char,
+    param_values: *const f64,
+    n_params: usize,
+    weight_names: *const *const c_char,
+    weight_values: *const f64,
+    n_weights: usize,
+) -> Result<MpcConfig, Error> {
+    let formulation = match o.formulation {
+        IC_FORMULATION_SPARSE => Formulation::Sparse,
+        IC_FORMULATION_CONDENSED => Formulation::Condensed,
+        f => return Err(Error::invalid("formulation", format!("{f} is not IC_FORMULATION_SPARSE (0) or IC_FORMULATION_CONDENSED (1)"))),
+    };
+    let p = unsafe { read_params(model, param_names, param_values, n_params) }?;
+    let mut cfg = MpcConfig {
+        model: model.name.to_string(),
+        horizon: o.horizon,
+        dt: o.dt,
+        u_max: o.u_max,
+        friction_margin: o.friction_margin,
+        min_normal_fraction: o.min_normal_fraction,
+        qp_time_limit: o.qp_time_limit,
+        formulation,
+        params: p.to_map(),
+        ..MpcConfig::default()
+    };
+    for (name, value) in unsafe { read_named(weight_names, weight_values, n_weights, "weight") }? {
+        if model.input_names.contains(&name.as_str()) {
+            cfg.input_weights.insert(name, value);
+        } else {
+            cfg.state_weights.insert(name, value);
+        }
+    }
+    cfg.validate().map_err(|e| Error::new(IC_INVALID_ARGUMENT, e))?;
+    Ok(cfg)
+}
+
+/// Angles are not wrapped by the controllers: a kept coordinate more than
+/// pi from its resting value is refused, naming it.
+#[derive(Clone, Debug)]
+struct WrapCheck {
+    kept: Vec<(usize, f64, &'static str)>,
+}
+
+impl WrapCheck {
+    fn new(setup: &cube::control::runs::Setup) -> Self {
+        let names = setup.model.coordinate_names;
+        WrapCheck { kept: setup.coords.kept().into_iter().map(|i| (i, setup.rest.q[i], names[i])).collect() }
+    }
+
+    fn check(&self, state: &[f64]) -> Result<(), Error> {
+        for &(i, rest, name) in &self.kept {
+            if (state[i] - rest).abs() > std::f64::consts::PI {
+                return Err(Error::invalid(
+                    &format!("state[{i}]"),
+                    format!("{name} = {} is more than pi from the resting {rest}: wrap the angle into (rest - pi, rest + pi]", state[i]),
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+pub struct ControllerState {
+    controller: Box<dyn Controller + Send>,
+    wrap: WrapCheck,
+    x: Vec<f64>,
+    u: Vec<f64>,
+}
+
+/// A controller of `model` (NULL: `cube2d`) of kind `kind`
+/// (`IC_CONTROLLER_*`), with `options` (NULL: the defaults; `horizon`,
+/// `dt`, the friction and QP fields are those of the balance MPC, which the
+/// LQR shares and the tracking and contact-implicit MPCs hand over to or
+/// are compared with; `u_max` bounds every kind), the model parameters it
+/// believes and weights by name as for `ic_mpc_new_model`.
+///
+/// `reference_*` are used by IC_CONTROLLER_TRACKING_MPC only (NULL and 0
+/// for the others): a swing-up trajectory in the layout `ic_trajopt_solve`
+/// writes, `reference_knots` = N intervals of `reference_h` seconds,
+/// states `(N + 1) * nx`, inputs `N * nu`, forces `N * n_forces`; it must
+/// start where the model's swing-up starts and end at its upright.
+///
+/// IC_CONTROLLER_CONTACT_IMPLICIT_MPC builds its transcription here, its
+/// first guess at the model's swing-up start (lying on face AB at rest for
+/// the cube), and solves from the measured state at every step; its
+/// period is 40 ms (`ic_controller_period`), its settings are the model's
+/// (README, "MPC swing-up without a reference").
+///
+/// NULL on error (see `ic_last_error(NULL)`).
+#[no_mangle]
+#[allow(clippy::too_many_arguments)]
+pub unsafe extern "C" fn ic_controller_new(
+    model: *const c_char,
+    kind: i32,
+    options: *const ic_mpc_options,
+    param_names: *const *const c_char,
+    param_values: *const f64,
+    n_params: usize,
+    weight_names: *const *const c_char,
+    weight_values: *const f64,
+    n_weights: usize,
+    reference_knots: usize,
+    reference_h: f64,
+    reference_states: *const f64,
+    reference_inputs: *const f64,
+    reference_forces: *const f64,
+) -> *mut ic_controller {
+    create::<ic_controller>("ic_controller_new", || {
+        let m = unsafe { model_arg(model) }?;
+        let o = unsafe { read_options(options) }?;
+        let mut cfg = unsafe { mpc_config(m, &o, param_names, param_values, n_params, weight_names, weight_values, n_weights) }?;
+        let bad = |e: String| Error::new(IC_INVALID_ARGUMENT, e);
+        let controller: Box<dyn Controller + Send> = match kind {
+            IC_CONTROLLER_BALANCE_MPC | IC_CONTROLLER_LQR | IC_CONTROLLER_PD => {
+                cfg.controller = match kind {
+                    IC_CONTROLLER_BALANCE_MPC => cube::control::runs::ControllerKind::Mpc,
+                    IC_CONTROLLER_LQR => cube::control::runs::ControllerKind::Lqr,
+                    _ => cube::control::runs::ControllerKind::Pd,
+                };
+                let setup = cfg.setup().map_err(bad)?;
+                cfg.controller(&setup).map_err(bad)?
+            }
+            IC_CONTROLLER_TRACKING_MPC => {
+                let d = m.dims;
+                let n = reference_knots;
+                if n == 0 || n > 100_000 {
+                    return Err(Error::invalid("reference_knots", format!("{n} is outside the allowed range [1, 100000]")));
+                }
+                if !(reference_h.is_finite() && reference_h > 0.0) {
+                    return Err(Error::invalid("reference_h", format!("{reference_h} must be positive and finite")));
+                }
+                let states = unsafe { read_vec(reference_states, (n + 1) * d.nx, "reference_states") }?;
+                let inputs = unsafe { read_vec(reference_inputs, n * d.nu, "reference_inputs") }?;
+                let forces = unsafe { read_vec(reference_forces, n * d.n_forces, "reference_forces") }?;
+                let reference = Trajectory {
+                    h: reference_h,
+                    states: states.chunks(d.nx).map(<[f64]>::to_vec).collect(),
+                    inputs: inputs.chunks(d.nu).map(<[f64]>::to_vec).collect(),
+                    forces: forces.chunks(d.n_forces).map(<[f64]>::to_vec).collect(),
+                    slacks: vec![],
+                };
+                let setup = cfg.setup().map_err(bad)?;
+                cube::control::runs::check_reference_in(&setup, &reference).map_err(|e| Error::invalid("reference", e))?;
+                Box::new(cube::control::runs::tracking_controller(&cfg, &setup, &reference).map_err(bad)?)
+            }
+            IC_CONTROLLER_CONTACT_IMPLICIT_MPC => {
+                let setup = cfg.setup().map_err(bad)?;
+                let (_, start, _) = cube::control::runs::reference_free_settings(&cfg, &setup).map_err(bad)?;
+                Box::new(cube::control::runs::reference_free_controller(&cfg, &setup, &start, false).map_err(bad)?)
+            }
+            k => return Err(Error::invalid("kind", format!("{k} is not an IC_CONTROLLER_* kind (0 to 4)"))),
+        };
+        let setup = cfg.setup().map_err(bad)?;
+        Ok(ControllerState { controller, wrap: WrapCheck::new(&setup), x: vec![0.0; m.dims.nx], u: vec![0.0; m.dims.nu] })
+    })
+}
+
+/// Frees a controller (NULL: nothing).
+#[no_mangle]
+pub unsafe extern "C" fn ic_controller_free(controller: *mut ic_controller) {
+    unsafe { free(controller, "ic_controller_free") }
+}
+
+/// One control step at time `t` [s] since the start of the run (the
+/// tracking MPC reads its reference at `t`; the others ignore it): the
+/// inputs (`nu` values into `u`, held for `ic_controller_period`) for the
+/// measured full state (`nx` values, finite; the balance controllers read
+/// the pinned coordinates only, for `cube2d` theta, thetad and alphad, not
+/// x and y; the tracking and contact-implicit MPCs read all of it). Angles
+/// are not wrapped: a balance coordinate more than pi from its resting
+/// value (theta near pi/4 + 2 pi) is IC_INVALID_ARGUMENT. `solve_seconds`
+/// may be NULL. A failed or late solve falls back (the balance MPC to its
+/// LQR, the contact-implicit MPC to its last feasible plan) and is still
+/// IC_OK.
+#[no_mangle]
+pub unsafe extern "C" fn ic_controller_step(controller: *mut ic_controller, t: f64, state: *const f64, u: *mut f64, solve_seconds: *mut f64) -> ic_status {
+    unsafe {
+        call(controller, "ic_controller_step", |s| {
+            finite("t", t)?;
+            read_into(state, &mut s.x, "state")?;
+            if u.is_null() {
+                return Err(Error::null("u"));
+            }
+            s.wrap.check(&s.x)?;
+            let info = s.controller.control(t, &s.x, &mut s.u);
+            write_optional(u, &s.u);
+            write_optional(solve_seconds, &[info.solve_seconds]);
+            Ok(())
+        })
+    }
+}
+
+/// The controller's period [s] (NaN for an invalid handle).
+#[no_mangle]
+pub unsafe extern "C" fn ic_controller_period(controller: *const ic_controller) -> f64 {
+    unsafe { run(controller as *mut ic_controller, "ic_controller_period", |s| Ok(s.controller.period())) }.unwrap_or(f64::NAN)
 }
 
 /// Frees an MPC (NULL: nothing).
@@ -1242,6 +1446,7 @@ pub unsafe extern "C" fn ic_mpc_step(mpc: *mut ic_mpc, state: *const f64, u: *mu
             if u.is_null() {
                 return Err(Error::null("u"));
             }
+            s.wrap.check(&s.x)?;
             let info = s.mpc.control(0.0, &s.x, &mut s.u);
             write_optional(u, &s.u);
             write_optional(solve_seconds, &[info.solve_seconds]);

@@ -264,7 +264,8 @@ impl MpcConfig {
         s
     }
 
-    fn controller(&self, setup: &Setup) -> Result<Box<dyn Controller + Send>, String> {
+    /// The balance controller of `self.controller` (MPC, LQR or PD).
+    pub fn controller(&self, setup: &Setup) -> Result<Box<dyn Controller + Send>, String> {
         let settings = self.balance_settings(setup);
         Ok(match self.controller {
             ControllerKind::Mpc => Box::new(BalanceMpc::new(&setup.params, &setup.coords, &setup.rest, settings).map_err(|e| e.to_string())?),
@@ -428,9 +429,7 @@ pub fn tracking_in(
     cancel: Option<&AtomicBool>,
 ) -> Result<(LoopResult, Option<f64>), String> {
     let mut plant = SimPlant::new(setup.model, setup.plant_params.as_slice(), cfg.sim_dt)?;
-    let balance = BalanceMpc::new(&setup.params, &setup.coords, &setup.rest, cfg.balance_settings(setup)).map_err(|e| e.to_string())?;
-    // The handover happens near the balance controller's resting pose.
-    let mut controller = TrackingMpc::new(&setup.params, &setup.coords, reference, cfg.tracking_settings(setup)?, Box::new(balance), setup.rest.q.clone())?;
+    let mut controller = tracking_controller(cfg, setup, reference)?;
     let x0 = reference.states[0].clone();
     let mut loop_settings = cfg.loop_settings(setup);
     loop_settings.duration = cfg.duration.max(12.0);
@@ -538,6 +537,14 @@ pub fn jump_margins(cfg: &MpcConfig, setup: &Setup, plan: &Trajectory, scales: &
     }
     progress(scales.len(), scales.len());
     Ok(rows)
+}
+
+/// The tracking MPC along `reference` (checked by [`check_reference_in`]),
+/// handing over to the balance MPC.
+pub fn tracking_controller(cfg: &MpcConfig, setup: &Setup, reference: &Trajectory) -> Result<TrackingMpc, String> {
+    let balance = BalanceMpc::new(&setup.params, &setup.coords, &setup.rest, cfg.balance_settings(setup)).map_err(|e| e.to_string())?;
+    // The handover happens near the balance controller's resting pose.
+    TrackingMpc::new(&setup.params, &setup.coords, reference, cfg.tracking_settings(setup)?, Box::new(balance), setup.rest.q.clone())
 }
 
 /// An observer of a closed loop that looks at nothing.
@@ -787,22 +794,14 @@ pub fn reference_free_in(
     cancel: Option<&AtomicBool>,
 ) -> Result<(LoopResult, ReferenceFreeReport), String> {
     let model = setup.model;
-    let (settings, mut x0, d) = reference_free_settings(cfg, setup)?;
+    let (_, mut x0, _) = reference_free_settings(cfg, setup)?;
     for (name, dv) in perturbation {
         let i = model.state_names.iter().position(|n| n == name).ok_or_else(|| format!("{name:?} is not a state of {}", model.name))?;
         x0[i] += dv;
     }
-    let dt = settings.dt;
-    let mut planning = setup.params.clone();
-    let mu = model.params[model.friction_param].name;
-    planning.set(mu, d.friction_fraction * setup.params.friction()).map_err(|e| e.to_string())?;
-    let near = NearTarget { kept: setup.coords.kept(), tolerance: 0.05, rate_tolerance: 0.3 };
-    let target = settings.target.state.clone();
-    let mut controller = ContactImplicitMpc::new(&planning, settings, &x0)?;
-    if handover {
-        let balance = BalanceMpc::new(&setup.params, &setup.coords, &setup.rest, cfg.balance_settings(setup)).map_err(|e| e.to_string())?;
-        controller = controller.then(Box::new(balance), near.clone());
-    }
+    let near = reference_free_near(setup);
+    let mut controller = reference_free_controller(cfg, setup, &x0, handover)?;
+    let (dt, target) = (controller.period(), controller.target().to_vec());
     let mut plant = SimPlant::new(model, setup.plant_params.as_slice(), cfg.sim_dt)?;
     let mut loop_settings = cfg.loop_settings(setup);
     loop_settings.duration = cfg.duration.max(12.0);
@@ -827,6 +826,29 @@ pub fn reference_free_in(
         upright_time,
     };
     Ok((r, report))
+}
+
+/// Near the upright: the reference-free swing-up's handover and its
+/// "near the upright" time.
+fn reference_free_near(setup: &Setup) -> NearTarget {
+    NearTarget { kept: setup.coords.kept(), tolerance: 0.05, rate_tolerance: 0.3 }
+}
+
+/// The contact-implicit MPC of the model's reference-free swing-up, its
+/// first plan's guess at `start`; with `handover`, passing to the balance
+/// MPC near the upright.
+pub fn reference_free_controller(cfg: &MpcConfig, setup: &Setup, start: &[f64], handover: bool) -> Result<ContactImplicitMpc, String> {
+    let model = setup.model;
+    let (settings, _, d) = reference_free_settings(cfg, setup)?;
+    let mut planning = setup.params.clone();
+    let mu = model.params[model.friction_param].name;
+    planning.set(mu, d.friction_fraction * setup.params.friction()).map_err(|e| e.to_string())?;
+    let mut controller = ContactImplicitMpc::new(&planning, settings, start)?;
+    if handover {
+        let balance = BalanceMpc::new(&setup.params, &setup.coords, &setup.rest, cfg.balance_settings(setup)).map_err(|e| e.to_string())?;
+        controller = controller.then(Box::new(balance), reference_free_near(setup));
+    }
+    Ok(controller)
 }
 
 /// One row of the reference-free swing-up's robustness table.

@@ -149,6 +149,11 @@ impl ContactImplicitMpc {
         self
     }
 
+    /// The state the cost pulls toward.
+    pub fn target(&self) -> &[f64] {
+        &self.settings.target.state
+    }
+
     /// The last feasible plan (the predicted horizon).
     pub fn plan(&self) -> Option<&Trajectory> {
         self.plan.as_ref().map(|(p, _)| p)
