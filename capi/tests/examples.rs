@@ -62,6 +62,9 @@ fn check_results(out: &Output) {
     // Fallbacks (a QP over its 50 ms wall-clock limit, e.g. on a loaded
     // machine) are allowed: the balance itself is the criterion.
     assert!(text.contains("250 MPC steps"), "{text}");
+    // The swing-up from flat with no reference, balanced at the end.
+    let error = value_after(&text, "swing-up without a reference: final |theta - upright| =");
+    assert!(error < 0.01, "reference-free swing-up error {error}");
     println!("{text}");
 }
 

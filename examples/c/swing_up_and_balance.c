@@ -1,7 +1,9 @@
 /*
  * The inertia-cube C API end to end: a strict contact-implicit swing-up
  * (N = 50), then balancing on corner A in the simulator with the MPC, from
- * the upright + 0.1 rad, for 5 s at 1 kHz with a new torque every 20 ms.
+ * the upright + 0.1 rad, for 5 s at 1 kHz with a new torque every 20 ms,
+ * and the swing-up from lying flat with no precomputed trajectory (the
+ * contact-implicit MPC behind ic_controller) that balances there too.
  * Every array is sized from the model's dimensions (ic_model_dims), and the
  * upright comes from the model (ic_balance_start with offset 0).
  *
@@ -138,10 +140,56 @@ static int balance(void) {
     return ok;
 }
 
+/* The swing-up from lying flat with no precomputed trajectory: the
+   contact-implicit MPC (Ipopt on the full contact model every 40 ms) lifts
+   the cube onto corner A and balances it there, on the simulator. */
+static int swing_up_without_reference(void) {
+    const double sim_dt = 0.001, duration = 4.0;
+    ic_mpc_options options = ic_mpc_default_options();
+    ic_controller *mpc = ic_controller_new(NULL, IC_CONTROLLER_CONTACT_IMPLICIT_MPC, &options, NULL, NULL, 0, NULL, NULL, 0,
+                                           0, 0.0, NULL, NULL, NULL);
+    ic_sim *sim = ic_sim_new(sim_dt, NULL, NULL, 0);
+    if (mpc == NULL || sim == NULL) {
+        fprintf(stderr, "ic_controller_new / ic_sim_new: %s\n", ic_last_error(NULL));
+        ic_controller_free(mpc);
+        ic_sim_free(sim);
+        return 0;
+    }
+    /* Lying on face AB at rest: the centre L/2 above the ground. */
+    double state[8] = {0.0, 0.5, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0}, upright = upright_theta();
+    int ok = check(ic_sim_reset(sim, state), sim, "ic_sim_reset");
+    int steps = (int)lround(duration / sim_dt), per_control = (int)lround(ic_controller_period(mpc) / sim_dt);
+    double u = 0.0, max_u = 0.0, max_solve = 0.0, upright_at = -1.0;
+    for (int k = 0; ok && k < steps; k++) {
+        if (k % per_control == 0) {
+            double solve_seconds = 0.0;
+            ok = check(ic_controller_step(mpc, k * sim_dt, state, &u, &solve_seconds), mpc, "ic_controller_step");
+            max_u = fmax(max_u, fabs(u));
+            max_solve = fmax(max_solve, solve_seconds);
+        }
+        ok = ok && check(ic_sim_step(sim, &u, state, NULL), sim, "ic_sim_step");
+        if (upright_at < 0.0 && fabs(state[2] - upright) < 0.01 && fabs(state[6]) < 0.05) {
+            upright_at = ic_sim_time(sim);
+        }
+    }
+    double error = fabs(state[2] - upright);
+    printf("swing-up without a reference: first within 0.01 rad at %.2f s, max |u| = %.3f N m, max solve %.1f ms\n",
+           upright_at, max_u, 1e3 * max_solve);
+    printf("swing-up without a reference: final |theta - upright| = %.3e, thetad = %.3e\n", error, state[6]);
+    if (ok && !(error < 0.01 && fabs(state[6]) < 0.05)) {
+        fprintf(stderr, "swing-up without a reference: not balanced at the end\n");
+        ok = 0;
+    }
+    ic_controller_free(mpc);
+    ic_sim_free(sim);
+    return ok;
+}
+
 int main(void) {
     printf("inertia_cube %s\n", ic_version());
     int ok = swing_up();
     ok = balance() && ok;
+    ok = swing_up_without_reference() && ok;
     printf("%s\n", ok ? "result: OK" : "result: FAILED");
     return ok ? 0 : 1;
 }

@@ -5,7 +5,9 @@ A strict contact-implicit swing-up (N = 50), then balancing on corner A in
 the simulator with the MPC, from the upright + 0.1 rad, for 5 s at 1 kHz with
 a new torque every 20 ms. Array lengths come from the model's dimensions
 (ic_model_dims) and the upright from the model (ic_balance_start with offset
-0). Exit code 0 only when both parts succeed.
+0); then the swing-up from lying flat with no precomputed trajectory (the
+contact-implicit MPC behind ic_controller), which balances there too.
+Exit code 0 only when every part succeeds.
 
     cargo build --release -p inertia-cube-capi
     python3 examples/python/swing_up_and_balance.py [path/to/libinertia_cube_c.so]
@@ -86,6 +88,10 @@ def load(path):
         "ic_sim_reset": (c_int, [c_void_p, dp]),
         "ic_sim_step": (c_int, [c_void_p, dp, dp, dp]),
         "ic_sim_time": (c_double, [c_void_p]),
+        "ic_controller_new": (c_void_p, [c_char_p, c_int, POINTER(MpcOptions), names, dp, sz, names, dp, sz, sz, c_double, dp, dp, dp]),
+        "ic_controller_free": (None, [c_void_p]),
+        "ic_controller_step": (c_int, [c_void_p, c_double, dp, dp, dp]),
+        "ic_controller_period": (c_double, [c_void_p]),
     }
     for name, (restype, argtypes) in signatures.items():
         f = getattr(lib, name)
@@ -186,6 +192,41 @@ def balance(lib, offset=0.1, duration=5.0, sim_dt=1e-3):
         lib.ic_sim_free(sim)
 
 
+IC_CONTROLLER_CONTACT_IMPLICIT_MPC = 4
+
+
+def swing_up_without_reference(lib, duration=4.0, sim_dt=1e-3):
+    """From lying flat with no precomputed trajectory: the contact-implicit
+    MPC lifts the cube onto corner A and balances it there."""
+    options = lib.ic_mpc_default_options()
+    mpc = lib.ic_controller_new(None, IC_CONTROLLER_CONTACT_IMPLICIT_MPC, byref(options), None, None, 0, None, None, 0,
+                                0, 0.0, None, None, None)
+    if not mpc:
+        raise IcError("ic_controller_new: " + lib.ic_last_error(None).decode())
+    sim = lib.ic_sim_new(sim_dt, None, None, 0)
+    try:
+        theta_up = upright(lib)
+        d = dims(lib)
+        state = (c_double * d.nx)(0.0, 0.5, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # lying on face AB at rest
+        check(lib, lib.ic_sim_reset(sim, state), sim, "ic_sim_reset")
+        per_control = round(lib.ic_controller_period(mpc) / sim_dt)
+        u, solve = c_double(0.0), c_double(0.0)
+        max_u = max_solve = 0.0
+        for k in range(round(duration / sim_dt)):
+            if k % per_control == 0:
+                check(lib, lib.ic_controller_step(mpc, k * sim_dt, state, byref(u), byref(solve)), mpc, "ic_controller_step")
+                max_u, max_solve = max(max_u, abs(u.value)), max(max_solve, solve.value)
+            check(lib, lib.ic_sim_step(sim, byref(u), state, None), sim, "ic_sim_step")
+        error = abs(state[2] - theta_up)
+        print(f"swing-up without a reference: max |u| = {max_u:.3f} N m, max solve {1e3 * max_solve:.1f} ms")
+        print(f"swing-up without a reference: final |theta - upright| = {error:.3e}, thetad = {state[6]:.3e}")
+        if not (error < 0.01 and abs(state[6]) < 0.05):
+            raise IcError("swing-up without a reference: not balanced at the end")
+    finally:
+        lib.ic_controller_free(mpc)
+        lib.ic_sim_free(sim)
+
+
 def main():
     here = os.path.dirname(os.path.abspath(__file__))
     default = os.path.join(here, "..", "..", "target", "release", "libinertia_cube_c.so")
@@ -193,7 +234,7 @@ def main():
     lib = load(path)
     print("inertia_cube", lib.ic_version().decode())
     ok = True
-    for part in (swing_up, balance):
+    for part in (swing_up, balance, swing_up_without_reference):
         try:
             part(lib)
         except IcError as e:
