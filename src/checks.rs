@@ -68,6 +68,8 @@ pub fn random_inputs(model: &'static ModelInfo, spec: &FunctionSpec, rng: &mut S
             "v" => v.clone(),
             "s" => [q.clone(), v.clone()].concat(),
             "s_next" => [q_next.clone(), v_next.clone()].concat(),
+            "s_ref" => [random_q(model, rng, &p, Contact::Touching), v_next.clone()].concat(),
+            "w" => (0..io.len()).map(|_| rng.uniform(0.0, 10.0)).collect(),
             "u" => (0..io.len()).map(|_| rng.uniform(-10.0, 10.0)).collect(),
             "lam" => (0..io.len()).map(|_| rng.uniform(-2.0, 10.0)).collect(),
             "slack" => (0..io.len()).map(|_| rng.uniform(0.0, 2.0)).collect(),
