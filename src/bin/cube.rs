@@ -761,6 +761,28 @@ fn run_mpc(given: Option<&str>, action: MpcAction) -> Result<bool, String> {
                     );
                 }
             }
+            let cfg = MpcConfig { model: model.to_string(), ..MpcConfig::default() };
+            let setup = cfg.setup()?;
+            if setup.task.reference_free().is_some() {
+                println!();
+                println!("The contact-implicit MPC's real-time factor (solve time over its period), swing-up from flat:");
+                println!("| period ms | success | solves | fallbacks | median ms | p99 ms | max ms | factor median | p99 | max |");
+                println!("|---|---|---|---|---|---|---|---|---|---|");
+                let (r, rep) = runs::reference_free_in(&cfg, &setup, &[], false, &mut |_, _| {}, None)?;
+                let period = 1e3 * rep.solve_median / rep.real_time_factor_median;
+                println!(
+                    "| {period:.0} | {} | {} | {} | {:.1} | {:.1} | {:.1} | {:.2} | {:.2} | {:.2} |",
+                    r.metrics.success,
+                    rep.solves,
+                    rep.fallbacks,
+                    1e3 * rep.solve_median,
+                    1e3 * rep.solve_p99,
+                    1e3 * rep.solve_max,
+                    rep.real_time_factor_median,
+                    rep.real_time_factor_p99,
+                    rep.real_time_factor_max
+                );
+            }
             Ok(true)
         }
     }
