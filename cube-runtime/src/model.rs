@@ -235,6 +235,14 @@ impl ModelInfo {
         })
     }
 
+    /// A state's index by name (`"theta"`, `"thetad"`), like
+    /// [`coordinate`](Self::coordinate).
+    pub fn state(&self, name: &str) -> Result<usize, String> {
+        self.state_names.iter().position(|c| *c == name).ok_or_else(|| {
+            format!("model {} ({}) has no state {name:?}; it has {}", self.name, self.model_file, self.state_names.join(", "))
+        })
+    }
+
     /// A contact's index by name, like [`coordinate`](Self::coordinate).
     pub fn contact(&self, name: &str) -> Result<usize, String> {
         self.contact_names.iter().position(|c| *c == name).ok_or_else(|| {

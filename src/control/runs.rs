@@ -16,7 +16,9 @@ use serde::{Deserialize, Serialize};
 
 use super::{BalanceMpc, BalanceSettings, Controller, Formulation, Lqr, TrackingMpc, TrackingSettings};
 use crate::problems::{self, Balancing, ReferenceFreeDefaults, TrackingDefaults};
-use cube_runtime::control::contact_implicit::{ContactImplicitMpc, ContactImplicitSettings, NearTarget};
+use cube_runtime::control::closed_loop::quantile;
+use cube_runtime::control::contact_implicit::{ContactImplicitMpc, ContactImplicitSettings};
+use cube_runtime::control::NearTarget;
 use cube_runtime::trajopt::TargetCost;
 use crate::trajopt;
 
@@ -484,7 +486,7 @@ pub fn jump_up_in(
     let balance = BalanceMpc::new(&setup.params, &setup.coords, &setup.rest, cfg.balance_settings(setup)).map_err(|e| e.to_string())?;
     // The plan's end, not the balance rest (at A = 0): A stays where it lies.
     let target_q = plan.states.last().ok_or("the plan has no knots")?[..setup.model.dims.nq].to_vec();
-    let handover = Handover { kept: setup.coords.kept(), target_q, tolerance: 0.05, rate_tolerance: 0.3 };
+    let handover = Handover { near: NearTarget { kept: setup.coords.kept(), tolerance: 0.05, rate_tolerance: 0.3 }, target_q };
     let mut controller = Playback::new(setup.model, plan.clone(), handover, Box::new(balance), cfg.sim_dt)?;
     if let Some(scale) = brake_speed_scale {
         controller = controller.brake_at_rate(scale, setup.params.as_slice())?;
@@ -512,9 +514,8 @@ pub struct JumpMarginRow {
 }
 
 /// The margin of the jump: the closed loop of [`jump_up_in`] with the first
-/// brake at `scales` times the plan's wheel speed. The body's angle and the
-/// wheel's rate are looked up by the names of the cube's family (`theta`,
-/// `alphad`).
+/// brake at `scales` times the plan's wheel speed. The body's angle is
+/// looked up by the cube family's name, `theta`.
 pub fn jump_margins(cfg: &MpcConfig, setup: &Setup, plan: &Trajectory, scales: &[f64], progress: &mut dyn FnMut(usize, usize)) -> Result<Vec<JumpMarginRow>, String> {
     let model = setup.model;
     let theta = model.coordinate("theta")?;
@@ -735,13 +736,15 @@ pub fn reference_free_settings(cfg: &MpcConfig, setup: &Setup) -> Result<(Contac
     let (_, problem) = trajopt::lookup(model.name, d.problem)?;
     let raw = trajopt::RawConfig { model: Some(model.name.to_string()), problem: Some(d.problem.to_string()), ..trajopt::RawConfig::default() };
     let tcfg = trajopt::resolve(raw)?;
-    let spec = problem.spec(&setup.plant_params, &tcfg).map_err(|e| e.to_string())?;
-    let start: Vec<f64> = spec.start.iter().map(|v| v.unwrap_or(0.0)).collect();
+    // The run starts where the plant lies; the controller aims where its
+    // own model says the end is.
+    let plant_spec = problem.spec(&setup.plant_params, &tcfg).map_err(|e| e.to_string())?;
+    let spec = problem.spec(&setup.params, &tcfg).map_err(|e| e.to_string())?;
+    let start: Vec<f64> = plant_spec.start.iter().map(|v| v.unwrap_or(0.0)).collect();
     let target: Vec<f64> = spec.end.iter().zip(&start).map(|(e, s)| e.unwrap_or(*s)).collect();
     let mut w = vec![0.0; model.dims.nx];
     for (name, value) in &d.state_weights {
-        let i = model.state_names.iter().position(|n| n == name).ok_or_else(|| format!("the reference-free weights name {name:?}, not a state of {}", model.name))?;
-        w[i] = *value;
+        w[model.state(name)?] = *value;
     }
     let terminal = w.iter().map(|v| v * d.terminal_factor).collect();
     let settings = ContactImplicitSettings {
@@ -796,8 +799,7 @@ pub fn reference_free_in(
     let model = setup.model;
     let (_, mut x0, _) = reference_free_settings(cfg, setup)?;
     for (name, dv) in perturbation {
-        let i = model.state_names.iter().position(|n| n == name).ok_or_else(|| format!("{name:?} is not a state of {}", model.name))?;
-        x0[i] += dv;
+        x0[model.state(name)?] += dv;
     }
     let near = reference_free_near(setup);
     let mut controller = reference_free_controller(cfg, setup, &x0, handover)?;
@@ -809,9 +811,8 @@ pub fn reference_free_in(
     let r = run(&mut plant, &mut controller, setup.plant_params.as_slice(), &x0, &loop_settings, &criteria, &mut no_observer, progress, cancel);
     let mut times = controller.stats.solve_seconds.clone();
     times.sort_by(f64::total_cmp);
-    let pick = |q: f64| if times.is_empty() { f64::NAN } else { times[((q * (times.len() - 1) as f64).round() as usize).min(times.len() - 1)] };
-    let nq = model.dims.nq;
-    let upright_time = r.records.iter().find(|rec| near.kept.iter().all(|&i| (rec.state[i] - target[i]).abs() < near.tolerance && rec.state[nq + i].abs() < near.rate_tolerance)).map(|rec| rec.t);
+    let pick = |q: f64| quantile(&times, q);
+    let upright_time = r.records.iter().find(|rec| near.reached(&rec.state, &target)).map(|rec| rec.t);
     let report = ReferenceFreeReport {
         handover_time: controller.handover_time,
         solves: controller.stats.solves,

@@ -391,17 +391,24 @@ pub fn run(
     metrics.settle_time = settled_since;
     solve_times.sort_by(f64::total_cmp);
     if !solve_times.is_empty() {
-        let at = |q: f64| solve_times[((solve_times.len() - 1) as f64 * q).round() as usize];
         metrics.solve_min = solve_times[0];
-        metrics.solve_median = at(0.5);
-        metrics.solve_p99 = at(0.99);
-        metrics.solve_max = *solve_times.last().expect("not empty");
+        metrics.solve_median = quantile(&solve_times, 0.5);
+        metrics.solve_p99 = quantile(&solve_times, 0.99);
+        metrics.solve_max = quantile(&solve_times, 1.0);
     }
     metrics.success = metrics.error.is_none()
         && settled_since.is_some_and(|t| t <= criteria.deadline)
         && metrics.contact_lift <= criteria.max_lift
         && metrics.contact_slip <= criteria.max_slip;
     LoopResult { records, metrics }
+}
+
+/// The `q`-quantile of sorted values (nearest rank; NaN for none).
+pub fn quantile(sorted: &[f64], q: f64) -> f64 {
+    if sorted.is_empty() {
+        return f64::NAN;
+    }
+    sorted[(((sorted.len() - 1) as f64 * q).round() as usize).min(sorted.len() - 1)]
 }
 
 /// The CSV of a run: the trajectory optimizer's columns (t, states, inputs,

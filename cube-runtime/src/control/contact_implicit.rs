@@ -14,7 +14,7 @@
 
 use std::time::Instant;
 
-use super::{ControlOutput, Controller};
+use super::{ControlOutput, Controller, NearTarget};
 use crate::ipopt::{IpoptSettings, IpoptSolver, WarmStart};
 use crate::params::ParamValues;
 use crate::trajectory::Trajectory;
@@ -44,15 +44,6 @@ pub struct ContactImplicitSettings {
     /// A contact the plans hold where it is measured (neither sliding nor
     /// lifting over the horizon); none: every contact is free.
     pub hold: Option<usize>,
-}
-
-/// When [`ContactImplicitMpc`] hands over to its `then`.
-#[derive(Clone, Debug, PartialEq)]
-pub struct NearTarget {
-    /// Coordinates (indices into q) that must be near the target's.
-    pub kept: Vec<usize>,
-    pub tolerance: f64,
-    pub rate_tolerance: f64,
 }
 
 /// Statistics of the solves so far.
@@ -160,10 +151,7 @@ impl ContactImplicitMpc {
     }
 
     fn near_target(&self, state: &[f64]) -> bool {
-        let Some((_, near)) = &self.then else { return false };
-        let nq = self.transcription.model().dims.nq;
-        let target = &self.settings.target.state;
-        near.kept.iter().all(|&i| (state[i] - target[i]).abs() < near.tolerance && state[nq + i].abs() < near.rate_tolerance)
+        self.then.as_ref().is_some_and(|(_, near)| near.reached(state, &self.settings.target.state))
     }
 
     /// The warm start: the last plan shifted by the steps since it was made.

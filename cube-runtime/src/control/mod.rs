@@ -19,6 +19,25 @@ pub mod pinned;
 pub mod playback;
 pub mod tracking;
 
+/// When a maneuver counts as arrived, for a handover to a balance
+/// controller: the kept coordinates within `tolerance` of a target pose
+/// and their rates below `rate_tolerance`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct NearTarget {
+    /// Coordinates (indices into q).
+    pub kept: Vec<usize>,
+    pub tolerance: f64,
+    pub rate_tolerance: f64,
+}
+
+impl NearTarget {
+    /// Whether the full `state` is near the pose `target_q` (q only read).
+    pub fn reached(&self, state: &[f64], target_q: &[f64]) -> bool {
+        let nq = state.len() / 2;
+        self.kept.iter().all(|&i| (state[i] - target_q[i]).abs() < self.tolerance && state[nq + i].abs() < self.rate_tolerance)
+    }
+}
+
 /// What a controller reports about one control step.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct ControlOutput {

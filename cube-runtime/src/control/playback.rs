@@ -18,20 +18,17 @@
 //! speed a jump needs). A plan's brake torque below 1e-6 of its peak is
 //! the solver's round-off around zero and is played as released.
 
-use super::{ControlOutput, Controller};
+use super::{ControlOutput, Controller, NearTarget};
 use crate::function::Evaluator;
 use crate::model::ModelInfo;
 use crate::trajectory::Trajectory;
 
-/// When a [`Playback`] hands over.
+/// When a [`Playback`] hands over: near `target_q` (full q; only the
+/// kept coordinates are read).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Handover {
-    /// Coordinates (indices into q) that must be near the target.
-    pub kept: Vec<usize>,
-    /// The target pose (full q; only `kept` is read).
+    pub near: NearTarget,
     pub target_q: Vec<f64>,
-    pub tolerance: f64,
-    pub rate_tolerance: f64,
 }
 
 pub struct Playback {
@@ -75,10 +72,10 @@ impl Playback {
     pub fn new(model: &'static ModelInfo, plan: Trajectory, handover: Handover, then: Box<dyn Controller + Send>, period: f64) -> Result<Self, String> {
         plan.check(model)?;
         let nq = model.dims.nq;
-        if handover.target_q.len() != nq || handover.kept.iter().any(|&i| i >= nq) {
+        if handover.target_q.len() != nq || handover.near.kept.iter().any(|&i| i >= nq) {
             return Err(format!("the handover's target needs {nq} coordinates and kept indices below {nq}"));
         }
-        if !(handover.tolerance > 0.0 && handover.rate_tolerance > 0.0) {
+        if !(handover.near.tolerance > 0.0 && handover.near.rate_tolerance > 0.0) {
             return Err("the handover tolerances must be positive".into());
         }
         let peak = plan.inputs.iter().flat_map(|u| model.brakes.iter().map(move |b| u[b.input].abs())).fold(0.0, f64::max);
@@ -137,9 +134,7 @@ impl Playback {
     }
 
     fn near_target(&self, state: &[f64]) -> bool {
-        let nq = self.model.dims.nq;
-        let h = &self.handover;
-        h.kept.iter().all(|&i| (state[i] - h.target_q[i]).abs() < h.tolerance && state[nq + i].abs() < h.rate_tolerance)
+        self.handover.near.reached(state, &self.handover.target_q)
     }
 }
 
