@@ -465,14 +465,14 @@ pub fn jump_plan(cfg: &MpcConfig) -> Result<Trajectory, String> {
 }
 
 /// Jump-up on the simulator: the plan's motor torques and brake
-/// capacities fed forward from lying on the face ([`Playback`]), then the
+/// capacities fed forward from lying on the face ([`Playback`](cube_runtime::control::playback::Playback)), then the
 /// balance MPC (with the same motor limit) once the body is near the
 /// upright and slow, after the plan's last brake; success: the balance
 /// criteria hold from some time within 10 s on. Returns the run and the
 /// handover time.
 ///
 /// With `brake_speed_scale`, the first brake fires when the wheel turns
-/// that many times as fast as the plan had it ([`Playback::brake_at_rate`]).
+/// that many times as fast as the plan had it ([`Playback::brake_at_rate`](cube_runtime::control::playback::Playback::brake_at_rate)).
 pub fn jump_up_in(
     cfg: &MpcConfig,
     setup: &Setup,
@@ -770,7 +770,7 @@ pub struct ReferenceFreeReport {
     pub solves: usize,
     pub fallbacks: usize,
     pub iterations: usize,
-    /// The contact-implicit MPC's solve times [s] and over the period.
+    /// The contact-implicit MPC's solve times (s) and over the period.
     pub solve_median: f64,
     pub solve_p99: f64,
     pub solve_max: f64,

@@ -318,14 +318,14 @@ impl Problem for JumpUp {
 /// functions at the lying pose.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct InstantBrakeBound {
-    /// Inertia about A of the body with the wheel locked [kg m^2].
+    /// Inertia about A of the body with the wheel locked (kg m^2).
     pub inertia_about_a: f64,
-    /// Angular momentum about A per unit relative wheel rate [kg m^2]
+    /// Angular momentum about A per unit relative wheel rate (kg m^2)
     /// (I_w for the cube).
     pub wheel_coupling: f64,
-    /// Potential energy from lying to the upright [J].
+    /// Potential energy from lying to the upright (J).
     pub rise_energy: f64,
-    /// The least relative wheel rate at the brake [rad/s].
+    /// The least relative wheel rate at the brake (rad/s).
     pub wheel_speed: f64,
 }
 
@@ -556,18 +556,18 @@ pub static BALANCE: CornerBalance = CornerBalance;
 /// The figures of a jump-up trajectory the README reports.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct JumpMetrics {
-    /// Time of the first interval of braking [s].
+    /// Time of the first interval of braking (s).
     pub spin_up_time: f64,
-    /// The wheel's relative rate at that moment [rad/s].
+    /// The wheel's relative rate at that moment (rad/s).
     pub wheel_speed_at_brake: f64,
     /// What an instant brake with no motor after it would need
-    /// ([`instant_brake_bound`]) [rad/s].
+    /// ([`instant_brake_bound`]) (rad/s).
     pub instant_brake_bound: f64,
-    /// The first braking's duration (consecutive intervals) [s].
+    /// The first braking's duration (consecutive intervals) (s).
     pub braking_duration: f64,
-    /// The largest brake torque of the trajectory [N m].
+    /// The largest brake torque of the trajectory (N m).
     pub peak_brake_torque: f64,
-    /// The first time the body's angle is within 0.01 rad of the end's [s].
+    /// The first time the body's angle is within 0.01 rad of the end's (s).
     pub upright_time: f64,
 }
 

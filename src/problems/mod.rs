@@ -139,11 +139,11 @@ pub trait Balancing: Sync {
 pub struct ReferenceFreeDefaults {
     pub problem: &'static str,
     pub horizon: usize,
-    /// Control period = the horizon's step [s].
+    /// Control period = the horizon's step (s).
     pub dt: f64,
     pub eps: f64,
     pub max_iter: usize,
-    /// Wall-clock limit of one solve [s] (a late solve falls back).
+    /// Wall-clock limit of one solve (s) (a late solve falls back).
     pub time_limit: f64,
     pub feasibility_tol: f64,
     /// Weights of the full state's entries by name (the rest 0).

@@ -25,11 +25,11 @@ use crate::trajopt::{Friction, Objective, ProblemDefaults, ProblemSpec, RawConfi
 pub struct ContactImplicitSettings {
     /// Intervals of the horizon.
     pub horizon: usize,
-    /// Control period = the horizon's step [s].
+    /// Control period = the horizon's step (s).
     pub dt: f64,
     /// The complementarity relaxation phi * ln <= eps of every solve.
     pub eps: f64,
-    /// Iteration cap and wall-clock limit [s] of one solve.
+    /// Iteration cap and wall-clock limit (s) of one solve.
     pub max_iter: usize,
     pub time_limit: f64,
     /// A solve stopped by its cap is still used if its constraint
@@ -52,7 +52,7 @@ pub struct SolveStats {
     pub solves: usize,
     pub fallbacks: usize,
     pub iterations: usize,
-    /// Wall-clock time of every solve [s].
+    /// Wall-clock time of every solve (s).
     pub solve_seconds: Vec<f64>,
 }
 
