@@ -142,3 +142,28 @@ class Manifests(unittest.TestCase):
 
 if __name__ == "__main__":
     unittest.main()
+
+
+class Brakes(unittest.TestCase):
+    def braked(self, capacity="B", inputs=("fx", "fb")):
+        params = [Param("m", 1.0, "mass"), Param("mu", 0.5, "friction"), Param("B", 10.0, "capacity", lower_inclusive=True)]
+        sys_ = point_mass(params=params, inputs=inputs)
+        sys_.add_brake(inputs[-1], sys_.q[0], capacity)
+        return sys_
+
+    def test_a_brake_names_a_declared_capacity_and_leaves_a_motor(self):
+        with self.assertRaises(ModelError) as ctx:
+            self.braked(capacity="C").validate(SOURCE)
+        self.assertIn("capacity 'C' is not a declared parameter", str(ctx.exception))
+        with self.assertRaises(ModelError) as ctx:
+            self.braked(inputs=("fb",)).validate(SOURCE)
+        self.assertIn("at least one motor", str(ctx.exception))
+
+    def test_a_braked_model_writes_its_brake_rows_and_manifest_entry(self):
+        manifest, _ = generate(self.braked())
+        self.assertEqual(manifest["brakes"], [{"input": "fb", "capacity_param": "B"}])
+        roles = {f["role"] for f in manifest["functions"]}
+        self.assertTrue({"brake_jacobian", "brake_power"} <= roles, roles)
+        plain, _ = generate(point_mass())
+        self.assertNotIn("brakes", plain)
+        self.assertFalse(any(f["role"].startswith("brake") for f in plain["functions"]))
