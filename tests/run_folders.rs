@@ -303,3 +303,24 @@ fn ctrl_c_inside_a_long_factorization_exits_within_two_seconds_and_keeps_the_old
     assert_eq!(leftovers(&dir), Vec::<String>::new());
     fs::remove_dir_all(&dir).unwrap();
 }
+
+/// A problem that cannot fit in memory is refused before anything is
+/// allocated or written, with the estimate (here against a 1 GB cap).
+#[test]
+fn a_problem_too_large_for_the_memory_is_refused_before_any_work() {
+    let dir = scratch("memory");
+    let out = dir.join("run");
+    let started = Instant::now();
+    let o = cube().env("INERTIA_CUBE_MEMORY_BYTES", "1e9").args(["trajopt", "roll", "--knots", "50000", "--out", path(&out)]).output().unwrap();
+    assert!(!o.status.success());
+    let e = stderr(&o);
+    assert!(e.contains("invalid `knots`: N = 50000 needs about") && e.contains("1.0 GB"), "{e}");
+    assert!(started.elapsed() < Duration::from_secs(20), "refused only after {:?}", started.elapsed());
+    assert!(!out.join("trajectory.csv").exists());
+    // The estimate grows with N and with the Coulomb slacks.
+    let model = inertia_cube::models::by_name("cube2d").unwrap();
+    use inertia_cube::trajopt::Friction;
+    let est = |n, f| inertia_cube::runtime::trajopt::memory_estimate(model, n, f);
+    assert!(est(8000, Friction::Cone) > 4.5e8 && est(8000, Friction::Cone) < 6.5e8, "against the 528 MB measured");
+    assert!(est(1000, Friction::Coulomb) > est(1000, Friction::Cone));
+}

@@ -87,6 +87,8 @@ pub enum BuildError {
     },
     /// A problem's boundary conditions do not fit its model.
     BadProblem(String),
+    /// The solve would need more memory than the machine has available.
+    TooLarge { knots: usize, estimate_bytes: f64, available_bytes: f64 },
 }
 
 impl fmt::Display for BuildError {
@@ -118,6 +120,14 @@ impl fmt::Display for BuildError {
                 got,
             } => write!(f, "{function}: {got} bounds given for {expected} rows"),
             BuildError::BadProblem(e) => write!(f, "the problem does not fit the model: {e}"),
+            BuildError::TooLarge { knots, estimate_bytes, available_bytes } => write!(
+                f,
+                "invalid `knots`: N = {knots} needs about {:.1} GB to solve (measured: about {:.0} kB per interval of this transcription), \
+                 more than the {:.1} GB this machine has available; use fewer knots",
+                estimate_bytes / 1e9,
+                estimate_bytes / 1e3 / *knots as f64,
+                available_bytes / 1e9
+            ),
             BuildError::VariableIndex { index, n } => {
                 write!(f, "variable index {index} out of range (n = {n})")
             }

@@ -76,6 +76,34 @@ impl Layout {
     }
 }
 
+/// What a solve of `knots` intervals needs, in bytes, before anything is
+/// allocated: Ipopt's and MUMPS's memory grows with the KKT system, about
+/// 1.45 kB per variable and constraint row of an interval (measured as the
+/// peak resident size of the cube's cone roll: 153 MB at N = 2000, 528 MB
+/// at N = 8000, 43 of them per interval), plus 30 MB of the process.
+pub fn memory_estimate(model: &ModelInfo, knots: usize, friction: Friction) -> f64 {
+    let d = model.dims;
+    let nc = d.n_contacts;
+    let (vars, rows) = match friction {
+        Friction::Cone => (d.nx + d.nu + d.n_forces, d.nx + 2 * nc + 2 * nc + 2),
+        Friction::Coulomb => (d.nx + d.nu + d.n_forces + d.n_slacks, d.nx + 2 * nc + 7 * nc + 2),
+    };
+    30e6 + 1.45e3 * (vars + rows) as f64 * knots as f64
+}
+
+/// The memory a solve may use: `INERTIA_CUBE_MEMORY_BYTES` when set (a cap
+/// for shared machines, and for tests), else the kernel's MemAvailable;
+/// `None` where neither is known.
+pub fn available_memory() -> Option<f64> {
+    if let Some(v) = std::env::var("INERTIA_CUBE_MEMORY_BYTES").ok().and_then(|v| v.trim().parse::<f64>().ok()) {
+        return Some(v);
+    }
+    let info = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = info.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024.0)
+}
+
 /// The NLP of one problem, with the rows an eps continuation moves.
 pub struct Transcription {
     pub config: TrajoptConfig,
@@ -104,6 +132,14 @@ impl Transcription {
         let (nq, nx, nc) = (d.nq, d.nx, d.n_contacts);
         let n = config.knots;
         spec.check(model, n).map_err(|e| BuildError::BadProblem(e))?;
+        // Refused before allocating: a problem that cannot fit would
+        // otherwise swap or be killed inside MUMPS's analysis.
+        if let Some(available) = available_memory() {
+            let estimate = memory_estimate(model, n, config.friction);
+            if estimate > 0.9 * available {
+                return Err(BuildError::TooLarge { knots: n, estimate_bytes: estimate, available_bytes: available });
+            }
+        }
         let p = params.as_slice().to_vec();
         let mut b = NlpBuilder::new(model);
         let s: Vec<VarBlock> = (0..=n).map(|_| b.add_variables(nx)).collect();
