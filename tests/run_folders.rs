@@ -324,3 +324,61 @@ fn a_problem_too_large_for_the_memory_is_refused_before_any_work() {
     assert!(est(8000, Friction::Cone) > 4.5e8 && est(8000, Friction::Cone) < 6.5e8, "against the 528 MB measured");
     assert!(est(1000, Friction::Coulomb) > est(1000, Friction::Cone));
 }
+
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig { cases: 16, .. proptest::prelude::ProptestConfig::default() })]
+
+    /// Any folder holding files the project did not write, at any depth and
+    /// with any names, is refused and keeps every byte.
+    #[test]
+    fn a_folder_with_anything_of_the_users_is_refused_and_kept(
+        names in proptest::collection::vec("[a-zA-Z0-9_.-]{1,12}", 1..4),
+        nested in proptest::prelude::any::<bool>(),
+        content in proptest::collection::vec(proptest::prelude::any::<u8>(), 0..64),
+    ) {
+        let dir = scratch("prop");
+        let mut written = vec![];
+        for (i, n) in names.iter().enumerate() {
+            if n == "." || n == ".." {
+                continue;
+            }
+            let at = if nested && i == 0 { dir.join("sub").join(n) } else { dir.join(n) };
+            fs::create_dir_all(at.parent().unwrap()).unwrap();
+            if at.exists() {
+                continue;
+            }
+            fs::write(&at, &content).unwrap();
+            written.push(at);
+        }
+        proptest::prop_assume!(!written.is_empty());
+        let o = run(&["trajopt", "roll", "--knots", "5", "--out", path(&dir)]);
+        proptest::prop_assert!(!o.status.success(), "{}", stderr(&o));
+        for f in &written {
+            proptest::prop_assert_eq!(fs::read(f).unwrap(), content.clone());
+        }
+        let _ = fs::remove_dir_all(&dir);
+    }
+}
+
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig { cases: 24, .. proptest::prelude::ProptestConfig::default() })]
+
+    /// Any value of a numeric flag, at the extremes, is a documented exit
+    /// code (0 / 1 error / 2 usage / 3 not successful), never a panic (101).
+    #[test]
+    fn extreme_flag_values_give_an_exit_code_not_a_panic(
+        flag in proptest::sample::select(vec!["--u-max", "--eps", "--t-min", "--t-max", "--f-max", "--seed", "--eps-factor", "--t-guess"]),
+        value in proptest::sample::select(vec!["1e308", "-1e308", "1e-300", "NaN", "inf", "-1", "0", "18446744073709551615", "99999999999999999999", "0.5"]),
+    ) {
+        let dir = scratch("flags");
+        let out = dir.join("run");
+        let o = cube()
+            .args(["trajopt", "roll", "--knots", "5", "--max-iter", "5", "--quiet", "--out", path(&out), flag, value])
+            .output()
+            .unwrap();
+        let code = o.status.code();
+        proptest::prop_assert!(matches!(code, Some(0 | 1 | 2 | 3)), "{flag} {value}: exit {code:?}: {}", stderr(&o));
+        proptest::prop_assert!(!stderr(&o).contains("panicked"), "{}", stderr(&o));
+        let _ = fs::remove_dir_all(&dir);
+    }
+}
