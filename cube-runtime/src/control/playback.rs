@@ -82,7 +82,7 @@ impl Playback {
         let brake_floor = 1e-6 * peak;
         let brakes_at = |k: usize| model.brakes.iter().any(|b| plan.inputs[k][b.input].abs() > brake_floor);
         let first_brake = (0..plan.knots()).find(|&k| brakes_at(k));
-        let last_brake = (0..plan.knots()).filter(|&k| brakes_at(k)).next_back().map_or(0.0, |k| (k + 1) as f64 * plan.h);
+        let last_brake = (0..plan.knots()).rfind(|&k| brakes_at(k)).map_or(0.0, |k| (k + 1) as f64 * plan.h);
         if !(period > 0.0 && period <= then.period()) {
             return Err(format!("the playback's period {period} must be positive and at most the feedback's {}", then.period()));
         }
@@ -163,7 +163,7 @@ impl Controller for Playback {
                 }
             }
         }
-        let triggered = self.trigger.as_ref().is_none_or(|tr| tr.fired);
+        let triggered = self.trigger.as_ref().map_or(true, |tr| tr.fired);
         if self.handover_time.is_none() && triggered && (plan_t >= self.plan.duration() - 1e-9 || (plan_t >= self.after_brakes && self.near_target(state))) {
             self.handover_time = Some(t);
         }

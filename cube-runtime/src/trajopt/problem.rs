@@ -107,7 +107,7 @@ impl ProblemSpec {
         }
         if let Some(tc) = &self.target {
             let finite = |v: &[f64]| v.len() == d.nx && v.iter().all(|x| x.is_finite());
-            if !finite(&tc.state) || !finite(&tc.stage_weights) || !finite(&tc.terminal_weights) || !(tc.input_weight.is_finite() && tc.input_weight >= 0.0) {
+            if !finite(&tc.state) || !finite(&tc.stage_weights) || !finite(&tc.terminal_weights) || !tc.input_weight.is_finite() || tc.input_weight < 0.0 {
                 return Err(format!("the target cost needs {} finite states and weights and a finite input weight >= 0", d.nx));
             }
         }
