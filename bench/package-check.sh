@@ -8,11 +8,18 @@
 #
 #   bench/package-check.sh            # package and verify
 #   bench/package-check.sh --no-verify  # package and list only
+#
+# The verification builds the workspace's crates from a local registry of
+# their packages under their unchanged version, and cargo treats a
+# registry crate of a known version as immutable: after a change, a rerun
+# in the same target folder can link the earlier build of a crate (seen as
+# a `cube-gen` without a new manifest field). Run it in a scratch folder,
+# e.g. CARGO_TARGET_DIR=/tmp/package-check bench/package-check.sh.
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 cargo package --workspace --allow-dirty "$@"
 version=$(sed -n 's/^version = "\(.*\)"/\1/p' Cargo.toml | head -1)
-crate="target/package/inertia-cube-$version.crate"
+crate="${CARGO_TARGET_DIR:-target}/package/inertia-cube-$version.crate"
 listed=$(tar tzf "$crate")
 for model in generated/*/; do
     model=$(basename "$model")
