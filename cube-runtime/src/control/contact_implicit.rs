@@ -116,14 +116,7 @@ impl ContactImplicitMpc {
         if let Some(c) = settings.hold {
             spec.pins.push(crate::trajopt::Pin { contact: c, from: 0, to: settings.horizon });
         }
-        // The guess: at rest at the start over the horizon.
-        let guess = Trajectory {
-            h: settings.dt,
-            states: vec![start.to_vec(); settings.horizon + 1],
-            inputs: vec![vec![0.0; d.nu]; settings.horizon],
-            forces: vec![vec![0.0; d.n_forces]; settings.horizon],
-            slacks: if settings.friction == Friction::Coulomb { vec![vec![0.0; d.n_slacks]; settings.horizon] } else { vec![] },
-        };
+        let guess = at_rest(params.model(), &settings, start);
         let transcription = Transcription::build(params, &cfg, spec, &guess).map_err(|e| e.to_string())?;
         let ipopt = cfg
             .ipopt
@@ -171,17 +164,7 @@ impl ContactImplicitMpc {
                 g.states[0] = state.to_vec();
                 g
             }
-            None => {
-                let d = self.transcription.model().dims;
-                let n = self.settings.horizon;
-                Trajectory {
-                    h: self.settings.dt,
-                    states: vec![state.to_vec(); n + 1],
-                    inputs: vec![vec![0.0; d.nu]; n],
-                    forces: vec![vec![0.0; d.n_forces]; n],
-                    slacks: if self.settings.friction == Friction::Coulomb { vec![vec![0.0; d.n_slacks]; n] } else { vec![] },
-                }
-            }
+            None => at_rest(self.transcription.model(), &self.settings, state),
         }
     }
 }
@@ -206,9 +189,9 @@ impl Controller for ContactImplicitMpc {
             out.solve_seconds = start.elapsed().as_secs_f64();
             return out;
         }
-        let layout = self.transcription.layout.clone();
+        let s0 = self.transcription.layout.s[0];
         for (i, &v) in state.iter().enumerate() {
-            self.transcription.nlp.set_variable_bounds(layout.s[0].index(i), v, v);
+            self.transcription.nlp.set_variable_bounds(s0.index(i), v, v);
         }
         let guess = self.shifted_guess(state);
         self.transcription.set_guess(&guess);
@@ -247,5 +230,18 @@ impl Controller for ContactImplicitMpc {
         let seconds = start.elapsed().as_secs_f64();
         self.stats.solve_seconds.push(seconds);
         ControlOutput { solve_seconds: seconds, fallback }
+    }
+}
+
+/// A plan at rest at `state` over the horizon, no input, no force: the
+/// guess before any plan exists.
+fn at_rest(model: &crate::model::ModelInfo, settings: &ContactImplicitSettings, state: &[f64]) -> Trajectory {
+    let (d, n) = (model.dims, settings.horizon);
+    Trajectory {
+        h: settings.dt,
+        states: vec![state.to_vec(); n + 1],
+        inputs: vec![vec![0.0; d.nu]; n],
+        forces: vec![vec![0.0; d.n_forces]; n],
+        slacks: if settings.friction == Friction::Coulomb { vec![vec![0.0; d.n_slacks]; n] } else { vec![] },
     }
 }
