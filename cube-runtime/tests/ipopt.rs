@@ -1050,3 +1050,46 @@ fn the_linear_solver_profile_counts_every_factorization() {
     let refused = solve_hs071(IpoptSettings::default().linear_solver("custom"));
     assert_eq!(refused.linear_solver.factorizations, 0);
 }
+
+/// Condensing the inequalities out of the KKT system before MUMPS (the
+/// default) is exact algebra, so a solve takes the path it takes with the
+/// whole system, to round-off: the same status and iterations, through
+/// inertia corrections (the nonconvex Rosenbrock) and the restoration phase
+/// (the infeasible problem), and MUMPS factorizes fewer rows.
+#[test]
+fn condensed_kkt_solves_follow_the_full_system() {
+    fn both<P: NlpProblem>(mut make: impl FnMut() -> P) -> [SolveResult; 2] {
+        ["yes", "no"].map(|condense| {
+            IpoptSolver::new(IpoptSettings::default().tol(1e-10).option("inequality_condensing", condense))
+                .solve(&mut make(), None)
+                .expect("a valid problem")
+        })
+    }
+    let cases: [(&str, [SolveResult; 2], usize); 3] = [
+        ("HS071", both(Hs071::default), 1),
+        ("Rosenbrock in a disk", both(|| RosenbrockDisk), 1),
+        ("infeasible", both(|| Infeasible), 1),
+    ];
+    for (name, [condensed, full], inequalities) in &cases {
+        assert_eq!(condensed.status, full.status, "{name}");
+        assert_eq!(condensed.iterations, full.iterations, "{name}");
+        for (a, b) in condensed.x.iter().zip(&full.x) {
+            assert!((a - b).abs() <= 1e-9 * (1.0 + b.abs()), "{name}: x {a} against {b}");
+        }
+        let (c, f) = (&condensed.linear_solver, &full.linear_solver);
+        assert!(c.factorizations > 0 && f.factorizations > 0, "{name}");
+        assert_eq!(f.factored_rows, f.kkt_rows, "{name}: the full system");
+        assert_eq!(c.kkt_rows, f.kkt_rows, "{name}");
+        assert_eq!(c.factored_rows, c.kkt_rows - 2 * inequalities, "{name}: slack and multiplier eliminated");
+    }
+    assert!(cases[1].1[0].is_success() && cases[0].1[0].is_success());
+    assert_eq!(cases[2].1[0].status, ApplicationStatus::InfeasibleProblemDetected);
+}
+
+#[test]
+fn inequality_condensing_takes_yes_or_no() {
+    let err = IpoptSolver::new(IpoptSettings::default().option("inequality_condensing", "maybe"))
+        .solve(&mut Hs071::default(), None)
+        .unwrap_err();
+    assert!(err.to_string().contains("inequality_condensing"), "{err}");
+}

@@ -1,6 +1,7 @@
 // The C interface of ic_ipopt.h: a TNLP over C callbacks, MUMPS handed to
-// Ipopt through AlgorithmBuilder's custom-solver hook, and a timing layer
-// between Ipopt and MUMPS.
+// Ipopt through AlgorithmBuilder's custom-solver hook behind a layer that
+// condenses the inequalities out of the KKT system, and a timing layer
+// around both.
 #include "ic_ipopt.h"
 
 #include "IpAlgBuilder.hpp"
@@ -18,7 +19,10 @@
 #endif
 
 #include <chrono>
+#include <cmath>
 #include <cstring>
+#include <map>
+#include <vector>
 #include <new>
 #include <string>
 
@@ -44,8 +48,10 @@ public:
 
     ESymSolverStatus InitializeStructure(Index dim, Index nonzeros, const Index* ia, const Index* ja) override {
         auto start = std::chrono::steady_clock::now();
+        profile_->factored_rows = dim;
         ESymSolverStatus status = inner_->InitializeStructure(dim, nonzeros, ia, ja);
         profile_->symbolic_seconds += seconds_since(start);
+        profile_->kkt_rows = dim;
         return status;
     }
 
@@ -79,6 +85,277 @@ public:
 private:
     SmartPtr<SparseSymLinearSolverInterface> inner_;
     ic_profile* profile_;
+};
+
+// Eliminates the inequality slacks and their multipliers from Ipopt's
+// augmented system before MUMPS sees it, and recovers them after.
+//
+// StdAugSystemSolver orders the system x, s, y_c, y_d. The s block and the
+// y_d block are diagonal and couple only through -I, so each inequality i
+// gives two 1x1 pivots with known signs: a_i = (Sigma_s + delta_s)_i > 0 and
+// e_i = -delta_d - 1 / a_i < 0. What remains is
+//     [ W + J_d^T diag(-1/e) J_d   J_c^T  ] [ x   ]
+//     [ J_c                       -delta_c] [ y_c ]
+// of size n_x + m_c, about half of the full system on a contact transcription
+// (every complementarity product, friction cone and gap row is an inequality).
+// By Sylvester's law the full inertia is the reduced one plus m_d negatives.
+// An active inequality (large Sigma_s) puts a large term into W, as in the
+// reduced Newton systems of many interior-point codes; Ipopt's iterative
+// refinement on the full system recovers the accuracy that may cost.
+class CondensedSolver : public SparseSymLinearSolverInterface {
+public:
+    CondensedSolver(SmartPtr<SparseSymLinearSolverInterface> inner, ic_profile* profile)
+        : inner_(inner), profile_(profile) {}
+
+    bool InitializeImpl(const OptionsList& options, const std::string& prefix) override {
+        return inner_->Initialize(Jnlst(), IpNLP(), IpData(), IpCq(), options, prefix);
+    }
+
+    ESymSolverStatus InitializeStructure(Index dim, Index nonzeros, const Index* ia, const Index* ja) override {
+        // The restoration phase hands this solver its own NLP, whose x has
+        // the constraint slacks too; its c and d are the original ones, and
+        // the matrix is the original problem's size. So n_x follows from dim.
+        SmartPtr<const VectorSpace> x_space, c_space, d_space, x_l_space, x_u_space, d_l_space, d_u_space;
+        SmartPtr<const MatrixSpace> px_l_space, px_u_space, pd_l_space, pd_u_space, jac_c_space, jac_d_space;
+        SmartPtr<const SymMatrixSpace> h_space;
+        IpNLP().GetSpaces(x_space, c_space, d_space, x_l_space, px_l_space, x_u_space, px_u_space, d_l_space,
+                          pd_l_space, d_u_space, pd_u_space, jac_c_space, jac_d_space, h_space);
+        mc_ = c_space->Dim();
+        md_ = d_space->Dim();
+        nx_ = dim - mc_ - 2 * md_;
+        dim_ = dim;
+        nnz_ = nonzeros;
+        values_.assign(static_cast<size_t>(nonzeros), 0.0);
+        if (!Classify(ia, ja)) {
+            // Not the layout this solver knows: hand MUMPS the whole system.
+            passthrough_ = true;
+            return inner_->InitializeStructure(dim, nonzeros, ia, ja);
+        }
+        passthrough_ = false;
+        profile_->factored_rows = nx_ + mc_;
+        return inner_->InitializeStructure(nx_ + mc_, static_cast<Index>(red_row_.size()), red_row_.data(),
+                                           red_col_.data());
+    }
+
+    Number* GetValuesArrayPtr() override { return passthrough_ ? inner_->GetValuesArrayPtr() : values_.data(); }
+
+    ESymSolverStatus MultiSolve(bool new_matrix, const Index* ia, const Index* ja, Index nrhs, Number* rhs_vals,
+                                bool check_NegEVals, Index numberOfNegEVals) override {
+        if (passthrough_) {
+            return inner_->MultiSolve(new_matrix, ia, ja, nrhs, rhs_vals, check_NegEVals, numberOfNegEVals);
+        }
+        if (new_matrix) {
+            ESymSolverStatus status = Condense();
+            if (status != SYMSOLVER_SUCCESS) {
+                return status;
+            }
+            if (check_NegEVals && numberOfNegEVals < eliminated_negatives_) {
+                return SYMSOLVER_WRONG_INERTIA;
+            }
+        }
+        const Index nred = nx_ + mc_;
+        if (static_cast<Index>(reduced_rhs_.size()) < nred * nrhs) {
+            reduced_rhs_.resize(static_cast<size_t>(nred * nrhs));
+            t_.resize(static_cast<size_t>(md_ * nrhs));
+        }
+        for (Index r = 0; r < nrhs; ++r) {
+            ReduceRhs(rhs_vals + r * dim_, reduced_rhs_.data() + r * nred, t_.data() + r * md_);
+        }
+        ESymSolverStatus status = inner_->MultiSolve(new_matrix, red_row_.data(), red_col_.data(), nrhs,
+                                                     reduced_rhs_.data(), check_NegEVals,
+                                                     numberOfNegEVals - eliminated_negatives_);
+        if (status != SYMSOLVER_SUCCESS) {
+            return status;
+        }
+        for (Index r = 0; r < nrhs; ++r) {
+            Recover(reduced_rhs_.data() + r * nred, t_.data() + r * md_, rhs_vals + r * dim_);
+        }
+        return SYMSOLVER_SUCCESS;
+    }
+
+    Index NumberOfNegEVals() const override {
+        return passthrough_ ? inner_->NumberOfNegEVals() : inner_->NumberOfNegEVals() + eliminated_negatives_;
+    }
+    bool IncreaseQuality() override { return inner_->IncreaseQuality(); }
+    bool ProvidesInertia() const override { return inner_->ProvidesInertia(); }
+    EMatrixFormat MatrixFormat() const override { return Triplet_Format; }
+    bool ProvidesDegeneracyDetection() const override { return false; }
+    ESymSolverStatus DetermineDependentRows(const Index*, const Index*, std::list<Index>&) override {
+        return SYMSOLVER_FATAL_ERROR;
+    }
+
+private:
+    enum Block { X, S, C, D };
+    Block BlockOf(Index i) const {
+        if (i < nx_) return X;
+        if (i < nx_ + md_) return S;
+        if (i < nx_ + md_ + mc_) return C;
+        return D;
+    }
+
+    // Sorts the entries of the triplet (1-based, either triangle) into the
+    // blocks above and builds the reduced pattern with its scatter maps.
+    bool Classify(const Index* ia, const Index* ja) {
+        if (md_ == 0 || nx_ <= 0 || MatrixFormatMismatch()) {
+            return false;
+        }
+        s_diag_.assign(md_, {});
+        d_diag_.assign(md_, {});
+        coupling_.assign(md_, {});
+        jd_rows_.assign(md_, {});
+        std::map<std::pair<Index, Index>, Index> reduced;  // (row, col), 0-based, row <= col
+        auto entry = [&](Index r, Index c) {
+            if (r > c) std::swap(r, c);
+            auto found = reduced.emplace(std::make_pair(r, c), static_cast<Index>(reduced.size()));
+            return found.first->second;
+        };
+        kept_from_.clear();
+        kept_to_.clear();
+        for (Index k = 0; k < nnz_; ++k) {
+            Index r = ia[k] - 1, c = ja[k] - 1;
+            if (r > c) std::swap(r, c);
+            Block br = BlockOf(r), bc = BlockOf(c);
+            auto reduced_index = [&](Index i) { return BlockOf(i) == X ? i : i - md_; };
+            if ((br == X || br == C) && (bc == X || bc == C)) {
+                kept_from_.push_back(k);
+                kept_to_.push_back(entry(reduced_index(r), reduced_index(c)));
+            } else if (br == S && bc == S) {
+                if (r != c) return false;
+                s_diag_[r - nx_].push_back(k);
+            } else if (br == D && bc == D) {
+                if (r != c) return false;
+                d_diag_[r - nx_ - md_ - mc_].push_back(k);
+            } else if (br == S && bc == D) {
+                if (r - nx_ != c - nx_ - md_ - mc_) return false;
+                coupling_[r - nx_].push_back(k);
+            } else if (br == X && bc == D) {
+                jd_rows_[c - nx_ - md_ - mc_].push_back({r, k});
+            } else {
+                return false;
+            }
+        }
+        // Every pair of x entries in one row of J_d meets in the condensed W.
+        products_.clear();
+        for (Index i = 0; i < md_; ++i) {
+            auto& row = jd_rows_[i];
+            for (size_t a = 0; a < row.size(); ++a) {
+                for (size_t b = a; b < row.size(); ++b) {
+                    products_.push_back({i, row[a].second, row[b].second, entry(row[a].first, row[b].first),
+                                         row[a].first == row[b].first && a != b});
+                }
+            }
+        }
+        red_row_.assign(reduced.size(), 0);
+        red_col_.assign(reduced.size(), 0);
+        for (const auto& rc : reduced) {
+            red_row_[rc.second] = rc.first.first + 1;
+            red_col_[rc.second] = rc.first.second + 1;
+        }
+        a_.assign(md_, 0.0);
+        g_.assign(md_, 0.0);
+        e_.assign(md_, 0.0);
+        minus_inv_e_.assign(md_, 0.0);
+        t_.assign(md_, 0.0);
+        reduced_rhs_.assign(static_cast<size_t>(nx_ + mc_), 0.0);
+        return true;
+    }
+
+    bool MatrixFormatMismatch() const { return inner_->MatrixFormat() != Triplet_Format; }
+
+    static Number Sum(const std::vector<Index>& entries, const std::vector<Number>& values) {
+        Number total = 0.0;
+        for (Index k : entries) total += values[k];
+        return total;
+    }
+
+    ESymSolverStatus Condense() {
+        eliminated_negatives_ = 0;
+        for (Index i = 0; i < md_; ++i) {
+            Number a = Sum(s_diag_[i], values_);
+            Number g = Sum(coupling_[i], values_);
+            Number d = Sum(d_diag_[i], values_);
+            if (!(a != 0.0) || !std::isfinite(a)) {
+                return SYMSOLVER_SINGULAR;
+            }
+            Number e = d - g * g / a;
+            if (!(e != 0.0) || !std::isfinite(e)) {
+                return SYMSOLVER_SINGULAR;
+            }
+            eliminated_negatives_ += (a < 0.0) + (e < 0.0);
+            a_[i] = a;
+            g_[i] = g;
+            e_[i] = e;
+            minus_inv_e_[i] = -1.0 / e;
+        }
+        Number* reduced = inner_->GetValuesArrayPtr();
+        std::fill(reduced, reduced + red_row_.size(), 0.0);
+        for (size_t k = 0; k < kept_from_.size(); ++k) {
+            reduced[kept_to_[k]] += values_[kept_from_[k]];
+        }
+        for (const Product& p : products_) {
+            Number v = values_[p.left] * values_[p.right] * minus_inv_e_[p.row];
+            // A diagonal product counted from two duplicates of one entry is
+            // the symmetric pair (a, b) and (b, a): count it twice.
+            reduced[p.to] += p.twice ? 2.0 * v : v;
+        }
+        return SYMSOLVER_SUCCESS;
+    }
+
+    void ReduceRhs(const Number* full, Number* reduced, Number* t) {
+        const Number* rx = full;
+        const Number* rs = full + nx_;
+        const Number* rc = full + nx_ + md_;
+        const Number* rd = full + nx_ + md_ + mc_;
+        std::memcpy(reduced, rx, sizeof(Number) * static_cast<size_t>(nx_));
+        std::memcpy(reduced + nx_, rc, sizeof(Number) * static_cast<size_t>(mc_));
+        for (Index i = 0; i < md_; ++i) {
+            t[i] = rd[i] - g_[i] * rs[i] / a_[i];
+            Number scale = t[i] / e_[i];
+            for (const auto& entry : jd_rows_[i]) {
+                reduced[entry.first] -= values_[entry.second] * scale;
+            }
+        }
+    }
+
+    // t holds this right-hand side's y_d rows after s was eliminated.
+    void Recover(const Number* reduced, const Number* t, Number* full) {
+        Number* s = full + nx_;
+        Number* y_d = full + nx_ + md_ + mc_;
+        const Number* rs = full + nx_;
+        for (Index i = 0; i < md_; ++i) {
+            Number jx = 0.0;
+            for (const auto& entry : jd_rows_[i]) {
+                jx += values_[entry.second] * reduced[entry.first];
+            }
+            Number y = (t[i] - jx) / e_[i];
+            Number si = (rs[i] - g_[i] * y) / a_[i];
+            y_d[i] = y;
+            s[i] = si;
+        }
+        std::memcpy(full, reduced, sizeof(Number) * static_cast<size_t>(nx_));
+        std::memcpy(full + nx_ + md_, reduced + nx_, sizeof(Number) * static_cast<size_t>(mc_));
+    }
+
+    struct Product {
+        Index row;    // the inequality
+        Index left;   // its J_d entries
+        Index right;
+        Index to;     // the condensed W entry
+        bool twice;
+    };
+
+    SmartPtr<SparseSymLinearSolverInterface> inner_;
+    ic_profile* profile_;
+    Index nx_ = 0, mc_ = 0, md_ = 0, dim_ = 0, nnz_ = 0;
+    bool passthrough_ = true;
+    Index eliminated_negatives_ = 0;
+    std::vector<Number> values_;
+    std::vector<std::vector<Index>> s_diag_, d_diag_, coupling_;
+    std::vector<std::vector<std::pair<Index, Index>>> jd_rows_;  // (x column, entry)
+    std::vector<Index> kept_from_, kept_to_;
+    std::vector<Product> products_;
+    std::vector<Index> red_row_, red_col_;
+    std::vector<Number> a_, g_, e_, minus_inv_e_, t_, reduced_rhs_;
 };
 
 class CallbackTnlp : public TNLP {
@@ -167,6 +444,7 @@ bool is_mumps(const char* value) {
 struct ic_problem {
     SmartPtr<IpoptApplication> app;
     bool mumps = true;
+    bool condense = true;
 };
 
 extern "C" {
@@ -191,6 +469,13 @@ void ic_problem_free(ic_problem* problem) {
 
 ic_bool ic_add_str_option(ic_problem* problem, const char* name, const char* value) {
     try {
+        if (std::strcmp(name, "inequality_condensing") == 0) {
+            if (std::strcmp(value, "yes") != 0 && std::strcmp(value, "no") != 0) {
+                return 0;
+            }
+            problem->condense = std::strcmp(value, "yes") == 0;
+            return 1;
+        }
         // `mumps` is Ipopt's `custom` with MUMPS handed in; `custom` itself
         // has no solver behind it here.
         if (std::strcmp(name, "linear_solver") == 0) {
@@ -238,7 +523,11 @@ int ic_solve(ic_problem* problem, const ic_callbacks* callbacks, ic_user_data us
         SmartPtr<NLP> nlp = new TNLPAdapter(tnlp, ConstPtr(problem->app->Jnlst()));
         SmartPtr<AlgorithmBuilder> builder;
         if (problem->mumps) {
-            SmartPtr<SparseSymLinearSolverInterface> timed = new TimedSolver(new MumpsSolverInterface(), stats);
+            SmartPtr<SparseSymLinearSolverInterface> mumps = new MumpsSolverInterface();
+            if (problem->condense) {
+                mumps = new CondensedSolver(mumps, stats);
+            }
+            SmartPtr<SparseSymLinearSolverInterface> timed = new TimedSolver(mumps, stats);
             SmartPtr<SymLinearSolver> linear = new TSymLinearSolver(timed, nullptr);
             SmartPtr<AugSystemSolver> augmented = new StdAugSystemSolver(*linear);
             builder = new AlgorithmBuilder(augmented, "mumps");

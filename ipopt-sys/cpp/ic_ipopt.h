@@ -1,5 +1,6 @@
 /* A small C interface to Ipopt 3.14 (compiled from the ipopt-src crate)
- * with MUMPS as its linear solver, for inertia-cube's Rust layer.
+ * with MUMPS as its linear solver, for inertia-cube's Rust layer; the
+ * inequalities are condensed out of the KKT system before MUMPS sees it.
  *
  * Why not Ipopt's own IpStdCInterface: it cannot hand Ipopt a linear
  * solver (this Ipopt is built without one and gets MUMPS through the
@@ -74,6 +75,8 @@ typedef struct {
     long backsolves;           /* calls with the factorization kept */
     double backsolve_seconds;
     double symbolic_seconds;   /* InitializeStructure: analysis and ordering */
+    long kkt_rows;             /* rows of Ipopt's augmented system (the last structure) */
+    long factored_rows;        /* rows MUMPS factorizes: fewer once the inequalities are condensed */
 } ic_profile;
 
 typedef struct ic_problem ic_problem;
@@ -83,7 +86,11 @@ ic_problem* ic_problem_new(void);
 void ic_problem_free(ic_problem* problem);
 
 /* 1 when Ipopt accepted the option. `linear_solver` takes `mumps` (the
- * default) or any value this Ipopt accepts. */
+ * default) or any value this Ipopt accepts. One option is this library's,
+ * not Ipopt's: `inequality_condensing` `yes` (the default) or `no`, whether
+ * the inequality slacks and their multipliers are eliminated from the KKT
+ * system before MUMPS factorizes it (exact algebra, half the rows on a
+ * contact transcription). */
 ic_bool ic_add_str_option(ic_problem* problem, const char* name, const char* value);
 ic_bool ic_add_int_option(ic_problem* problem, const char* name, ic_index value);
 ic_bool ic_add_num_option(ic_problem* problem, const char* name, ic_number value);

@@ -132,6 +132,8 @@ pub struct ic_profile {
     pub backsolves: c_long,
     pub backsolve_seconds: f64,
     pub symbolic_seconds: f64,
+    pub kkt_rows: c_long,
+    pub factored_rows: c_long,
 }
 
 #[repr(C)]

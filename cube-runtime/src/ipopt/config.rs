@@ -48,6 +48,12 @@ impl fmt::Display for ConfigValue {
 /// on it picks SCOTCH itself (identical solves).
 pub const DEFAULT_MUMPS_PIVOT_ORDER: i64 = 3;
 
+/// Whether the inequality slacks and their multipliers are eliminated from
+/// the KKT system before MUMPS factorizes it (`inertia-ipopt-sys`'s own
+/// option, not Ipopt's): about half the rows on a contact transcription and
+/// 1.6-2.4x less time per factorization (README, "Trajectory optimization").
+pub const DEFAULT_INEQUALITY_CONDENSING: &str = "yes";
+
 /// The Ipopt settings a problem may set (`[ipopt]` of a problem file).
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -99,11 +105,15 @@ pub const DEFAULT_MAX_ITER: u64 = 3000;
 
 impl IpoptConfig {
     /// The problem-independent defaults every problem file shows:
-    /// `mumps_pivot_order` unless another linear solver is chosen.
+    /// `mumps_pivot_order` and `inequality_condensing` unless another linear
+    /// solver is chosen.
     pub fn with_defaults(mut self) -> Self {
         let mumps = self.linear_solver.as_deref().is_none_or(|s| s == "mumps");
         if mumps {
             self.options.entry("mumps_pivot_order".into()).or_insert(ConfigValue::Integer(DEFAULT_MUMPS_PIVOT_ORDER));
+            self.options
+                .entry("inequality_condensing".into())
+                .or_insert(ConfigValue::Text(DEFAULT_INEQUALITY_CONDENSING.into()));
         }
         self
     }

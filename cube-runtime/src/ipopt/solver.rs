@@ -230,6 +230,11 @@ pub struct LinearSolverProfile {
     pub backsolve_seconds: f64,
     /// Symbolic analysis and ordering (once per matrix structure).
     pub symbolic_seconds: f64,
+    /// Rows of Ipopt's augmented KKT system, and of the system MUMPS
+    /// factorizes after the inequalities are condensed (the largest over
+    /// the stages a profile adds up).
+    pub kkt_rows: usize,
+    pub factored_rows: usize,
 }
 
 impl LinearSolverProfile {
@@ -240,6 +245,8 @@ impl LinearSolverProfile {
             backsolves: usize::try_from(raw.backsolves).unwrap_or(0),
             backsolve_seconds: raw.backsolve_seconds,
             symbolic_seconds: raw.symbolic_seconds,
+            kkt_rows: usize::try_from(raw.kkt_rows).unwrap_or(0),
+            factored_rows: usize::try_from(raw.factored_rows).unwrap_or(0),
         }
     }
 
@@ -250,6 +257,8 @@ impl LinearSolverProfile {
         self.backsolves += other.backsolves;
         self.backsolve_seconds += other.backsolve_seconds;
         self.symbolic_seconds += other.symbolic_seconds;
+        self.kkt_rows = self.kkt_rows.max(other.kkt_rows);
+        self.factored_rows = self.factored_rows.max(other.factored_rows);
     }
 
     /// All the linear solver's time.
