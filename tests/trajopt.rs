@@ -144,6 +144,7 @@ fn toml_round_trips_and_flags_override() {
     // MUMPS orders with SCOTCH unless the user chooses (or picks another solver).
     assert_eq!(cfg.ipopt.options["mumps_pivot_order"], ConfigValue::Integer(3));
     assert_eq!(cfg.ipopt.options["inequality_condensing"], ConfigValue::Text("yes".into()));
+    assert_eq!(cfg.ipopt.options["perturbation_memory"], ConfigValue::Text("yes".into()));
     let mut raw = RawConfig { problem: Some("roll".into()), ..RawConfig::default() };
     raw.ipopt.options.insert("mumps_pivot_order".into(), ConfigValue::Integer(5));
     assert_eq!(trajopt::resolve(raw.clone()).unwrap().ipopt.options["mumps_pivot_order"], ConfigValue::Integer(5));
@@ -152,6 +153,7 @@ fn toml_round_trips_and_flags_override() {
     let other = trajopt::resolve(raw).unwrap();
     assert!(!other.ipopt.options.contains_key("mumps_pivot_order"));
     assert!(!other.ipopt.options.contains_key("inequality_condensing"));
+    assert!(!other.ipopt.options.contains_key("perturbation_memory"));
 }
 
 #[test]

@@ -226,6 +226,74 @@ impl NlpProblem for RosenbrockDisk {
     }
 }
 
+/// max (x - 0.3)² + y² inside the unit disk, from near its centre: the
+/// Lagrangian's Hessian (2 lambda - 2) I is negative definite until the
+/// multiplier passes 1, so Ipopt corrects the inertia on consecutive
+/// iterations. The solution is (-1, 0) with lambda = 1.3.
+struct ConcaveInDisk;
+
+impl NlpProblem for ConcaveInDisk {
+    fn num_variables(&self) -> usize {
+        2
+    }
+    fn num_constraints(&self) -> usize {
+        1
+    }
+    fn bounds(&self, x_l: &mut [f64], x_u: &mut [f64], g_l: &mut [f64], g_u: &mut [f64]) {
+        x_l.fill(f64::NEG_INFINITY);
+        x_u.fill(f64::INFINITY);
+        g_l[0] = f64::NEG_INFINITY;
+        g_u[0] = 1.0;
+    }
+    fn initial_point(&self, x: &mut [f64]) {
+        x.copy_from_slice(&[0.2, 0.1]);
+    }
+    fn jacobian_nnz(&self) -> usize {
+        2
+    }
+    fn jacobian_structure(&self, rows: &mut [i32], cols: &mut [i32]) {
+        rows.copy_from_slice(&[0, 0]);
+        cols.copy_from_slice(&[0, 1]);
+    }
+    fn hessian_nnz(&self) -> usize {
+        2
+    }
+    fn hessian_structure(&self, rows: &mut [i32], cols: &mut [i32]) {
+        rows.copy_from_slice(&[0, 1]);
+        cols.copy_from_slice(&[0, 1]);
+    }
+    fn objective(&mut self, x: &[f64], _: bool) -> Result<f64, EvalError> {
+        Ok(-(x[0] - 0.3).powi(2) - x[1] * x[1])
+    }
+    fn gradient(&mut self, x: &[f64], _: bool, g: &mut [f64]) -> Result<(), EvalError> {
+        g[0] = -2.0 * (x[0] - 0.3);
+        g[1] = -2.0 * x[1];
+        Ok(())
+    }
+    fn constraints(&mut self, x: &[f64], _: bool, g: &mut [f64]) -> Result<(), EvalError> {
+        g[0] = x[0] * x[0] + x[1] * x[1];
+        Ok(())
+    }
+    fn jacobian_values(&mut self, x: &[f64], _: bool, v: &mut [f64]) -> Result<(), EvalError> {
+        v[0] = 2.0 * x[0];
+        v[1] = 2.0 * x[1];
+        Ok(())
+    }
+    fn hessian_values(
+        &mut self,
+        _: &[f64],
+        _: bool,
+        s: f64,
+        lambda: &[f64],
+        _: bool,
+        v: &mut [f64],
+    ) -> Result<(), EvalError> {
+        v[0] = -2.0 * s + 2.0 * lambda[0];
+        v[1] = -2.0 * s + 2.0 * lambda[0];
+        Ok(())
+    }
+}
+
 /// x in [0, 1] but the constraint wants x >= 2: infeasible.
 struct Infeasible;
 
@@ -1087,9 +1155,50 @@ fn condensed_kkt_solves_follow_the_full_system() {
 }
 
 #[test]
-fn inequality_condensing_takes_yes_or_no() {
-    let err = IpoptSolver::new(IpoptSettings::default().option("inequality_condensing", "maybe"))
-        .solve(&mut Hs071::default(), None)
-        .unwrap_err();
-    assert!(err.to_string().contains("inequality_condensing"), "{err}");
+fn the_linear_solver_layers_options_take_yes_or_no() {
+    for name in ["inequality_condensing", "perturbation_memory"] {
+        let err = IpoptSolver::new(IpoptSettings::default().option(name, "maybe"))
+            .solve(&mut Hs071::default(), None)
+            .unwrap_err();
+        assert!(err.to_string().contains(name), "{err}");
+    }
+}
+
+/// `perturbation_memory` (the default) only skips factorizations whose
+/// inertia Ipopt would have had to correct: a concave objective in a disk
+/// and the nonconvex Rosenbrock still reach their solutions, with fewer
+/// factorizations on the first, and HS071 its known one.
+#[test]
+fn perturbation_memory_saves_factorizations_and_keeps_the_solution() {
+    fn solve<P: NlpProblem>(mut problem: P, memory: &str) -> SolveResult {
+        IpoptSolver::new(IpoptSettings::default().tol(1e-10).option("perturbation_memory", memory))
+            .solve(&mut problem, None)
+            .expect("a valid problem")
+    }
+    let with = solve(ConcaveInDisk, "yes");
+    let without = solve(ConcaveInDisk, "no");
+    assert!(with.is_success() && without.is_success(), "{} / {}", with.status, without.status);
+    for (r, what) in [(&with, "with"), (&without, "without")] {
+        assert_close(r.x[0], -1.0, 1e-7, what);
+        assert_close(r.x[1], 0.0, 1e-7, what);
+        assert_close(r.mult_g[0], 1.3, 1e-6, what);
+    }
+    let rosenbrock = solve(RosenbrockDisk, "yes");
+    let reference = solve(RosenbrockDisk, "no");
+    assert!(rosenbrock.is_success());
+    for (a, b) in rosenbrock.x.iter().zip(&reference.x) {
+        assert!((a - b).abs() <= 1e-7, "Rosenbrock: x {a} against {b}");
+    }
+    assert_eq!(without.linear_solver.skipped_attempts, 0);
+    assert!(with.linear_solver.skipped_attempts > 0, "{:?}", with.linear_solver);
+    assert!(
+        with.linear_solver.factorizations < without.linear_solver.factorizations,
+        "{:?} / {:?}",
+        with.linear_solver,
+        without.linear_solver
+    );
+
+    let hs071 = solve_hs071(IpoptSettings::default().tol(1e-8).option("perturbation_memory", "yes"));
+    assert!(hs071.is_success());
+    assert_close(hs071.objective, 17.014_017_3, 1e-6, "objective");
 }

@@ -1,7 +1,8 @@
-// The C interface of ic_ipopt.h: a TNLP over C callbacks, MUMPS handed to
-// Ipopt through AlgorithmBuilder's custom-solver hook behind a layer that
-// condenses the inequalities out of the KKT system, and a timing layer
-// around both.
+// The C interface of ic_ipopt.h: a TNLP over C callbacks, and MUMPS handed
+// to Ipopt through AlgorithmBuilder's custom-solver hook behind three
+// layers: one that skips factorizations bound to have the wrong inertia,
+// one that times what remains, and one that condenses the inequalities out
+// of the KKT system.
 #include "ic_ipopt.h"
 
 #include "IpAlgBuilder.hpp"
@@ -21,6 +22,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstring>
+#include <algorithm>
 #include <map>
 #include <vector>
 #include <new>
@@ -358,6 +360,83 @@ private:
     std::vector<Number> a_, g_, e_, minus_inv_e_, t_, reduced_rhs_;
 };
 
+// Ipopt factorizes every iteration's KKT matrix first without a Hessian
+// perturbation, and only after that attempt reports wrong inertia with the
+// last iteration's perturbation reduced. On a nonconvex transcription the
+// first attempt fails nearly every iteration, so about half the
+// factorizations are thrown away. This layer answers "wrong inertia" for
+// that first attempt, without factorizing, when the last iteration's first
+// attempt failed too. It still tries it for real after kFirstProbe
+// iterations, then after twice as many each time that fails again (up to
+// kLastProbe), so a convex stretch is noticed. What Ipopt then factorizes is a matrix it
+// would have accepted anyway: the perturbation it picks for the second
+// attempt, which gives the right inertia or is raised as usual.
+class PerturbationMemory : public SparseSymLinearSolverInterface {
+public:
+    static constexpr int kFirstProbe = 4;
+    static constexpr int kLastProbe = 32;
+
+    PerturbationMemory(SmartPtr<SparseSymLinearSolverInterface> inner, ic_profile* profile)
+        : inner_(inner), profile_(profile) {}
+
+    bool InitializeImpl(const OptionsList& options, const std::string& prefix) override {
+        first_attempt_ = true;
+        last_first_failed_ = false;
+        since_probe_ = 0;
+        probe_every_ = kFirstProbe;
+        return inner_->Initialize(Jnlst(), IpNLP(), IpData(), IpCq(), options, prefix);
+    }
+
+    ESymSolverStatus InitializeStructure(Index dim, Index nonzeros, const Index* ia, const Index* ja) override {
+        return inner_->InitializeStructure(dim, nonzeros, ia, ja);
+    }
+
+    Number* GetValuesArrayPtr() override { return inner_->GetValuesArrayPtr(); }
+
+    ESymSolverStatus MultiSolve(bool new_matrix, const Index* ia, const Index* ja, Index nrhs, Number* rhs_vals,
+                                bool check_NegEVals, Index numberOfNegEVals) override {
+        if (!new_matrix || !check_NegEVals) {
+            return inner_->MultiSolve(new_matrix, ia, ja, nrhs, rhs_vals, check_NegEVals, numberOfNegEVals);
+        }
+        const bool first = first_attempt_;
+        first_attempt_ = false;
+        if (first && last_first_failed_ && since_probe_ + 1 < probe_every_) {
+            since_probe_ += 1;
+            profile_->skipped_attempts += 1;
+            return SYMSOLVER_WRONG_INERTIA;
+        }
+        ESymSolverStatus status =
+            inner_->MultiSolve(new_matrix, ia, ja, nrhs, rhs_vals, check_NegEVals, numberOfNegEVals);
+        if (first) {
+            since_probe_ = 0;
+            bool failed = status == SYMSOLVER_WRONG_INERTIA;
+            probe_every_ = failed && last_first_failed_ ? std::min(2 * probe_every_, kLastProbe) : kFirstProbe;
+            last_first_failed_ = failed;
+        }
+        if (status == SYMSOLVER_SUCCESS) {
+            first_attempt_ = true;
+        }
+        return status;
+    }
+
+    Index NumberOfNegEVals() const override { return inner_->NumberOfNegEVals(); }
+    bool IncreaseQuality() override { return inner_->IncreaseQuality(); }
+    bool ProvidesInertia() const override { return inner_->ProvidesInertia(); }
+    EMatrixFormat MatrixFormat() const override { return inner_->MatrixFormat(); }
+    bool ProvidesDegeneracyDetection() const override { return inner_->ProvidesDegeneracyDetection(); }
+    ESymSolverStatus DetermineDependentRows(const Index* ia, const Index* ja, std::list<Index>& c_deps) override {
+        return inner_->DetermineDependentRows(ia, ja, c_deps);
+    }
+
+private:
+    SmartPtr<SparseSymLinearSolverInterface> inner_;
+    ic_profile* profile_;
+    bool first_attempt_ = true;       // the next factorization is an iteration's first
+    bool last_first_failed_ = false;  // the last first attempt had the wrong inertia
+    int since_probe_ = 0;             // first attempts skipped since one was made
+    int probe_every_ = kFirstProbe;
+};
+
 class CallbackTnlp : public TNLP {
 public:
     CallbackTnlp(const ic_callbacks& cb, ic_user_data user_data, ic_solution* solution)
@@ -445,6 +524,7 @@ struct ic_problem {
     SmartPtr<IpoptApplication> app;
     bool mumps = true;
     bool condense = true;
+    bool remember_perturbation = true;
 };
 
 extern "C" {
@@ -469,6 +549,13 @@ void ic_problem_free(ic_problem* problem) {
 
 ic_bool ic_add_str_option(ic_problem* problem, const char* name, const char* value) {
     try {
+        if (std::strcmp(name, "perturbation_memory") == 0) {
+            if (std::strcmp(value, "yes") != 0 && std::strcmp(value, "no") != 0) {
+                return 0;
+            }
+            problem->remember_perturbation = std::strcmp(value, "yes") == 0;
+            return 1;
+        }
         if (std::strcmp(name, "inequality_condensing") == 0) {
             if (std::strcmp(value, "yes") != 0 && std::strcmp(value, "no") != 0) {
                 return 0;
@@ -528,6 +615,9 @@ int ic_solve(ic_problem* problem, const ic_callbacks* callbacks, ic_user_data us
                 mumps = new CondensedSolver(mumps, stats);
             }
             SmartPtr<SparseSymLinearSolverInterface> timed = new TimedSolver(mumps, stats);
+            if (problem->remember_perturbation) {
+                timed = new PerturbationMemory(timed, stats);
+            }
             SmartPtr<SymLinearSolver> linear = new TSymLinearSolver(timed, nullptr);
             SmartPtr<AugSystemSolver> augmented = new StdAugSystemSolver(*linear);
             builder = new AlgorithmBuilder(augmented, "mumps");

@@ -1,6 +1,7 @@
 /* A small C interface to Ipopt 3.14 (compiled from the ipopt-src crate)
  * with MUMPS as its linear solver, for inertia-cube's Rust layer; the
- * inequalities are condensed out of the KKT system before MUMPS sees it.
+ * inequalities are condensed out of the KKT system before MUMPS sees it,
+ * and factorizations that would only confirm a wrong inertia are skipped.
  *
  * Why not Ipopt's own IpStdCInterface: it cannot hand Ipopt a linear
  * solver (this Ipopt is built without one and gets MUMPS through the
@@ -77,6 +78,7 @@ typedef struct {
     double symbolic_seconds;   /* InitializeStructure: analysis and ordering */
     long kkt_rows;             /* rows of Ipopt's augmented system (the last structure) */
     long factored_rows;        /* rows MUMPS factorizes: fewer once the inequalities are condensed */
+    long skipped_attempts;     /* unperturbed first attempts answered "wrong inertia" unfactorized */
 } ic_profile;
 
 typedef struct ic_problem ic_problem;
@@ -86,11 +88,14 @@ ic_problem* ic_problem_new(void);
 void ic_problem_free(ic_problem* problem);
 
 /* 1 when Ipopt accepted the option. `linear_solver` takes `mumps` (the
- * default) or any value this Ipopt accepts. One option is this library's,
- * not Ipopt's: `inequality_condensing` `yes` (the default) or `no`, whether
- * the inequality slacks and their multipliers are eliminated from the KKT
- * system before MUMPS factorizes it (exact algebra, half the rows on a
- * contact transcription). */
+ * default) or any value this Ipopt accepts. Two options are this library's,
+ * not Ipopt's, each `yes` (the default) or `no`:
+ * - `inequality_condensing`: the inequality slacks and their multipliers
+ *   are eliminated from the KKT system before MUMPS factorizes it (exact
+ *   algebra, half the rows on a contact transcription);
+ * - `perturbation_memory`: when an iteration's unperturbed KKT matrix had
+ *   the wrong inertia, the next iteration does not factorize its own
+ *   before the perturbed one (it is tried again now and then). */
 ic_bool ic_add_str_option(ic_problem* problem, const char* name, const char* value);
 ic_bool ic_add_int_option(ic_problem* problem, const char* name, ic_index value);
 ic_bool ic_add_num_option(ic_problem* problem, const char* name, ic_number value);

@@ -134,6 +134,7 @@ pub struct ic_profile {
     pub symbolic_seconds: f64,
     pub kkt_rows: c_long,
     pub factored_rows: c_long,
+    pub skipped_attempts: c_long,
 }
 
 #[repr(C)]

@@ -54,6 +54,12 @@ pub const DEFAULT_MUMPS_PIVOT_ORDER: i64 = 3;
 /// 1.6-2.4x less time per factorization (README, "Trajectory optimization").
 pub const DEFAULT_INEQUALITY_CONDENSING: &str = "yes";
 
+/// Whether an iteration skips the unperturbed factorization that Ipopt
+/// tries first when the last iteration's had the wrong inertia
+/// (`inertia-ipopt-sys`'s own option): about 0.7 instead of 1 extra
+/// factorization per iteration on the nonconvex transcriptions.
+pub const DEFAULT_PERTURBATION_MEMORY: &str = "yes";
+
 /// The Ipopt settings a problem may set (`[ipopt]` of a problem file).
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -105,8 +111,8 @@ pub const DEFAULT_MAX_ITER: u64 = 3000;
 
 impl IpoptConfig {
     /// The problem-independent defaults every problem file shows:
-    /// `mumps_pivot_order` and `inequality_condensing` unless another linear
-    /// solver is chosen.
+    /// `mumps_pivot_order`, `inequality_condensing` and `perturbation_memory`
+    /// unless another linear solver is chosen.
     pub fn with_defaults(mut self) -> Self {
         let mumps = self.linear_solver.as_deref().is_none_or(|s| s == "mumps");
         if mumps {
@@ -114,6 +120,9 @@ impl IpoptConfig {
             self.options
                 .entry("inequality_condensing".into())
                 .or_insert(ConfigValue::Text(DEFAULT_INEQUALITY_CONDENSING.into()));
+            self.options
+                .entry("perturbation_memory".into())
+                .or_insert(ConfigValue::Text(DEFAULT_PERTURBATION_MEMORY.into()));
         }
         self
     }

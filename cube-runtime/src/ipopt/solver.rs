@@ -235,6 +235,9 @@ pub struct LinearSolverProfile {
     /// the stages a profile adds up).
     pub kkt_rows: usize,
     pub factored_rows: usize,
+    /// Iterations whose unperturbed first factorization was skipped, since
+    /// the last one's had failed (`perturbation_memory`).
+    pub skipped_attempts: usize,
 }
 
 impl LinearSolverProfile {
@@ -247,6 +250,7 @@ impl LinearSolverProfile {
             symbolic_seconds: raw.symbolic_seconds,
             kkt_rows: usize::try_from(raw.kkt_rows).unwrap_or(0),
             factored_rows: usize::try_from(raw.factored_rows).unwrap_or(0),
+            skipped_attempts: usize::try_from(raw.skipped_attempts).unwrap_or(0),
         }
     }
 
@@ -259,6 +263,7 @@ impl LinearSolverProfile {
         self.symbolic_seconds += other.symbolic_seconds;
         self.kkt_rows = self.kkt_rows.max(other.kkt_rows);
         self.factored_rows = self.factored_rows.max(other.factored_rows);
+        self.skipped_attempts += other.skipped_attempts;
     }
 
     /// All the linear solver's time.
