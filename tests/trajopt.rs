@@ -240,14 +240,17 @@ fn solves_are_deterministic_where_mumps_orders_with_scotch() {
 
 #[test]
 fn a_stage_that_fails_twice_is_approached_through_an_inserted_relaxation() {
-    // With Ipopt 3.14, swing-up N=50 with a cap of 25 iterations fails the
-    // eps = 1e-4 stage and its retry, so the continuation goes back to the
-    // 1e-2 point and inserts sqrt(1e-2 * 1e-4).
+    // With Ipopt 3.14, swing-up N=50 with a cap of 50 iterations fails the
+    // final eps = 9e-7 stage and its retry, so the continuation goes back to
+    // the 1e-4 point and inserts sqrt(1e-4 * 9e-7). (Its first stage fails
+    // twice too, and is then solved from the shorter guess.)
     let mut cfg = config("swing-up", Preset::Strict, 50, Friction::Cone);
-    cfg.ipopt.max_iter = Some(25);
+    cfg.ipopt.max_iter = Some(50);
     let (t, out) = solve(&cfg, None);
     assert_strict_solution(&t, &out);
-    let failed = out.stages.iter().position(|s| s.retry && !s.converged).expect("a stage failed twice");
+    let failed = (2..out.stages.len())
+        .find(|&i| out.stages[i].retry && !out.stages[i].converged && out.stages[i - 2].converged)
+        .expect("a stage after a converged one failed twice");
     assert_eq!(out.stages[failed - 1].eps, out.stages[failed].eps, "retry of the same relaxation");
     let before = &out.stages[failed - 2];
     assert!(before.converged, "{before:?}");
@@ -256,11 +259,11 @@ fn a_stage_that_fails_twice_is_approached_through_an_inserted_relaxation() {
     assert!((inserted.eps - (before.eps * out.stages[failed].eps).sqrt()).abs() < 1e-15);
     assert_eq!(out.stages.last().unwrap().eps, cfg.eps);
 
-    // A cap too small for every relaxation (N = 100, 22 iterations): after
+    // A cap too small for every relaxation (N = 100, 32 iterations): after
     // two insertions the continuation gives up and reports the failure, not
     // a success.
     let mut cfg = config("swing-up", Preset::Strict, 100, Friction::Cone);
-    cfg.ipopt.max_iter = Some(22);
+    cfg.ipopt.max_iter = Some(32);
     let (_, out) = solve(&cfg, None);
     assert!(!out.success);
     assert_eq!(out.stages.iter().filter(|s| s.inserted && !s.retry).count(), trajopt::MAX_INSERTED_STAGES);
@@ -269,11 +272,11 @@ fn a_stage_that_fails_twice_is_approached_through_an_inserted_relaxation() {
 
 #[test]
 fn a_converged_stage_within_eps_accept_is_returned_when_later_stages_fail() {
-    // With a cap of 22 iterations at N = 100 the continuation never gets
-    // below eps = 1e-4 (see above); allowing 1e-2 as the answer returns the
+    // With a cap of 32 iterations at N = 100 the continuation never gets
+    // below eps = 1e-2 (see above); allowing 1e-2 as the answer returns the
     // last converged stage's point.
     let mut cfg = config("swing-up", Preset::Strict, 100, Friction::Cone);
-    cfg.ipopt.max_iter = Some(22);
+    cfg.ipopt.max_iter = Some(32);
     cfg.eps_accept = 1e-2;
     let (t, out) = solve(&cfg, None);
     assert!(out.success, "{:?}", out.stages);
