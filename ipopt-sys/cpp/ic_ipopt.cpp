@@ -368,9 +368,10 @@ private:
 // that first attempt, without factorizing, when the last iteration's first
 // attempt failed too. It still tries it for real after kFirstProbe
 // iterations, then after twice as many each time that fails again (up to
-// kLastProbe), so a convex stretch is noticed. What Ipopt then factorizes is a matrix it
-// would have accepted anyway: the perturbation it picks for the second
-// attempt, which gives the right inertia or is raised as usual.
+// kLastProbe), so a convex stretch is noticed. What Ipopt then factorizes
+// is a matrix it would have gone on to anyway: the perturbation it picks
+// for the second attempt, which gives the right inertia or is raised as
+// usual.
 class PerturbationMemory : public SparseSymLinearSolverInterface {
 public:
     static constexpr int kFirstProbe = 4;
@@ -549,18 +550,16 @@ void ic_problem_free(ic_problem* problem) {
 
 ic_bool ic_add_str_option(ic_problem* problem, const char* name, const char* value) {
     try {
-        if (std::strcmp(name, "perturbation_memory") == 0) {
-            if (std::strcmp(value, "yes") != 0 && std::strcmp(value, "no") != 0) {
+        // This library's own options, not Ipopt's.
+        bool* own = std::strcmp(name, "perturbation_memory") == 0     ? &problem->remember_perturbation
+                    : std::strcmp(name, "inequality_condensing") == 0 ? &problem->condense
+                                                                      : nullptr;
+        if (own != nullptr) {
+            bool yes = std::strcmp(value, "yes") == 0;
+            if (!yes && std::strcmp(value, "no") != 0) {
                 return 0;
             }
-            problem->remember_perturbation = std::strcmp(value, "yes") == 0;
-            return 1;
-        }
-        if (std::strcmp(name, "inequality_condensing") == 0) {
-            if (std::strcmp(value, "yes") != 0 && std::strcmp(value, "no") != 0) {
-                return 0;
-            }
-            problem->condense = std::strcmp(value, "yes") == 0;
+            *own = yes;
             return 1;
         }
         // `mumps` is Ipopt's `custom` with MUMPS handed in; `custom` itself
