@@ -57,6 +57,13 @@ fn swing_up_strict_cone_converges_from_naive_and_perturbed_guesses() {
         assert!((last[2] - end_value(&t, 2)).abs() < 1e-9, "ends at the model's upright");
         assert!((end_value(&t, 2) - std::f64::consts::FRAC_PI_4).abs() < 1e-12, "which for the default cube is pi/4");
         assert_eq!(out.stopping_rule, "primal feasibility (no objective)");
+        // The default linear algebra: MUMPS gets the condensed system (n_x +
+        // m_c of Ipopt's n_x + 2 m_d + m_c rows; m_d = 16 inequalities per
+        // interval: 4 products, 8 cone rows, 4 gaps), and the unperturbed
+        // attempts bound to fail are skipped.
+        let ls = &out.linear_solver;
+        assert_eq!((ls.kkt_rows, ls.factored_rows), (2944, 1344), "{ls:?}");
+        assert!(ls.skipped_attempts > 0 && ls.factorizations < 2 * out.iterations, "{ls:?}");
     }
 }
 
