@@ -2,7 +2,7 @@
 //! (the full grid is `cube trajopt-grid`), judged on residuals recomputed
 //! from the model, plus configuration errors and trajectory files.
 
-use inertia_cube::runtime::ipopt::ConfigValue;
+use inertia_cube::runtime::ipopt::{ConfigValue, NlpProblem};
 use inertia_cube::runtime::trajectory;
 use inertia_cube::trajopt::{self, Friction, Objective, Preset, RawConfig, Residuals, TrajoptConfig};
 
@@ -57,12 +57,19 @@ fn swing_up_strict_cone_converges_from_naive_and_perturbed_guesses() {
         assert!((last[2] - end_value(&t, 2)).abs() < 1e-9, "ends at the model's upright");
         assert!((end_value(&t, 2) - std::f64::consts::FRAC_PI_4).abs() < 1e-12, "which for the default cube is pi/4");
         assert_eq!(out.stopping_rule, "primal feasibility (no objective)");
-        // The default linear algebra: MUMPS gets the condensed system (n_x +
-        // m_c of Ipopt's n_x + 2 m_d + m_c rows; m_d = 16 inequalities per
-        // interval: 4 products, 8 cone rows, 4 gaps), and the unperturbed
-        // attempts bound to fail are skipped.
+        // The default linear algebra: MUMPS gets the condensed system, n_x +
+        // m_c of Ipopt's n_x + 2 m_d + m_c rows (free variables, equality
+        // and inequality rows of the NLP), and the unperturbed attempts
+        // bound to fail are skipped.
+        let (n, m) = (t.nlp.num_variables(), t.nlp.num_constraints());
+        let (mut x_l, mut x_u, mut g_l, mut g_u) = (vec![0.0; n], vec![0.0; n], vec![0.0; m], vec![0.0; m]);
+        t.nlp.bounds(&mut x_l, &mut x_u, &mut g_l, &mut g_u);
+        let n_x = x_l.iter().zip(&x_u).filter(|(l, u)| l != u).count();
+        let m_c = g_l.iter().zip(&g_u).filter(|(l, u)| l == u).count();
+        let m_d = m - m_c;
         let ls = &out.linear_solver;
-        assert_eq!((ls.kkt_rows, ls.factored_rows), (2944, 1344), "{ls:?}");
+        assert!(m_d > 0);
+        assert_eq!((ls.kkt_rows, ls.factored_rows), (n_x + 2 * m_d + m_c, n_x + m_c), "{ls:?}");
         assert!(ls.skipped_attempts > 0 && ls.factorizations < 2 * out.iterations, "{ls:?}");
     }
 }

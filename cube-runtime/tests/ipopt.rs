@@ -158,11 +158,43 @@ impl NlpProblem for Hs071 {
     }
 }
 
+/// min f(x, y) s.t. x² + y² <= radius², from `start`: the objective with
+/// its gradient and its Hessian's lower triangle (0,0), (1,0), (1,1).
+#[derive(Clone, Copy)]
+struct InDisk {
+    radius_sq: f64,
+    start: [f64; 2],
+    f: fn(&[f64]) -> f64,
+    gradient: fn(&[f64]) -> [f64; 2],
+    hessian: fn(&[f64]) -> [f64; 3],
+}
+
 /// Rosenbrock inside a disk: min (1 - x)² + 100 (y - x²)² s.t. x² + y² <= 1.5,
 /// the constraint active at the solution.
-struct RosenbrockDisk;
+const ROSENBROCK_DISK: InDisk = InDisk {
+    radius_sq: 1.5,
+    start: [-1.2, 1.0],
+    f: |x| (1.0 - x[0]).powi(2) + 100.0 * (x[1] - x[0] * x[0]).powi(2),
+    gradient: |x| {
+        let r = x[1] - x[0] * x[0];
+        [-2.0 * (1.0 - x[0]) - 400.0 * x[0] * r, 200.0 * r]
+    },
+    hessian: |x| [2.0 - 400.0 * (x[1] - 3.0 * x[0] * x[0]), -400.0 * x[0], 200.0],
+};
 
-impl NlpProblem for RosenbrockDisk {
+/// max (x - 0.3)² + y² inside the unit disk, from near its centre: the
+/// Lagrangian's Hessian (2 lambda - 2) I is negative definite until the
+/// multiplier passes 1, so Ipopt corrects the inertia on consecutive
+/// iterations. The solution is (-1, 0) with lambda = 1.3.
+const CONCAVE_IN_DISK: InDisk = InDisk {
+    radius_sq: 1.0,
+    start: [0.2, 0.1],
+    f: |x| -(x[0] - 0.3).powi(2) - x[1] * x[1],
+    gradient: |x| [-2.0 * (x[0] - 0.3), -2.0 * x[1]],
+    hessian: |_| [-2.0, 0.0, -2.0],
+};
+
+impl NlpProblem for InDisk {
     fn num_variables(&self) -> usize {
         2
     }
@@ -173,10 +205,10 @@ impl NlpProblem for RosenbrockDisk {
         x_l.fill(f64::NEG_INFINITY);
         x_u.fill(f64::INFINITY);
         g_l[0] = f64::NEG_INFINITY;
-        g_u[0] = 1.5;
+        g_u[0] = self.radius_sq;
     }
     fn initial_point(&self, x: &mut [f64]) {
-        x.copy_from_slice(&[-1.2, 1.0]);
+        x.copy_from_slice(&self.start);
     }
     fn jacobian_nnz(&self) -> usize {
         2
@@ -193,12 +225,10 @@ impl NlpProblem for RosenbrockDisk {
         cols.copy_from_slice(&[0, 0, 1]);
     }
     fn objective(&mut self, x: &[f64], _: bool) -> Result<f64, EvalError> {
-        Ok((1.0 - x[0]).powi(2) + 100.0 * (x[1] - x[0] * x[0]).powi(2))
+        Ok((self.f)(x))
     }
     fn gradient(&mut self, x: &[f64], _: bool, g: &mut [f64]) -> Result<(), EvalError> {
-        let r = x[1] - x[0] * x[0];
-        g[0] = -2.0 * (1.0 - x[0]) - 400.0 * x[0] * r;
-        g[1] = 200.0 * r;
+        g.copy_from_slice(&(self.gradient)(x));
         Ok(())
     }
     fn constraints(&mut self, x: &[f64], _: bool, g: &mut [f64]) -> Result<(), EvalError> {
@@ -219,77 +249,10 @@ impl NlpProblem for RosenbrockDisk {
         _: bool,
         v: &mut [f64],
     ) -> Result<(), EvalError> {
-        v[0] = s * (2.0 - 400.0 * (x[1] - 3.0 * x[0] * x[0])) + 2.0 * lambda[0];
-        v[1] = s * (-400.0 * x[0]);
-        v[2] = s * 200.0 + 2.0 * lambda[0];
-        Ok(())
-    }
-}
-
-/// max (x - 0.3)² + y² inside the unit disk, from near its centre: the
-/// Lagrangian's Hessian (2 lambda - 2) I is negative definite until the
-/// multiplier passes 1, so Ipopt corrects the inertia on consecutive
-/// iterations. The solution is (-1, 0) with lambda = 1.3.
-struct ConcaveInDisk;
-
-impl NlpProblem for ConcaveInDisk {
-    fn num_variables(&self) -> usize {
-        2
-    }
-    fn num_constraints(&self) -> usize {
-        1
-    }
-    fn bounds(&self, x_l: &mut [f64], x_u: &mut [f64], g_l: &mut [f64], g_u: &mut [f64]) {
-        x_l.fill(f64::NEG_INFINITY);
-        x_u.fill(f64::INFINITY);
-        g_l[0] = f64::NEG_INFINITY;
-        g_u[0] = 1.0;
-    }
-    fn initial_point(&self, x: &mut [f64]) {
-        x.copy_from_slice(&[0.2, 0.1]);
-    }
-    fn jacobian_nnz(&self) -> usize {
-        2
-    }
-    fn jacobian_structure(&self, rows: &mut [i32], cols: &mut [i32]) {
-        rows.copy_from_slice(&[0, 0]);
-        cols.copy_from_slice(&[0, 1]);
-    }
-    fn hessian_nnz(&self) -> usize {
-        2
-    }
-    fn hessian_structure(&self, rows: &mut [i32], cols: &mut [i32]) {
-        rows.copy_from_slice(&[0, 1]);
-        cols.copy_from_slice(&[0, 1]);
-    }
-    fn objective(&mut self, x: &[f64], _: bool) -> Result<f64, EvalError> {
-        Ok(-(x[0] - 0.3).powi(2) - x[1] * x[1])
-    }
-    fn gradient(&mut self, x: &[f64], _: bool, g: &mut [f64]) -> Result<(), EvalError> {
-        g[0] = -2.0 * (x[0] - 0.3);
-        g[1] = -2.0 * x[1];
-        Ok(())
-    }
-    fn constraints(&mut self, x: &[f64], _: bool, g: &mut [f64]) -> Result<(), EvalError> {
-        g[0] = x[0] * x[0] + x[1] * x[1];
-        Ok(())
-    }
-    fn jacobian_values(&mut self, x: &[f64], _: bool, v: &mut [f64]) -> Result<(), EvalError> {
-        v[0] = 2.0 * x[0];
-        v[1] = 2.0 * x[1];
-        Ok(())
-    }
-    fn hessian_values(
-        &mut self,
-        _: &[f64],
-        _: bool,
-        s: f64,
-        lambda: &[f64],
-        _: bool,
-        v: &mut [f64],
-    ) -> Result<(), EvalError> {
-        v[0] = -2.0 * s + 2.0 * lambda[0];
-        v[1] = -2.0 * s + 2.0 * lambda[0];
+        let h = (self.hessian)(x);
+        v[0] = s * h[0] + 2.0 * lambda[0];
+        v[1] = s * h[1];
+        v[2] = s * h[2] + 2.0 * lambda[0];
         Ok(())
     }
 }
@@ -979,7 +942,7 @@ fn concurrent_solves_are_serialized_and_reproducible() {
     let solo_hs071 = fingerprint(&solve_hs071(IpoptSettings::default()));
     let solo_rosenbrock = fingerprint(
         &IpoptSolver::default()
-            .solve(&mut RosenbrockDisk, None)
+            .solve(&mut { ROSENBROCK_DISK }, None)
             .unwrap(),
     );
     assert_eq!(solo_hs071.0, ApplicationStatus::SolveSucceeded);
@@ -997,7 +960,7 @@ fn concurrent_solves_are_serialized_and_reproducible() {
                 for _ in 0..5 {
                     let mut hs071 = Traced::new(Hs071::default());
                     let a = solver.solve(&mut hs071, None).unwrap();
-                    let mut rosenbrock = Traced::new(RosenbrockDisk);
+                    let mut rosenbrock = Traced::new(ROSENBROCK_DISK);
                     let b = solver.solve(&mut rosenbrock, None).unwrap();
                     out.push((fingerprint(&a), fingerprint(&b)));
                     spans.extend([hs071.span.unwrap(), rosenbrock.span.unwrap()]);
@@ -1135,7 +1098,7 @@ fn condensed_kkt_solves_follow_the_full_system() {
     }
     let cases: [(&str, [SolveResult; 2], usize); 3] = [
         ("HS071", both(Hs071::default), 1),
-        ("Rosenbrock in a disk", both(|| RosenbrockDisk), 1),
+        ("Rosenbrock in a disk", both(|| ROSENBROCK_DISK), 1),
         ("infeasible", both(|| Infeasible), 1),
     ];
     for (name, [condensed, full], inequalities) in &cases {
@@ -1175,16 +1138,16 @@ fn perturbation_memory_saves_factorizations_and_keeps_the_solution() {
             .solve(&mut problem, None)
             .expect("a valid problem")
     }
-    let with = solve(ConcaveInDisk, "yes");
-    let without = solve(ConcaveInDisk, "no");
+    let with = solve(CONCAVE_IN_DISK, "yes");
+    let without = solve(CONCAVE_IN_DISK, "no");
     assert!(with.is_success() && without.is_success(), "{} / {}", with.status, without.status);
     for (r, what) in [(&with, "with"), (&without, "without")] {
         assert_close(r.x[0], -1.0, 1e-7, what);
         assert_close(r.x[1], 0.0, 1e-7, what);
         assert_close(r.mult_g[0], 1.3, 1e-6, what);
     }
-    let rosenbrock = solve(RosenbrockDisk, "yes");
-    let reference = solve(RosenbrockDisk, "no");
+    let rosenbrock = solve(ROSENBROCK_DISK, "yes");
+    let reference = solve(ROSENBROCK_DISK, "no");
     assert!(rosenbrock.is_success());
     for (a, b) in rosenbrock.x.iter().zip(&reference.x) {
         assert!((a - b).abs() <= 1e-7, "Rosenbrock: x {a} against {b}");

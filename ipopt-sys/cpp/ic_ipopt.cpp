@@ -36,17 +36,43 @@ double seconds_since(std::chrono::steady_clock::time_point start) {
     return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 }
 
-// Forwards every call to MUMPS and counts and times the ones that
-// factorize: the benchmark's profile (factorizations per iteration, time
-// per factorization and per back-solve) comes from here.
-class TimedSolver : public SparseSymLinearSolverInterface {
+// A layer in front of another linear solver: every call goes through to
+// it; a layer overrides the calls it adds something to.
+class ForwardingSolver : public SparseSymLinearSolverInterface {
 public:
-    TimedSolver(SmartPtr<SparseSymLinearSolverInterface> inner, ic_profile* profile)
-        : inner_(inner), profile_(profile) {}
+    explicit ForwardingSolver(SmartPtr<SparseSymLinearSolverInterface> inner) : inner_(inner) {}
 
     bool InitializeImpl(const OptionsList& options, const std::string& prefix) override {
         return inner_->Initialize(Jnlst(), IpNLP(), IpData(), IpCq(), options, prefix);
     }
+    ESymSolverStatus InitializeStructure(Index dim, Index nonzeros, const Index* ia, const Index* ja) override {
+        return inner_->InitializeStructure(dim, nonzeros, ia, ja);
+    }
+    Number* GetValuesArrayPtr() override { return inner_->GetValuesArrayPtr(); }
+    ESymSolverStatus MultiSolve(bool new_matrix, const Index* ia, const Index* ja, Index nrhs, Number* rhs_vals,
+                                bool check_NegEVals, Index numberOfNegEVals) override {
+        return inner_->MultiSolve(new_matrix, ia, ja, nrhs, rhs_vals, check_NegEVals, numberOfNegEVals);
+    }
+    Index NumberOfNegEVals() const override { return inner_->NumberOfNegEVals(); }
+    bool IncreaseQuality() override { return inner_->IncreaseQuality(); }
+    bool ProvidesInertia() const override { return inner_->ProvidesInertia(); }
+    EMatrixFormat MatrixFormat() const override { return inner_->MatrixFormat(); }
+    bool ProvidesDegeneracyDetection() const override { return inner_->ProvidesDegeneracyDetection(); }
+    ESymSolverStatus DetermineDependentRows(const Index* ia, const Index* ja, std::list<Index>& c_deps) override {
+        return inner_->DetermineDependentRows(ia, ja, c_deps);
+    }
+
+protected:
+    SmartPtr<SparseSymLinearSolverInterface> inner_;
+};
+
+// Forwards every call to MUMPS and counts and times the ones that
+// factorize: the benchmark's profile (factorizations per iteration, time
+// per factorization and per back-solve) comes from here.
+class TimedSolver : public ForwardingSolver {
+public:
+    TimedSolver(SmartPtr<SparseSymLinearSolverInterface> inner, ic_profile* profile)
+        : ForwardingSolver(inner), profile_(profile) {}
 
     ESymSolverStatus InitializeStructure(Index dim, Index nonzeros, const Index* ia, const Index* ja) override {
         auto start = std::chrono::steady_clock::now();
@@ -56,8 +82,6 @@ public:
         profile_->kkt_rows = dim;
         return status;
     }
-
-    Number* GetValuesArrayPtr() override { return inner_->GetValuesArrayPtr(); }
 
     ESymSolverStatus MultiSolve(bool new_matrix, const Index* ia, const Index* ja, Index nrhs, Number* rhs_vals,
                                 bool check_NegEVals, Index numberOfNegEVals) override {
@@ -75,17 +99,7 @@ public:
         return status;
     }
 
-    Index NumberOfNegEVals() const override { return inner_->NumberOfNegEVals(); }
-    bool IncreaseQuality() override { return inner_->IncreaseQuality(); }
-    bool ProvidesInertia() const override { return inner_->ProvidesInertia(); }
-    EMatrixFormat MatrixFormat() const override { return inner_->MatrixFormat(); }
-    bool ProvidesDegeneracyDetection() const override { return inner_->ProvidesDegeneracyDetection(); }
-    ESymSolverStatus DetermineDependentRows(const Index* ia, const Index* ja, std::list<Index>& c_deps) override {
-        return inner_->DetermineDependentRows(ia, ja, c_deps);
-    }
-
 private:
-    SmartPtr<SparseSymLinearSolverInterface> inner_;
     ic_profile* profile_;
 };
 
@@ -104,14 +118,10 @@ private:
 // An active inequality (large Sigma_s) puts a large term into W, as in the
 // reduced Newton systems of many interior-point codes; Ipopt's iterative
 // refinement on the full system recovers the accuracy that may cost.
-class CondensedSolver : public SparseSymLinearSolverInterface {
+class CondensedSolver : public ForwardingSolver {
 public:
     CondensedSolver(SmartPtr<SparseSymLinearSolverInterface> inner, ic_profile* profile)
-        : inner_(inner), profile_(profile) {}
-
-    bool InitializeImpl(const OptionsList& options, const std::string& prefix) override {
-        return inner_->Initialize(Jnlst(), IpNLP(), IpData(), IpCq(), options, prefix);
-    }
+        : ForwardingSolver(inner), profile_(profile) {}
 
     ESymSolverStatus InitializeStructure(Index dim, Index nonzeros, const Index* ia, const Index* ja) override {
         // The restoration phase hands this solver its own NLP, whose x has
@@ -178,8 +188,6 @@ public:
     Index NumberOfNegEVals() const override {
         return passthrough_ ? inner_->NumberOfNegEVals() : inner_->NumberOfNegEVals() + eliminated_negatives_;
     }
-    bool IncreaseQuality() override { return inner_->IncreaseQuality(); }
-    bool ProvidesInertia() const override { return inner_->ProvidesInertia(); }
     EMatrixFormat MatrixFormat() const override { return Triplet_Format; }
     bool ProvidesDegeneracyDetection() const override { return false; }
     ESymSolverStatus DetermineDependentRows(const Index*, const Index*, std::list<Index>&) override {
@@ -346,7 +354,6 @@ private:
         bool twice;
     };
 
-    SmartPtr<SparseSymLinearSolverInterface> inner_;
     ic_profile* profile_;
     Index nx_ = 0, mc_ = 0, md_ = 0, dim_ = 0, nnz_ = 0;
     bool passthrough_ = true;
@@ -372,27 +379,21 @@ private:
 // is a matrix it would have gone on to anyway: the perturbation it picks
 // for the second attempt, which gives the right inertia or is raised as
 // usual.
-class PerturbationMemory : public SparseSymLinearSolverInterface {
+class PerturbationMemory : public ForwardingSolver {
 public:
     static constexpr int kFirstProbe = 4;
     static constexpr int kLastProbe = 32;
 
     PerturbationMemory(SmartPtr<SparseSymLinearSolverInterface> inner, ic_profile* profile)
-        : inner_(inner), profile_(profile) {}
+        : ForwardingSolver(inner), profile_(profile) {}
 
     bool InitializeImpl(const OptionsList& options, const std::string& prefix) override {
         first_attempt_ = true;
         last_first_failed_ = false;
         since_probe_ = 0;
         probe_every_ = kFirstProbe;
-        return inner_->Initialize(Jnlst(), IpNLP(), IpData(), IpCq(), options, prefix);
+        return ForwardingSolver::InitializeImpl(options, prefix);
     }
-
-    ESymSolverStatus InitializeStructure(Index dim, Index nonzeros, const Index* ia, const Index* ja) override {
-        return inner_->InitializeStructure(dim, nonzeros, ia, ja);
-    }
-
-    Number* GetValuesArrayPtr() override { return inner_->GetValuesArrayPtr(); }
 
     ESymSolverStatus MultiSolve(bool new_matrix, const Index* ia, const Index* ja, Index nrhs, Number* rhs_vals,
                                 bool check_NegEVals, Index numberOfNegEVals) override {
@@ -420,17 +421,7 @@ public:
         return status;
     }
 
-    Index NumberOfNegEVals() const override { return inner_->NumberOfNegEVals(); }
-    bool IncreaseQuality() override { return inner_->IncreaseQuality(); }
-    bool ProvidesInertia() const override { return inner_->ProvidesInertia(); }
-    EMatrixFormat MatrixFormat() const override { return inner_->MatrixFormat(); }
-    bool ProvidesDegeneracyDetection() const override { return inner_->ProvidesDegeneracyDetection(); }
-    ESymSolverStatus DetermineDependentRows(const Index* ia, const Index* ja, std::list<Index>& c_deps) override {
-        return inner_->DetermineDependentRows(ia, ja, c_deps);
-    }
-
 private:
-    SmartPtr<SparseSymLinearSolverInterface> inner_;
     ic_profile* profile_;
     bool first_attempt_ = true;       // the next factorization is an iteration's first
     bool last_first_failed_ = false;  // the last first attempt had the wrong inertia

@@ -748,12 +748,7 @@ pub fn reference_free_settings(cfg: &MpcConfig, setup: &Setup) -> Result<(Contac
     }
     let terminal = w.iter().map(|v| v * d.terminal_factor).collect();
     let settings = ContactImplicitSettings {
-        horizon: d.horizon,
-        dt: d.dt,
-        eps: d.eps,
-        max_iter: d.max_iter,
-        time_limit: d.time_limit,
-        feasibility_tol: d.feasibility_tol,
+        solve: d.solve.clone(),
         input_limits: (0..model.dims.nu).map(|i| if model.is_brake(i) { (0.0, 0.0) } else { (-cfg.u_max, cfg.u_max) }).collect(),
         friction: trajopt::Friction::Cone,
         f_max: tcfg.f_max,

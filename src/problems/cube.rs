@@ -416,6 +416,7 @@ pub static PROBLEMS: &[&dyn Problem] = &[&SwingUp, &Roll, &JumpUp];
 // --------------------------------------------------------------- control
 
 use cube_runtime::control::closed_loop::{Criteria, SettleCheck};
+use cube_runtime::control::contact_implicit::HorizonSolve;
 use cube_runtime::control::pinned::PinnedCoordinates;
 use cube_runtime::control::Pd;
 
@@ -535,12 +536,7 @@ impl Balancing for CornerBalance {
         // state 30 times a stage's.
         Some(ReferenceFreeDefaults {
             problem: "swing-up",
-            horizon: 25,
-            dt: 0.04,
-            eps: 1e-3,
-            max_iter: 100,
-            time_limit: 1.0,
-            feasibility_tol: 1e-4,
+            solve: HorizonSolve { horizon: 25, dt: 0.04, eps: 1e-3, max_iter: 100, time_limit: 1.0, feasibility_tol: 1e-4 },
             state_weights: vec![("theta", 100.0), ("thetad", 1.0), ("alphad", 0.001)],
             terminal_factor: 30.0,
             input_weight: 0.01,

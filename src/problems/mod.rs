@@ -58,6 +58,7 @@ pub fn find(model: &ModelInfo, name: &str) -> Result<&'static dyn Problem, Strin
 }
 
 use cube_runtime::control::closed_loop::Criteria;
+use cube_runtime::control::contact_implicit::HorizonSolve;
 use cube_runtime::control::pinned::PinnedCoordinates;
 use cube_runtime::control::Pd;
 use cube_runtime::equilibrium::RestingPose;
@@ -138,14 +139,7 @@ pub trait Balancing: Sync {
 #[derive(Clone, Debug, PartialEq)]
 pub struct ReferenceFreeDefaults {
     pub problem: &'static str,
-    pub horizon: usize,
-    /// Control period = the horizon's step (s).
-    pub dt: f64,
-    pub eps: f64,
-    pub max_iter: usize,
-    /// Wall-clock limit of one solve (s) (a late solve falls back).
-    pub time_limit: f64,
-    pub feasibility_tol: f64,
+    pub solve: HorizonSolve,
     /// Weights of the full state's entries by name (the rest 0).
     pub state_weights: Vec<(&'static str, f64)>,
     pub terminal_factor: f64,

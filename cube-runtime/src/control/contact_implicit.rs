@@ -20,21 +20,29 @@ use crate::params::ParamValues;
 use crate::trajectory::Trajectory;
 use crate::trajopt::{Friction, Objective, ProblemDefaults, ProblemSpec, RawConfig, TargetCost, Transcription};
 
-/// Settings of the contact-implicit MPC.
+/// The horizon of the contact-implicit MPC and how each of its solves is
+/// made and accepted: what a model's problem definitions choose for it.
 #[derive(Clone, Debug, PartialEq)]
-pub struct ContactImplicitSettings {
+pub struct HorizonSolve {
     /// Intervals of the horizon.
     pub horizon: usize,
     /// Control period = the horizon's step (s).
     pub dt: f64,
     /// The complementarity relaxation phi * ln <= eps of every solve.
     pub eps: f64,
-    /// Iteration cap and wall-clock limit (s) of one solve.
+    /// Iteration cap and wall-clock limit (s) of one solve (a late solve
+    /// falls back).
     pub max_iter: usize,
     pub time_limit: f64,
     /// A solve stopped by its cap is still used if its constraint
     /// violation is below this.
     pub feasibility_tol: f64,
+}
+
+/// Settings of the contact-implicit MPC.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ContactImplicitSettings {
+    pub solve: HorizonSolve,
     /// Per input `(lower, upper)` (a brake: `(0, 0)`).
     pub input_limits: Vec<(f64, f64)>,
     pub friction: Friction,
@@ -75,10 +83,10 @@ impl ContactImplicitMpc {
     pub fn new(params: &ParamValues, settings: ContactImplicitSettings, start: &[f64]) -> Result<Self, String> {
         let model = params.model();
         let d = model.dims;
-        if settings.horizon < 2 || settings.horizon > 500 {
-            return Err(format!("invalid `horizon`: {} is outside the allowed range [2, 500]", settings.horizon));
+        if settings.solve.horizon < 2 || settings.solve.horizon > 500 {
+            return Err(format!("invalid `horizon`: {} is outside the allowed range [2, 500]", settings.solve.horizon));
         }
-        for (field, v, lo, hi) in [("dt", settings.dt, 1e-4, 1.0), ("eps", settings.eps, 1e-9, 1.0), ("time_limit", settings.time_limit, 1e-3, 60.0)] {
+        for (field, v, lo, hi) in [("dt", settings.solve.dt, 1e-4, 1.0), ("eps", settings.solve.eps, 1e-9, 1.0), ("time_limit", settings.solve.time_limit, 1e-3, 60.0)] {
             if !(v.is_finite() && v >= lo && v <= hi) {
                 return Err(format!("invalid `{field}`: {v} is outside the allowed range [{lo}, {hi}]"));
             }
@@ -86,7 +94,7 @@ impl ContactImplicitMpc {
         if settings.input_limits.len() != d.nu || start.len() != d.nx {
             return Err(format!("the contact-implicit MPC needs {} input limits and a start of {} states", d.nu, d.nx));
         }
-        let t = settings.horizon as f64 * settings.dt;
+        let t = settings.solve.horizon as f64 * settings.solve.dt;
         let defaults = ProblemDefaults {
             objective: Objective::None,
             objectives: &[Objective::None],
@@ -94,16 +102,16 @@ impl ContactImplicitMpc {
             t_min: t,
             t_max: t,
             u_max: 1.0,
-            knots: settings.horizon,
+            knots: settings.solve.horizon,
             friction: settings.friction,
             f_max: settings.f_max,
         };
         let raw = RawConfig {
             model: Some(model.name.to_string()),
             problem: Some("contact-implicit-mpc".into()),
-            eps: Some(settings.eps),
-            eps_start: Some(settings.eps),
-            eps_accept: Some(settings.eps),
+            eps: Some(settings.solve.eps),
+            eps_start: Some(settings.solve.eps),
+            eps_accept: Some(settings.solve.eps),
             params: params.to_map(),
             ..RawConfig::default()
         };
@@ -114,16 +122,16 @@ impl ContactImplicitMpc {
         spec.target = Some(settings.target.clone());
         spec.weight_on = None;
         if let Some(c) = settings.hold {
-            spec.pins.push(crate::trajopt::Pin { contact: c, from: 0, to: settings.horizon });
+            spec.pins.push(crate::trajopt::Pin { contact: c, from: 0, to: settings.solve.horizon });
         }
         let guess = at_rest(params.model(), &settings, start);
         let transcription = Transcription::build(params, &cfg, spec, &guess).map_err(|e| e.to_string())?;
         let ipopt = cfg
             .ipopt
             .stage_settings(crate::ipopt::StageKind::Cold)
-            .max_iter(settings.max_iter)
+            .max_iter(settings.solve.max_iter)
             .mu_init(1e-2)
-            .option("max_wall_time", settings.time_limit);
+            .option("max_wall_time", settings.solve.time_limit);
         Ok(ContactImplicitMpc { transcription, settings, ipopt, plan: None, step: 0, then: None, handover_time: None, stats: SolveStats::default() })
     }
 
@@ -175,7 +183,7 @@ impl Controller for ContactImplicitMpc {
     }
 
     fn period(&self) -> f64 {
-        self.settings.dt
+        self.settings.solve.dt
     }
 
     fn control(&mut self, t: f64, state: &[f64], u: &mut [f64]) -> ControlOutput {
@@ -206,7 +214,7 @@ impl Controller for ContactImplicitMpc {
                 // plan by its unscaled constraint violation.
                 let plan = self.transcription.trajectory(&r.x);
                 let violation = self.transcription.constraint_violation(&plan).unwrap_or(f64::INFINITY);
-                r.is_success() || violation <= self.settings.feasibility_tol
+                r.is_success() || violation <= self.settings.solve.feasibility_tol
             }
             Err(_) => false,
         };
@@ -236,9 +244,9 @@ impl Controller for ContactImplicitMpc {
 /// A plan at rest at `state` over the horizon, no input, no force: the
 /// guess before any plan exists.
 fn at_rest(model: &crate::model::ModelInfo, settings: &ContactImplicitSettings, state: &[f64]) -> Trajectory {
-    let (d, n) = (model.dims, settings.horizon);
+    let (d, n) = (model.dims, settings.solve.horizon);
     Trajectory {
-        h: settings.dt,
+        h: settings.solve.dt,
         states: vec![state.to_vec(); n + 1],
         inputs: vec![vec![0.0; d.nu]; n],
         forces: vec![vec![0.0; d.n_forces]; n],
