@@ -486,7 +486,7 @@ pub fn jump_up_in(
     let balance = BalanceMpc::new(&setup.params, &setup.coords, &setup.rest, cfg.balance_settings(setup)).map_err(|e| e.to_string())?;
     // The plan's end, not the balance rest (at A = 0): A stays where it lies.
     let target_q = plan.states.last().ok_or("the plan has no knots")?[..setup.model.dims.nq].to_vec();
-    let handover = Handover { near: NearTarget { kept: setup.coords.kept(), tolerance: 0.05, rate_tolerance: 0.3 }, target_q };
+    let handover = Handover { near: near_rest(setup), target_q };
     let mut controller = Playback::new(setup.model, plan.clone(), handover, Box::new(balance), cfg.sim_dt)?;
     if let Some(scale) = brake_speed_scale {
         controller = controller.brake_at_rate(scale, setup.params.as_slice())?;
@@ -796,7 +796,7 @@ pub fn reference_free_in(
     for (name, dv) in perturbation {
         x0[model.state(name)?] += dv;
     }
-    let near = reference_free_near(setup);
+    let near = near_rest(setup);
     let mut controller = reference_free_controller(cfg, setup, &x0, handover)?;
     let (dt, target) = (controller.period(), controller.target().to_vec());
     let mut plant = SimPlant::new(model, setup.plant_params.as_slice(), cfg.sim_dt)?;
@@ -824,10 +824,12 @@ pub fn reference_free_in(
     Ok((r, report))
 }
 
-/// Near the upright: the reference-free swing-up's handover and its
+/// Near the resting pose, by the model's balance task: where the jump-up's
+/// and the reference-free swing-up's handovers happen, and the latter's
 /// "near the upright" time.
-fn reference_free_near(setup: &Setup) -> NearTarget {
-    NearTarget { kept: setup.coords.kept(), tolerance: 0.05, rate_tolerance: 0.3 }
+fn near_rest(setup: &Setup) -> NearTarget {
+    let (tolerance, rate_tolerance) = setup.task.near_rest();
+    NearTarget { kept: setup.coords.kept(), tolerance, rate_tolerance }
 }
 
 /// The contact-implicit MPC of the model's reference-free swing-up, its
@@ -842,7 +844,7 @@ pub fn reference_free_controller(cfg: &MpcConfig, setup: &Setup, start: &[f64], 
     let mut controller = ContactImplicitMpc::new(&planning, settings, start)?;
     if handover {
         let balance = BalanceMpc::new(&setup.params, &setup.coords, &setup.rest, cfg.balance_settings(setup)).map_err(|e| e.to_string())?;
-        controller = controller.then(Box::new(balance), reference_free_near(setup));
+        controller = controller.then(Box::new(balance), near_rest(setup));
     }
     Ok(controller)
 }

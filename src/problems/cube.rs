@@ -505,6 +505,11 @@ impl Balancing for CornerBalance {
         &["m_c", "m_w", "I_c", "I_w", "b_c", "b_w", "mu"]
     }
 
+    fn near_rest(&self) -> (f64, f64) {
+        // theta within 0.05 rad of the upright, turning slower than 0.3 rad/s.
+        (0.05, 0.3)
+    }
+
     fn tracking(&self) -> Option<TrackingDefaults> {
         Some(TrackingDefaults {
             problem: "swing-up",

@@ -192,6 +192,11 @@ impl Balancing for FootBalance {
     fn mismatch_params(&self) -> &'static [&'static str] {
         &["m_b", "I_b", "m_f", "I_l", "b_h", "b_l", "mu"]
     }
+
+    fn near_rest(&self) -> (f64, f64) {
+        // The body's pitch within 0.05 rad of upright, slower than 0.3 rad/s.
+        (0.05, 0.3)
+    }
 }
 
 /// The hopper's balance task.

@@ -122,6 +122,10 @@ pub trait Balancing: Sync {
     fn push_direction(&self, model: &ModelInfo) -> Vec<f64>;
     /// The parameters a robustness sweep mismatches.
     fn mismatch_params(&self) -> &'static [&'static str];
+    /// Near the resting pose, where a swing-up or jump-up hands over to
+    /// the balance MPC (and a run's "near the upright" time is taken):
+    /// `(tolerance, rate_tolerance)` on the kept positions and their rates.
+    fn near_rest(&self) -> (f64, f64);
     /// Tracking a reference to the balance, where the model has it.
     fn tracking(&self) -> Option<TrackingDefaults> {
         None
