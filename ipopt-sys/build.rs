@@ -1,4 +1,5 @@
-//! Compiles the C interface (cpp/ic_ipopt.cpp) and Ipopt's MUMPS interface
+//! Compiles the C interface (cpp/ic_ipopt.cpp), its multifrontal LDL^T
+//! (cpp/ic_ldl.cpp) and Ipopt's MUMPS interface
 //! against the Ipopt 3.14 that `ipopt-src` builds, and links Debian's
 //! sequential MUMPS (`libmumps-seq-dev`).
 //!
@@ -16,6 +17,8 @@ const MUMPS_INCLUDE_DIRS: &[&str] = &["/usr/include/mumps_seq", "/usr/include"];
 fn main() {
     println!("cargo:rerun-if-changed=cpp/ic_ipopt.cpp");
     println!("cargo:rerun-if-changed=cpp/ic_ipopt.h");
+    println!("cargo:rerun-if-changed=cpp/ic_ldl.cpp");
+    println!("cargo:rerun-if-changed=cpp/ic_ldl.hpp");
     println!("cargo:rerun-if-env-changed=INERTIA_MUMPS_INCLUDE_DIR");
     println!("cargo:rerun-if-env-changed=INERTIA_MUMPS_LIB_DIR");
 
@@ -72,6 +75,7 @@ fn main() {
         // reorder the system headers.
         .includes(mumps_include.iter().filter(|dir| !dir.ends_with("usr/include")))
         .file("cpp/ic_ipopt.cpp")
+        .file("cpp/ic_ldl.cpp")
         .file(&mumps_interface)
         .file(&lapack_wrappers);
     build.compile("inertia_ipopt");

@@ -57,10 +57,10 @@ fn swing_up_strict_cone_converges_from_naive_and_perturbed_guesses() {
         assert!((last[2] - end_value(&t, 2)).abs() < 1e-9, "ends at the model's upright");
         assert!((end_value(&t, 2) - std::f64::consts::FRAC_PI_4).abs() < 1e-12, "which for the default cube is pi/4");
         assert_eq!(out.stopping_rule, "primal feasibility (no objective)");
-        // The default linear algebra: MUMPS gets the condensed system, n_x +
-        // m_c of Ipopt's n_x + 2 m_d + m_c rows (free variables, equality
-        // and inequality rows of the NLP), and the unperturbed attempts
-        // bound to fail are skipped.
+        // The default linear algebra: the multifrontal LDL^T gets the
+        // condensed system, n_x + m_c of Ipopt's n_x + 2 m_d + m_c rows (free
+        // variables, equality and inequality rows of the NLP), and the
+        // unperturbed attempts bound to fail are skipped.
         let (n, m) = (t.nlp.num_variables(), t.nlp.num_constraints());
         let (mut x_l, mut x_u, mut g_l, mut g_u) = (vec![0.0; n], vec![0.0; n], vec![0.0; m], vec![0.0; m]);
         t.nlp.bounds(&mut x_l, &mut x_u, &mut g_l, &mut g_u);
@@ -72,6 +72,20 @@ fn swing_up_strict_cone_converges_from_naive_and_perturbed_guesses() {
         assert_eq!((ls.kkt_rows, ls.factored_rows), (n_x + 2 * m_d + m_c, n_x + m_c), "{ls:?}");
         assert!(ls.skipped_attempts > 0 && ls.factorizations < 2 * out.iterations, "{ls:?}");
     }
+}
+
+/// MUMPS in place of the default multifrontal factorization of the
+/// condensed system (`condensed_factorization mumps`) reaches a strict
+/// swing-up too, judged on the recomputed residuals, and factorizes the
+/// same rows.
+#[test]
+fn swing_up_strict_converges_with_mumps_for_the_condensed_system() {
+    let mut cfg = config("swing-up", Preset::Strict, 50, Friction::Cone);
+    cfg.ipopt.options.insert("condensed_factorization".into(), ConfigValue::Text("mumps".into()));
+    let (t, out) = solve(&cfg, None);
+    assert_strict_solution(&t, &out);
+    let ls = &out.linear_solver;
+    assert!(ls.factored_rows < ls.kkt_rows && ls.factorizations > 0, "{ls:?}");
 }
 
 #[test]
@@ -159,6 +173,8 @@ fn toml_round_trips_and_flags_override() {
     assert_eq!(cfg.ipopt.options["mumps_pivot_order"], ConfigValue::Integer(3));
     assert_eq!(cfg.ipopt.options["inequality_condensing"], ConfigValue::Text("yes".into()));
     assert_eq!(cfg.ipopt.options["perturbation_memory"], ConfigValue::Text("yes".into()));
+    assert_eq!(cfg.ipopt.options["condensed_factorization"], ConfigValue::Text("multifrontal".into()));
+    assert_eq!(cfg.ipopt.options["multifrontal_pivtol"], ConfigValue::Float(1e-9));
     let mut raw = RawConfig { problem: Some("roll".into()), ..RawConfig::default() };
     raw.ipopt.options.insert("mumps_pivot_order".into(), ConfigValue::Integer(5));
     assert_eq!(trajopt::resolve(raw.clone()).unwrap().ipopt.options["mumps_pivot_order"], ConfigValue::Integer(5));
@@ -241,25 +257,28 @@ fn solves_are_deterministic_where_mumps_orders_with_scotch() {
     // Coulomb friction at N = 100 gives a KKT matrix (n = 10706) for which
     // Debian's MUMPS picks the SCOTCH ordering; SCOTCH's threads and random
     // generator used to make repeated solves in one process (and across
-    // processes) take different paths. A short, cut-off solve shows it.
-    let mut raw = RawConfig { problem: Some("roll".into()), knots: Some(100), friction: Some(Friction::Coulomb), ..RawConfig::default() };
-    raw.ipopt.max_iter = Some(40);
-    let cfg = trajopt::resolve(raw).unwrap();
-    let (_, first) = solve(&cfg, Some(4));
-    let (_, second) = solve(&cfg, Some(4));
-    assert!(first.iterations >= 40, "the cut-off should bind: {:?}", first.stages);
-    assert_eq!(first.iterations, second.iterations);
-    assert_eq!(first.trajectory, second.trajectory);
+    // processes) take different paths. A short, cut-off solve shows it,
+    // with MUMPS and with the default multifrontal factorization.
+    for factorization in ["mumps", "multifrontal"] {
+        let mut raw = RawConfig { problem: Some("roll".into()), knots: Some(100), friction: Some(Friction::Coulomb), ..RawConfig::default() };
+        raw.ipopt.max_iter = Some(40);
+        raw.ipopt.options.insert("condensed_factorization".into(), ConfigValue::Text(factorization.into()));
+        let cfg = trajopt::resolve(raw).unwrap();
+        let (_, first) = solve(&cfg, Some(4));
+        let (_, second) = solve(&cfg, Some(4));
+        assert!(first.iterations >= 40, "{factorization}: the cut-off should bind: {:?}", first.stages);
+        assert_eq!(first.iterations, second.iterations, "{factorization}");
+        assert_eq!(first.trajectory, second.trajectory, "{factorization}");
+    }
 }
 
 #[test]
 fn a_stage_that_fails_twice_is_approached_through_an_inserted_relaxation() {
-    // With Ipopt 3.14, swing-up N=50 with a cap of 50 iterations fails the
-    // final eps = 9e-7 stage and its retry, so the continuation goes back to
-    // the 1e-4 point and inserts sqrt(1e-4 * 9e-7). (Its first stage fails
-    // twice too, and is then solved from the shorter guess.)
+    // With the default linear algebra, swing-up N=50 with a cap of 40
+    // iterations fails the eps = 1e-4 stage and its retry, so the
+    // continuation goes back to the 1e-2 point and inserts sqrt(1e-2 * 1e-4).
     let mut cfg = config("swing-up", Preset::Strict, 50, Friction::Cone);
-    cfg.ipopt.max_iter = Some(50);
+    cfg.ipopt.max_iter = Some(40);
     let (t, out) = solve(&cfg, None);
     assert_strict_solution(&t, &out);
     let failed = (2..out.stages.len())
@@ -273,11 +292,11 @@ fn a_stage_that_fails_twice_is_approached_through_an_inserted_relaxation() {
     assert!((inserted.eps - (before.eps * out.stages[failed].eps).sqrt()).abs() < 1e-15);
     assert_eq!(out.stages.last().unwrap().eps, cfg.eps);
 
-    // A cap too small for every relaxation (N = 100, 32 iterations): after
+    // A cap too small for every relaxation (N = 100, 24 iterations): after
     // two insertions the continuation gives up and reports the failure, not
     // a success.
     let mut cfg = config("swing-up", Preset::Strict, 100, Friction::Cone);
-    cfg.ipopt.max_iter = Some(32);
+    cfg.ipopt.max_iter = Some(24);
     let (_, out) = solve(&cfg, None);
     assert!(!out.success);
     assert_eq!(out.stages.iter().filter(|s| s.inserted && !s.retry).count(), trajopt::MAX_INSERTED_STAGES);
@@ -286,11 +305,11 @@ fn a_stage_that_fails_twice_is_approached_through_an_inserted_relaxation() {
 
 #[test]
 fn a_converged_stage_within_eps_accept_is_returned_when_later_stages_fail() {
-    // With a cap of 32 iterations at N = 100 the continuation never gets
-    // below eps = 1e-2 (see above); allowing 1e-2 as the answer returns the
+    // With a cap of 24 iterations at N = 100 the continuation never gets
+    // below eps = 1e-4 (see above); allowing 1e-2 as the answer returns the
     // last converged stage's point.
     let mut cfg = config("swing-up", Preset::Strict, 100, Friction::Cone);
-    cfg.ipopt.max_iter = Some(32);
+    cfg.ipopt.max_iter = Some(24);
     cfg.eps_accept = 1e-2;
     let (t, out) = solve(&cfg, None);
     assert!(out.success, "{:?}", out.stages);

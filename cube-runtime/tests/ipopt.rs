@@ -1082,11 +1082,12 @@ fn the_linear_solver_profile_counts_every_factorization() {
     assert_eq!(refused.linear_solver.factorizations, 0);
 }
 
-/// Condensing the inequalities out of the KKT system before MUMPS (the
-/// default) is exact algebra, so a solve takes the path it takes with the
-/// whole system, to round-off: the same status and iterations, through
-/// inertia corrections (the nonconvex Rosenbrock) and the restoration phase
-/// (the infeasible problem), and MUMPS factorizes fewer rows.
+/// Condensing the inequalities out of the KKT system before it is
+/// factorized (the default) is exact algebra, so a solve takes the path it
+/// takes with the whole system given to MUMPS, to round-off: the same status
+/// and iterations, through inertia corrections (the nonconvex Rosenbrock)
+/// and the restoration phase (the infeasible problem), and fewer rows are
+/// factorized.
 #[test]
 fn condensed_kkt_solves_follow_the_full_system() {
     fn both<P: NlpProblem>(mut make: impl FnMut() -> P) -> [SolveResult; 2] {
@@ -1164,4 +1165,163 @@ fn perturbation_memory_saves_factorizations_and_keeps_the_solution() {
     let hs071 = solve_hs071(IpoptSettings::default().tol(1e-8).option("perturbation_memory", "yes"));
     assert!(hs071.is_success());
     assert_close(hs071.objective, 17.014_017_3, 1e-6, "objective");
+}
+
+/// `condensed_factorization multifrontal` factorizes the condensed system
+/// with this library's own LDL^T instead of MUMPS: another pivot order and
+/// other round-off, but the same systems, so the small problems take MUMPS's
+/// path: the same status and solution, through inertia corrections, the
+/// restoration phase and a concave objective.
+#[test]
+fn the_multifrontal_factorization_follows_mumps() {
+    fn with<P: NlpProblem>(make: &mut impl FnMut() -> P, factorization: &str) -> SolveResult {
+        IpoptSolver::new(IpoptSettings::default().tol(1e-10).option("condensed_factorization", factorization))
+            .solve(&mut make(), None)
+            .expect("a valid problem")
+    }
+    fn compare<P: NlpProblem>(name: &str, mut make: impl FnMut() -> P) {
+        let ours = with(&mut make, "multifrontal");
+        let mumps = with(&mut make, "mumps");
+        assert_eq!(ours.status, mumps.status, "{name}");
+        assert!(ours.iterations.abs_diff(mumps.iterations) <= 1, "{name}: {} against {}", ours.iterations, mumps.iterations);
+        for (a, b) in ours.x.iter().zip(&mumps.x) {
+            assert!((a - b).abs() <= 1e-7 * (1.0 + b.abs()), "{name}: x {a} against {b}");
+        }
+        assert!(ours.linear_solver.factorizations > 0, "{name}");
+        assert_eq!(ours.linear_solver.factored_rows, mumps.linear_solver.factored_rows, "{name}");
+    }
+    compare("HS071", Hs071::default);
+    compare("Rosenbrock in a disk", || ROSENBROCK_DISK);
+    compare("concave in a disk", || CONCAVE_IN_DISK);
+    compare("infeasible", || Infeasible);
+}
+
+#[test]
+fn the_multifrontal_options_are_checked() {
+    let err = IpoptSolver::new(IpoptSettings::default().option("condensed_factorization", "ma57"))
+        .solve(&mut Hs071::default(), None)
+        .unwrap_err();
+    assert!(err.to_string().contains("condensed_factorization"), "{err}");
+    for bad in [0.0, 1.0, -1e-8] {
+        let err = IpoptSolver::new(IpoptSettings::default().option("multifrontal_pivtol", bad))
+            .solve(&mut Hs071::default(), None)
+            .unwrap_err();
+        assert!(err.to_string().contains("multifrontal_pivtol"), "{err}");
+    }
+}
+
+/// The factorization on its own, on random sparse KKT matrices of the kind
+/// Ipopt hands it: a primal block with entries of very different sizes (the
+/// barrier terms), constraint rows with no diagonal, which need 2x2 pivots
+/// or a delay, and a dense row (a shared time step). Each solve's residual
+/// and its inertia are checked against a dense eigen-decomposition.
+#[test]
+fn the_multifrontal_ldl_solves_kkt_systems_with_their_inertia() {
+    use inertia_ipopt_sys as ffi;
+    /// A symmetric matrix as the triplets the factorization takes, and dense.
+    struct Kkt {
+        rows: Vec<i32>,
+        cols: Vec<i32>,
+        values: Vec<f64>,
+        dense: nalgebra::DMatrix<f64>,
+    }
+    impl Kkt {
+        fn add(&mut self, i: usize, j: usize, v: f64) {
+            self.rows.push(i as i32 + 1);
+            self.cols.push(j as i32 + 1);
+            self.values.push(v);
+            self.dense[(i, j)] += v;
+            if i != j {
+                self.dense[(j, i)] += v;
+            }
+        }
+    }
+    let mut state = 0x2545_f491_4f6c_dd1du64;
+    let mut next = || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        state
+    };
+    let unit = |bits: u64| (bits % 2_000_001) as f64 / 1e6 - 1.0;
+    let mut with_constraint_rows = false;
+    for trial in 0..300 {
+        let n_primal = 4 + (next() % 50) as usize;
+        let m = (next() % (n_primal as u64 / 2 + 1)) as usize;
+        let n = n_primal + m;
+        let mut kkt = Kkt { rows: vec![], cols: vec![], values: vec![], dense: nalgebra::DMatrix::zeros(n, n) };
+        for i in 0..n_primal {
+            let big = if next() % 4 == 0 { 1e6 } else { 1.0 };
+            kkt.add(i, i, big * unit(next()));
+            for _ in 0..2 {
+                let j = (next() % n_primal as u64) as usize;
+                if j != i {
+                    kkt.add(i.max(j), i.min(j), unit(next()));
+                }
+            }
+        }
+        if n_primal > 20 {
+            for i in 0..n_primal {
+                if i != 3 && next() % 2 == 0 {
+                    kkt.add(i.max(3), i.min(3), unit(next()));
+                }
+            }
+        }
+        for c in 0..m {
+            let row = n_primal + c;
+            kkt.add(row, row, if next() % 2 == 0 { 0.0 } else { -1e-8 });
+            for _ in 0..3 {
+                let j = (next() % n_primal as u64) as usize;
+                kkt.add(row, j, unit(next()));
+            }
+        }
+        let Kkt { rows, cols, values, dense } = kkt;
+        let eigen = dense.clone().symmetric_eigen();
+        let largest = eigen.eigenvalues.amax();
+        if eigen.eigenvalues.iter().any(|e| e.abs() < 1e-9 * largest) {
+            continue; // (nearly) singular: the inertia is not well defined
+        }
+        let negatives = eigen.eigenvalues.iter().filter(|e| **e < 0.0).count();
+        let b: Vec<f64> = (0..n).map(|i| (i as f64 + 1.0).sin()).collect();
+        let mut x = b.clone();
+        let mut found = -1;
+        // SAFETY: the arrays have the lengths passed.
+        let status = unsafe {
+            ffi::ic_ldl_solve(
+                n as i32,
+                n_primal as i32,
+                values.len() as i32,
+                rows.as_ptr(),
+                cols.as_ptr(),
+                values.as_ptr(),
+                1e-10,
+                1,
+                x.as_mut_ptr(),
+                &mut found,
+            )
+        };
+        assert_eq!(status, 0, "trial {trial}");
+        assert_eq!(found as usize, negatives, "trial {trial}: negative eigenvalues");
+        let residual = &dense * nalgebra::DVector::from_column_slice(&x) - nalgebra::DVector::from_column_slice(&b);
+        let scale = dense.amax() * x.iter().fold(0.0f64, |a, v| a.max(v.abs())) + 1.0;
+        assert!(residual.amax() <= 1e-8 * scale, "trial {trial}: residual {}", residual.amax());
+        with_constraint_rows |= m > 0;
+    }
+    assert!(with_constraint_rows);
+
+    // A constraint row with no entries at all: singular, and said so.
+    let (rows, cols, values) = ([1, 2, 2], [1, 1, 2], [2.0, 1.0, 0.0]);
+    let mut x = [1.0, 1.0, 1.0];
+    let mut found = -1;
+    // SAFETY: as above.
+    let singular = unsafe {
+        ffi::ic_ldl_solve(3, 2, 3, rows.as_ptr(), cols.as_ptr(), values.as_ptr(), 1e-10, 1, x.as_mut_ptr(), &mut found)
+    };
+    assert_eq!(singular, 1);
+    // An entry outside the matrix is refused.
+    // SAFETY: as above.
+    let refused = unsafe {
+        ffi::ic_ldl_solve(2, 2, 3, rows.as_ptr(), [1, 1, 3].as_ptr(), values.as_ptr(), 1e-10, 1, x.as_mut_ptr(), &mut found)
+    };
+    assert_eq!(refused, -1);
 }

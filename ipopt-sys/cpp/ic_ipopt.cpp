@@ -1,9 +1,11 @@
-// The C interface of ic_ipopt.h: a TNLP over C callbacks, and MUMPS handed
-// to Ipopt through AlgorithmBuilder's custom-solver hook behind three
-// layers: one that skips factorizations bound to have the wrong inertia,
-// one that times what remains, and one that condenses the inequalities out
-// of the KKT system.
+// The C interface of ic_ipopt.h: a TNLP over C callbacks, and a linear
+// solver handed to Ipopt through AlgorithmBuilder's custom-solver hook, in
+// three layers: one that skips factorizations bound to have the wrong
+// inertia, one that times what remains, and one that condenses the
+// inequalities out of the KKT system and factorizes the rest with
+// ic_ldl's multifrontal LDL^T (or MUMPS).
 #include "ic_ipopt.h"
+#include "ic_ldl.hpp"
 
 #include "IpAlgBuilder.hpp"
 #include "IpIpoptApplication.hpp"
@@ -120,8 +122,14 @@ private:
 // refinement on the full system recovers the accuracy that may cost.
 class CondensedSolver : public ForwardingSolver {
 public:
-    CondensedSolver(SmartPtr<SparseSymLinearSolverInterface> inner, ic_profile* profile)
-        : ForwardingSolver(inner), profile_(profile) {}
+    // With `multifrontal`, the reduced system is factorized by ic_ldl's
+    // solver instead of `inner` (which still takes a layout this layer does
+    // not recognise).
+    CondensedSolver(SmartPtr<SparseSymLinearSolverInterface> inner, ic_profile* profile, bool multifrontal,
+                    double pivot_threshold)
+        : ForwardingSolver(inner), profile_(profile), multifrontal_(multifrontal) {
+        ldl_.SetThreshold(pivot_threshold);
+    }
 
     ESymSolverStatus InitializeStructure(Index dim, Index nonzeros, const Index* ia, const Index* ja) override {
         // The restoration phase hands this solver its own NLP, whose x has
@@ -145,6 +153,11 @@ public:
         }
         passthrough_ = false;
         profile_->factored_rows = nx_ + mc_;
+        if (multifrontal_) {
+            ldl_.Analyze(nx_ + mc_, nx_, static_cast<Index>(red_row_.size()), red_row_.data(), red_col_.data());
+            reduced_values_.assign(red_row_.size(), 0.0);
+            return SYMSOLVER_SUCCESS;
+        }
         return inner_->InitializeStructure(nx_ + mc_, static_cast<Index>(red_row_.size()), red_row_.data(),
                                            red_col_.data());
     }
@@ -164,6 +177,15 @@ public:
             if (check_NegEVals && numberOfNegEVals < eliminated_negatives_) {
                 return SYMSOLVER_WRONG_INERTIA;
             }
+            if (multifrontal_) {
+                if (ldl_.Factorize(reduced_values_.data()) != ic::MultifrontalLdl::Status::Ok) {
+                    return SYMSOLVER_SINGULAR;
+                }
+                profile_->delayed_pivots += ldl_.DelayedPivots();
+                if (check_NegEVals && ldl_.NegativeEigenvalues() + eliminated_negatives_ != numberOfNegEVals) {
+                    return SYMSOLVER_WRONG_INERTIA;
+                }
+            }
         }
         const Index nred = nx_ + mc_;
         if (static_cast<Index>(reduced_rhs_.size()) < nred * nrhs) {
@@ -173,11 +195,17 @@ public:
         for (Index r = 0; r < nrhs; ++r) {
             ReduceRhs(rhs_vals + r * dim_, reduced_rhs_.data() + r * nred, t_.data() + r * md_);
         }
-        ESymSolverStatus status = inner_->MultiSolve(new_matrix, red_row_.data(), red_col_.data(), nrhs,
-                                                     reduced_rhs_.data(), check_NegEVals,
-                                                     numberOfNegEVals - eliminated_negatives_);
-        if (status != SYMSOLVER_SUCCESS) {
-            return status;
+        if (multifrontal_) {
+            for (Index r = 0; r < nrhs; ++r) {
+                ldl_.Solve(reduced_rhs_.data() + r * nred);
+            }
+        } else {
+            ESymSolverStatus status = inner_->MultiSolve(new_matrix, red_row_.data(), red_col_.data(), nrhs,
+                                                         reduced_rhs_.data(), check_NegEVals,
+                                                         numberOfNegEVals - eliminated_negatives_);
+            if (status != SYMSOLVER_SUCCESS) {
+                return status;
+            }
         }
         for (Index r = 0; r < nrhs; ++r) {
             Recover(reduced_rhs_.data() + r * nred, t_.data() + r * md_, rhs_vals + r * dim_);
@@ -186,8 +214,13 @@ public:
     }
 
     Index NumberOfNegEVals() const override {
-        return passthrough_ ? inner_->NumberOfNegEVals() : inner_->NumberOfNegEVals() + eliminated_negatives_;
+        if (passthrough_) return inner_->NumberOfNegEVals();
+        return (multifrontal_ ? ldl_.NegativeEigenvalues() : inner_->NumberOfNegEVals()) + eliminated_negatives_;
     }
+    bool IncreaseQuality() override {
+        return !passthrough_ && multifrontal_ ? ldl_.IncreaseQuality() : inner_->IncreaseQuality();
+    }
+    bool ProvidesInertia() const override { return true; }
     EMatrixFormat MatrixFormat() const override { return Triplet_Format; }
     bool ProvidesDegeneracyDetection() const override { return false; }
     ESymSolverStatus DetermineDependentRows(const Index*, const Index*, std::list<Index>&) override {
@@ -297,7 +330,7 @@ private:
             e_[i] = e;
             minus_inv_e_[i] = -1.0 / e;
         }
-        Number* reduced = inner_->GetValuesArrayPtr();
+        Number* reduced = multifrontal_ ? reduced_values_.data() : inner_->GetValuesArrayPtr();
         std::fill(reduced, reduced + red_row_.size(), 0.0);
         for (size_t k = 0; k < kept_from_.size(); ++k) {
             reduced[kept_to_[k]] += values_[kept_from_[k]];
@@ -355,6 +388,9 @@ private:
     };
 
     ic_profile* profile_;
+    bool multifrontal_;
+    ic::MultifrontalLdl ldl_;
+    std::vector<Number> reduced_values_;
     Index nx_ = 0, mc_ = 0, md_ = 0, dim_ = 0, nnz_ = 0;
     bool passthrough_ = true;
     Index eliminated_negatives_ = 0;
@@ -517,6 +553,8 @@ struct ic_problem {
     bool mumps = true;
     bool condense = true;
     bool remember_perturbation = true;
+    bool multifrontal = true;
+    double multifrontal_pivtol = 1e-9;
 };
 
 extern "C" {
@@ -545,6 +583,14 @@ ic_bool ic_add_str_option(ic_problem* problem, const char* name, const char* val
         bool* own = std::strcmp(name, "perturbation_memory") == 0     ? &problem->remember_perturbation
                     : std::strcmp(name, "inequality_condensing") == 0 ? &problem->condense
                                                                       : nullptr;
+        if (std::strcmp(name, "condensed_factorization") == 0) {
+            bool multifrontal = std::strcmp(value, "multifrontal") == 0;
+            if (!multifrontal && std::strcmp(value, "mumps") != 0) {
+                return 0;
+            }
+            problem->multifrontal = multifrontal;
+            return 1;
+        }
         if (own != nullptr) {
             bool yes = std::strcmp(value, "yes") == 0;
             if (!yes && std::strcmp(value, "no") != 0) {
@@ -577,6 +623,13 @@ ic_bool ic_add_int_option(ic_problem* problem, const char* name, ic_index value)
 
 ic_bool ic_add_num_option(ic_problem* problem, const char* name, ic_number value) {
     try {
+        if (std::strcmp(name, "multifrontal_pivtol") == 0) {
+            if (!(value > 0.0 && value < 1.0)) {
+                return 0;
+            }
+            problem->multifrontal_pivtol = value;
+            return 1;
+        }
         return problem->app->Options()->SetNumericValue(name, value);
     } catch (...) {
         return 0;
@@ -602,7 +655,7 @@ int ic_solve(ic_problem* problem, const ic_callbacks* callbacks, ic_user_data us
         if (problem->mumps) {
             SmartPtr<SparseSymLinearSolverInterface> mumps = new MumpsSolverInterface();
             if (problem->condense) {
-                mumps = new CondensedSolver(mumps, stats);
+                mumps = new CondensedSolver(mumps, stats, problem->multifrontal, problem->multifrontal_pivtol);
             }
             SmartPtr<SparseSymLinearSolverInterface> timed = new TimedSolver(mumps, stats);
             if (problem->remember_perturbation) {
@@ -625,6 +678,29 @@ int ic_solve(ic_problem* problem, const ic_callbacks* callbacks, ic_user_data us
 
 const char* ic_ipopt_version(void) {
     return IPOPT_VERSION;
+}
+
+int ic_ldl_solve(ic_index n, ic_index n_primal, ic_index nnz, const ic_index* rows, const ic_index* cols,
+                 const ic_number* values, ic_number pivtol, ic_index nrhs, ic_number* rhs, ic_index* negatives) {
+    if (n <= 0 || n_primal < 0 || n_primal > n || nnz < 0 || nrhs < 0 || !(pivtol > 0.0 && pivtol < 1.0)) {
+        return -1;
+    }
+    for (ic_index k = 0; k < nnz; ++k) {
+        if (rows[k] < 1 || rows[k] > n || cols[k] < 1 || cols[k] > n) return -1;
+    }
+    try {
+        ic::MultifrontalLdl ldl;
+        ldl.SetThreshold(pivtol);
+        ldl.Analyze(n, n_primal, nnz, rows, cols);
+        if (ldl.Factorize(values) != ic::MultifrontalLdl::Status::Ok) {
+            return 1;
+        }
+        for (ic_index r = 0; r < nrhs; ++r) ldl.Solve(rhs + static_cast<size_t>(r) * n);
+        *negatives = ldl.NegativeEigenvalues();
+        return 0;
+    } catch (...) {
+        return -1;
+    }
 }
 
 }  // extern "C"

@@ -77,8 +77,9 @@ typedef struct {
     double backsolve_seconds;
     double symbolic_seconds;   /* InitializeStructure: analysis and ordering */
     long kkt_rows;             /* rows of Ipopt's augmented system (the last structure) */
-    long factored_rows;        /* rows MUMPS factorizes: fewer once the inequalities are condensed */
+    long factored_rows;        /* rows factorized: fewer once the inequalities are condensed */
     long skipped_attempts;     /* unperturbed first attempts answered "wrong inertia" unfactorized */
+    long delayed_pivots;       /* pivots passed to a parent front (condensed_factorization multifrontal) */
 } ic_profile;
 
 typedef struct ic_problem ic_problem;
@@ -88,14 +89,23 @@ ic_problem* ic_problem_new(void);
 void ic_problem_free(ic_problem* problem);
 
 /* 1 when Ipopt accepted the option. `linear_solver` takes `mumps` (the
- * default) or any value this Ipopt accepts. Two options are this library's,
- * not Ipopt's, each `yes` (the default) or `no`:
- * - `inequality_condensing`: the inequality slacks and their multipliers
- *   are eliminated from the KKT system before MUMPS factorizes it (exact
- *   algebra, half the rows on a contact transcription);
- * - `perturbation_memory`: when an iteration's unperturbed KKT matrix had
- *   the wrong inertia, the next iteration does not factorize its own
- *   before the perturbed one (it is tried again now and then). */
+ * default) or any value this Ipopt accepts. Four options are this
+ * library's, not Ipopt's:
+ * - `inequality_condensing`, `yes` (the default) or `no`: the inequality
+ *   slacks and their multipliers are eliminated from the KKT system before
+ *   it is factorized (exact algebra, half the rows on a contact
+ *   transcription);
+ * - `condensed_factorization`, `multifrontal` (the default) or `mumps`:
+ *   what factorizes the condensed system, this library's multifrontal
+ *   LDL^T (ic_ldl.hpp) or MUMPS; a system of another layout always goes to
+ *   MUMPS whole;
+ * - `multifrontal_pivtol`, a number in (0, 1), 1e-9 by default: the
+ *   multifrontal factorization's pivot threshold, raised by Ipopt when a
+ *   solve is not accurate enough;
+ * - `perturbation_memory`, `yes` (the default) or `no`: when an iteration's
+ *   unperturbed KKT matrix had the wrong inertia, the next iteration does
+ *   not factorize its own before the perturbed one (it is tried again now
+ *   and then). */
 ic_bool ic_add_str_option(ic_problem* problem, const char* name, const char* value);
 ic_bool ic_add_int_option(ic_problem* problem, const char* name, ic_index value);
 ic_bool ic_add_num_option(ic_problem* problem, const char* name, ic_number value);
@@ -107,6 +117,16 @@ int ic_solve(ic_problem* problem, const ic_callbacks* callbacks, ic_user_data us
 
 /* The Ipopt version this library was built from, e.g. "3.14.16". */
 const char* ic_ipopt_version(void);
+
+/* The multifrontal LDL^T of `condensed_factorization multifrontal` on its
+ * own, for tests and benchmarks: factorizes the symmetric matrix given by
+ * `nnz` triplets (1-based, either triangle, duplicates add up; rows from
+ * `n_primal` on are constraint rows) with pivot threshold `pivtol`, and
+ * overwrites the `nrhs` right-hand sides in `rhs` (n each) with the
+ * solutions. 0 on success, with the number of negative eigenvalues in
+ * `negatives`; 1 when the matrix is singular; -1 on bad input. */
+int ic_ldl_solve(ic_index n, ic_index n_primal, ic_index nnz, const ic_index* rows, const ic_index* cols,
+                 const ic_number* values, ic_number pivtol, ic_index nrhs, ic_number* rhs, ic_index* negatives);
 
 #ifdef __cplusplus
 }

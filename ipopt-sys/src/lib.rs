@@ -135,6 +135,7 @@ pub struct ic_profile {
     pub kkt_rows: c_long,
     pub factored_rows: c_long,
     pub skipped_attempts: c_long,
+    pub delayed_pivots: c_long,
 }
 
 #[repr(C)]
@@ -156,6 +157,18 @@ extern "C" {
         profile: *mut ic_profile,
     ) -> c_int;
     pub fn ic_ipopt_version() -> *const c_char;
+    pub fn ic_ldl_solve(
+        n: ic_index,
+        n_primal: ic_index,
+        nnz: ic_index,
+        rows: *const ic_index,
+        cols: *const ic_index,
+        values: *const ic_number,
+        pivtol: ic_number,
+        nrhs: ic_index,
+        rhs: *mut ic_number,
+        negatives: *mut ic_index,
+    ) -> c_int;
 }
 
 /// The libraries this crate links, as C linker flags (`-ldmumps_seq ...`):

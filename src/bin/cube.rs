@@ -973,7 +973,7 @@ fn run_bench(model: &str, a: BenchArgs) -> Result<bool, String> {
     // overhead is the rest of its time, and the evaluations of the
     // generated functions with their assembly are timed in our callbacks.
     let mut header = String::from(
-        "| problem | friction | N | success | solve s | iterations | first stage | ms / iteration | KKT rows (factored) | factorizations / iteration | first attempts skipped | ms / factorization | ms / back-solve | linear solver s | Ipopt overhead s | evaluation s |",
+        "| problem | friction | N | success | solve s | iterations | first stage | ms / iteration | KKT rows (factored) | factorizations / iteration | first attempts skipped | delayed pivots / factorization | ms / factorization | ms / back-solve | linear solver s | Ipopt overhead s | evaluation s |",
     );
     if a.reference {
         header += " reference success | reference s | reference iterations | reference ms / iteration | time ratio (ours/ref) | ms / iteration ratio | iteration ratio |";
@@ -989,7 +989,7 @@ fn run_bench(model: &str, a: BenchArgs) -> Result<bool, String> {
                 any_success |= r.success;
                 let ls = &r.linear_solver;
                 let mut line = format!(
-                    "| {p} | {friction} | {n} | {} | {:.2} | {} | {} | {} | {} ({}) | {} | {} | {} | {} | {:.2} | {:.2} | {:.2} |",
+                    "| {p} | {friction} | {n} | {} | {:.2} | {} | {} | {} | {} ({}) | {} | {} | {} | {} | {} | {:.2} | {:.2} | {:.2} |",
                     r.success,
                     r.solve_seconds,
                     r.iterations,
@@ -999,6 +999,7 @@ fn run_bench(model: &str, a: BenchArgs) -> Result<bool, String> {
                     ls.factored_rows,
                     if r.iterations > 0 { format!("{:.2}", ls.factorizations as f64 / r.iterations as f64) } else { "-".into() },
                     ls.skipped_attempts,
+                    if ls.factorizations > 0 { format!("{:.1}", ls.delayed_pivots as f64 / ls.factorizations as f64) } else { "-".into() },
                     per(ls.factorization_seconds, ls.factorizations),
                     per(ls.backsolve_seconds, ls.backsolves),
                     ls.seconds(),

@@ -60,6 +60,16 @@ pub const DEFAULT_INEQUALITY_CONDENSING: &str = "yes";
 /// factorization per iteration on the nonconvex transcriptions.
 pub const DEFAULT_PERTURBATION_MEMORY: &str = "yes";
 
+/// What factorizes the condensed KKT system (`inertia-ipopt-sys`'s own
+/// option): `multifrontal`, the library's own LDL^T (3-6x less time per
+/// factorization than MUMPS on these systems), or `mumps`.
+pub const DEFAULT_CONDENSED_FACTORIZATION: &str = "multifrontal";
+
+/// The multifrontal factorization's pivot threshold (its multipliers are
+/// at most 1 / this): the threshold that Ipopt raises, as it does MUMPS's
+/// `mumps_pivtol`, when a solve is not accurate enough.
+pub const DEFAULT_MULTIFRONTAL_PIVTOL: f64 = 1e-9;
+
 /// The Ipopt settings a problem may set (`[ipopt]` of a problem file).
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -111,8 +121,9 @@ pub const DEFAULT_MAX_ITER: u64 = 3000;
 
 impl IpoptConfig {
     /// The problem-independent defaults every problem file shows:
-    /// `mumps_pivot_order`, `inequality_condensing` and `perturbation_memory`
-    /// unless another linear solver is chosen.
+    /// `mumps_pivot_order`, `inequality_condensing`, `perturbation_memory`,
+    /// `condensed_factorization` and `multifrontal_pivtol` unless another
+    /// linear solver is chosen.
     pub fn with_defaults(mut self) -> Self {
         let mumps = self.linear_solver.as_deref().is_none_or(|s| s == "mumps");
         if mumps {
@@ -123,6 +134,12 @@ impl IpoptConfig {
             self.options
                 .entry("perturbation_memory".into())
                 .or_insert(ConfigValue::Text(DEFAULT_PERTURBATION_MEMORY.into()));
+            self.options
+                .entry("condensed_factorization".into())
+                .or_insert(ConfigValue::Text(DEFAULT_CONDENSED_FACTORIZATION.into()));
+            self.options
+                .entry("multifrontal_pivtol".into())
+                .or_insert(ConfigValue::Float(DEFAULT_MULTIFRONTAL_PIVTOL));
         }
         self
     }

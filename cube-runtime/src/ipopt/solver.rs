@@ -216,7 +216,8 @@ pub struct SolveResult {
     pub linear_solver: LinearSolverProfile,
 }
 
-/// The linear solver's share of a solve, counted and timed around MUMPS.
+/// The linear solver's share of a solve, counted and timed around the
+/// factorization (the multifrontal LDL^T or MUMPS).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct LinearSolverProfile {
     /// Numeric factorizations of the KKT matrix, inertia corrections
@@ -230,14 +231,17 @@ pub struct LinearSolverProfile {
     pub backsolve_seconds: f64,
     /// Symbolic analysis and ordering (once per matrix structure).
     pub symbolic_seconds: f64,
-    /// Rows of Ipopt's augmented KKT system, and of the system MUMPS
-    /// factorizes after the inequalities are condensed (the largest over
+    /// Rows of Ipopt's augmented KKT system, and of the system
+    /// factorized after the inequalities are condensed (the largest over
     /// the stages a profile adds up).
     pub kkt_rows: usize,
     pub factored_rows: usize,
     /// Iterations whose unperturbed first factorization was skipped, since
     /// the last one's had failed (`perturbation_memory`).
     pub skipped_attempts: usize,
+    /// Pivots the multifrontal factorization (`condensed_factorization`)
+    /// passed on to a parent front, summed over its factorizations.
+    pub delayed_pivots: usize,
 }
 
 impl LinearSolverProfile {
@@ -251,6 +255,7 @@ impl LinearSolverProfile {
             kkt_rows: usize::try_from(raw.kkt_rows).unwrap_or(0),
             factored_rows: usize::try_from(raw.factored_rows).unwrap_or(0),
             skipped_attempts: usize::try_from(raw.skipped_attempts).unwrap_or(0),
+            delayed_pivots: usize::try_from(raw.delayed_pivots).unwrap_or(0),
         }
     }
 
@@ -264,6 +269,7 @@ impl LinearSolverProfile {
         self.kkt_rows = self.kkt_rows.max(other.kkt_rows);
         self.factored_rows = self.factored_rows.max(other.factored_rows);
         self.skipped_attempts += other.skipped_attempts;
+        self.delayed_pivots += other.delayed_pivots;
     }
 
     /// All the linear solver's time.
