@@ -174,7 +174,7 @@ fn toml_round_trips_and_flags_override() {
     assert_eq!(cfg.ipopt.options["inequality_condensing"], ConfigValue::Text("yes".into()));
     assert_eq!(cfg.ipopt.options["perturbation_memory"], ConfigValue::Text("yes".into()));
     assert_eq!(cfg.ipopt.options["condensed_factorization"], ConfigValue::Text("multifrontal".into()));
-    assert_eq!(cfg.ipopt.options["multifrontal_pivtol"], ConfigValue::Float(1e-9));
+    assert_eq!(cfg.ipopt.options["multifrontal_pivtol"], ConfigValue::Float(1e-6));
     let mut raw = RawConfig { problem: Some("roll".into()), ..RawConfig::default() };
     raw.ipopt.options.insert("mumps_pivot_order".into(), ConfigValue::Integer(5));
     assert_eq!(trajopt::resolve(raw.clone()).unwrap().ipopt.options["mumps_pivot_order"], ConfigValue::Integer(5));
@@ -274,11 +274,13 @@ fn solves_are_deterministic_where_mumps_orders_with_scotch() {
 
 #[test]
 fn a_stage_that_fails_twice_is_approached_through_an_inserted_relaxation() {
-    // With the default linear algebra, swing-up N=50 with a cap of 40
-    // iterations fails the eps = 1e-4 stage and its retry, so the
-    // continuation goes back to the 1e-2 point and inserts sqrt(1e-2 * 1e-4).
+    // With the default linear algebra, swing-up N=50 with a cap of 50
+    // iterations fails the final eps = 9e-7 stage and its retry, so the
+    // continuation goes back to the 1e-4 point and inserts sqrt(1e-4 * 9e-7).
+    // (Its first stage fails twice too, and is then solved from the shorter
+    // guess.)
     let mut cfg = config("swing-up", Preset::Strict, 50, Friction::Cone);
-    cfg.ipopt.max_iter = Some(40);
+    cfg.ipopt.max_iter = Some(50);
     let (t, out) = solve(&cfg, None);
     assert_strict_solution(&t, &out);
     let failed = (2..out.stages.len())
@@ -292,11 +294,11 @@ fn a_stage_that_fails_twice_is_approached_through_an_inserted_relaxation() {
     assert!((inserted.eps - (before.eps * out.stages[failed].eps).sqrt()).abs() < 1e-15);
     assert_eq!(out.stages.last().unwrap().eps, cfg.eps);
 
-    // A cap too small for every relaxation (N = 100, 24 iterations): after
+    // A cap too small for every relaxation (N = 100, 30 iterations): after
     // two insertions the continuation gives up and reports the failure, not
     // a success.
     let mut cfg = config("swing-up", Preset::Strict, 100, Friction::Cone);
-    cfg.ipopt.max_iter = Some(24);
+    cfg.ipopt.max_iter = Some(30);
     let (_, out) = solve(&cfg, None);
     assert!(!out.success);
     assert_eq!(out.stages.iter().filter(|s| s.inserted && !s.retry).count(), trajopt::MAX_INSERTED_STAGES);
@@ -305,11 +307,11 @@ fn a_stage_that_fails_twice_is_approached_through_an_inserted_relaxation() {
 
 #[test]
 fn a_converged_stage_within_eps_accept_is_returned_when_later_stages_fail() {
-    // With a cap of 24 iterations at N = 100 the continuation never gets
+    // With a cap of 30 iterations at N = 100 the continuation never gets
     // below eps = 1e-4 (see above); allowing 1e-2 as the answer returns the
     // last converged stage's point.
     let mut cfg = config("swing-up", Preset::Strict, 100, Friction::Cone);
-    cfg.ipopt.max_iter = Some(24);
+    cfg.ipopt.max_iter = Some(30);
     cfg.eps_accept = 1e-2;
     let (t, out) = solve(&cfg, None);
     assert!(out.success, "{:?}", out.stages);

@@ -554,7 +554,7 @@ struct ic_problem {
     bool condense = true;
     bool remember_perturbation = true;
     bool multifrontal = true;
-    double multifrontal_pivtol = 1e-9;
+    double multifrontal_pivtol = 1e-6;
 };
 
 extern "C" {

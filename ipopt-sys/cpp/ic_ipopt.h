@@ -99,7 +99,7 @@ void ic_problem_free(ic_problem* problem);
  *   what factorizes the condensed system, this library's multifrontal
  *   LDL^T (ic_ldl.hpp) or MUMPS; a system of another layout always goes to
  *   MUMPS whole;
- * - `multifrontal_pivtol`, a number in (0, 1), 1e-9 by default: the
+ * - `multifrontal_pivtol`, a number in (0, 1), 1e-6 by default: the
  *   multifrontal factorization's pivot threshold, raised by Ipopt when a
  *   solve is not accurate enough;
  * - `perturbation_memory`, `yes` (the default) or `no`: when an iteration's

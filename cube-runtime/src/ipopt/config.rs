@@ -68,7 +68,7 @@ pub const DEFAULT_CONDENSED_FACTORIZATION: &str = "multifrontal";
 /// The multifrontal factorization's pivot threshold (its multipliers are
 /// at most 1 / this): the threshold that Ipopt raises, as it does MUMPS's
 /// `mumps_pivtol`, when a solve is not accurate enough.
-pub const DEFAULT_MULTIFRONTAL_PIVTOL: f64 = 1e-9;
+pub const DEFAULT_MULTIFRONTAL_PIVTOL: f64 = 1e-6;
 
 /// The Ipopt settings a problem may set (`[ipopt]` of a problem file).
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
