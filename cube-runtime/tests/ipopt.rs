@@ -1294,7 +1294,7 @@ fn the_multifrontal_ldl_solves_kkt_systems_with_their_inertia() {
                 rows.as_ptr(),
                 cols.as_ptr(),
                 values.as_ptr(),
-                1e-10,
+                1e-6,
                 1,
                 x.as_mut_ptr(),
                 &mut found,

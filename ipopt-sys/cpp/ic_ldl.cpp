@@ -4,6 +4,8 @@
 #include <cmath>
 #include <cstdint>
 #include <iterator>
+#include <memory>
+#include <mutex>
 #include <set>
 #include <utility>
 
@@ -43,9 +45,63 @@ int Popcount(uint64_t bits) {
 
 }  // namespace
 
+// The last few analyses, by exact pattern: a continuation solves the same
+// structure in every stage, and an MPC in every step, each time through a
+// new Ipopt solve.
+struct MultifrontalLdl::Analysis {
+    int n, n_primal;
+    std::vector<int> pattern_rows, pattern_cols;  // the key
+    std::vector<int> entry_row, entry_col, cols, rows, entry_list;
+    std::vector<Supernode> supernodes;
+};
+
+namespace {
+constexpr size_t kCachedAnalyses = 4;
+std::mutex analyses_mutex;
+std::vector<std::shared_ptr<const MultifrontalLdl::Analysis>> analyses;  // most recent first
+}  // namespace
+
 void MultifrontalLdl::Analyze(int n, int n_primal, int nnz, const int* rows, const int* cols) {
     n_ = n;
     nnz_ = nnz;
+    local_.assign(static_cast<size_t>(n), -1);
+    auto same = [&](const Analysis& a) {
+        return a.n == n && a.n_primal == n_primal && static_cast<int>(a.pattern_rows.size()) == nnz &&
+               std::equal(rows, rows + nnz, a.pattern_rows.begin()) && std::equal(cols, cols + nnz, a.pattern_cols.begin());
+    };
+    {
+        std::lock_guard<std::mutex> lock(analyses_mutex);
+        for (size_t i = 0; i < analyses.size(); ++i) {
+            if (!same(*analyses[i])) continue;
+            const Analysis& a = *analyses[i];
+            entry_row_ = a.entry_row;
+            entry_col_ = a.entry_col;
+            cols_ = a.cols;
+            rows_ = a.rows;
+            entry_list_ = a.entry_list;
+            supernodes_ = a.supernodes;
+            std::rotate(analyses.begin(), analyses.begin() + static_cast<long>(i), analyses.begin() + static_cast<long>(i) + 1);
+            return;
+        }
+    }
+    AnalyzeAnew(n, n_primal, nnz, rows, cols);
+    auto made = std::make_shared<Analysis>();
+    made->n = n;
+    made->n_primal = n_primal;
+    made->pattern_rows.assign(rows, rows + nnz);
+    made->pattern_cols.assign(cols, cols + nnz);
+    made->entry_row = entry_row_;
+    made->entry_col = entry_col_;
+    made->cols = cols_;
+    made->rows = rows_;
+    made->entry_list = entry_list_;
+    made->supernodes = supernodes_;
+    std::lock_guard<std::mutex> lock(analyses_mutex);
+    analyses.insert(analyses.begin(), std::move(made));
+    if (analyses.size() > kCachedAnalyses) analyses.pop_back();
+}
+
+void MultifrontalLdl::AnalyzeAnew(int n, int n_primal, int nnz, const int* rows, const int* cols) {
     std::vector<std::vector<int>> adj(static_cast<size_t>(n));
     for (int k = 0; k < nnz; ++k) {
         int i = rows[k] - 1, j = cols[k] - 1;
@@ -329,7 +385,6 @@ void MultifrontalLdl::Analyze(int n, int n_primal, int nnz, const int* rows, con
         node.num_children = static_cast<int>(children[s].size());
         supernodes_.push_back(node);
     }
-    local_.assign(static_cast<size_t>(n), -1);
 }
 
 MultifrontalLdl::Status MultifrontalLdl::Factorize(const double* unscaled) {

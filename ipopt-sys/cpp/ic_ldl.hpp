@@ -47,6 +47,8 @@ public:
     // Pivots delayed to a parent front in the last factorization.
     int DelayedPivots() const { return delayed_; }
 
+    struct Analysis;
+
 private:
     struct Supernode {
         int first_col;     // into cols_
@@ -66,6 +68,7 @@ private:
         int num_pivots;
     };
 
+    void AnalyzeAnew(int n, int n_primal, int nnz, const int* rows, const int* cols);
     bool PartialFactorize(double* f, int* index, int m, int p, bool root, int& eliminated, int& num_pivots);
 
     int n_ = 0;
