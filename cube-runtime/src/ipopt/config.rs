@@ -61,7 +61,7 @@ pub const DEFAULT_INEQUALITY_CONDENSING: &str = "yes";
 pub const DEFAULT_PERTURBATION_MEMORY: &str = "yes";
 
 /// What factorizes the condensed KKT system (`inertia-ipopt-sys`'s own
-/// option): `multifrontal`, the library's own LDL^T (3-6x less time per
+/// option): `multifrontal`, the library's own LDL^T (1.8-2.6x less time per
 /// factorization than MUMPS on these systems), or `mumps`.
 pub const DEFAULT_CONDENSED_FACTORIZATION: &str = "multifrontal";
 
