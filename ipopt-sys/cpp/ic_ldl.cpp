@@ -469,9 +469,9 @@ MultifrontalLdl::Status MultifrontalLdl::Factorize(const double* unscaled) {
             stack_.resize(static_cast<size_t>(first_child));
         }
 
-        int eliminated = 0, num_pivots = 0;
+        int eliminated = 0;
         const bool root = node.num_rows == 0;
-        bool ok = PartialFactorize(f, front_ids_.data(), m, p, root, eliminated, num_pivots);
+        bool ok = PartialFactorize(f, front_ids_.data(), m, p, root, eliminated);
         for (int i = 0; i < m; ++i) local_[front_ids_[i]] = -1;
         if (!ok) {
             return Status::Singular;
@@ -482,7 +482,6 @@ MultifrontalLdl::Status MultifrontalLdl::Factorize(const double* unscaled) {
         record.eliminated = eliminated;
         record.first_value = static_cast<int>(factor_.size());
         record.first_pivot = static_cast<int>(pivot_size_.size()) - eliminated;
-        record.num_pivots = num_pivots;
         front_index_.insert(front_index_.end(), front_ids_.begin(), front_ids_.end());
         factor_.insert(factor_.end(), f, f + static_cast<size_t>(m) * eliminated);
         fronts_.push_back(record);
@@ -514,8 +513,7 @@ MultifrontalLdl::Status MultifrontalLdl::Factorize(const double* unscaled) {
 // the two columns' largest entries stay below 1/u (MA57's test). Rows that
 // pass neither are left for the parent front; a root front has no parent,
 // so it lowers u to almost nothing before it gives up.
-bool MultifrontalLdl::PartialFactorize(double* f, int* index, int m, int p, bool root, int& eliminated,
-                                       int& num_pivots) {
+bool MultifrontalLdl::PartialFactorize(double* f, int* index, int m, int p, bool root, int& eliminated) {
     auto at = [f, m](int i, int j) -> double& {
         return i >= j ? f[i + static_cast<size_t>(j) * m] : f[j + static_cast<size_t>(i) * m];
     };
@@ -529,7 +527,6 @@ bool MultifrontalLdl::PartialFactorize(double* f, int* index, int m, int p, bool
         std::swap(index[a], index[b]);
     };
     int e = 0;
-    num_pivots = 0;
     double u = threshold_;
     bool lowered = false;
     while (e < p) {
@@ -572,7 +569,6 @@ bool MultifrontalLdl::PartialFactorize(double* f, int* index, int m, int p, bool
                 dinv_.push_back(0.0);
                 dinv_.push_back(0.0);
                 e += 1;
-                num_pivots += 1;
                 progress = true;
             } else if (r >= 0) {
                 double a = ajj, b = at(r, j), c = at(r, r);
@@ -625,7 +621,6 @@ bool MultifrontalLdl::PartialFactorize(double* f, int* index, int m, int p, bool
                 dinv_.push_back(0.0);
                 dinv_.push_back(0.0);
                 e += 2;
-                num_pivots += 1;
                 progress = true;
                 // The two swaps may have moved untried candidates behind j.
                 j = e - 1;

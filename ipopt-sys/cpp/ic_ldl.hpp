@@ -64,12 +64,11 @@ private:
         int size;
         int eliminated;
         int first_value;   // into factor_: the size x eliminated panel of L, column-major
-        int first_pivot;   // into pivot_size_ / dinv_
-        int num_pivots;
+        int first_pivot;   // into pivot_size_ / dinv_: one per eliminated column
     };
 
     void AnalyzeAnew(int n, int n_primal, int nnz, const int* rows, const int* cols);
-    bool PartialFactorize(double* f, int* index, int m, int p, bool root, int& eliminated, int& num_pivots);
+    bool PartialFactorize(double* f, int* index, int m, int p, bool root, int& eliminated);
 
     int n_ = 0;
     int nnz_ = 0;
