@@ -485,6 +485,7 @@ MultifrontalLdl::Status MultifrontalLdl::Factorize(const double* unscaled) {
         front_index_.insert(front_index_.end(), front_ids_.begin(), front_ids_.end());
         factor_.insert(factor_.end(), f, f + static_cast<size_t>(m) * eliminated);
         fronts_.push_back(record);
+        if (work_.size() < static_cast<size_t>(m)) work_.resize(static_cast<size_t>(m));
 
         const int rest = m - eliminated;
         delayed_ += p - eliminated;
@@ -513,18 +514,77 @@ MultifrontalLdl::Status MultifrontalLdl::Factorize(const double* unscaled) {
 // the two columns' largest entries stay below 1/u (MA57's test). Rows that
 // pass neither are left for the parent front; a root front has no parent,
 // so it lowers u to almost nothing before it gives up.
+namespace {
+
+// Swaps rows and columns a and b of the front (lower triangle stored), with
+// the rows of L already computed, and their global ids.
+void SymmetricSwap(double* f, int* index, int m, int a, int b) {
+    if (a == b) return;
+    if (a > b) std::swap(a, b);
+    for (int j = 0; j < a; ++j) std::swap(f[a + static_cast<size_t>(j) * m], f[b + static_cast<size_t>(j) * m]);
+    std::swap(f[a + static_cast<size_t>(a) * m], f[b + static_cast<size_t>(b) * m]);
+    for (int i = a + 1; i < b; ++i) std::swap(f[i + static_cast<size_t>(a) * m], f[b + static_cast<size_t>(i) * m]);
+    for (int i = b + 1; i < m; ++i) std::swap(f[i + static_cast<size_t>(a) * m], f[i + static_cast<size_t>(b) * m]);
+    std::swap(index[a], index[b]);
+}
+
+}  // namespace
+
+// The 1x1 pivot at e: column e becomes L's, the trailing matrix its Schur
+// complement.
+void MultifrontalLdl::EliminateOne(double* f, int m, int e) {
+    double* pivot_col = f + static_cast<size_t>(e) * m;
+    double d = pivot_col[e];
+    double inv = 1.0 / d;
+    for (int i = e + 1; i < m; ++i) pivot_col[i] *= inv;
+    for (int jj = e + 1; jj < m; ++jj) {
+        double c = pivot_col[jj] * d;
+        if (c == 0.0) continue;
+        double* col = f + static_cast<size_t>(jj) * m;
+        for (int i = jj; i < m; ++i) col[i] -= pivot_col[i] * c;
+    }
+    negatives_ += d < 0.0;
+    pivot_size_.push_back(1);
+    dinv_.push_back(inv);
+    dinv_.push_back(0.0);
+    dinv_.push_back(0.0);
+}
+
+// The 2x2 pivot at (e, e + 1), likewise; D's off-diagonal is kept in dinv_,
+// so L's entry there is zeroed.
+void MultifrontalLdl::EliminateTwo(double* f, int m, int e) {
+    double* c1 = f + static_cast<size_t>(e) * m;
+    double* c2 = f + static_cast<size_t>(e + 1) * m;
+    const double a = c1[e], b = c1[e + 1], c = c2[e + 1];
+    const double det = a * c - b * b;
+    const double i00 = c / det, i01 = -b / det, i11 = a / det;
+    for (int i = e + 2; i < m; ++i) {
+        double w1 = c1[i], w2 = c2[i];
+        c1[i] = w1 * i00 + w2 * i01;
+        c2[i] = w1 * i01 + w2 * i11;
+    }
+    for (int jj = e + 2; jj < m; ++jj) {
+        double w1 = c1[jj] * a + c2[jj] * b;
+        double w2 = c1[jj] * b + c2[jj] * c;
+        if (w1 == 0.0 && w2 == 0.0) continue;
+        double* col = f + static_cast<size_t>(jj) * m;
+        for (int i = jj; i < m; ++i) col[i] -= c1[i] * w1 + c2[i] * w2;
+    }
+    c1[e + 1] = 0.0;
+    negatives_ += det < 0.0 ? 1 : (a < 0.0 ? 2 : 0);
+    pivot_size_.push_back(2);
+    pivot_size_.push_back(0);
+    dinv_.push_back(i00);
+    dinv_.push_back(i01);
+    dinv_.push_back(i11);
+    dinv_.push_back(0.0);
+    dinv_.push_back(0.0);
+    dinv_.push_back(0.0);
+}
+
 bool MultifrontalLdl::PartialFactorize(double* f, int* index, int m, int p, bool root, int& eliminated) {
     auto at = [f, m](int i, int j) -> double& {
         return i >= j ? f[i + static_cast<size_t>(j) * m] : f[j + static_cast<size_t>(i) * m];
-    };
-    auto swap = [&](int a, int b) {
-        if (a == b) return;
-        if (a > b) std::swap(a, b);
-        for (int j = 0; j < a; ++j) std::swap(f[a + static_cast<size_t>(j) * m], f[b + static_cast<size_t>(j) * m]);
-        std::swap(f[a + static_cast<size_t>(a) * m], f[b + static_cast<size_t>(b) * m]);
-        for (int i = a + 1; i < b; ++i) std::swap(f[i + static_cast<size_t>(a) * m], f[b + static_cast<size_t>(i) * m]);
-        for (int i = b + 1; i < m; ++i) std::swap(f[i + static_cast<size_t>(a) * m], f[i + static_cast<size_t>(b) * m]);
-        std::swap(index[a], index[b]);
     };
     int e = 0;
     double u = threshold_;
@@ -552,22 +612,8 @@ bool MultifrontalLdl::PartialFactorize(double* f, int* index, int m, int p, bool
             // otherwise travel through every later front, growing each.
             const double uj = times_delayed_[index[j]] >= kMaxDelays ? std::min(u, kLastResortThreshold) : u;
             if (ajj != 0.0 && std::fabs(ajj) >= uj * colmax) {
-                swap(e, j);
-                double* pivot_col = f + static_cast<size_t>(e) * m;
-                double d = pivot_col[e];
-                double inv = 1.0 / d;
-                for (int i = e + 1; i < m; ++i) pivot_col[i] *= inv;
-                for (int jj = e + 1; jj < m; ++jj) {
-                    double c = pivot_col[jj] * d;
-                    if (c == 0.0) continue;
-                    double* col = f + static_cast<size_t>(jj) * m;
-                    for (int i = jj; i < m; ++i) col[i] -= pivot_col[i] * c;
-                }
-                negatives_ += d < 0.0;
-                pivot_size_.push_back(1);
-                dinv_.push_back(inv);
-                dinv_.push_back(0.0);
-                dinv_.push_back(0.0);
+                SymmetricSwap(f, index, m, e, j);
+                EliminateOne(f, m, e);
                 e += 1;
                 progress = true;
             } else if (r >= 0) {
@@ -585,41 +631,11 @@ bool MultifrontalLdl::PartialFactorize(double* f, int* index, int m, int p, bool
                     u * (std::fabs(i01) * cmj + std::fabs(i11) * cmr) > 1.0) {
                     continue;
                 }
-                swap(e, j);
+                SymmetricSwap(f, index, m, e, j);
                 if (r == e) r = j;
-                swap(e + 1, r);
-                double* c1 = f + static_cast<size_t>(e) * m;
-                double* c2 = f + static_cast<size_t>(e + 1) * m;
-                // (a, b, c) may have been swapped into the other order.
-                a = c1[e];
-                b = c1[e + 1];
-                c = c2[e + 1];
-                det = a * c - b * b;
-                i00 = c / det;
-                i01 = -b / det;
-                i11 = a / det;
-                for (int i = e + 2; i < m; ++i) {
-                    double w1 = c1[i], w2 = c2[i];
-                    c1[i] = w1 * i00 + w2 * i01;
-                    c2[i] = w1 * i01 + w2 * i11;
-                }
-                for (int jj = e + 2; jj < m; ++jj) {
-                    double w1 = c1[jj] * a + c2[jj] * b;
-                    double w2 = c1[jj] * b + c2[jj] * c;
-                    if (w1 == 0.0 && w2 == 0.0) continue;
-                    double* col = f + static_cast<size_t>(jj) * m;
-                    for (int i = jj; i < m; ++i) col[i] -= c1[i] * w1 + c2[i] * w2;
-                }
-                c1[e + 1] = 0.0;
-                negatives_ += det < 0.0 ? 1 : (a < 0.0 ? 2 : 0);
-                pivot_size_.push_back(2);
-                pivot_size_.push_back(0);
-                dinv_.push_back(i00);
-                dinv_.push_back(i01);
-                dinv_.push_back(i11);
-                dinv_.push_back(0.0);
-                dinv_.push_back(0.0);
-                dinv_.push_back(0.0);
+                SymmetricSwap(f, index, m, e + 1, r);
+                // (a, b, c) may now be in the other order: read them again.
+                EliminateTwo(f, m, e);
                 e += 2;
                 progress = true;
                 // The two swaps may have moved untried candidates behind j.
@@ -641,10 +657,7 @@ bool MultifrontalLdl::PartialFactorize(double* f, int* index, int m, int p, bool
 
 void MultifrontalLdl::Solve(double* b) {
     for (int i = 0; i < n_; ++i) b[i] *= scale_[i];
-    size_t largest = 0;
-    for (const Front& front : fronts_) largest = std::max(largest, static_cast<size_t>(front.size));
-    if (work_.size() < largest) work_.resize(largest);
-    double* x = work_.data();
+    double* x = work_.data();  // sized for the largest front by Factorize
     for (const Front& front : fronts_) {
         const int m = front.size;
         const int* index = front_index_.data() + front.first_index;

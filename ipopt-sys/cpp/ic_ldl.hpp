@@ -69,6 +69,8 @@ private:
 
     void AnalyzeAnew(int n, int n_primal, int nnz, const int* rows, const int* cols);
     bool PartialFactorize(double* f, int* index, int m, int p, bool root, int& eliminated);
+    void EliminateOne(double* f, int m, int e);
+    void EliminateTwo(double* f, int m, int e);
 
     int n_ = 0;
     int nnz_ = 0;

@@ -49,9 +49,13 @@ impl fmt::Display for ConfigValue {
 pub const DEFAULT_MUMPS_PIVOT_ORDER: i64 = 3;
 
 /// Whether the inequality slacks and their multipliers are eliminated from
-/// the KKT system before MUMPS factorizes it (`inertia-ipopt-sys`'s own
+/// the KKT system before it is factorized (`inertia-ipopt-sys`'s own
 /// option, not Ipopt's): about half the rows on a contact transcription and
 /// 1.6-2.4x less time per factorization (README, "Trajectory optimization").
+///
+/// These four defaults are also `ic_ipopt.h`'s, which a solve without a
+/// problem file (`IpoptSettings::default()`) gets; here they are written
+/// into every problem file so that a run records what it used.
 pub const DEFAULT_INEQUALITY_CONDENSING: &str = "yes";
 
 /// Whether an iteration skips the unperturbed factorization that Ipopt
