@@ -41,6 +41,7 @@ import sys
 import time
 
 import casadi as ca
+import numpy as np
 
 # --- the model (FORMULATION.md section 1, default parameters) -------------
 
@@ -66,6 +67,9 @@ EPS_START, EPS_END, EPS_FACTOR = 1e-2, 9e-7, 0.01
 # A converged stage at eps <= EPS_ACCEPT is the answer if the later ones fail.
 EPS_ACCEPT = 1e-6
 ACCEPT_TOL = 1e-6
+# Ipopt's default, which neither side changes: the feasibility stop measures
+# inequality rows against bounds relaxed by it.
+BOUND_RELAX_FACTOR = 1e-8
 
 IPOPT_BASE = {
     "tol": 1e-8,
@@ -340,12 +344,15 @@ class Problem:
 class FeasibilityStop(ca.Callback):
     """Ipopt intermediate callback (nlpsol option `iteration_callback`).
 
-    CasADi hands the callback the current iterate (x, f, g, lam_x, lam_g),
-    not Ipopt's own inf_pr, but its Ipopt interface appends inf_pr to the
-    solver's statistics just before calling it; `solver.stats()` of the
-    running solve reads them. Returning 1 makes the intermediate callback
-    return false: Ipopt stops with User_Requested_Stop at that iterate.
-    The test is the Rust one: iter > 0 and inf_pr <= constr_viol_tol.
+    CasADi hands the callback the current iterate (x, f, g, lam_x, lam_g).
+    The test is the Rust one: iter > 0 and the unscaled violation of the
+    original constraints at most constr_viol_tol, as Ipopt's own
+    constr_viol_tol test measures it: equality rows by |g - b|, inequality
+    rows against their bounds relaxed as Ipopt relaxes them (by
+    min(constr_viol_tol, bound_relax_factor max(1, |b|))). Ipopt's inf_pr
+    (the solver's statistics) is of its scaled internal formulation.
+    Returning 1 makes the intermediate callback return false: Ipopt stops
+    with User_Requested_Stop at that iterate.
     """
 
     def __init__(self, nx, ng, tol):
@@ -353,7 +360,17 @@ class FeasibilityStop(ca.Callback):
         self.nx, self.ng, self.tol = nx, ng, tol
         self.solver = None
         self.stopped = False
+        self.lo = self.hi = None
         self.construct("feasibility_stop", {})
+
+    def set_bounds(self, lbg, ubg):
+        """The current stage's constraint bounds, relaxed as Ipopt does."""
+        lbg, ubg = np.asarray(lbg, dtype=float), np.asarray(ubg, dtype=float)
+        equal = lbg == ubg
+        relax = lambda b: np.minimum(self.tol, BOUND_RELAX_FACTOR * np.maximum(1.0, np.abs(b)))
+        with np.errstate(invalid="ignore"):
+            self.lo = np.where(equal | ~np.isfinite(lbg), lbg, lbg - relax(lbg))
+            self.hi = np.where(equal | ~np.isfinite(ubg), ubg, ubg + relax(ubg))
 
     def get_n_in(self):
         return ca.nlpsol_n_out()
@@ -378,9 +395,12 @@ class FeasibilityStop(ca.Callback):
         return ca.Sparsity(0, 0)
 
     def eval(self, arg):
-        inf_pr = self.solver.stats()["iterations"]["inf_pr"]
-        # One entry per callback, starting at iteration 0.
-        if len(inf_pr) > 1 and inf_pr[-1] <= self.tol:
+        # One statistics entry per callback, starting at iteration 0.
+        if len(self.solver.stats()["iterations"]["inf_pr"]) <= 1:
+            return [0]
+        g = np.asarray(arg[ca.nlpsol_out().index("g")]).ravel()
+        viol = np.max(np.maximum(np.maximum(self.lo - g, g - self.hi), 0.0), initial=0.0)
+        if viol <= self.tol:
             self.stopped = True
             return [1]
         return [0]
@@ -458,6 +478,7 @@ def solve(prob, print_level=0, log=None, max_iter=IPOPT_BASE["max_iter"]):
             if stop is not None:
                 stop.solver = s
                 stop.stopped = False
+                stop.set_bounds(prob.lbg, ubg)
             args = dict(x0=x0, lbx=prob.lbw, ubx=prob.ubw, lbg=prob.lbg, ubg=ubg)
             if kind == "warm":
                 args.update(lam_x0=lam_x0, lam_g0=lam_g0)

@@ -687,6 +687,34 @@ fn intermediate_callback_can_stop_the_solve() {
     assert!(r.mult_g.iter().all(|v| v.is_finite() && *v != 0.0));
 }
 
+/// The callback's `constr_viol` is Ipopt's `constr_viol_tol` measure, the
+/// unscaled violation of the original constraints; `inf_pr` is of the scaled
+/// internal formulation. With every gradient scaled to at most 1, HS071's
+/// equality row (gradient 10 at the start) is scaled by 1/10.
+#[test]
+fn the_callback_reports_the_unscaled_violation_of_the_original_constraints() {
+    let (tx, rx) = mpsc::channel();
+    let settings = IpoptSettings::default().option("nlp_scaling_max_gradient", 1.0);
+    let mut solver = IpoptSolver::new(settings).with_intermediate_callback(move |info| {
+        tx.send((info.iter, info.inf_pr, info.constr_viol)).unwrap();
+        true
+    });
+    let r = solver.solve(&mut Hs071::default(), None).unwrap();
+    assert!(r.is_success(), "{}", r.status);
+    let seen: Vec<_> = rx.try_iter().collect();
+    let (iter, inf_pr, constr_viol) = seen[0];
+    assert_eq!(iter, 0);
+    // Ipopt starts from (1, 5, 5, 1) pushed into the bounds [1, 5] by 0.01
+    // of the bound or of the range, (1.01, 4.96, 4.96, 1.01): x.x is 51.2434
+    // against 40, the product row is met.
+    let x_x = 2.0 * 1.01f64.powi(2) + 2.0 * 4.96f64.powi(2);
+    assert_close(constr_viol, x_x - 40.0, 1e-6, "constr_viol at the start");
+    assert_close(inf_pr / constr_viol, 0.1, 1e-3, "inf_pr / constr_viol at the start");
+    // Converged: within Ipopt's default constr_viol_tol.
+    let (_, _, last) = *seen.last().unwrap();
+    assert!(last <= 1e-4, "constr_viol {last} at the end");
+}
+
 #[test]
 fn cancellation_token_set_before_the_solve_stops_it_at_once() {
     let token = Arc::new(AtomicBool::new(true));

@@ -9,6 +9,7 @@
 
 #include "IpAlgBuilder.hpp"
 #include "IpIpoptApplication.hpp"
+#include "IpIpoptCalculatedQuantities.hpp"
 #include "IpIpoptData.hpp"
 #include "IpMumpsSolverInterface.hpp"
 #include "IpSolveStatistics.hpp"
@@ -510,11 +511,16 @@ public:
     bool intermediate_callback(AlgorithmMode mode, Index iter, Number obj_value, Number inf_pr, Number inf_du,
                                Number mu, Number d_norm, Number regularization_size, Number alpha_du,
                                Number alpha_pr, Index ls_trials, const IpoptData*,
-                               IpoptCalculatedQuantities*) override {
+                               IpoptCalculatedQuantities* ip_cq) override {
         if (cb_.intermediate == nullptr) {
             return true;
         }
-        return cb_.intermediate(static_cast<ic_index>(mode), iter, obj_value, inf_pr, inf_du, mu, d_norm,
+        // In the restoration phase ip_cq is the restoration problem's, whose
+        // constraints are not the original ones.
+        const Number constr_viol = (mode == RegularMode && ip_cq != nullptr)
+                                       ? ip_cq->unscaled_curr_nlp_constraint_violation(NORM_MAX)
+                                       : inf_pr;
+        return cb_.intermediate(static_cast<ic_index>(mode), iter, obj_value, inf_pr, constr_viol, inf_du, mu, d_norm,
                                 regularization_size, alpha_du, alpha_pr, ls_trials, user_data_) != 0;
     }
 

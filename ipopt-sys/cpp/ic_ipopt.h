@@ -38,8 +38,14 @@ typedef ic_bool (*ic_eval_jac_g_cb)(ic_index n, const ic_number* x, ic_bool new_
 typedef ic_bool (*ic_eval_h_cb)(ic_index n, const ic_number* x, ic_bool new_x, ic_number obj_factor,
                                 ic_index m, const ic_number* lambda, ic_bool new_lambda, ic_index nele_hess,
                                 ic_index* i_row, ic_index* j_col, ic_number* values, ic_user_data user_data);
+/* `inf_pr` is Ipopt's own argument: the violation of its internal, scaled
+ * formulation (slacks included). `constr_viol` is the unscaled violation of
+ * the original constraints, the quantity Ipopt's `constr_viol_tol` test
+ * judges; in the restoration phase, where Ipopt does not compute it for the
+ * original problem, it repeats `inf_pr`. */
 typedef ic_bool (*ic_intermediate_cb)(ic_index alg_mod, ic_index iter_count, ic_number obj_value,
-                                      ic_number inf_pr, ic_number inf_du, ic_number mu, ic_number d_norm,
+                                      ic_number inf_pr, ic_number constr_viol, ic_number inf_du, ic_number mu,
+                                      ic_number d_norm,
                                       ic_number regularization_size, ic_number alpha_du, ic_number alpha_pr,
                                       ic_index ls_trials, ic_user_data user_data);
 

@@ -94,6 +94,7 @@ pub type ic_intermediate_cb = Option<
         ic_number,
         ic_number,
         ic_number,
+        ic_number,
         ic_index,
         ic_user_data,
     ) -> ic_bool,

@@ -252,8 +252,14 @@ pub struct IterationInfo {
     pub mode: AlgorithmMode,
     /// Objective at the current iterate (unscaled).
     pub objective: f64,
-    /// Primal infeasibility (max-norm of the constraint violation).
+    /// Primal infeasibility as Ipopt's log and callback give it: the
+    /// max-norm violation of its internal formulation (scaled, slacks
+    /// included).
     pub inf_pr: f64,
+    /// Max-norm violation of the original constraints, unscaled: what
+    /// Ipopt's own `constr_viol_tol` test judges. In the restoration phase,
+    /// `inf_pr`.
+    pub constr_viol: f64,
     /// Dual infeasibility (max-norm, scaled).
     pub inf_du: f64,
     /// Barrier parameter.

@@ -150,8 +150,13 @@ pub fn solve(t: &mut Transcription, cancel: Option<Arc<AtomicBool>>, progress: O
                 }
                 // FORMULATION.md section 2: without an objective the multipliers
                 // of degenerate complementarity rows may grow without bound, so
-                // dual convergence is not required; primal feasibility is.
-                if feasibility && info.iter > 0 && info.inf_pr <= viol_tol {
+                // dual convergence is not required; primal feasibility is,
+                // judged as Ipopt judges `constr_viol_tol`. Ipopt's inf_pr is
+                // of its scaled internal formulation: on the swing-up, where
+                // the centre-height bound (which Ipopt relaxes by 1e-9) meets
+                // the upright the end state pins, it stalled at 2e-9 for
+                // hundreds of iterations with the original constraints met.
+                if feasibility && info.iter > 0 && info.constr_viol <= viol_tol {
                     stopped_in_cb.store(true, Ordering::Relaxed);
                     return false;
                 }
