@@ -101,7 +101,11 @@ fn cancellation_stops_a_solve_cleanly() {
     let out = trajopt::solve(&mut t, Some(cancel), None);
     assert!(!out.success);
     assert_eq!(out.status, inertia_cube::runtime::ipopt::ApplicationStatus::UserRequestedStop);
-    assert_eq!(out.stages.len(), 1, "a cancelled stage is not retried");
+    // The coarse mesh's stage and the first on N, each stopped at once.
+    assert_eq!(cfg.coarse_knots, 15);
+    assert_eq!(out.stages.iter().map(|s| s.knots).collect::<Vec<_>>(), vec![15, 60], "a cancelled stage is not retried");
+    assert!(out.stages.iter().all(|s| s.iterations == 0 && !s.converged && !s.retry), "{:?}", out.stages);
+    assert_eq!(out.trajectory.knots(), 60);
 }
 
 #[test]

@@ -129,9 +129,10 @@ fn an_interrupted_rerun_keeps_the_successful_run() {
     let o = run(&["trajopt", "swing-up", "--knots", "30", "--out", path(&out)]);
     assert!(o.status.success(), "{}", stderr(&o));
     let good_csv = fs::read(out.join("trajectory.csv")).unwrap();
-    // A long solve, interrupted by SIGINT once it runs.
+    // A long solve (on N directly: the coarse mesh would finish it first),
+    // interrupted by SIGINT once it runs.
     let mut child = cube()
-        .args(["trajopt", "swing-up", "--knots", "400", "--out", path(&out)])
+        .args(["trajopt", "swing-up", "--knots", "600", "--coarse-knots", "0", "--out", path(&out)])
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()

@@ -78,6 +78,41 @@ fn swing_up_strict_cone_converges_from_naive_and_perturbed_guesses() {
 /// condensed system (`condensed_factorization mumps`) reaches a strict
 /// swing-up too, judged on the recomputed residuals, and factorizes the
 /// same rows.
+/// The default for a problem without objective: the first relaxation on a
+/// quarter of the intervals, then the continuation on N from its solution.
+/// The answer is judged on N's residuals, recomputed.
+#[test]
+fn swing_up_starts_on_a_coarse_mesh_by_default() {
+    for seed in [None, Some(3)] {
+        let mut cfg = config("swing-up", Preset::Strict, 100, Friction::Cone);
+        cfg.perturbation_seed = seed;
+        assert_eq!(cfg.coarse_knots, 25);
+        let mut t = trajopt::build(&cfg).unwrap();
+        assert!(t.starts_coarse());
+        let out = trajopt::solve(&mut t, None, None);
+        assert_strict_solution(&t, &out);
+        assert_eq!(out.trajectory.knots(), 100);
+        let coarse: Vec<_> = out.stages.iter().take_while(|s| s.knots == 25).collect();
+        assert_eq!(coarse.len(), 1, "one coarse stage, the first relaxation: {:?}", out.stages);
+        assert!(coarse[0].converged && coarse[0].eps == cfg.eps_start);
+        assert!(out.stages[1..].iter().all(|s| s.knots == 100));
+        assert_eq!(out.iterations, out.stages.iter().map(|s| s.iterations).sum::<usize>());
+    }
+    // Off where asked, with an objective, with a guess file, below 12 coarse intervals.
+    let off = |raw: RawConfig| trajopt::resolve(RawConfig { problem: Some("swing-up".into()), ..raw }).unwrap().coarse_knots;
+    assert_eq!(off(RawConfig { coarse_knots: Some(0), ..RawConfig::default() }), 0);
+    assert_eq!(off(RawConfig { objective: Some(trajopt::Objective::Effort), ..RawConfig::default() }), 0);
+    assert_eq!(off(RawConfig { guess: Some("previous.csv".into()), ..RawConfig::default() }), 0);
+    assert_eq!(off(RawConfig { knots: Some(47), ..RawConfig::default() }), 0);
+    assert_eq!(off(RawConfig { knots: Some(48), ..RawConfig::default() }), 12);
+    assert_eq!(config("roll", Preset::Strict, 100, Friction::Cone).coarse_knots, 0);
+    // A transcription given a guess of its own solves on N directly.
+    let mut t = trajopt::build(&config("swing-up", Preset::Strict, 50, Friction::Cone)).unwrap();
+    let guess = t.guess();
+    t.set_guess(&guess);
+    assert!(!t.starts_coarse());
+}
+
 #[test]
 fn swing_up_strict_converges_with_mumps_for_the_condensed_system() {
     let mut cfg = config("swing-up", Preset::Strict, 50, Friction::Cone);
@@ -120,6 +155,7 @@ fn invalid_settings_name_the_field() {
         (RawConfig { objective: Some(Objective::Speed), ..base() }, "objective"),
         (RawConfig { problem: None, ..base() }, "problem"),
         (RawConfig { eps_accept: Some(1e-8), ..base() }, "eps_accept"),
+        (RawConfig { knots: Some(50), coarse_knots: Some(50), ..base() }, "coarse_knots"),
     ];
     for (raw, field) in cases {
         let e = trajopt::resolve(raw).unwrap_err();
@@ -274,13 +310,13 @@ fn solves_are_deterministic_where_mumps_orders_with_scotch() {
 
 #[test]
 fn a_stage_that_fails_twice_is_approached_through_an_inserted_relaxation() {
-    // With the default linear algebra, swing-up N=50 with a cap of 50
-    // iterations fails the final eps = 9e-7 stage and its retry, so the
-    // continuation goes back to the 1e-4 point and inserts sqrt(1e-4 * 9e-7).
-    // (Its first stage fails twice too, and is then solved from the shorter
-    // guess.)
+    // With the default linear algebra, swing-up N=50 (no coarse mesh: the
+    // guess is set) with a cap of 40 iterations fails the final eps = 9e-7
+    // stage and its retry, so the continuation goes back to the 1e-4 point
+    // and inserts sqrt(1e-4 * 9e-7). (Found by a scan of caps: 30-40 do
+    // this, 45 and more solve every stage.)
     let mut cfg = config("swing-up", Preset::Strict, 50, Friction::Cone);
-    cfg.ipopt.max_iter = Some(50);
+    cfg.ipopt.max_iter = Some(40);
     let (t, out) = solve(&cfg, None);
     assert_strict_solution(&t, &out);
     let failed = (2..out.stages.len())
@@ -294,11 +330,11 @@ fn a_stage_that_fails_twice_is_approached_through_an_inserted_relaxation() {
     assert!((inserted.eps - (before.eps * out.stages[failed].eps).sqrt()).abs() < 1e-15);
     assert_eq!(out.stages.last().unwrap().eps, cfg.eps);
 
-    // A cap too small for every relaxation (N = 100, 30 iterations): after
+    // A cap too small for every relaxation (N = 50, 25 iterations): after
     // two insertions the continuation gives up and reports the failure, not
     // a success.
-    let mut cfg = config("swing-up", Preset::Strict, 100, Friction::Cone);
-    cfg.ipopt.max_iter = Some(30);
+    let mut cfg = config("swing-up", Preset::Strict, 50, Friction::Cone);
+    cfg.ipopt.max_iter = Some(25);
     let (_, out) = solve(&cfg, None);
     assert!(!out.success);
     assert_eq!(out.stages.iter().filter(|s| s.inserted && !s.retry).count(), trajopt::MAX_INSERTED_STAGES);
@@ -307,11 +343,11 @@ fn a_stage_that_fails_twice_is_approached_through_an_inserted_relaxation() {
 
 #[test]
 fn a_converged_stage_within_eps_accept_is_returned_when_later_stages_fail() {
-    // With a cap of 30 iterations at N = 100 the continuation never gets
-    // below eps = 1e-4 (see above); allowing 1e-2 as the answer returns the
-    // last converged stage's point.
-    let mut cfg = config("swing-up", Preset::Strict, 100, Friction::Cone);
-    cfg.ipopt.max_iter = Some(30);
+    // With a cap of 25 iterations at N = 50 the continuation converges at
+    // no eps below the inserted 1e-3 (see above); allowing 1e-2 as the
+    // answer returns the last converged stage's point.
+    let mut cfg = config("swing-up", Preset::Strict, 50, Friction::Cone);
+    cfg.ipopt.max_iter = Some(25);
     cfg.eps_accept = 1e-2;
     let (t, out) = solve(&cfg, None);
     assert!(out.success, "{:?}", out.stages);

@@ -117,7 +117,9 @@ unsafe impl Send for Shared {}
 fn cancel_from_another_thread_stops_the_solve_with_its_last_iterate() {
     unsafe {
         let t = ic_trajopt_new(CString::new("swing-up").unwrap().as_ptr());
-        assert_eq!(ic_trajopt_set_knots(t, 200), IC_OK); // about 15 s uncancelled
+        assert_eq!(ic_trajopt_set_knots(t, 200), IC_OK);
+        // With an objective, no coarse mesh: about 5 s uncancelled.
+        assert_eq!(ic_trajopt_set_objective(t, CString::new("effort").unwrap().as_ptr()), IC_OK);
         let shared = Shared(t);
         let solver = std::thread::spawn(move || {
             let shared = shared;

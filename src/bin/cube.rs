@@ -292,6 +292,10 @@ struct ContinuationArgs {
     t_guess: Option<f64>,
     #[arg(long)]
     feasibility_stop: Option<FeasibilityStop>,
+    /// Solve the first relaxation on this many intervals first, then refine
+    /// (0: no coarse mesh; default: N/4 for a problem without objective).
+    #[arg(long)]
+    coarse_knots: Option<usize>,
 }
 
 impl ContinuationArgs {
@@ -301,6 +305,7 @@ impl ContinuationArgs {
             eps_factor: self.eps_factor,
             t_guess: self.t_guess,
             feasibility_stop: self.feasibility_stop,
+            coarse_knots: self.coarse_knots,
             ipopt,
             ..RawConfig::default()
         }
@@ -973,7 +978,7 @@ fn run_bench(model: &str, a: BenchArgs) -> Result<bool, String> {
     // overhead is the rest of its time, and the evaluations of the
     // generated functions with their assembly are timed in our callbacks.
     let mut header = String::from(
-        "| problem | friction | N | success | solve s | iterations | first stage | ms / iteration | KKT rows (factored) | factorizations / iteration | first attempts skipped | delayed pivots / factorization | ms / factorization | ms / back-solve | linear solver s | Ipopt overhead s | evaluation s |",
+        "| problem | friction | N | success | solve s | iterations | coarse iterations | first stage on N | ms / iteration on N | KKT rows (factored) | factorizations / iteration | first attempts skipped | delayed pivots / factorization | ms / factorization | ms / back-solve | linear solver s | Ipopt overhead s | evaluation s |",
     );
     if a.reference {
         header += " reference success | reference s | reference iterations | reference ms / iteration | time ratio (ours/ref) | ms / iteration ratio | iteration ratio |";
@@ -989,12 +994,13 @@ fn run_bench(model: &str, a: BenchArgs) -> Result<bool, String> {
                 any_success |= r.success;
                 let ls = &r.linear_solver;
                 let mut line = format!(
-                    "| {p} | {friction} | {n} | {} | {:.2} | {} | {} | {} | {} ({}) | {} | {} | {} | {} | {} | {:.2} | {:.2} | {:.2} |",
+                    "| {p} | {friction} | {n} | {} | {:.2} | {} | {} | {} | {} | {} ({}) | {} | {} | {} | {} | {} | {:.2} | {:.2} | {:.2} |",
                     r.success,
                     r.solve_seconds,
                     r.iterations,
+                    r.coarse_iterations,
                     r.first_stage_iterations,
-                    per(r.solve_seconds, r.iterations),
+                    per(r.solve_seconds - r.coarse_seconds, r.iterations - r.coarse_iterations),
                     ls.kkt_rows,
                     ls.factored_rows,
                     if r.iterations > 0 { format!("{:.2}", ls.factorizations as f64 / r.iterations as f64) } else { "-".into() },
@@ -1009,7 +1015,8 @@ fn run_bench(model: &str, a: BenchArgs) -> Result<bool, String> {
                 if a.reference {
                     match reference::run_reference(&a.python, &reference::default_script(), p, n, friction.as_str()) {
                         Ok(rr) => {
-                            let ours = r.solve_seconds / r.iterations.max(1) as f64;
+                            // Per iteration on N: the reference has no coarse mesh.
+                            let ours = (r.solve_seconds - r.coarse_seconds) / (r.iterations - r.coarse_iterations).max(1) as f64;
                             let theirs = rr.solve_seconds / rr.iterations.max(1) as f64;
                             line += &format!(
                                 " {} | {:.2} | {} | {:.2} | {:.2} | {:.2} | {:.2} |",
@@ -1064,6 +1071,7 @@ fn run_trajopt(model: Option<&str>, a: TrajoptArgs) -> Result<bool, String> {
         eps_factor: a.continuation.eps_factor,
         eps_accept: a.eps_accept,
         feasibility_stop: a.continuation.feasibility_stop,
+        coarse_knots: a.continuation.coarse_knots,
         guess: a.guess.clone(),
         perturbation_seed: a.seed,
         ..RawConfig::default()
@@ -1085,7 +1093,8 @@ fn run_trajopt(model: Option<&str>, a: TrajoptArgs) -> Result<bool, String> {
     let shown = spinner.clone();
     let progress: trajopt::ProgressFn = Arc::new(move |pr: &trajopt::Progress| {
         shown.set_message(format!(
-            "stage {}/{} (eps {:.0e})  iteration {:4}  objective {:+.4e}  constraint violation {:.1e}",
+            "N = {}  stage {}/{} (eps {:.0e})  iteration {:4}  objective {:+.4e}  constraint violation {:.1e}",
+            pr.knots,
             pr.stage + 1,
             pr.stages,
             pr.eps,

@@ -19,7 +19,12 @@ pub struct CaseResult {
     pub success: bool,
     pub status: String,
     pub iterations: usize,
-    /// Iterations of the first stage, from the guess (where most of the work is).
+    /// Iterations on the coarse mesh (`coarse_knots`), before the stages on N.
+    pub coarse_iterations: usize,
+    /// The coarse mesh's share of `solve_seconds`.
+    pub coarse_seconds: f64,
+    /// Iterations of the first stage on N, from the guess or the coarse
+    /// solution (where most of the work is).
     pub first_stage_iterations: usize,
     /// Stages that failed once and were retried.
     pub retries: usize,
@@ -68,7 +73,9 @@ pub fn run_case(model: &str, problem: &str, preset: Preset, knots: usize, fricti
         success: out.success,
         status: out.status.to_string(),
         iterations: out.iterations,
-        first_stage_iterations: out.stages.first().map_or(0, |s| s.iterations),
+        coarse_iterations: out.stages.iter().filter(|s| s.knots != knots).map(|s| s.iterations).sum(),
+        coarse_seconds: out.stages.iter().filter(|s| s.knots != knots).map(|s| s.seconds).sum(),
+        first_stage_iterations: out.stages.iter().find(|s| s.knots == knots).map_or(0, |s| s.iterations),
         retries: out.stages.iter().filter(|s| s.retry).count(),
         inserted: out.stages.iter().filter(|s| s.inserted && !s.retry).count(),
         solve_seconds: out.solve_seconds,
@@ -107,11 +114,11 @@ pub fn table(results: &[CaseResult]) -> String {
 }
 
 pub fn csv(results: &[CaseResult]) -> String {
-    let mut out = String::from("model,problem,knots,friction,seed,success,status,iterations,retries,inserted,solve_seconds,eval_seconds,objective,duration,max_defect,max_complementarity\n");
+    let mut out = String::from("model,problem,knots,friction,seed,success,status,iterations,coarse_iterations,retries,inserted,solve_seconds,eval_seconds,objective,duration,max_defect,max_complementarity\n");
     for r in results {
         let _ = writeln!(
             out,
-            "{},{},{},{},{},{},{},{},{},{},{:.4},{:.4},{:.6},{:.4},{:.3e},{:.3e}",
+            "{},{},{},{},{},{},{},{},{},{},{},{:.4},{:.4},{:.6},{:.4},{:.3e},{:.3e}",
             r.model,
             r.problem,
             r.knots,
@@ -120,6 +127,7 @@ pub fn csv(results: &[CaseResult]) -> String {
             r.success,
             r.status,
             r.iterations,
+            r.coarse_iterations,
             r.retries,
             r.inserted,
             r.solve_seconds,

@@ -56,6 +56,13 @@ pub fn build(cfg: &TrajoptConfig) -> Result<Transcription, String> {
 
 /// Run the eps continuation from the transcription's guess.
 ///
+/// A freshly built transcription whose settings give `coarse_knots`
+/// ([`Transcription::starts_coarse`]) first solves the first relaxation on
+/// that coarse mesh, from its guess resampled, and starts the continuation
+/// on N from that solution interpolated (from its own guess when no coarse
+/// stage converged). The outcome counts the coarse stages' iterations and
+/// time, and lists them first (their `knots` says which they are).
+///
 /// When no stage converges from the problem's own guess (no `--guess`
 /// file), the continuation runs once more from that guess over a shorter
 /// duration, a quarter of the way from `t_min` to `t_guess`: the midpoint
@@ -64,6 +71,38 @@ pub fn build(cfg: &TrajoptConfig) -> Result<Transcription, String> {
 /// swing-up at N = 100, which then solves from 2.3 s in 332 iterations).
 /// The stages of both runs are reported.
 pub fn solve(t: &mut Transcription, cancel: Option<Arc<AtomicBool>>, progress: Option<ProgressFn>) -> SolveOutcome {
+    let coarse = coarse_solve(t, cancel.clone(), progress.clone());
+    let mut outcome = solve_from_guess(t, cancel, progress);
+    if let Some(c) = coarse {
+        outcome.include_earlier(c);
+    }
+    outcome
+}
+
+/// The first relaxation on the coarse mesh, when the transcription starts
+/// on one; its solution, interpolated, becomes the transcription's guess.
+fn coarse_solve(t: &mut Transcription, cancel: Option<Arc<AtomicBool>>, progress: Option<ProgressFn>) -> Option<SolveOutcome> {
+    if !t.starts_coarse() {
+        return None;
+    }
+    let (_, problem) = lookup(&t.config.model, &t.config.problem).ok()?;
+    let mut cfg = t.config.clone();
+    cfg.knots = t.config.coarse_knots;
+    cfg.coarse_knots = 0;
+    cfg.eps = cfg.eps_start;
+    cfg.eps_accept = cfg.eps_start;
+    let spec = problem.spec(&t.params, &cfg).ok()?;
+    let mut coarse = Transcription::build(&t.params, &cfg, spec, &t.guess().resample(cfg.knots)).ok()?;
+    let outcome = cube_runtime::trajopt::solve(&mut coarse, cancel, progress);
+    if outcome.stages.iter().any(|s| s.converged) {
+        t.set_guess(&outcome.trajectory.resample(t.config.knots));
+    }
+    Some(outcome)
+}
+
+/// The continuation from the transcription's guess, and the fallback to a
+/// shorter guess (see [`solve`]).
+fn solve_from_guess(t: &mut Transcription, cancel: Option<Arc<AtomicBool>>, progress: Option<ProgressFn>) -> SolveOutcome {
     let first = cube_runtime::trajopt::solve(t, cancel.clone(), progress.clone());
     let stopped = cancel.as_ref().is_some_and(|c| c.load(Ordering::SeqCst));
     if first.success || first.stages.iter().any(|s| s.converged) || stopped || t.config.guess.is_some() {
@@ -79,14 +118,7 @@ pub fn solve(t: &mut Transcription, cancel: Option<Arc<AtomicBool>>, progress: O
     };
     t.set_guess(&guess);
     let mut second = cube_runtime::trajopt::solve(t, cancel, progress);
-    let mut stages = first.stages;
-    stages.append(&mut second.stages);
-    second.stages = stages;
-    second.iterations += first.iterations;
-    second.solve_seconds += first.solve_seconds;
-    second.ipopt_seconds += first.ipopt_seconds;
-    second.eval_seconds += first.eval_seconds;
-    second.linear_solver.add(&first.linear_solver);
+    second.include_earlier(first);
     second
 }
 

@@ -153,6 +153,7 @@ pub struct RawConfig {
     pub eps_factor: Option<f64>,
     pub eps_accept: Option<f64>,
     pub feasibility_stop: Option<FeasibilityStop>,
+    pub coarse_knots: Option<usize>,
     pub guess: Option<PathBuf>,
     pub perturbation_seed: Option<u64>,
     pub perturbation_scale: Option<f64>,
@@ -196,6 +197,11 @@ pub struct TrajoptConfig {
     /// 1e-6 at the end"; the continuation goes on to `eps` for margin).
     pub eps_accept: f64,
     pub feasibility_stop: FeasibilityStop,
+    /// Intervals of a coarse mesh the first relaxation is solved on before
+    /// the continuation on `knots` starts from its solution, interpolated;
+    /// 0: none. The default ([`default_coarse_knots`]) uses one for problems
+    /// without objective.
+    pub coarse_knots: usize,
     pub guess: Option<PathBuf>,
     /// Perturb the naive guess with this seed (none: the naive guess itself).
     pub perturbation_seed: Option<u64>,
@@ -245,7 +251,7 @@ impl RawConfig {
             ($($f:ident),*) => { $( if other.$f.is_some() { self.$f = other.$f; } )* };
         }
         take!(model, problem, preset, knots, objective, friction, integrator, t_min, t_max, t_guess, u_max, f_max, pen_max, defect_tol,
-              eps, eps_start, eps_factor, eps_accept, feasibility_stop, guess, perturbation_seed, perturbation_scale);
+              eps, eps_start, eps_factor, eps_accept, feasibility_stop, coarse_knots, guess, perturbation_seed, perturbation_scale);
         self.params.extend(other.params);
         self.ipopt = self.ipopt.merged_with(other.ipopt);
         self
@@ -271,12 +277,15 @@ impl RawConfig {
         // A relaxation the user chose is the one to be met, not the preset's.
         let eps_accept = self.eps_accept.or(self.eps).unwrap_or(eps_accept);
         let eps = self.eps.unwrap_or(eps);
+        let knots = self.knots.unwrap_or(defaults.knots);
+        let objective = self.objective.unwrap_or(defaults.objective);
+        let coarse_knots = self.coarse_knots.unwrap_or_else(|| default_coarse_knots(knots, objective, self.guess.is_some()));
         let c = TrajoptConfig {
             model: model.name.to_string(),
             problem,
             preset,
-            knots: self.knots.unwrap_or(defaults.knots),
-            objective: self.objective.unwrap_or(defaults.objective),
+            knots,
+            objective,
             friction: self.friction.unwrap_or(defaults.friction),
             integrator: self.integrator.unwrap_or(Integrator::SemiImplicitEuler),
             t_min,
@@ -291,6 +300,7 @@ impl RawConfig {
             eps_factor: self.eps_factor.unwrap_or(0.01),
             eps_accept,
             feasibility_stop: self.feasibility_stop.unwrap_or(FeasibilityStop::Primal),
+            coarse_knots,
             guess: self.guess,
             perturbation_seed: self.perturbation_seed,
             perturbation_scale: self.perturbation_scale.unwrap_or(1.0),
@@ -306,6 +316,12 @@ impl TrajoptConfig {
     pub fn validate(&self, model: &'static ModelInfo, defaults: &ProblemDefaults) -> Result<(), ConfigError> {
         if self.knots == 0 || self.knots > MAX_KNOTS {
             return Err(err("knots", format!("{} is outside the allowed range [1, {MAX_KNOTS}]", self.knots)));
+        }
+        if self.coarse_knots >= self.knots {
+            return Err(err(
+                "coarse_knots",
+                format!("{} is outside the allowed range [0, {}] (below knots = {}; 0: no coarse mesh)", self.coarse_knots, self.knots - 1, self.knots),
+            ));
         }
         check_range("t_min", self.t_min, 0.0, f64::INFINITY, false)?;
         check_range("t_max", self.t_max, 0.0, f64::INFINITY, false)?;
@@ -390,6 +406,28 @@ impl TrajoptConfig {
 
     pub fn to_toml(&self) -> String {
         toml::to_string(self).expect("a validated config serializes")
+    }
+}
+
+/// The coarsest mesh the default mesh continuation uses: a quarter of N
+/// below it, the problem is solved on N directly.
+pub const MIN_COARSE_KNOTS: usize = 12;
+
+/// The coarse mesh a problem is solved on first unless its settings say
+/// otherwise: a quarter of the intervals for a problem without objective
+/// started from its own guess, none otherwise. On the grid (swing-up, the
+/// naive guess and 9 perturbations, N = 50/100/200) its first relaxation
+/// solved on N/4 cut the median solve time from 0.35/0.55/3.46 s to
+/// 0.23/0.44/0.95 (cone) and 0.43/1.35/3.20 to 0.23/0.47/1.03 (Coulomb).
+/// With an objective, the coarse optimum leads the refinement astray: the
+/// roll's median iterations rose from 304/281/344 to 670/405/517
+/// (Coulomb). A guess file is already a motion: it is refined directly.
+pub fn default_coarse_knots(knots: usize, objective: Objective, has_guess_file: bool) -> usize {
+    let coarse = knots / 4;
+    if objective == Objective::None && !has_guess_file && coarse >= MIN_COARSE_KNOTS {
+        coarse
+    } else {
+        0
     }
 }
 

@@ -20,6 +20,9 @@ use crate::trajectory::Trajectory;
 /// One stage of the eps continuation.
 #[derive(Clone, Debug, Serialize)]
 pub struct StageReport {
+    /// Intervals of the mesh the stage was solved on (fewer than the
+    /// problem's for a coarse stage).
+    pub knots: usize,
     #[serde(serialize_with = "crate::json::number")]
     pub eps: f64,
     pub status: String,
@@ -45,6 +48,9 @@ pub struct StageReport {
 /// Progress of a running solve, for a display.
 #[derive(Clone, Copy, Debug)]
 pub struct Progress {
+    /// Intervals of the mesh being solved (fewer than the problem's on a
+    /// coarse mesh).
+    pub knots: usize,
     pub stage: usize,
     pub stages: usize,
     pub eps: f64,
@@ -97,6 +103,21 @@ struct ConvergedStage {
     x_unprojected: Vec<f64>,
 }
 
+impl SolveOutcome {
+    /// Count an earlier solve this one followed (a coarse mesh's, a first
+    /// attempt's): its stages come first, its iterations and times add.
+    pub fn include_earlier(&mut self, earlier: SolveOutcome) {
+        let mut stages = earlier.stages;
+        stages.append(&mut self.stages);
+        self.stages = stages;
+        self.iterations += earlier.iterations;
+        self.solve_seconds += earlier.solve_seconds;
+        self.ipopt_seconds += earlier.ipopt_seconds;
+        self.eval_seconds += earlier.eval_seconds;
+        self.linear_solver.add(&earlier.linear_solver);
+    }
+}
+
 /// Run the eps continuation from the transcription's guess.
 pub fn solve(t: &mut Transcription, cancel: Option<Arc<AtomicBool>>, progress: Option<ProgressFn>) -> SolveOutcome {
     let cfg = t.config.clone();
@@ -146,7 +167,7 @@ pub fn solve(t: &mut Transcription, cancel: Option<Arc<AtomicBool>>, progress: O
             let progress_cb = progress.clone();
             solver.set_intermediate_callback(Box::new(move |info: &IterationInfo| {
                 if let Some(p) = &progress_cb {
-                    p(&Progress { stage, stages: stages_n, eps, iteration: info.iter, objective: info.objective, inf_pr: info.inf_pr });
+                    p(&Progress { knots: cfg.knots, stage, stages: stages_n, eps, iteration: info.iter, objective: info.objective, inf_pr: info.inf_pr });
                 }
                 // FORMULATION.md section 2: without an objective the multipliers
                 // of degenerate complementarity rows may grow without bound, so
@@ -166,7 +187,7 @@ pub fn solve(t: &mut Transcription, cancel: Option<Arc<AtomicBool>>, progress: O
             let result = match solver.solve(&mut t.nlp, warm.as_ref()) {
                 Ok(r) => r,
                 Err(e) => {
-                    stages.push(StageReport { eps, status: format!("error: {e}"), iterations: 0, objective: f64::NAN, inf_pr: f64::NAN, seconds: 0.0, stopped_on_feasibility: false, retry, inserted, converged: false });
+                    stages.push(StageReport { knots: cfg.knots, eps, status: format!("error: {e}"), iterations: 0, objective: f64::NAN, inf_pr: f64::NAN, seconds: 0.0, stopped_on_feasibility: false, retry, inserted, converged: false });
                     break 'stages;
                 }
             };
@@ -178,6 +199,7 @@ pub fn solve(t: &mut Transcription, cancel: Option<Arc<AtomicBool>>, progress: O
             iters += result.iterations;
             linear_solver.add(&result.linear_solver);
             stages.push(StageReport {
+                knots: cfg.knots,
                 eps,
                 status: result.status.to_string(),
                 iterations: result.iterations,

@@ -113,6 +113,10 @@ pub struct Transcription {
     pub nlp: Nlp,
     /// Rows bounded above by eps (complementarity products).
     complementarity_rows: Vec<usize>,
+    /// The next solve starts on the configured coarse mesh: true from the
+    /// build when `coarse_knots` is set, false once
+    /// [`set_guess`](Self::set_guess) gives a guess of its own.
+    coarse_start: bool,
 }
 
 impl Transcription {
@@ -291,8 +295,9 @@ impl Transcription {
         }
 
         let nlp = b.build()?;
-        let mut t = Transcription { config: config.clone(), params: params.clone(), spec, layout, nlp, complementarity_rows };
+        let mut t = Transcription { config: config.clone(), params: params.clone(), spec, layout, nlp, complementarity_rows, coarse_start: false };
         t.set_guess(guess);
+        t.coarse_start = config.coarse_knots > 0;
         Ok(t)
     }
 
@@ -309,6 +314,18 @@ impl Transcription {
             }
         }
         self.nlp.set_guess(&x);
+        self.coarse_start = false;
+    }
+
+    /// Whether the next solve starts on the coarse mesh of `coarse_knots`
+    /// (a freshly built transcription whose settings ask for one).
+    pub fn starts_coarse(&self) -> bool {
+        self.coarse_start
+    }
+
+    /// The guess the next solve starts from.
+    pub fn guess(&self) -> Trajectory {
+        self.trajectory(self.nlp.guess())
     }
 
     pub(crate) fn set_eps(&mut self, eps: f64) {
