@@ -60,8 +60,10 @@ pub fn build(cfg: &TrajoptConfig) -> Result<Transcription, String> {
 /// ([`Transcription::starts_coarse`]) first solves the first relaxation on
 /// that coarse mesh, from its guess resampled, and starts the continuation
 /// on N from that solution interpolated (from its own guess when no coarse
-/// stage converged). The outcome counts the coarse stages' iterations and
-/// time, and lists them first (their `knots` says which they are).
+/// stage converged). If no stage on N converges from there, the
+/// continuation starts again from the guess on N. The outcome counts the
+/// coarse stages' iterations and time, and lists them first (their `knots`
+/// says which they are).
 ///
 /// When no stage converges from the problem's own guess (no `--guess`
 /// file), the continuation runs once more from that guess over a shorter
@@ -71,8 +73,26 @@ pub fn build(cfg: &TrajoptConfig) -> Result<Transcription, String> {
 /// swing-up at N = 100, which then solves from 2.3 s in 332 iterations).
 /// The stages of both runs are reported.
 pub fn solve(t: &mut Transcription, cancel: Option<Arc<AtomicBool>>, progress: Option<ProgressFn>) -> SolveOutcome {
+    let own_guess = t.guess();
     let coarse = coarse_solve(t, cancel.clone(), progress.clone());
-    let mut outcome = solve_from_guess(t, cancel, progress);
+    let refining = coarse.as_ref().is_some_and(|c| c.stages.iter().any(|s| s.converged));
+    let mut outcome = if refining {
+        let refined = cube_runtime::trajopt::solve(t, cancel.clone(), progress.clone());
+        let stopped = cancel.as_ref().is_some_and(|c| c.load(Ordering::SeqCst));
+        if refined.stages.iter().any(|s| s.converged) || stopped {
+            refined
+        } else {
+            // The coarse motion, refined, found no feasible point (measured:
+            // the off-centre-wheel cube, 2 of 10 guesses at N = 100 and 200,
+            // Infeasible_Problem_Detected): start again from the guess on N.
+            t.set_guess(&own_guess);
+            let mut again = solve_from_guess(t, cancel, progress);
+            again.include_earlier(refined);
+            again
+        }
+    } else {
+        solve_from_guess(t, cancel, progress)
+    };
     if let Some(c) = coarse {
         outcome.include_earlier(c);
     }
