@@ -97,6 +97,8 @@ fn swing_up_starts_on_a_coarse_mesh_by_default() {
         assert!(coarse[0].converged && coarse[0].eps == cfg.eps_start);
         assert!(out.stages[1..].iter().all(|s| s.knots == 100));
         assert_eq!(out.iterations, out.stages.iter().map(|s| s.iterations).sum::<usize>());
+        // The refinement's barrier oracle is the solve's, not the settings'.
+        assert_eq!(t.config, cfg);
     }
     // Off where asked, with an objective, with a guess file, below 12 coarse intervals.
     let off = |raw: RawConfig| trajopt::resolve(RawConfig { problem: Some("swing-up".into()), ..raw }).unwrap().coarse_knots;

@@ -19,6 +19,7 @@ pub mod reference;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
+use cube_runtime::ipopt::ConfigValue;
 use cube_runtime::trajectory::Trajectory;
 use cube_runtime::{ModelInfo, ParamValues};
 
@@ -58,12 +59,12 @@ pub fn build(cfg: &TrajoptConfig) -> Result<Transcription, String> {
 ///
 /// A freshly built transcription whose settings give `coarse_knots`
 /// ([`Transcription::starts_coarse`]) first solves the first relaxation on
-/// that coarse mesh, from its guess resampled, and starts the continuation
-/// on N from that solution interpolated (from its own guess when no coarse
-/// stage converged). If no stage on N converges from there, the
-/// continuation starts again from the guess on N. The outcome counts the
-/// coarse stages' iterations and time, and lists them first (their `knots`
-/// says which they are).
+/// that coarse mesh, from its guess resampled. If a coarse stage converged,
+/// the continuation on N starts from that solution interpolated, with
+/// [`REFINEMENT_MU_ORACLE`]; if no stage on N converges from there, or no
+/// coarse stage converged, it starts from the guess on N. The outcome
+/// counts the coarse stages' iterations and time, and lists them first
+/// (their `knots` says which they are).
 ///
 /// When no stage converges from the problem's own guess (no `--guess`
 /// file), the continuation runs once more from that guess over a shorter
@@ -77,7 +78,7 @@ pub fn solve(t: &mut Transcription, cancel: Option<Arc<AtomicBool>>, progress: O
     let coarse = coarse_solve(t, cancel.clone(), progress.clone());
     let refining = coarse.as_ref().is_some_and(|c| c.stages.iter().any(|s| s.converged));
     let mut outcome = if refining {
-        let refined = cube_runtime::trajopt::solve(t, cancel.clone(), progress.clone());
+        let refined = solve_refinement(t, cancel.clone(), progress.clone());
         let stopped = cancel.as_ref().is_some_and(|c| c.load(Ordering::SeqCst));
         if refined.stages.iter().any(|s| s.converged) || stopped {
             refined
@@ -95,6 +96,34 @@ pub fn solve(t: &mut Transcription, cancel: Option<Arc<AtomicBool>>, progress: O
     };
     if let Some(c) = coarse {
         outcome.include_earlier(c);
+    }
+    outcome
+}
+
+/// Ipopt's barrier-parameter oracle for the stages on N that start from a
+/// coarse solution (unless the problem's Ipopt settings choose one): the
+/// probing heuristic (Mehrotra's predictor-corrector centering) instead of
+/// Ipopt's default quality function, which the coarse stage keeps. Measured
+/// on the swing-up's grid (60 solves, the coarse mesh on): 18.4 s with it
+/// against 27.1 s without; median 0.12 / 0.18 / 0.26 s against 0.18 / 0.36
+/// / 0.67 (cone, N = 50 / 100 / 200) and 0.12 / 0.26 / 0.62 against 0.17 /
+/// 0.23 / 0.60 (Coulomb). From a guess far from feasible it is worse:
+/// probing on every stage, the coarse one too, took 21.8 s with long tails
+/// (the naive guess at Coulomb N = 200: 714 iterations), and 169 s with
+/// no coarse mesh; on the roll (an objective) 157 s instead of 70.
+pub const REFINEMENT_MU_ORACLE: &str = "probing";
+
+/// The continuation on N from the coarse solution (the transcription's
+/// guess), with [`REFINEMENT_MU_ORACLE`].
+fn solve_refinement(t: &mut Transcription, cancel: Option<Arc<AtomicBool>>, progress: Option<ProgressFn>) -> SolveOutcome {
+    let options = &mut t.config.ipopt.options;
+    let chosen = options.contains_key("mu_oracle");
+    if !chosen {
+        options.insert("mu_oracle".into(), ConfigValue::Text(REFINEMENT_MU_ORACLE.into()));
+    }
+    let outcome = cube_runtime::trajopt::solve(t, cancel, progress);
+    if !chosen {
+        t.config.ipopt.options.remove("mu_oracle");
     }
     outcome
 }

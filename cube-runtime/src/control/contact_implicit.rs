@@ -112,6 +112,8 @@ impl ContactImplicitMpc {
             eps: Some(settings.solve.eps),
             eps_start: Some(settings.solve.eps),
             eps_accept: Some(settings.solve.eps),
+            // Each step solves its plan directly, with its target cost.
+            coarse_knots: Some(0),
             params: params.to_map(),
             ..RawConfig::default()
         };

@@ -307,6 +307,7 @@ impl RawConfig {
             params: self.params,
             ipopt: self.ipopt.with_defaults(),
         };
+
         c.validate(model, defaults)?;
         Ok(c)
     }
