@@ -418,11 +418,13 @@ pub const MIN_COARSE_KNOTS: usize = 12;
 /// otherwise: a quarter of the intervals for a problem without objective
 /// started from its own guess, none otherwise. On the grid (swing-up, the
 /// naive guess and 9 perturbations, N = 50/100/200) its first relaxation
-/// solved on N/4 cut the median solve time from 0.35/0.55/3.46 s to
-/// 0.23/0.44/0.95 (cone) and 0.43/1.35/3.20 to 0.23/0.47/1.03 (Coulomb).
-/// With an objective, the coarse optimum leads the refinement astray: the
-/// roll's median iterations rose from 304/281/344 to 670/405/517
-/// (Coulomb). A guess file is already a motion: it is refined directly.
+/// solved on N/4 cut the median solve time from 0.23/0.47/2.30 s to
+/// 0.18/0.36/0.67 (cone) and 0.30/0.90/2.44 to 0.17/0.23/0.60 (Coulomb),
+/// before the refinement's oracle (`REFINEMENT_MU_ORACLE` of the
+/// application) cut it further. With an objective, the coarse optimum
+/// leads the refinement astray: the roll's median iterations rose from
+/// 304/281/344 to 670/405/517 (Coulomb). A guess file is already a motion:
+/// it is refined directly.
 pub fn default_coarse_knots(knots: usize, objective: Objective, has_guess_file: bool) -> usize {
     let coarse = knots / 4;
     if objective == Objective::None && !has_guess_file && coarse >= MIN_COARSE_KNOTS {
