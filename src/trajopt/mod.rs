@@ -84,7 +84,7 @@ pub fn solve(t: &mut Transcription, cancel: Option<Arc<AtomicBool>>, progress: O
             refined
         } else {
             // The coarse motion, refined, found no feasible point (measured:
-            // the off-centre-wheel cube, 2 of 10 guesses at N = 100 and 200,
+            // the off-centre-wheel cube from most guesses at N = 100,
             // Infeasible_Problem_Detected): start again from the guess on N.
             t.set_guess(&own_guess);
             let mut again = solve_from_guess(t, cancel, progress);
@@ -101,8 +101,9 @@ pub fn solve(t: &mut Transcription, cancel: Option<Arc<AtomicBool>>, progress: O
 }
 
 /// Ipopt's barrier-parameter oracle for the stages on N that start from a
-/// coarse solution (unless the problem's Ipopt settings choose one): the
-/// probing heuristic (Mehrotra's predictor-corrector centering) instead of
+/// coarse solution (unless the problem's Ipopt settings choose one):
+/// Mehrotra's probing heuristic (the centering of an affine-scaling
+/// predictor step, one back-solve more per iteration) instead of
 /// Ipopt's default quality function, which the coarse stage keeps. Measured
 /// on the swing-up's grid (60 solves, the coarse mesh on): 18.4 s with it
 /// against 27.1 s without; median 0.12 / 0.18 / 0.26 s against 0.18 / 0.36
