@@ -100,6 +100,21 @@ fn swing_up_starts_on_a_coarse_mesh_by_default() {
         // The refinement's barrier oracle is the solve's, not the settings'.
         assert_eq!(t.config, cfg);
     }
+    // Deterministic, alone and on two threads at once (the refinement's
+    // oracle is set on each transcription's own settings).
+    let cfg = config("swing-up", Preset::Strict, 100, Friction::Coulomb);
+    let run = |cfg: TrajoptConfig| {
+        let mut t = trajopt::build(&cfg).unwrap();
+        let out = trajopt::solve(&mut t, None, None);
+        assert!(out.success, "{:?}", out.stages);
+        (out.iterations, out.trajectory.states.concat().iter().map(|v| v.to_bits()).collect::<Vec<_>>())
+    };
+    let solo = run(cfg.clone());
+    assert_eq!(run(cfg.clone()), solo);
+    let threads: Vec<_> = (0..2).map(|_| { let c = cfg.clone(); std::thread::spawn(move || run(c)) }).collect();
+    for th in threads {
+        assert_eq!(th.join().unwrap(), solo);
+    }
     // Off where asked, with an objective, with a guess file, below 12 coarse intervals.
     let off = |raw: RawConfig| trajopt::resolve(RawConfig { problem: Some("swing-up".into()), ..raw }).unwrap().coarse_knots;
     assert_eq!(off(RawConfig { coarse_knots: Some(0), ..RawConfig::default() }), 0);
