@@ -105,13 +105,14 @@ pub fn solve(t: &mut Transcription, cancel: Option<Arc<AtomicBool>>, progress: O
 /// Mehrotra's probing heuristic (the centering of an affine-scaling
 /// predictor step, one back-solve more per iteration) instead of
 /// Ipopt's default quality function, which the coarse stage keeps. Measured
-/// on the swing-up's grid (60 solves, the coarse mesh on): 18.4 s with it
-/// against 27.1 s without; median 0.12 / 0.18 / 0.26 s against 0.18 / 0.36
-/// / 0.67 (cone, N = 50 / 100 / 200) and 0.12 / 0.26 / 0.62 against 0.17 /
-/// 0.23 / 0.60 (Coulomb). From a guess far from feasible it is worse:
-/// probing on every stage, the coarse one too, took 21.8 s with long tails
-/// (the naive guess at Coulomb N = 200: 714 iterations), and 169 s with
-/// no coarse mesh; on the roll (an objective) 157 s instead of 70.
+/// on the swing-up's grid (60 solves, the coarse mesh on, back to back):
+/// 20.0 s with it against 30.1 s without; median 0.15 / 0.18 / 0.26 s
+/// against 0.20 / 0.37 / 0.80 (cone, N = 50 / 100 / 200) and 0.12 / 0.33 /
+/// 0.65 against 0.18 / 0.22 / 0.73 (Coulomb). From a guess far from
+/// feasible it is worse: probing on every stage, the coarse one too, took
+/// 22.4 s with long tails (the naive guess at Coulomb N = 200: 714
+/// iterations), and 177.7 s with no coarse mesh; on the roll (an
+/// objective) 157 s instead of 70.
 pub const REFINEMENT_MU_ORACLE: &str = "probing";
 
 /// The continuation on N from the coarse solution (the transcription's

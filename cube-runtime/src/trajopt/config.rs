@@ -418,8 +418,8 @@ pub const MIN_COARSE_KNOTS: usize = 12;
 /// otherwise: a quarter of the intervals for a problem without objective
 /// started from its own guess, none otherwise. On the grid (swing-up, the
 /// naive guess and 9 perturbations, N = 50/100/200) its first relaxation
-/// solved on N/4 cut the median solve time from 0.23/0.47/2.30 s to
-/// 0.18/0.36/0.67 (cone) and 0.30/0.90/2.44 to 0.17/0.23/0.60 (Coulomb),
+/// solved on N/4 cut the median solve time from 0.31/0.42/1.66 s to
+/// 0.20/0.37/0.80 (cone) and 0.24/0.69/3.04 to 0.18/0.22/0.73 (Coulomb),
 /// before the refinement's oracle (`REFINEMENT_MU_ORACLE` of the
 /// application) cut it further. With an objective, the coarse optimum
 /// leads the refinement astray: the roll's median iterations rose from
