@@ -19,6 +19,7 @@ pub mod reference;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
+use cube_runtime::ipopt::config::DEFAULT_MAX_ITER;
 use cube_runtime::ipopt::ConfigValue;
 use cube_runtime::trajectory::Trajectory;
 use cube_runtime::{ModelInfo, ParamValues};
@@ -115,18 +116,25 @@ pub fn solve(t: &mut Transcription, cancel: Option<Arc<AtomicBool>>, progress: O
 /// objective) 157 s instead of 70.
 pub const REFINEMENT_MU_ORACLE: &str = "probing";
 
+/// The iterations a stage on N may take under [`REFINEMENT_MU_ORACLE`]
+/// before it is handed to the continuation's retry (monotone barrier, from
+/// its last iterate). Probing can stall near a solution: the off-centre
+/// wheel's swing-up at N = 50 took 3000 iterations at eps = 9e-7, then 72
+/// in the retry. No stage of the cube's grid takes more than 456.
+pub const REFINEMENT_MAX_ITER: u64 = 500;
+
 /// The continuation on N from the coarse solution (the transcription's
-/// guess), with [`REFINEMENT_MU_ORACLE`].
+/// guess), with [`REFINEMENT_MU_ORACLE`] and [`REFINEMENT_MAX_ITER`] (both
+/// only when the problem's Ipopt settings do not choose the oracle).
 fn solve_refinement(t: &mut Transcription, cancel: Option<Arc<AtomicBool>>, progress: Option<ProgressFn>) -> SolveOutcome {
-    let options = &mut t.config.ipopt.options;
-    let chosen = options.contains_key("mu_oracle");
-    if !chosen {
-        options.insert("mu_oracle".into(), ConfigValue::Text(REFINEMENT_MU_ORACLE.into()));
+    let settings = t.config.ipopt.clone();
+    if !settings.options.contains_key("mu_oracle") {
+        t.config.ipopt.options.insert("mu_oracle".into(), ConfigValue::Text(REFINEMENT_MU_ORACLE.into()));
+        let cap = settings.max_iter.unwrap_or(DEFAULT_MAX_ITER).min(REFINEMENT_MAX_ITER);
+        t.config.ipopt.max_iter = Some(cap);
     }
     let outcome = cube_runtime::trajopt::solve(t, cancel, progress);
-    if !chosen {
-        t.config.ipopt.options.remove("mu_oracle");
-    }
+    t.config.ipopt = settings;
     outcome
 }
 
