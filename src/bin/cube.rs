@@ -1100,7 +1100,7 @@ fn run_trajopt(model: Option<&str>, a: TrajoptArgs) -> Result<bool, String> {
             pr.eps,
             pr.iteration,
             pr.objective,
-            pr.inf_pr
+            pr.constraint_violation
         ));
     });
     // Ctrl-C stops the solve through Ipopt's intermediate callback; the last

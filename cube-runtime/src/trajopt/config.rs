@@ -307,7 +307,6 @@ impl RawConfig {
             params: self.params,
             ipopt: self.ipopt.with_defaults(),
         };
-
         c.validate(model, defaults)?;
         Ok(c)
     }

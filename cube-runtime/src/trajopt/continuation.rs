@@ -56,7 +56,9 @@ pub struct Progress {
     pub eps: f64,
     pub iteration: usize,
     pub objective: f64,
-    pub inf_pr: f64,
+    /// Unscaled violation of the original constraints (what the
+    /// feasibility stop judges).
+    pub constraint_violation: f64,
 }
 
 /// The outcome of a whole continuation.
@@ -167,7 +169,7 @@ pub fn solve(t: &mut Transcription, cancel: Option<Arc<AtomicBool>>, progress: O
             let progress_cb = progress.clone();
             solver.set_intermediate_callback(Box::new(move |info: &IterationInfo| {
                 if let Some(p) = &progress_cb {
-                    p(&Progress { knots: cfg.knots, stage, stages: stages_n, eps, iteration: info.iter, objective: info.objective, inf_pr: info.inf_pr });
+                    p(&Progress { knots: cfg.knots, stage, stages: stages_n, eps, iteration: info.iter, objective: info.objective, constraint_violation: info.constr_viol });
                 }
                 // FORMULATION.md section 2: without an objective the multipliers
                 // of degenerate complementarity rows may grow without bound, so
