@@ -993,6 +993,8 @@ fn run_bench(model: &str, a: BenchArgs) -> Result<bool, String> {
                 let r = grid::run_case(model, p, Preset::Strict, n, friction, None, &base)?;
                 any_success |= r.success;
                 let ls = &r.linear_solver;
+                // Per iteration on N: the reference has no coarse mesh.
+                let (seconds_on_n, iterations_on_n) = (r.solve_seconds - r.coarse_seconds, r.iterations - r.coarse_iterations);
                 let mut line = format!(
                     "| {p} | {friction} | {n} | {} | {:.2} | {} | {} | {} | {} | {} ({}) | {} | {} | {} | {} | {} | {:.2} | {:.2} | {:.2} |",
                     r.success,
@@ -1000,7 +1002,7 @@ fn run_bench(model: &str, a: BenchArgs) -> Result<bool, String> {
                     r.iterations,
                     r.coarse_iterations,
                     r.first_stage_iterations,
-                    per(r.solve_seconds - r.coarse_seconds, r.iterations - r.coarse_iterations),
+                    per(seconds_on_n, iterations_on_n),
                     ls.kkt_rows,
                     ls.factored_rows,
                     if r.iterations > 0 { format!("{:.2}", ls.factorizations as f64 / r.iterations as f64) } else { "-".into() },
@@ -1015,8 +1017,7 @@ fn run_bench(model: &str, a: BenchArgs) -> Result<bool, String> {
                 if a.reference {
                     match reference::run_reference(&a.python, &reference::default_script(), p, n, friction.as_str()) {
                         Ok(rr) => {
-                            // Per iteration on N: the reference has no coarse mesh.
-                            let ours = (r.solve_seconds - r.coarse_seconds) / (r.iterations - r.coarse_iterations).max(1) as f64;
+                            let ours = seconds_on_n / iterations_on_n.max(1) as f64;
                             let theirs = rr.solve_seconds / rr.iterations.max(1) as f64;
                             line += &format!(
                                 " {} | {:.2} | {} | {:.2} | {:.2} | {:.2} | {:.2} |",

@@ -75,6 +75,9 @@ pub fn build(cfg: &TrajoptConfig) -> Result<Transcription, String> {
 /// swing-up at N = 100, which then solves from 2.3 s in 332 iterations).
 /// The stages of both runs are reported.
 pub fn solve(t: &mut Transcription, cancel: Option<Arc<AtomicBool>>, progress: Option<ProgressFn>) -> SolveOutcome {
+    if !t.starts_coarse() {
+        return solve_from_guess(t, cancel, progress);
+    }
     let own_guess = t.guess();
     let coarse = coarse_solve(t, cancel.clone(), progress.clone());
     let refining = coarse.as_ref().is_some_and(|c| c.stages.iter().any(|s| s.converged));
@@ -138,12 +141,9 @@ fn solve_refinement(t: &mut Transcription, cancel: Option<Arc<AtomicBool>>, prog
     outcome
 }
 
-/// The first relaxation on the coarse mesh, when the transcription starts
-/// on one; its solution, interpolated, becomes the transcription's guess.
+/// The first relaxation on the coarse mesh (None when it cannot be built);
+/// its solution, interpolated, becomes the transcription's guess.
 fn coarse_solve(t: &mut Transcription, cancel: Option<Arc<AtomicBool>>, progress: Option<ProgressFn>) -> Option<SolveOutcome> {
-    if !t.starts_coarse() {
-        return None;
-    }
     let (_, problem) = lookup(&t.config.model, &t.config.problem).ok()?;
     let mut cfg = t.config.clone();
     cfg.knots = t.config.coarse_knots;

@@ -175,10 +175,10 @@ pub fn solve(t: &mut Transcription, cancel: Option<Arc<AtomicBool>>, progress: O
                 // of degenerate complementarity rows may grow without bound, so
                 // dual convergence is not required; primal feasibility is,
                 // judged as Ipopt judges `constr_viol_tol`. Ipopt's inf_pr is
-                // of its scaled internal formulation: on the swing-up, where
-                // the centre-height bound (which Ipopt relaxes by 1e-9) meets
-                // the upright the end state pins, it stalled at 2e-9 for
-                // hundreds of iterations with the original constraints met.
+                // of its scaled internal formulation: where a bound (which
+                // Ipopt relaxes by 1e-9) meets an equality that pins the same
+                // value, it can stay at 2e-9 with the original constraints
+                // met (the cube's swing-up: hundreds of iterations).
                 if feasibility && info.iter > 0 && info.constr_viol <= viol_tol {
                     stopped_in_cb.store(true, Ordering::Relaxed);
                     return false;
