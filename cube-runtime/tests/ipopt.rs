@@ -6,8 +6,8 @@ use std::thread;
 use std::time::{Duration, Instant};
 
 use cube_runtime::ipopt::{
-    AlgorithmMode, ApplicationStatus, BoundKind, EvalError, IpoptError, IpoptSettings, IpoptSolver,
-    MuStrategy, NlpProblem, SolveResult, WarmStart,
+    forget_factorization_analyses, AlgorithmMode, ApplicationStatus, BoundKind, EvalError, IpoptError, IpoptSettings,
+    IpoptSolver, MuStrategy, NlpProblem, SolveResult, WarmStart,
 };
 
 // ---------------------------------------------------------------------------
@@ -1352,4 +1352,19 @@ fn the_multifrontal_ldl_solves_kkt_systems_with_their_inertia() {
         ffi::ic_ldl_solve(2, 2, 3, rows.as_ptr(), [1, 1, 3].as_ptr(), values.as_ptr(), 1e-10, 1, x.as_mut_ptr(), &mut found)
     };
     assert_eq!(refused, -1);
+}
+
+#[test]
+fn the_linear_solvers_structure_caches_leave_a_solve_unchanged() {
+    // The condensing's classification and the factorization's ordering are
+    // kept per structure for the next solve; a solve that finds them must
+    // be the solve that makes them, bit for bit.
+    forget_factorization_analyses();
+    let cold = fingerprint(&solve_hs071(IpoptSettings::default()));
+    let warm = fingerprint(&solve_hs071(IpoptSettings::default()));
+    forget_factorization_analyses();
+    let cold_again = fingerprint(&solve_hs071(IpoptSettings::default()));
+    assert_eq!(cold.0, ApplicationStatus::SolveSucceeded);
+    assert_eq!(cold, warm);
+    assert_eq!(cold, cold_again);
 }

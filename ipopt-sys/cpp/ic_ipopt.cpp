@@ -26,7 +26,8 @@
 #include <cmath>
 #include <cstring>
 #include <algorithm>
-#include <map>
+#include <memory>
+#include <mutex>
 #include <vector>
 #include <new>
 #include <string>
@@ -106,6 +107,36 @@ private:
     ic_profile* profile_;
 };
 
+// What CondensedSolver's Classify learns from a KKT structure: which
+// entries form which block, and the reduced pattern with its scatter maps.
+struct Classification {
+    struct Product {
+        Index row;    // the inequality
+        Index left;   // its J_d entries
+        Index right;
+        Index to;     // the condensed W entry
+        bool twice;
+    };
+    Index dim = 0, nx = 0, mc = 0, md = 0;
+    std::vector<Index> ia, ja;  // the key: the full structure
+    std::vector<std::vector<Index>> s_diag, d_diag, coupling;
+    std::vector<std::vector<std::pair<Index, Index>>> jd_rows;  // (x column, entry)
+    // jd_rows laid end to end, for the back-solves: row i is
+    // jd_flat[jd_start[i] .. jd_start[i + 1]).
+    std::vector<std::pair<Index, Index>> jd_flat;
+    std::vector<Index> jd_start;
+    std::vector<Index> kept_from, kept_to;
+    std::vector<Product> products;
+    std::vector<Index> red_row, red_col;
+};
+
+// The last few classifications, as ic_ldl keeps its analyses: every stage
+// of a continuation, and every step of an MPC, is a new Ipopt solve of the
+// same structure.
+constexpr size_t kCachedClassifications = 4;
+std::mutex classifications_mutex;
+std::vector<std::shared_ptr<const Classification>> classifications;  // most recent first
+
 // Eliminates the inequality slacks and their multipliers from Ipopt's
 // augmented system before MUMPS sees it, and recovers them after.
 //
@@ -147,20 +178,26 @@ public:
         dim_ = dim;
         nnz_ = nonzeros;
         values_.assign(static_cast<size_t>(nonzeros), 0.0);
-        if (!Classify(ia, ja)) {
+        if (!Recall(ia, ja) && !Classify(ia, ja)) {
             // Not the layout this solver knows: hand MUMPS the whole system.
             passthrough_ = true;
             return inner_->InitializeStructure(dim, nonzeros, ia, ja);
         }
         passthrough_ = false;
+        a_.assign(md_, 0.0);
+        g_.assign(md_, 0.0);
+        e_.assign(md_, 0.0);
+        minus_inv_e_.assign(md_, 0.0);
+        t_.assign(md_, 0.0);
+        reduced_rhs_.assign(static_cast<size_t>(nx_ + mc_), 0.0);
         profile_->factored_rows = nx_ + mc_;
         if (multifrontal_) {
-            ldl_.Analyze(nx_ + mc_, nx_, static_cast<Index>(red_row_.size()), red_row_.data(), red_col_.data());
-            reduced_values_.assign(red_row_.size(), 0.0);
+            ldl_.Analyze(nx_ + mc_, nx_, static_cast<Index>(c_->red_row.size()), c_->red_row.data(), c_->red_col.data());
+            reduced_values_.assign(c_->red_row.size(), 0.0);
             return SYMSOLVER_SUCCESS;
         }
-        return inner_->InitializeStructure(nx_ + mc_, static_cast<Index>(red_row_.size()), red_row_.data(),
-                                           red_col_.data());
+        return inner_->InitializeStructure(nx_ + mc_, static_cast<Index>(c_->red_row.size()), c_->red_row.data(),
+                                           c_->red_col.data());
     }
 
     Number* GetValuesArrayPtr() override { return passthrough_ ? inner_->GetValuesArrayPtr() : values_.data(); }
@@ -201,7 +238,7 @@ public:
                 ldl_.Solve(reduced_rhs_.data() + r * nred);
             }
         } else {
-            ESymSolverStatus status = inner_->MultiSolve(new_matrix, red_row_.data(), red_col_.data(), nrhs,
+            ESymSolverStatus status = inner_->MultiSolve(new_matrix, c_->red_row.data(), c_->red_col.data(), nrhs,
                                                          reduced_rhs_.data(), check_NegEVals,
                                                          numberOfNegEVals - eliminated_negatives_);
             if (status != SYMSOLVER_SUCCESS) {
@@ -237,70 +274,118 @@ private:
         return D;
     }
 
+    // Takes the classification of this exact structure from the cache.
+    bool Recall(const Index* ia, const Index* ja) {
+        if (MatrixFormatMismatch()) return false;
+        std::lock_guard<std::mutex> lock(classifications_mutex);
+        for (size_t i = 0; i < classifications.size(); ++i) {
+            const Classification& k = *classifications[i];
+            if (k.dim != dim_ || k.nx != nx_ || k.mc != mc_ || k.md != md_ || static_cast<Index>(k.ia.size()) != nnz_ ||
+                !std::equal(ia, ia + nnz_, k.ia.begin()) || !std::equal(ja, ja + nnz_, k.ja.begin())) {
+                continue;
+            }
+            c_ = classifications[i];
+            std::rotate(classifications.begin(), classifications.begin() + static_cast<long>(i),
+                        classifications.begin() + static_cast<long>(i) + 1);
+            return true;
+        }
+        return false;
+    }
+
     // Sorts the entries of the triplet (1-based, either triangle) into the
     // blocks above and builds the reduced pattern with its scatter maps.
     bool Classify(const Index* ia, const Index* ja) {
         if (md_ == 0 || nx_ <= 0 || MatrixFormatMismatch()) {
             return false;
         }
-        s_diag_.assign(md_, {});
-        d_diag_.assign(md_, {});
-        coupling_.assign(md_, {});
-        jd_rows_.assign(md_, {});
-        std::map<std::pair<Index, Index>, Index> reduced;  // (row, col), 0-based, row <= col
+        auto built = std::make_shared<Classification>();
+        Classification& cls = *built;
+        cls.dim = dim_;
+        cls.nx = nx_;
+        cls.mc = mc_;
+        cls.md = md_;
+        cls.ia.assign(ia, ia + nnz_);
+        cls.ja.assign(ja, ja + nnz_);
+        cls.s_diag.assign(md_, {});
+        cls.d_diag.assign(md_, {});
+        cls.coupling.assign(md_, {});
+        cls.jd_rows.assign(md_, {});
+        // The reduced entries, (row, col) 0-based with row <= col, numbered
+        // in the order they first occur: first every occurrence is listed,
+        // then sorting gives each distinct pair its number.
+        std::vector<std::pair<std::pair<Index, Index>, Index>> occurrences;  // ((row, col), occurrence)
         auto entry = [&](Index r, Index c) {
             if (r > c) std::swap(r, c);
-            auto found = reduced.emplace(std::make_pair(r, c), static_cast<Index>(reduced.size()));
-            return found.first->second;
+            occurrences.push_back({{r, c}, static_cast<Index>(occurrences.size())});
+            return static_cast<Index>(occurrences.size() - 1);
         };
-        kept_from_.clear();
-        kept_to_.clear();
+        cls.kept_from.clear();
+        cls.kept_to.clear();
         for (Index k = 0; k < nnz_; ++k) {
             Index r = ia[k] - 1, c = ja[k] - 1;
             if (r > c) std::swap(r, c);
             Block br = BlockOf(r), bc = BlockOf(c);
             auto reduced_index = [&](Index i) { return BlockOf(i) == X ? i : i - md_; };
             if ((br == X || br == C) && (bc == X || bc == C)) {
-                kept_from_.push_back(k);
-                kept_to_.push_back(entry(reduced_index(r), reduced_index(c)));
+                cls.kept_from.push_back(k);
+                cls.kept_to.push_back(entry(reduced_index(r), reduced_index(c)));
             } else if (br == S && bc == S) {
                 if (r != c) return false;
-                s_diag_[r - nx_].push_back(k);
+                cls.s_diag[r - nx_].push_back(k);
             } else if (br == D && bc == D) {
                 if (r != c) return false;
-                d_diag_[r - nx_ - md_ - mc_].push_back(k);
+                cls.d_diag[r - nx_ - md_ - mc_].push_back(k);
             } else if (br == S && bc == D) {
                 if (r - nx_ != c - nx_ - md_ - mc_) return false;
-                coupling_[r - nx_].push_back(k);
+                cls.coupling[r - nx_].push_back(k);
             } else if (br == X && bc == D) {
-                jd_rows_[c - nx_ - md_ - mc_].push_back({r, k});
+                cls.jd_rows[c - nx_ - md_ - mc_].push_back({r, k});
             } else {
                 return false;
             }
         }
         // Every pair of x entries in one row of J_d meets in the condensed W.
-        products_.clear();
+        cls.products.clear();
         for (Index i = 0; i < md_; ++i) {
-            auto& row = jd_rows_[i];
+            auto& row = cls.jd_rows[i];
             for (size_t a = 0; a < row.size(); ++a) {
                 for (size_t b = a; b < row.size(); ++b) {
-                    products_.push_back({i, row[a].second, row[b].second, entry(row[a].first, row[b].first),
+                    cls.products.push_back({i, row[a].second, row[b].second, entry(row[a].first, row[b].first),
                                          row[a].first == row[b].first && a != b});
                 }
             }
         }
-        red_row_.assign(reduced.size(), 0);
-        red_col_.assign(reduced.size(), 0);
-        for (const auto& rc : reduced) {
-            red_row_[rc.second] = rc.first.first + 1;
-            red_col_[rc.second] = rc.first.second + 1;
+        // Until here cls.kept_to and cls.products hold occurrences; now entries.
+        std::sort(occurrences.begin(), occurrences.end());
+        std::vector<Index> first_of(occurrences.size());  // occurrence -> the pair's first occurrence
+        std::vector<Index> firsts;                        // one per distinct pair
+        for (size_t k = 0; k < occurrences.size(); ++k) {
+            if (k == 0 || occurrences[k].first != occurrences[k - 1].first) firsts.push_back(occurrences[k].second);
+            first_of[occurrences[k].second] = firsts.back();
         }
-        a_.assign(md_, 0.0);
-        g_.assign(md_, 0.0);
-        e_.assign(md_, 0.0);
-        minus_inv_e_.assign(md_, 0.0);
-        t_.assign(md_, 0.0);
-        reduced_rhs_.assign(static_cast<size_t>(nx_ + mc_), 0.0);
+        std::vector<Index> by_first(firsts);
+        std::sort(by_first.begin(), by_first.end());
+        std::vector<Index> number(occurrences.size(), -1);  // first occurrence -> entry
+        for (size_t e = 0; e < by_first.size(); ++e) number[by_first[e]] = static_cast<Index>(e);
+        cls.red_row.assign(by_first.size(), 0);
+        cls.red_col.assign(by_first.size(), 0);
+        for (const auto& o : occurrences) {
+            const Index e = number[first_of[o.second]];
+            cls.red_row[e] = o.first.first + 1;
+            cls.red_col[e] = o.first.second + 1;
+        }
+        for (Index& to : cls.kept_to) to = number[first_of[to]];
+        for (Classification::Product& p : cls.products) p.to = number[first_of[p.to]];
+        cls.jd_start.assign(1, 0);
+        cls.jd_flat.clear();
+        for (const auto& row : cls.jd_rows) {
+            cls.jd_flat.insert(cls.jd_flat.end(), row.begin(), row.end());
+            cls.jd_start.push_back(static_cast<Index>(cls.jd_flat.size()));
+        }
+        c_ = built;
+        std::lock_guard<std::mutex> lock(classifications_mutex);
+        classifications.insert(classifications.begin(), c_);
+        if (classifications.size() > kCachedClassifications) classifications.pop_back();
         return true;
     }
 
@@ -315,9 +400,9 @@ private:
     ESymSolverStatus Condense() {
         eliminated_negatives_ = 0;
         for (Index i = 0; i < md_; ++i) {
-            Number a = Sum(s_diag_[i], values_);
-            Number g = Sum(coupling_[i], values_);
-            Number d = Sum(d_diag_[i], values_);
+            Number a = Sum(c_->s_diag[i], values_);
+            Number g = Sum(c_->coupling[i], values_);
+            Number d = Sum(c_->d_diag[i], values_);
             if (!(a != 0.0) || !std::isfinite(a)) {
                 return SYMSOLVER_SINGULAR;
             }
@@ -332,11 +417,11 @@ private:
             minus_inv_e_[i] = -1.0 / e;
         }
         Number* reduced = multifrontal_ ? reduced_values_.data() : inner_->GetValuesArrayPtr();
-        std::fill(reduced, reduced + red_row_.size(), 0.0);
-        for (size_t k = 0; k < kept_from_.size(); ++k) {
-            reduced[kept_to_[k]] += values_[kept_from_[k]];
+        std::fill(reduced, reduced + c_->red_row.size(), 0.0);
+        for (size_t k = 0; k < c_->kept_from.size(); ++k) {
+            reduced[c_->kept_to[k]] += values_[c_->kept_from[k]];
         }
-        for (const Product& p : products_) {
+        for (const Classification::Product& p : c_->products) {
             Number v = values_[p.left] * values_[p.right] * minus_inv_e_[p.row];
             // A diagonal product counted from two duplicates of one entry is
             // the symmetric pair (a, b) and (b, a): count it twice.
@@ -355,8 +440,8 @@ private:
         for (Index i = 0; i < md_; ++i) {
             t[i] = rd[i] - g_[i] * rs[i] / a_[i];
             Number scale = t[i] / e_[i];
-            for (const auto& entry : jd_rows_[i]) {
-                reduced[entry.first] -= values_[entry.second] * scale;
+            for (Index k = c_->jd_start[i]; k < c_->jd_start[i + 1]; ++k) {
+                reduced[c_->jd_flat[k].first] -= values_[c_->jd_flat[k].second] * scale;
             }
         }
     }
@@ -368,8 +453,8 @@ private:
         const Number* rs = full + nx_;
         for (Index i = 0; i < md_; ++i) {
             Number jx = 0.0;
-            for (const auto& entry : jd_rows_[i]) {
-                jx += values_[entry.second] * reduced[entry.first];
+            for (Index k = c_->jd_start[i]; k < c_->jd_start[i + 1]; ++k) {
+                jx += values_[c_->jd_flat[k].second] * reduced[c_->jd_flat[k].first];
             }
             Number y = (t[i] - jx) / e_[i];
             Number si = (rs[i] - g_[i] * y) / a_[i];
@@ -380,14 +465,6 @@ private:
         std::memcpy(full + nx_ + md_, reduced + nx_, sizeof(Number) * static_cast<size_t>(mc_));
     }
 
-    struct Product {
-        Index row;    // the inequality
-        Index left;   // its J_d entries
-        Index right;
-        Index to;     // the condensed W entry
-        bool twice;
-    };
-
     ic_profile* profile_;
     bool multifrontal_;
     ic::MultifrontalLdl ldl_;
@@ -396,11 +473,7 @@ private:
     bool passthrough_ = true;
     Index eliminated_negatives_ = 0;
     std::vector<Number> values_;
-    std::vector<std::vector<Index>> s_diag_, d_diag_, coupling_;
-    std::vector<std::vector<std::pair<Index, Index>>> jd_rows_;  // (x column, entry)
-    std::vector<Index> kept_from_, kept_to_;
-    std::vector<Product> products_;
-    std::vector<Index> red_row_, red_col_;
+    std::shared_ptr<const Classification> c_;
     std::vector<Number> a_, g_, e_, minus_inv_e_, t_, reduced_rhs_;
 };
 
@@ -707,6 +780,12 @@ int ic_ldl_solve(ic_index n, ic_index n_primal, ic_index nnz, const ic_index* ro
     } catch (...) {
         return -1;
     }
+}
+
+void ic_ldl_forget_analyses(void) {
+    ic::MultifrontalLdl::ForgetAnalyses();
+    std::lock_guard<std::mutex> lock(classifications_mutex);
+    classifications.clear();
 }
 
 }  // extern "C"

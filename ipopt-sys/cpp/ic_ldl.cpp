@@ -61,6 +61,11 @@ std::mutex analyses_mutex;
 std::vector<std::shared_ptr<const MultifrontalLdl::Analysis>> analyses;  // most recent first
 }  // namespace
 
+void MultifrontalLdl::ForgetAnalyses() {
+    std::lock_guard<std::mutex> lock(analyses_mutex);
+    analyses.clear();
+}
+
 void MultifrontalLdl::Analyze(int n, int n_primal, int nnz, const int* rows, const int* cols) {
     n_ = n;
     nnz_ = nnz;
@@ -434,8 +439,11 @@ MultifrontalLdl::Status MultifrontalLdl::Factorize(const double* unscaled) {
         for (int r = 0; r < node.num_rows; ++r) front_ids_[at++] = rows_[node.first_row + r];
         for (int i = 0; i < m; ++i) local_[front_ids_[i]] = i;
 
-        front_.assign(static_cast<size_t>(m) * m, 0.0);
+        // Only the lower triangle is ever read: the upper one keeps whatever
+        // an earlier front left there.
+        if (front_.size() < static_cast<size_t>(m) * m) front_.resize(static_cast<size_t>(m) * m);
         double* f = front_.data();
+        for (int j = 0; j < m; ++j) std::fill(f + static_cast<size_t>(j) * m + j, f + static_cast<size_t>(j + 1) * m, 0.0);
         for (int e = 0; e < node.num_entries; ++e) {
             int k = entry_list_[node.first_entry + e];
             int li = local_[entry_row_[k]], lj = local_[entry_col_[k]];
@@ -449,9 +457,9 @@ MultifrontalLdl::Status MultifrontalLdl::Factorize(const double* unscaled) {
             child_map_.resize(static_cast<size_t>(cb.size));
             for (int ii = 0; ii < cb.size; ++ii) child_map_[ii] = local_[index[ii]];
             const int* map = child_map_.data();
+            const double* column = v;  // packed lower triangle, column by column
             for (int jj = 0; jj < cb.size; ++jj) {
                 const int gj = map[jj];
-                const double* column = v + static_cast<size_t>(jj) * cb.size;
                 for (int ii = jj; ii < cb.size; ++ii) {
                     const int gi = map[ii];
                     const double x = column[ii];
@@ -461,6 +469,7 @@ MultifrontalLdl::Status MultifrontalLdl::Factorize(const double* unscaled) {
                         f[gj + static_cast<size_t>(gi) * m] += x;
                     }
                 }
+                column += cb.size - jj - 1;
             }
         }
         if (node.num_children > 0) {
@@ -496,9 +505,10 @@ MultifrontalLdl::Status MultifrontalLdl::Factorize(const double* unscaled) {
             cb.first_index = static_cast<int>(stack_index_.size());
             cb.size = rest;
             cb.delayed = p - eliminated;
+            // The lower triangle only, packed: column j from its diagonal.
             for (int j = eliminated; j < m; ++j) {
-                const double* column = f + static_cast<size_t>(j) * m + eliminated;
-                stack_values_.insert(stack_values_.end(), column, column + rest);
+                const double* column = f + static_cast<size_t>(j) * m;
+                stack_values_.insert(stack_values_.end(), column + j, column + m);
             }
             stack_index_.insert(stack_index_.end(), front_ids_.begin() + eliminated, front_ids_.end());
             stack_.push_back(cb);

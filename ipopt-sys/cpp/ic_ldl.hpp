@@ -47,6 +47,11 @@ public:
     // Pivots delayed to a parent front in the last factorization.
     int DelayedPivots() const { return delayed_; }
 
+    // Empties the process-wide cache of analyses (see Analyze), so the next
+    // factorization of each structure orders it anew: for benchmarks that
+    // repeat a solve and must count what its first run costs.
+    static void ForgetAnalyses();
+
     struct Analysis;
 
 private:

@@ -170,6 +170,7 @@ extern "C" {
         rhs: *mut ic_number,
         negatives: *mut ic_index,
     ) -> c_int;
+    pub fn ic_ldl_forget_analyses();
 }
 
 /// The libraries this crate links, as C linker flags (`-ldmumps_seq ...`):

@@ -92,7 +92,7 @@ use std::fmt;
 
 pub use config::{ConfigValue, IpoptConfig, IpoptConfigError, StageKind};
 pub use settings::{IpoptSettings, MuStrategy, OptionValue};
-pub use solver::{in_ipopt, EvalCounts, IntermediateCallback, IpoptSolver, LinearSolverProfile, SolveResult, WarmStart};
+pub use solver::{forget_factorization_analyses, in_ipopt, EvalCounts, IntermediateCallback, IpoptSolver, LinearSolverProfile, SolveResult, WarmStart};
 pub use status::{AlgorithmMode, ApplicationStatus, IterationInfo};
 
 /// Why a problem callback could not produce a value at the requested point.

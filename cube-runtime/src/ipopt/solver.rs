@@ -33,6 +33,18 @@ pub fn in_ipopt() -> bool {
     IN_IPOPT.load(std::sync::atomic::Ordering::SeqCst)
 }
 
+/// Forgets what the linear solver keeps about the last few KKT structures
+/// it saw: the condensing's block classification and the multifrontal
+/// factorization's ordering (process-wide caches: the stages of a
+/// continuation, and an MPC's steps, share one structure). The next solve
+/// of each structure then pays for its analysis again, as the first solve
+/// of a process does: a benchmark that repeats a solve calls this before
+/// each run so that every run costs what a user's single run costs.
+pub fn forget_factorization_analyses() {
+    // SAFETY: takes no arguments; the cache is guarded by its own mutex.
+    unsafe { ffi::ic_ldl_forget_analyses() }
+}
+
 /// Marks the time inside Ipopt, also if it unwinds.
 struct InIpopt;
 
