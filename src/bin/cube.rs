@@ -364,6 +364,11 @@ struct BenchArgs {
     /// Any Ipopt option for our solves, NAME=VALUE (repeatable); the reference keeps its own.
     #[arg(long = "ipopt", value_parser = parse_ipopt_option)]
     ipopt_options: Vec<(String, ConfigValue)>,
+    /// Solves per configuration, ours and the reference's alternating; the
+    /// table shows the run of median solve time of each side (the paths are
+    /// deterministic, so only the machine's speed differs between runs).
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u32).range(1..=100))]
+    repeat: u32,
 }
 
 fn parse_ipopt_option(s: &str) -> Result<(String, ConfigValue), String> {
@@ -990,7 +995,26 @@ fn run_bench(model: &str, a: BenchArgs) -> Result<bool, String> {
     for p in &problems {
         for &friction in &a.frictions {
             for &n in &a.knots {
-                let r = grid::run_case(model, p, Preset::Strict, n, friction, None, &base)?;
+                // Ours and the reference alternate, so a drift of the
+                // machine's speed reaches both sides alike.
+                let mut ours = Vec::new();
+                let mut theirs = Vec::new();
+                for _ in 0..a.repeat {
+                    // Each run pays for its factorization's analysis, as a
+                    // user's single run (and each reference run) does.
+                    inertia_cube::runtime::ipopt::forget_factorization_analyses();
+                    ours.push(grid::run_case(model, p, Preset::Strict, n, friction, None, &base)?);
+                    if a.reference {
+                        theirs.push(reference::run_reference(&a.python, &reference::default_script(), p, n, friction.as_str()));
+                    }
+                }
+                if let Some(other) = ours.iter().find(|r| r.iterations != ours[0].iterations) {
+                    return Err(format!(
+                        "{p} {friction} N = {n}: repeated solves took {} and {} iterations; the benchmark assumes a deterministic path",
+                        ours[0].iterations, other.iterations
+                    ));
+                }
+                let r = median_run(ours, |r| r.solve_seconds);
                 any_success |= r.success;
                 let ls = &r.linear_solver;
                 // Per iteration on N: the reference has no coarse mesh.
@@ -1015,8 +1039,9 @@ fn run_bench(model: &str, a: BenchArgs) -> Result<bool, String> {
                     r.eval_seconds,
                 );
                 if a.reference {
-                    match reference::run_reference(&a.python, &reference::default_script(), p, n, friction.as_str()) {
-                        Ok(rr) => {
+                    match theirs.into_iter().collect::<Result<Vec<_>, String>>() {
+                        Ok(runs) => {
+                            let rr = median_run(runs, |rr| rr.solve_seconds);
                             let ours = seconds_on_n / iterations_on_n.max(1) as f64;
                             let theirs = rr.solve_seconds / rr.iterations.max(1) as f64;
                             line += &format!(
@@ -1039,6 +1064,13 @@ fn run_bench(model: &str, a: BenchArgs) -> Result<bool, String> {
     }
     // A benchmark in which every solve failed measured nothing.
     Ok(any_success)
+}
+
+/// The run of median `key` (the upper one of an even count).
+fn median_run<T>(mut runs: Vec<T>, key: impl Fn(&T) -> f64) -> T {
+    runs.sort_by(|x, y| key(x).total_cmp(&key(y)));
+    let middle = runs.len() / 2;
+    runs.swap_remove(middle)
 }
 
 fn run_trajopt(model: Option<&str>, a: TrajoptArgs) -> Result<bool, String> {
