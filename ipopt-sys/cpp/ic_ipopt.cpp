@@ -311,13 +311,14 @@ private:
         cls.coupling.assign(md_, {});
         cls.jd_rows.assign(md_, {});
         // The reduced entries, (row, col) 0-based with row <= col, numbered
-        // in the order they first occur: first every occurrence is listed,
-        // then sorting gives each distinct pair its number.
-        std::vector<std::pair<std::pair<Index, Index>, Index>> occurrences;  // ((row, col), occurrence)
+        // in the order they first occur: every occurrence is listed first,
+        // then grouped by row to find each distinct pair's first one.
+        std::vector<Index> occurrence_row, occurrence_col;
         auto entry = [&](Index r, Index c) {
             if (r > c) std::swap(r, c);
-            occurrences.push_back({{r, c}, static_cast<Index>(occurrences.size())});
-            return static_cast<Index>(occurrences.size() - 1);
+            occurrence_row.push_back(r);
+            occurrence_col.push_back(c);
+            return static_cast<Index>(occurrence_row.size() - 1);
         };
         cls.kept_from.clear();
         cls.kept_to.clear();
@@ -356,23 +357,42 @@ private:
             }
         }
         // Until here cls.kept_to and cls.products hold occurrences; now entries.
-        std::sort(occurrences.begin(), occurrences.end());
-        std::vector<Index> first_of(occurrences.size());  // occurrence -> the pair's first occurrence
-        std::vector<Index> firsts;                        // one per distinct pair
-        for (size_t k = 0; k < occurrences.size(); ++k) {
-            if (k == 0 || occurrences[k].first != occurrences[k - 1].first) firsts.push_back(occurrences[k].second);
-            first_of[occurrences[k].second] = firsts.back();
+        const Index nred = nx_ + mc_;
+        const size_t count = occurrence_row.size();
+        std::vector<Index> row_start(static_cast<size_t>(nred) + 1, 0);  // occurrences by row, in order
+        for (Index r : occurrence_row) row_start[r + 1] += 1;
+        for (Index r = 0; r < nred; ++r) row_start[r + 1] += row_start[r];
+        std::vector<Index> by_row(count);
+        {
+            std::vector<Index> next(row_start.begin(), row_start.end() - 1);
+            for (size_t k = 0; k < count; ++k) by_row[next[occurrence_row[k]]++] = static_cast<Index>(k);
         }
-        std::vector<Index> by_first(firsts);
-        std::sort(by_first.begin(), by_first.end());
-        std::vector<Index> number(occurrences.size(), -1);  // first occurrence -> entry
-        for (size_t e = 0; e < by_first.size(); ++e) number[by_first[e]] = static_cast<Index>(e);
-        cls.red_row.assign(by_first.size(), 0);
-        cls.red_col.assign(by_first.size(), 0);
-        for (const auto& o : occurrences) {
-            const Index e = number[first_of[o.second]];
-            cls.red_row[e] = o.first.first + 1;
-            cls.red_col[e] = o.first.second + 1;
+        std::vector<Index> first_of(count);       // occurrence -> the pair's first occurrence
+        std::vector<char> is_first(count, 0);
+        std::vector<Index> first_in_row(static_cast<size_t>(nred), -1);  // column -> first occurrence, this row
+        for (Index r = 0; r < nred; ++r) {
+            for (Index t = row_start[r]; t < row_start[r + 1]; ++t) {
+                const Index k = by_row[t];
+                Index& first = first_in_row[occurrence_col[k]];
+                if (first < 0) {
+                    first = k;
+                    is_first[k] = 1;
+                }
+                first_of[k] = first;
+            }
+            for (Index t = row_start[r]; t < row_start[r + 1]; ++t) first_in_row[occurrence_col[by_row[t]]] = -1;
+        }
+        std::vector<Index> number(count, -1);  // first occurrence -> entry
+        Index entries = 0;
+        for (size_t k = 0; k < count; ++k) {
+            if (is_first[k]) number[k] = entries++;
+        }
+        cls.red_row.assign(static_cast<size_t>(entries), 0);
+        cls.red_col.assign(static_cast<size_t>(entries), 0);
+        for (size_t k = 0; k < count; ++k) {
+            if (!is_first[k]) continue;
+            cls.red_row[number[k]] = occurrence_row[k] + 1;
+            cls.red_col[number[k]] = occurrence_col[k] + 1;
         }
         for (Index& to : cls.kept_to) to = number[first_of[to]];
         for (Classification::Product& p : cls.products) p.to = number[first_of[p.to]];
@@ -640,11 +660,27 @@ extern "C" {
 
 ic_problem* ic_problem_new(void) {
     try {
+        // Ipopt's registry of its few hundred options is the same for every
+        // application; building it is most of what a new one costs (a
+        // continuation makes one per stage), so it is built once. Solves,
+        // and so these calls, are serialized by the caller (the Rust side's
+        // process-wide lock), which keeps the shared registry's reference
+        // count safe. It is never freed: it lives as long as the process.
+        static SmartPtr<RegisteredOptions>* registered = nullptr;
+        if (registered == nullptr) {
+            SmartPtr<RegisteredOptions> made = new RegisteredOptions();
+            IpoptApplication::RegisterAllIpoptOptions(made);
+            made->SetRegisteringCategory("Mumps Linear Solver");
+            MumpsSolverInterface::RegisterOptions(made);
+            registered = new SmartPtr<RegisteredOptions>(made);
+        }
+        // What IpoptApplication's default constructor sets up besides.
+        SmartPtr<Journalist> journalist = new Journalist();
+        SmartPtr<Journal> console = journalist->AddFileJournal("console", "stdout", J_ITERSUMMARY);
+        console->SetPrintLevel(J_DBG, J_NONE);
+        SmartPtr<OptionsList> options = new OptionsList(*registered, journalist);
         ic_problem* problem = new ic_problem;
-        problem->app = new IpoptApplication();
-        SmartPtr<RegisteredOptions> registered = problem->app->RegOptions();
-        registered->SetRegisteringCategory("Mumps Linear Solver");
-        MumpsSolverInterface::RegisterOptions(registered);
+        problem->app = new IpoptApplication(*registered, options, journalist);
         problem->app->Options()->SetStringValue("linear_solver", "custom");
         return problem;
     } catch (...) {
