@@ -6,7 +6,7 @@
 #include <iterator>
 #include <memory>
 #include <mutex>
-#include <set>
+#include <functional>
 #include <utility>
 
 namespace ic {
@@ -229,17 +229,28 @@ void MultifrontalLdl::AnalyzeAnew(int n, int n_primal, int nnz, const int* rows,
         for (int b : nadj[a]) d += weight[b];
         return d;
     };
-    std::set<std::pair<int, int>> queue;
+    // A heap of (degree, node) with stale entries left in and skipped when
+    // they surface: it yields the same node as an ordered set of the current
+    // degrees would, for less bookkeeping.
+    std::vector<std::pair<int, int>> queue;
+    queue.reserve(static_cast<size_t>(num_nodes) * 4);
+    std::vector<char> eliminated(static_cast<size_t>(num_nodes), 0);
+    const auto later = std::greater<std::pair<int, int>>();
     for (int a = 0; a < num_nodes; ++a) {
         degree[a] = degree_of(a);
-        queue.insert({degree[a], a});
+        queue.push_back({degree[a], a});
     }
+    std::make_heap(queue.begin(), queue.end(), later);
     std::vector<std::vector<int>> below(static_cast<size_t>(n));  // L's rows of each column (sparse part)
     std::vector<uint64_t> below_dense(static_cast<size_t>(n), 0);
     std::vector<int> merged, clique_rows;
     while (!queue.empty()) {
-        int a = queue.begin()->second;
-        queue.erase(queue.begin());
+        std::pop_heap(queue.begin(), queue.end(), later);
+        const std::pair<int, int> top = queue.back();
+        queue.pop_back();
+        const int a = top.second;
+        if (eliminated[a] || top.first != degree[a]) continue;
+        eliminated[a] = 1;
         const auto& clique = nadj[a];
         clique_rows.clear();
         for (int b : clique) {
@@ -257,19 +268,34 @@ void MultifrontalLdl::AnalyzeAnew(int n, int n_primal, int nnz, const int* rows,
             below_dense[second] = nmask[a];
         }
         for (int b : clique) {
+            // b's neighbours become the union of its own and the clique's,
+            // without a and b (both lists are sorted), its degree counted
+            // on the way.
             auto& list = nadj[b];
-            merged.clear();
-            std::set_union(list.begin(), list.end(), clique.begin(), clique.end(), std::back_inserter(merged));
-            list.clear();
-            for (int w : merged) {
-                if (w != a && w != b) list.push_back(w);
-            }
             nmask[b] |= nmask[a];
-            int updated = degree_of(b);
+            int updated = Popcount(nmask[b]);
+            merged.clear();
+            size_t i = 0, j = 0;
+            while (i < list.size() || j < clique.size()) {
+                int w;
+                if (j == clique.size() || (i < list.size() && list[i] < clique[j])) {
+                    w = list[i++];
+                } else if (i == list.size() || clique[j] < list[i]) {
+                    w = clique[j++];
+                } else {
+                    w = list[i++];
+                    ++j;
+                }
+                if (w != a && w != b) {
+                    merged.push_back(w);
+                    updated += weight[w];
+                }
+            }
+            list.swap(merged);
             if (updated != degree[b]) {
-                queue.erase({degree[b], b});
                 degree[b] = updated;
-                queue.insert({updated, b});
+                queue.push_back({updated, b});
+                std::push_heap(queue.begin(), queue.end(), later);
             }
         }
         nadj[a].clear();
