@@ -979,11 +979,12 @@ fn run_bench(model: &str, a: BenchArgs) -> Result<bool, String> {
     let base = a.continuation.base(ipopt_config(a.ipopt_options)?);
     let problems = problems_or_all(model, a.problems)?;
     // Where the time goes, per solve (all stages of the continuation): the
-    // linear solver's calls are counted and timed around MUMPS, Ipopt's own
+    // linear solver's calls are counted and timed around it (the analysis:
+    // every stage's structure set-up, ordering included), Ipopt's own
     // overhead is the rest of its time, and the evaluations of the
     // generated functions with their assembly are timed in our callbacks.
     let mut header = String::from(
-        "| problem | friction | N | success | solve s | iterations | coarse iterations | first stage on N | ms / iteration on N | KKT rows (factored) | factorizations / iteration | first attempts skipped | delayed pivots / factorization | ms / factorization | ms / back-solve | linear solver s | Ipopt overhead s | evaluation s |",
+        "| problem | friction | N | success | solve s | iterations | coarse iterations | first stage on N | ms / iteration on N | KKT rows (factored) | factorizations / iteration | first attempts skipped | delayed pivots / factorization | ms / factorization | ms / back-solve | analysis ms | linear solver s | Ipopt overhead s | evaluation s |",
     );
     if a.reference {
         header += " reference success | reference s | reference iterations | reference ms / iteration | time ratio (ours/ref) | ms / iteration ratio | iteration ratio |";
@@ -1020,7 +1021,7 @@ fn run_bench(model: &str, a: BenchArgs) -> Result<bool, String> {
                 // Per iteration on N: the reference has no coarse mesh.
                 let (seconds_on_n, iterations_on_n) = (r.solve_seconds - r.coarse_seconds, r.iterations - r.coarse_iterations);
                 let mut line = format!(
-                    "| {p} | {friction} | {n} | {} | {:.2} | {} | {} | {} | {} | {} ({}) | {} | {} | {} | {} | {} | {:.2} | {:.2} | {:.2} |",
+                    "| {p} | {friction} | {n} | {} | {:.2} | {} | {} | {} | {} | {} ({}) | {} | {} | {} | {} | {} | {:.2} | {:.2} | {:.2} | {:.2} |",
                     r.success,
                     r.solve_seconds,
                     r.iterations,
@@ -1034,6 +1035,7 @@ fn run_bench(model: &str, a: BenchArgs) -> Result<bool, String> {
                     if ls.factorizations > 0 { format!("{:.1}", ls.delayed_pivots as f64 / ls.factorizations as f64) } else { "-".into() },
                     per(ls.factorization_seconds, ls.factorizations),
                     per(ls.backsolve_seconds, ls.backsolves),
+                    1e3 * ls.symbolic_seconds,
                     ls.seconds(),
                     (r.ipopt_seconds - ls.seconds()).max(0.0),
                     r.eval_seconds,
