@@ -365,9 +365,10 @@ struct BenchArgs {
     #[arg(long = "ipopt", value_parser = parse_ipopt_option)]
     ipopt_options: Vec<(String, ConfigValue)>,
     /// Solves per configuration, ours and the reference's alternating; the
-    /// table shows the run of median solve time of each side (the paths are
-    /// deterministic, so only the machine's speed differs between runs).
-    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u32).range(1..=100))]
+    /// table shows each side's fastest run, and the ratio of time per
+    /// iteration of the median runs beside (the paths are deterministic, so
+    /// only the machine's speed differs between runs, and it only slows).
+    #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u32).range(1..=100))]
     repeat: u32,
 }
 
@@ -987,7 +988,7 @@ fn run_bench(model: &str, a: BenchArgs) -> Result<bool, String> {
         "| problem | friction | N | success | solve s | iterations | coarse iterations | first stage on N | ms / iteration on N | KKT rows (factored) | factorizations / iteration | first attempts skipped | delayed pivots / factorization | ms / factorization | ms / back-solve | analysis ms | linear solver s | Ipopt overhead s | evaluation s |",
     );
     if a.reference {
-        header += " reference success | reference s | reference iterations | reference ms / iteration | time ratio (ours/ref) | ms / iteration ratio | iteration ratio |";
+        header += " reference success | reference s | reference iterations | reference ms / iteration | time ratio (ours/ref) | ms / iteration ratio | ms / iteration ratio, median runs | iteration ratio |";
     }
     println!("{header}");
     println!("{}", "|---".repeat(header.matches(" |").count()) + "|");
@@ -1015,7 +1016,10 @@ fn run_bench(model: &str, a: BenchArgs) -> Result<bool, String> {
                         ours[0].iterations, other.iterations
                     ));
                 }
-                let r = median_run(ours, |r| r.solve_seconds);
+                let ours = by_time(ours, |r| r.solve_seconds);
+                let per_iteration_on_n = |r: &grid::CaseResult| (r.solve_seconds - r.coarse_seconds) / (r.iterations - r.coarse_iterations).max(1) as f64;
+                let ours_median = per_iteration_on_n(&ours[ours.len() / 2]);
+                let r = &ours[0];
                 any_success |= r.success;
                 let ls = &r.linear_solver;
                 // Per iteration on N: the reference has no coarse mesh.
@@ -1043,21 +1047,24 @@ fn run_bench(model: &str, a: BenchArgs) -> Result<bool, String> {
                 if a.reference {
                     match theirs.into_iter().collect::<Result<Vec<_>, String>>() {
                         Ok(runs) => {
-                            let rr = median_run(runs, |rr| rr.solve_seconds);
+                            let runs = by_time(runs, |rr| rr.solve_seconds);
+                            let per_iteration = |rr: &reference::ReferenceResult| rr.solve_seconds / rr.iterations.max(1) as f64;
+                            let rr = &runs[0];
                             let ours = seconds_on_n / iterations_on_n.max(1) as f64;
-                            let theirs = rr.solve_seconds / rr.iterations.max(1) as f64;
+                            let theirs = per_iteration(rr);
                             line += &format!(
-                                " {} | {:.2} | {} | {:.2} | {:.2} | {:.2} | {:.2} |",
+                                " {} | {:.2} | {} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} |",
                                 rr.success,
                                 rr.solve_seconds,
                                 rr.iterations,
                                 1e3 * theirs,
                                 r.solve_seconds / rr.solve_seconds,
                                 ours / theirs,
+                                ours_median / per_iteration(&runs[runs.len() / 2]),
                                 r.iterations as f64 / rr.iterations.max(1) as f64
                             )
                         }
-                        Err(e) => line += &format!(" error: {e} | | | | | | |"),
+                        Err(e) => line += &format!(" error: {e} | | | | | | | |"),
                     }
                 }
                 println!("{line}");
@@ -1068,11 +1075,10 @@ fn run_bench(model: &str, a: BenchArgs) -> Result<bool, String> {
     Ok(any_success)
 }
 
-/// The run of median `key` (the upper one of an even count).
-fn median_run<T>(mut runs: Vec<T>, key: impl Fn(&T) -> f64) -> T {
-    runs.sort_by(|x, y| key(x).total_cmp(&key(y)));
-    let middle = runs.len() / 2;
-    runs.swap_remove(middle)
+/// The runs, fastest first.
+fn by_time<T>(mut runs: Vec<T>, seconds: impl Fn(&T) -> f64) -> Vec<T> {
+    runs.sort_by(|x, y| seconds(x).total_cmp(&seconds(y)));
+    runs
 }
 
 fn run_trajopt(model: Option<&str>, a: TrajoptArgs) -> Result<bool, String> {
