@@ -120,9 +120,8 @@ struct Classification {
     Index dim = 0, nx = 0, mc = 0, md = 0;
     std::vector<Index> ia, ja;  // the key: the full structure
     std::vector<std::vector<Index>> s_diag, d_diag, coupling;
-    std::vector<std::vector<std::pair<Index, Index>>> jd_rows;  // (x column, entry)
-    // jd_rows laid end to end, for the back-solves: row i is
-    // jd_flat[jd_start[i] .. jd_start[i + 1]).
+    // The rows of J_d, (x column, entry), laid end to end for the
+    // back-solves: row i is jd_flat[jd_start[i] .. jd_start[i + 1]).
     std::vector<std::pair<Index, Index>> jd_flat;
     std::vector<Index> jd_start;
     std::vector<Index> kept_from, kept_to;
@@ -309,7 +308,7 @@ private:
         cls.s_diag.assign(md_, {});
         cls.d_diag.assign(md_, {});
         cls.coupling.assign(md_, {});
-        cls.jd_rows.assign(md_, {});
+        std::vector<std::vector<std::pair<Index, Index>>> jd_rows(static_cast<size_t>(md_));  // (x column, entry)
         // The reduced entries, (row, col) 0-based with row <= col, numbered
         // in the order they first occur: every occurrence is listed first,
         // then grouped by row to find each distinct pair's first one.
@@ -340,7 +339,7 @@ private:
                 if (r - nx_ != c - nx_ - md_ - mc_) return false;
                 cls.coupling[r - nx_].push_back(k);
             } else if (br == X && bc == D) {
-                cls.jd_rows[c - nx_ - md_ - mc_].push_back({r, k});
+                jd_rows[c - nx_ - md_ - mc_].push_back({r, k});
             } else {
                 return false;
             }
@@ -348,7 +347,7 @@ private:
         // Every pair of x entries in one row of J_d meets in the condensed W.
         cls.products.clear();
         for (Index i = 0; i < md_; ++i) {
-            auto& row = cls.jd_rows[i];
+            auto& row = jd_rows[i];
             for (size_t a = 0; a < row.size(); ++a) {
                 for (size_t b = a; b < row.size(); ++b) {
                     cls.products.push_back({i, row[a].second, row[b].second, entry(row[a].first, row[b].first),
@@ -398,7 +397,7 @@ private:
         for (Classification::Product& p : cls.products) p.to = number[first_of[p.to]];
         cls.jd_start.assign(1, 0);
         cls.jd_flat.clear();
-        for (const auto& row : cls.jd_rows) {
+        for (const auto& row : jd_rows) {
             cls.jd_flat.insert(cls.jd_flat.end(), row.begin(), row.end());
             cls.jd_start.push_back(static_cast<Index>(cls.jd_flat.size()));
         }
