@@ -19,6 +19,7 @@ fn main() {
     println!("cargo:rerun-if-changed=cpp/ic_ipopt.h");
     println!("cargo:rerun-if-changed=cpp/ic_ldl.cpp");
     println!("cargo:rerun-if-changed=cpp/ic_ldl.hpp");
+    println!("cargo:rerun-if-changed=cpp/ic_structure_cache.hpp");
     println!("cargo:rerun-if-env-changed=INERTIA_MUMPS_INCLUDE_DIR");
     println!("cargo:rerun-if-env-changed=INERTIA_MUMPS_LIB_DIR");
 

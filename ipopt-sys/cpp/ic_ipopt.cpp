@@ -6,6 +6,7 @@
 // ic_ldl's multifrontal LDL^T (or MUMPS).
 #include "ic_ipopt.h"
 #include "ic_ldl.hpp"
+#include "ic_structure_cache.hpp"
 
 #include "IpAlgBuilder.hpp"
 #include "IpIpoptApplication.hpp"
@@ -27,7 +28,6 @@
 #include <cstring>
 #include <algorithm>
 #include <memory>
-#include <mutex>
 #include <vector>
 #include <new>
 #include <string>
@@ -129,12 +129,7 @@ struct Classification {
     std::vector<Index> red_row, red_col;
 };
 
-// The last few classifications, as ic_ldl keeps its analyses: every stage
-// of a continuation, and every step of an MPC, is a new Ipopt solve of the
-// same structure.
-constexpr size_t kCachedClassifications = 4;
-std::mutex classifications_mutex;
-std::vector<std::shared_ptr<const Classification>> classifications;  // most recent first
+ic::StructureCache<Classification> classifications(4);
 
 // Eliminates the inequality slacks and their multipliers from Ipopt's
 // augmented system before MUMPS sees it, and recovers them after.
@@ -276,19 +271,11 @@ private:
     // Takes the classification of this exact structure from the cache.
     bool Recall(const Index* ia, const Index* ja) {
         if (MatrixFormatMismatch()) return false;
-        std::lock_guard<std::mutex> lock(classifications_mutex);
-        for (size_t i = 0; i < classifications.size(); ++i) {
-            const Classification& k = *classifications[i];
-            if (k.dim != dim_ || k.nx != nx_ || k.mc != mc_ || k.md != md_ || static_cast<Index>(k.ia.size()) != nnz_ ||
-                !std::equal(ia, ia + nnz_, k.ia.begin()) || !std::equal(ja, ja + nnz_, k.ja.begin())) {
-                continue;
-            }
-            c_ = classifications[i];
-            std::rotate(classifications.begin(), classifications.begin() + static_cast<long>(i),
-                        classifications.begin() + static_cast<long>(i) + 1);
-            return true;
-        }
-        return false;
+        c_ = classifications.Find([&](const Classification& k) {
+            return k.dim == dim_ && k.nx == nx_ && k.mc == mc_ && k.md == md_ && static_cast<Index>(k.ia.size()) == nnz_ &&
+                   std::equal(ia, ia + nnz_, k.ia.begin()) && std::equal(ja, ja + nnz_, k.ja.begin());
+        });
+        return c_ != nullptr;
     }
 
     // Sorts the entries of the triplet (1-based, either triangle) into the
@@ -402,9 +389,7 @@ private:
             cls.jd_start.push_back(static_cast<Index>(cls.jd_flat.size()));
         }
         c_ = built;
-        std::lock_guard<std::mutex> lock(classifications_mutex);
-        classifications.insert(classifications.begin(), c_);
-        if (classifications.size() > kCachedClassifications) classifications.pop_back();
+        classifications.Insert(c_);
         return true;
     }
 
@@ -819,8 +804,7 @@ int ic_ldl_solve(ic_index n, ic_index n_primal, ic_index nnz, const ic_index* ro
 
 void ic_ldl_forget_analyses(void) {
     ic::MultifrontalLdl::ForgetAnalyses();
-    std::lock_guard<std::mutex> lock(classifications_mutex);
-    classifications.clear();
+    classifications.Clear();
 }
 
 }  // extern "C"

@@ -1,11 +1,11 @@
 #include "ic_ldl.hpp"
+#include "ic_structure_cache.hpp"
 
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <iterator>
 #include <memory>
-#include <mutex>
 #include <functional>
 #include <utility>
 
@@ -45,9 +45,7 @@ int Popcount(uint64_t bits) {
 
 }  // namespace
 
-// The last few analyses, by exact pattern: a continuation solves the same
-// structure in every stage, and an MPC in every step, each time through a
-// new Ipopt solve.
+// An analysis, by exact pattern (kept in a StructureCache).
 struct MultifrontalLdl::Analysis {
     int n, n_primal;
     std::vector<int> pattern_rows, pattern_cols;  // the key
@@ -56,14 +54,11 @@ struct MultifrontalLdl::Analysis {
 };
 
 namespace {
-constexpr size_t kCachedAnalyses = 4;
-std::mutex analyses_mutex;
-std::vector<std::shared_ptr<const MultifrontalLdl::Analysis>> analyses;  // most recent first
+StructureCache<MultifrontalLdl::Analysis> analyses(4);
 }  // namespace
 
 void MultifrontalLdl::ForgetAnalyses() {
-    std::lock_guard<std::mutex> lock(analyses_mutex);
-    analyses.clear();
+    analyses.Clear();
 }
 
 void MultifrontalLdl::Analyze(int n, int n_primal, int nnz, const int* rows, const int* cols) {
@@ -74,20 +69,14 @@ void MultifrontalLdl::Analyze(int n, int n_primal, int nnz, const int* rows, con
         return a.n == n && a.n_primal == n_primal && static_cast<int>(a.pattern_rows.size()) == nnz &&
                std::equal(rows, rows + nnz, a.pattern_rows.begin()) && std::equal(cols, cols + nnz, a.pattern_cols.begin());
     };
-    {
-        std::lock_guard<std::mutex> lock(analyses_mutex);
-        for (size_t i = 0; i < analyses.size(); ++i) {
-            if (!same(*analyses[i])) continue;
-            const Analysis& a = *analyses[i];
-            entry_row_ = a.entry_row;
-            entry_col_ = a.entry_col;
-            cols_ = a.cols;
-            rows_ = a.rows;
-            entry_list_ = a.entry_list;
-            supernodes_ = a.supernodes;
-            std::rotate(analyses.begin(), analyses.begin() + static_cast<long>(i), analyses.begin() + static_cast<long>(i) + 1);
-            return;
-        }
+    if (std::shared_ptr<const Analysis> a = analyses.Find(same)) {
+        entry_row_ = a->entry_row;
+        entry_col_ = a->entry_col;
+        cols_ = a->cols;
+        rows_ = a->rows;
+        entry_list_ = a->entry_list;
+        supernodes_ = a->supernodes;
+        return;
     }
     AnalyzeAnew(n, n_primal, nnz, rows, cols);
     auto made = std::make_shared<Analysis>();
@@ -101,9 +90,7 @@ void MultifrontalLdl::Analyze(int n, int n_primal, int nnz, const int* rows, con
     made->rows = rows_;
     made->entry_list = entry_list_;
     made->supernodes = supernodes_;
-    std::lock_guard<std::mutex> lock(analyses_mutex);
-    analyses.insert(analyses.begin(), std::move(made));
-    if (analyses.size() > kCachedAnalyses) analyses.pop_back();
+    analyses.Insert(std::move(made));
 }
 
 void MultifrontalLdl::AnalyzeAnew(int n, int n_primal, int nnz, const int* rows, const int* cols) {

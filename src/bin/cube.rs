@@ -12,6 +12,7 @@ use inertia_cube::control::runs::{self, ControllerKind, MpcConfig};
 use inertia_cube::control::{Formulation, LoopResult, Metrics};
 use inertia_cube::progress;
 use inertia_cube::runtime::derivcheck::CheckSettings;
+use inertia_cube::runtime::ipopt::forget_factorization_analyses;
 use inertia_cube::runtime::ipopt::ConfigValue;
 use inertia_cube::runtime::run_folder::{self, Committed, Replace, RunFolder};
 use inertia_cube::runtime::trajectory;
@@ -1004,7 +1005,7 @@ fn run_bench(model: &str, a: BenchArgs) -> Result<bool, String> {
                 for _ in 0..a.repeat {
                     // Each run pays for its factorization's analysis, as a
                     // user's single run (and each reference run) does.
-                    inertia_cube::runtime::ipopt::forget_factorization_analyses();
+                    forget_factorization_analyses();
                     ours.push(grid::run_case(model, p, Preset::Strict, n, friction, None, &base)?);
                     if a.reference {
                         theirs.push(reference::run_reference(&a.python, &reference::default_script(), p, n, friction.as_str()));
@@ -1017,13 +1018,16 @@ fn run_bench(model: &str, a: BenchArgs) -> Result<bool, String> {
                     ));
                 }
                 let ours = by_time(ours, |r| r.solve_seconds);
-                let per_iteration_on_n = |r: &grid::CaseResult| (r.solve_seconds - r.coarse_seconds) / (r.iterations - r.coarse_iterations).max(1) as f64;
-                let ours_median = per_iteration_on_n(&ours[ours.len() / 2]);
+                // Per iteration on N: the reference has no coarse mesh.
+                let on_n = |r: &grid::CaseResult| (r.solve_seconds - r.coarse_seconds, r.iterations - r.coarse_iterations);
+                let per_iteration_on_n = |r: &grid::CaseResult| {
+                    let (seconds, iterations) = on_n(r);
+                    seconds / iterations.max(1) as f64
+                };
                 let r = &ours[0];
                 any_success |= r.success;
                 let ls = &r.linear_solver;
-                // Per iteration on N: the reference has no coarse mesh.
-                let (seconds_on_n, iterations_on_n) = (r.solve_seconds - r.coarse_seconds, r.iterations - r.coarse_iterations);
+                let (seconds_on_n, iterations_on_n) = on_n(r);
                 let mut line = format!(
                     "| {p} | {friction} | {n} | {} | {:.2} | {} | {} | {} | {} | {} ({}) | {} | {} | {} | {} | {} | {:.2} | {:.2} | {:.2} | {:.2} |",
                     r.success,
@@ -1050,7 +1054,6 @@ fn run_bench(model: &str, a: BenchArgs) -> Result<bool, String> {
                             let runs = by_time(runs, |rr| rr.solve_seconds);
                             let per_iteration = |rr: &reference::ReferenceResult| rr.solve_seconds / rr.iterations.max(1) as f64;
                             let rr = &runs[0];
-                            let ours = seconds_on_n / iterations_on_n.max(1) as f64;
                             let theirs = per_iteration(rr);
                             line += &format!(
                                 " {} | {:.2} | {} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} |",
@@ -1059,8 +1062,8 @@ fn run_bench(model: &str, a: BenchArgs) -> Result<bool, String> {
                                 rr.iterations,
                                 1e3 * theirs,
                                 r.solve_seconds / rr.solve_seconds,
-                                ours / theirs,
-                                ours_median / per_iteration(&runs[runs.len() / 2]),
+                                per_iteration_on_n(r) / theirs,
+                                per_iteration_on_n(&ours[ours.len() / 2]) / per_iteration(&runs[runs.len() / 2]),
                                 r.iterations as f64 / rr.iterations.max(1) as f64
                             )
                         }
