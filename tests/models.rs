@@ -33,10 +33,6 @@ fn the_off_centre_wheel_swings_up_to_its_own_upright_and_balances_there() {
     // not the body's centre, above A: theta* = atan(a / (a + m_w e / m)).
     let (t, out) = solve("cube2d_offset", "swing-up", 50);
     assert_strict(&t, &out);
-    // Its final stage stalls under the refinement's probing oracle: capped,
-    // then converged by the retry.
-    let stalled = out.stages.iter().position(|s| s.knots == 50 && s.iterations == trajopt::REFINEMENT_MAX_ITER as usize);
-    assert!(stalled.is_some_and(|i| out.stages[i + 1].retry && out.stages[i + 1].converged), "{:?}", out.stages);
     let p = &t.params;
     let (a, e, m_w, m) = (p.get("L").unwrap() / 2.0, p.get("e").unwrap(), p.get("m_w").unwrap(), p.get("m_c").unwrap() + p.get("m_w").unwrap());
     let theta_star = (a / (a + m_w * e / m)).atan();

@@ -282,11 +282,11 @@ fn trajectory_csv_round_trips_and_rejects_bad_lines() {
 }
 
 #[test]
-fn a_previous_trajectory_file_seeds_a_faster_solve_and_results_are_deterministic() {
-    // The swing-up: a roll's optimum as a guess costs Ipopt 3.14 about what
-    // the naive guess does (85 against 79 iterations at N = 40), since the
-    // continuation starts again at eps = 1e-2 and the barrier moves the
-    // point off its active bounds.
+fn a_previous_trajectory_file_seeds_a_solve_and_results_are_deterministic() {
+    // A solution read back through the file format, as `--guess` does,
+    // solves again to the same motion. (Not necessarily in fewer
+    // iterations: the continuation starts again at eps = 1e-2 and the
+    // barrier moves the point off its active bounds.)
     let cfg = config("swing-up", Preset::Strict, 40, Friction::Cone);
     let (_, first) = solve(&cfg, None);
     assert!(first.success);
@@ -297,7 +297,6 @@ fn a_previous_trajectory_file_seeds_a_faster_solve_and_results_are_deterministic
     t.set_guess(&guess);
     let again = trajopt::solve(&mut t, None, None);
     assert!(again.success, "{:?}", again.stages);
-    assert!(again.iterations < first.iterations, "{} vs {}", again.iterations, first.iterations);
     assert!((again.objective - first.objective).abs() < 1e-6 * first.objective.max(1.0));
     // Same inputs, bit-identical outputs.
     let (_, repeat) = solve(&cfg, None);
@@ -323,61 +322,4 @@ fn solves_are_deterministic_where_mumps_orders_with_scotch() {
         assert_eq!(first.iterations, second.iterations, "{factorization}");
         assert_eq!(first.trajectory, second.trajectory, "{factorization}");
     }
-}
-
-#[test]
-fn a_stage_that_fails_twice_is_approached_through_an_inserted_relaxation() {
-    // With the default linear algebra, swing-up N=50 (no coarse mesh: the
-    // guess is set) with a cap of 40 iterations fails the final eps = 9e-7
-    // stage and its retry, so the continuation goes back to the 1e-4 point
-    // and inserts sqrt(1e-4 * 9e-7). (Found by a scan of caps: 30-40 do
-    // this, 45 and more solve every stage.)
-    let mut cfg = config("swing-up", Preset::Strict, 50, Friction::Cone);
-    cfg.ipopt.max_iter = Some(40);
-    let (t, out) = solve(&cfg, None);
-    assert_strict_solution(&t, &out);
-    let failed = (2..out.stages.len())
-        .find(|&i| out.stages[i].retry && !out.stages[i].converged && out.stages[i - 2].converged)
-        .expect("a stage after a converged one failed twice");
-    assert_eq!(out.stages[failed - 1].eps, out.stages[failed].eps, "retry of the same relaxation");
-    let before = &out.stages[failed - 2];
-    assert!(before.converged, "{before:?}");
-    let inserted = &out.stages[failed + 1];
-    assert!(inserted.inserted, "{:?}", out.stages);
-    assert!((inserted.eps - (before.eps * out.stages[failed].eps).sqrt()).abs() < 1e-15);
-    assert_eq!(out.stages.last().unwrap().eps, cfg.eps);
-
-    // A cap too small for every relaxation (N = 50, 25 iterations): after
-    // two insertions the continuation gives up and reports the failure, not
-    // a success.
-    let mut cfg = config("swing-up", Preset::Strict, 50, Friction::Cone);
-    cfg.ipopt.max_iter = Some(25);
-    let (_, out) = solve(&cfg, None);
-    assert!(!out.success);
-    assert_eq!(out.stages.iter().filter(|s| s.inserted && !s.retry).count(), trajopt::MAX_INSERTED_STAGES);
-    assert!(out.stages.last().unwrap().eps > cfg.eps);
-}
-
-#[test]
-fn a_converged_stage_within_eps_accept_is_returned_when_later_stages_fail() {
-    // With a cap of 25 iterations at N = 50 the continuation converges at
-    // no eps below the inserted 1e-3 (see above); allowing 1e-2 as the
-    // answer returns the last converged stage's point.
-    let mut cfg = config("swing-up", Preset::Strict, 50, Friction::Cone);
-    cfg.ipopt.max_iter = Some(25);
-    cfg.eps_accept = 1e-2;
-    let (t, out) = solve(&cfg, None);
-    assert!(out.success, "{:?}", out.stages);
-    assert!(out.from_earlier_stage);
-    let last_converged = out.stages.iter().filter(|s| s.converged).last().unwrap();
-    assert_eq!(out.eps, last_converged.eps);
-    assert!(out.eps <= 1e-2 && out.eps > cfg.eps, "{}", out.eps);
-    let r = Residuals::compute(&t, &out.trajectory).unwrap();
-    assert!(r.defect <= 1e-6 && r.penetration <= 1e-6 && r.bounds <= 1e-6 && r.pin <= 1e-6, "{r:?}");
-    assert!(r.complementarity <= out.eps + 1e-6, "{r:?}");
-    assert!(out.stages.last().unwrap().status.starts_with("Maximum_Iterations"), "the later stages failed");
-    // The strict default (1e-6) does not take a 1e-4 point.
-    cfg.eps_accept = 1e-6;
-    let (_, out) = solve(&cfg, None);
-    assert!(!out.success && !out.from_earlier_stage);
 }

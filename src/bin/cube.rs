@@ -297,11 +297,17 @@ struct ContinuationArgs {
     /// (0: no coarse mesh; default: N/4 for a problem without objective).
     #[arg(long)]
     coarse_knots: Option<usize>,
+    /// A setting of the solve strategy, NAME=VALUE (repeatable): retry=true|false,
+    /// max_inserted_stages=N, refinement_mu_oracle=probing|quality-function|loqo,
+    /// refinement_max_iter=N (0: none), refinement_fallback=true|false,
+    /// shorter_guess_fallback=true|false.
+    #[arg(long = "strategy", value_parser = parse_strategy_setting)]
+    strategy: Vec<(String, String)>,
 }
 
 impl ContinuationArgs {
-    fn base(&self, ipopt: cube_runtime::ipopt::IpoptConfig) -> RawConfig {
-        RawConfig {
+    fn base(&self, ipopt: cube_runtime::ipopt::IpoptConfig) -> Result<RawConfig, String> {
+        let mut raw = RawConfig {
             eps: self.eps,
             eps_factor: self.eps_factor,
             t_guess: self.t_guess,
@@ -309,14 +315,39 @@ impl ContinuationArgs {
             coarse_knots: self.coarse_knots,
             ipopt,
             ..RawConfig::default()
-        }
+        };
+        self.apply_strategy(&mut raw)?;
+        Ok(raw)
     }
+
+    /// The `--strategy` settings over what `raw` (a problem file) has.
+    fn apply_strategy(&self, raw: &mut RawConfig) -> Result<(), String> {
+        if self.strategy.is_empty() {
+            return Ok(());
+        }
+        let strategy = raw.strategy.get_or_insert_with(Default::default);
+        for (name, value) in &self.strategy {
+            strategy.set(name, value).map_err(|e| e.to_string())?;
+        }
+        Ok(())
+    }
+}
+
+fn parse_strategy_setting(s: &str) -> Result<(String, String), String> {
+    let (name, value) = s.split_once('=').ok_or_else(|| format!("{s:?} is not NAME=VALUE"))?;
+    cube_runtime::trajopt::Strategy::default().set(name.trim(), value.trim()).map_err(|e| e.to_string())?;
+    Ok((name.trim().to_string(), value.trim().to_string()))
 }
 
 #[derive(Args)]
 struct GridArgs {
     #[command(flatten)]
     continuation: ContinuationArgs,
+    /// Comma-separated models, or `all` (every registered model; a problem
+    /// a model refuses, e.g. a roll whose faces differ, is listed as refused)
+    /// [default: the --model].
+    #[arg(long, value_delimiter = ',')]
+    models: Vec<String>,
     /// Comma-separated, e.g. `swing-up,roll` [default: every problem of the model].
     #[arg(long, value_delimiter = ',')]
     problems: Vec<String>,
@@ -928,35 +959,74 @@ fn run_demo(model: &str, out: &Path, overwrite: bool) -> Result<bool, String> {
 fn run_grid(model: &str, a: GridArgs) -> Result<bool, String> {
     use inertia_cube::trajopt::grid;
     run_folder::check_owned_file(&a.out, a.overwrite).map_err(|e| e.to_string())?;
-    let base = a.continuation.base(ipopt_config(a.ipopt_options)?);
-    let problems = problems_or_all(model, a.problems)?;
-    let mut results = vec![];
-    let total = problems.len() * a.frictions.len() * a.knots.len() * a.count as usize;
-    let bar = progress::counter("grid solves", total, false);
-    for p in &problems {
-        for &f in &a.frictions {
-            for &n in &a.knots {
-                for k in 0..a.count {
-                    let seed = if k == 0 { None } else { Some(k) };
-                    let r = grid::run_case(model, p, a.preset, n, f, seed, &base)?;
-                    bar.suspend(|| {
-                        eprintln!(
-                            "{p} {f} N={n} guess {}: {} ({}, {} it, {:.2} s)",
-                            seed.map_or("naive".into(), |s| format!("seed {s}")),
-                            if r.success { "ok" } else { "FAILED" },
-                            r.status,
-                            r.iterations,
-                            r.solve_seconds
-                        )
-                    });
-                    bar.inc(1);
-                    results.push(r);
+    let base = a.continuation.base(ipopt_config(a.ipopt_options)?)?;
+    let every_model = a.models.iter().any(|m| m == "all");
+    let models: Vec<String> = if every_model {
+        inertia_cube::models::ALL.iter().map(|m| m.name.to_string()).collect()
+    } else if a.models.is_empty() {
+        vec![model.to_string()]
+    } else {
+        a.models.clone()
+    };
+    let mut cases = vec![];
+    for m in &models {
+        let problems = if every_model && !a.problems.is_empty() {
+            // Over every model, a problem list names those of each model that has them.
+            let info = inertia_cube::models::by_name(m)?;
+            a.problems.iter().filter(|p| inertia_cube::problems::find(info, p).is_ok()).cloned().collect()
+        } else {
+            problems_or_all(m, a.problems.clone())?
+        };
+        for p in problems {
+            for &f in &a.frictions {
+                for &n in &a.knots {
+                    for k in 0..a.count {
+                        cases.push(grid::Case { model: m.clone(), problem: p.clone(), preset: a.preset, knots: n, friction: f, seed: if k == 0 { None } else { Some(k) } });
+                    }
                 }
             }
         }
     }
+    let bar = progress::counter("grid solves", cases.len(), false);
+    let outcomes = grid::run_cases(&cases, &base, |case, r| {
+        bar.suspend(|| match r {
+            Ok(r) => eprintln!(
+                "{} {} {} N={} guess {}: {} ({}, {} it, {:.2} s)",
+                case.model,
+                case.problem,
+                case.friction,
+                case.knots,
+                case.seed.map_or("naive".into(), |s| format!("seed {s}")),
+                if r.success { "ok" } else { "FAILED" },
+                r.status,
+                r.iterations,
+                r.solve_seconds
+            ),
+            Err(e) => eprintln!("{} {} {} N={}: refused: {e}", case.model, case.problem, case.friction, case.knots),
+        });
+        bar.inc(1);
+    });
     bar.finish_and_clear();
+    let mut results = vec![];
+    let mut refused: Vec<(String, String, String)> = vec![];
+    for (case, r) in cases.iter().zip(outcomes) {
+        match r {
+            Ok(r) => results.push(r),
+            // Only over several models is a refusal a row of the table; a
+            // problem asked for by name must be solvable.
+            Err(e) if models.len() > 1 => {
+                if !refused.iter().any(|(m, p, _)| *m == case.model && *p == case.problem) {
+                    refused.push((case.model.clone(), case.problem.clone(), e));
+                }
+            }
+            Err(e) => return Err(e),
+        }
+    }
     print!("{}", grid::table(&results));
+    for (m, p, e) in &refused {
+        println!("refused: {m} {p}: {e}");
+    }
+    print!("{}", grid::summary(&results));
     writing_results();
     run_folder::write_owned_file(&a.out, grid::csv(&results).as_bytes(), a.overwrite).map_err(|e| e.to_string())?;
     eprintln!("wrote {}", a.out.display());
@@ -978,7 +1048,7 @@ fn problems_or_all(model: &str, asked: Vec<String>) -> Result<Vec<String>, Strin
 
 fn run_bench(model: &str, a: BenchArgs) -> Result<bool, String> {
     use inertia_cube::trajopt::{grid, reference};
-    let base = a.continuation.base(ipopt_config(a.ipopt_options)?);
+    let base = a.continuation.base(ipopt_config(a.ipopt_options)?)?;
     let problems = problems_or_all(model, a.problems)?;
     // Where the time goes, per solve (all stages of the continuation): the
     // linear solver's calls are counted and timed around it (the analysis:
@@ -1129,6 +1199,7 @@ fn run_trajopt(model: Option<&str>, a: TrajoptArgs) -> Result<bool, String> {
         flags.ipopt.print_level = Some(5);
     }
     raw = raw.merged_with(flags);
+    a.continuation.apply_strategy(&mut raw)?;
     let cfg = trajopt::resolve(raw)?;
     cfg.ipopt.check_with_ipopt().map_err(|e| e.to_string())?;
     let folder = prepare(&a.out, a.overwrite)?;

@@ -30,6 +30,11 @@ pub struct CaseResult {
     pub retries: usize,
     /// Relaxations inserted after a failed retry.
     pub inserted: usize,
+    /// Continuations started on N after the first: a fallback (from the
+    /// guess after a failed refinement, or from the shorter guess) ran.
+    pub fallbacks: usize,
+    /// Stages stopped by their iteration cap.
+    pub capped: usize,
     pub solve_seconds: f64,
     /// Ipopt's time: `solve_seconds` without the evaluations.
     pub ipopt_seconds: f64,
@@ -78,6 +83,8 @@ pub fn run_case(model: &str, problem: &str, preset: Preset, knots: usize, fricti
         first_stage_iterations: out.stages.iter().find(|s| s.knots == knots).map_or(0, |s| s.iterations),
         retries: out.stages.iter().filter(|s| s.retry).count(),
         inserted: out.stages.iter().filter(|s| s.inserted && !s.retry).count(),
+        fallbacks: out.stages.iter().filter(|s| s.knots == knots && s.eps == cfg.eps_start && !s.retry && !s.inserted).count().saturating_sub(1),
+        capped: out.stages.iter().filter(|s| s.status.starts_with("Maximum_Iterations")).count(),
         solve_seconds: out.solve_seconds,
         ipopt_seconds: out.ipopt_seconds,
         eval_seconds: out.eval_seconds,
@@ -89,13 +96,72 @@ pub fn run_case(model: &str, problem: &str, preset: Preset, knots: usize, fricti
     })
 }
 
+/// One configuration and guess of a grid.
+#[derive(Clone, Debug)]
+pub struct Case {
+    pub model: String,
+    pub problem: String,
+    pub preset: Preset,
+    pub knots: usize,
+    pub friction: Friction,
+    pub seed: Option<u64>,
+}
+
+/// Solve every case in turn, calling `done` as each ends; results in the
+/// order of `cases`. (Solves in one process take turns on Ipopt's global
+/// lock, so threads would not run them at once: a grid is spread over
+/// processes or machines.)
+pub fn run_cases(cases: &[Case], base: &RawConfig, mut done: impl FnMut(&Case, &Result<CaseResult, String>)) -> Vec<Result<CaseResult, String>> {
+    cases
+        .iter()
+        .map(|c| {
+            let r = run_case(&c.model, &c.problem, c.preset, c.knots, c.friction, c.seed, base);
+            done(c, &r);
+            r
+        })
+        .collect()
+}
+
+/// The grid in one line per model, and over all: successes, median and
+/// 90th-percentile iterations, total solve time, and how often the
+/// strategy's mechanisms ran (retries, inserted relaxations, fallbacks,
+/// capped stages).
+pub fn summary(results: &[CaseResult]) -> String {
+    let mut models: Vec<&str> = results.iter().map(|r| r.model.as_str()).collect();
+    models.dedup();
+    let mut out = String::from("\n| models | success | median iterations | p90 iterations | total solve s | retries | inserted | fallbacks | capped stages |\n|---|---|---|---|---|---|---|---|---|\n");
+    let mut groups: Vec<(String, Vec<&CaseResult>)> = models.iter().map(|m| (m.to_string(), results.iter().filter(|r| r.model == *m).collect())).collect();
+    if groups.len() > 1 {
+        groups.push(("all".into(), results.iter().collect()));
+    }
+    for (name, rs) in groups {
+        let mut it: Vec<f64> = rs.iter().map(|r| r.iterations as f64).collect();
+        it.sort_by(f64::total_cmp);
+        let q = |f: f64| it.get(((it.len().saturating_sub(1)) as f64 * f).round() as usize).copied().unwrap_or(f64::NAN);
+        let _ = writeln!(
+            out,
+            "| {name} | {}/{} | {:.0} | {:.0} | {:.1} | {} | {} | {} | {} |",
+            rs.iter().filter(|r| r.success).count(),
+            rs.len(),
+            q(0.5),
+            q(0.9),
+            rs.iter().map(|r| r.solve_seconds).sum::<f64>(),
+            rs.iter().map(|r| r.retries).sum::<usize>(),
+            rs.iter().map(|r| r.inserted).sum::<usize>(),
+            rs.iter().map(|r| r.fallbacks).sum::<usize>(),
+            rs.iter().map(|r| r.capped).sum::<usize>(),
+        );
+    }
+    out
+}
+
 /// Success count and medians per configuration, as a Markdown table.
 pub fn table(results: &[CaseResult]) -> String {
-    let mut keys: Vec<(&str, Friction, usize)> = results.iter().map(|r| (r.problem.as_str(), r.friction, r.knots)).collect();
+    let mut keys: Vec<(&str, &str, Friction, usize)> = results.iter().map(|r| (r.model.as_str(), r.problem.as_str(), r.friction, r.knots)).collect();
     keys.dedup();
-    let mut out = String::from("| problem | friction | N | success | median s | median iterations | median objective |\n|---|---|---|---|---|---|---|\n");
-    for (p, f, n) in keys {
-        let rs: Vec<&CaseResult> = results.iter().filter(|r| r.problem == p && r.friction == f && r.knots == n).collect();
+    let mut out = String::from("| model | problem | friction | N | success | median s | median iterations | median objective |\n|---|---|---|---|---|---|---|---|\n");
+    for (m, p, f, n) in keys {
+        let rs: Vec<&CaseResult> = results.iter().filter(|r| r.model == m && r.problem == p && r.friction == f && r.knots == n).collect();
         let median = |mut v: Vec<f64>| {
             v.sort_by(f64::total_cmp);
             v[v.len() / 2]
@@ -103,7 +169,7 @@ pub fn table(results: &[CaseResult]) -> String {
         let ok = rs.iter().filter(|r| r.success).count();
         let _ = writeln!(
             out,
-            "| {p} | {f} | {n} | {ok}/{} | {:.2} | {:.0} | {:.3} |",
+            "| {m} | {p} | {f} | {n} | {ok}/{} | {:.2} | {:.0} | {:.3} |",
             rs.len(),
             median(rs.iter().map(|r| r.solve_seconds).collect()),
             median(rs.iter().map(|r| r.iterations as f64).collect()),
@@ -114,11 +180,11 @@ pub fn table(results: &[CaseResult]) -> String {
 }
 
 pub fn csv(results: &[CaseResult]) -> String {
-    let mut out = String::from("model,problem,knots,friction,seed,success,status,iterations,coarse_iterations,retries,inserted,solve_seconds,eval_seconds,objective,duration,max_defect,max_complementarity\n");
+    let mut out = String::from("model,problem,knots,friction,seed,success,status,iterations,coarse_iterations,retries,inserted,fallbacks,capped,solve_seconds,eval_seconds,objective,duration,max_defect,max_complementarity\n");
     for r in results {
         let _ = writeln!(
             out,
-            "{},{},{},{},{},{},{},{},{},{},{},{:.4},{:.4},{:.6},{:.4},{:.3e},{:.3e}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{:.4},{:.4},{:.6},{:.4},{:.3e},{:.3e}",
             r.model,
             r.problem,
             r.knots,
@@ -130,6 +196,8 @@ pub fn csv(results: &[CaseResult]) -> String {
             r.coarse_iterations,
             r.retries,
             r.inserted,
+            r.fallbacks,
+            r.capped,
             r.solve_seconds,
             r.eval_seconds,
             r.objective,

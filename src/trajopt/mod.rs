@@ -25,9 +25,9 @@ use cube_runtime::trajectory::Trajectory;
 use cube_runtime::{ModelInfo, ParamValues};
 
 pub use cube_runtime::trajopt::{
-    config, naive_guess, objective_value, perturb, ConfigError, FeasibilityStop, Friction, Integrator, Objective, Pin, Preset, Problem,
-    ProblemDefaults, ProblemError, ProblemSpec, Progress, ProgressFn, RawConfig, Residuals, SolveOutcome, StageReport, Transcription,
-    TrajoptConfig, ACCEPT_TOL, MAX_INSERTED_STAGES,
+    config, naive_guess, objective_value, perturb, ConfigError, FeasibilityStop, Friction, Integrator, MuOracle, Objective, Pin, Preset, Problem,
+    ProblemDefaults, ProblemError, ProblemSpec, Progress, ProgressFn, RawConfig, Residuals, SolveOutcome, StageAttempt, StageFaults, StageReport,
+    Strategy, Transcription, TrajoptConfig, ACCEPT_TOL,
 };
 
 /// The model and problem a configuration names.
@@ -56,24 +56,23 @@ pub fn build(cfg: &TrajoptConfig) -> Result<Transcription, String> {
     Transcription::build(&params, cfg, spec, &guess).map_err(|e| e.to_string())
 }
 
-/// Run the eps continuation from the transcription's guess.
+/// Run the eps continuation from the transcription's guess, with the
+/// settings' [`Strategy`].
 ///
 /// A freshly built transcription whose settings give `coarse_knots`
 /// ([`Transcription::starts_coarse`]) first solves the first relaxation on
 /// that coarse mesh, from its guess resampled. If a coarse stage converged,
-/// the continuation on N starts from that solution interpolated, with
-/// [`REFINEMENT_MU_ORACLE`]; if no stage on N converges from there, or no
-/// coarse stage converged, it starts from the guess on N. The outcome
-/// counts the coarse stages' iterations and time, and lists them first
-/// (their `knots` says which they are).
+/// the continuation on N starts from that solution interpolated, with the
+/// strategy's refinement oracle and iteration cap; if no stage on N
+/// converges from there (and `refinement_fallback`), or no coarse stage
+/// converged, it starts from the guess on N. The outcome counts the coarse
+/// stages' iterations and time, and lists them first (their `knots` says
+/// which they are).
 ///
 /// When no stage converges from the problem's own guess (no `--guess`
-/// file), the continuation runs once more from that guess over a shorter
-/// duration, a quarter of the way from `t_min` to `t_guess`: the midpoint
-/// guess is the fastest on the grid, but from it Ipopt can end the first
-/// stage in a local infeasibility (measured: the off-centre-wheel cube's
-/// swing-up at N = 100, which then solves from 2.3 s in 332 iterations).
-/// The stages of both runs are reported.
+/// file) and `shorter_guess_fallback`, the continuation runs once more from
+/// that guess over a shorter duration, a quarter of the way from `t_min`
+/// to `t_guess`. The stages of every run are reported.
 pub fn solve(t: &mut Transcription, cancel: Option<Arc<AtomicBool>>, progress: Option<ProgressFn>) -> SolveOutcome {
     if !t.starts_coarse() {
         return solve_from_guess(t, cancel, progress);
@@ -84,12 +83,9 @@ pub fn solve(t: &mut Transcription, cancel: Option<Arc<AtomicBool>>, progress: O
     let mut outcome = if refining {
         let refined = solve_refinement(t, cancel.clone(), progress.clone());
         let stopped = cancel.as_ref().is_some_and(|c| c.load(Ordering::SeqCst));
-        if refined.stages.iter().any(|s| s.converged) || stopped {
+        if refined.stages.iter().any(|s| s.converged) || stopped || !t.config.strategy.refinement_fallback {
             refined
         } else {
-            // The coarse motion, refined, found no feasible point (measured:
-            // the off-centre-wheel cube from most guesses at N = 100,
-            // Infeasible_Problem_Detected): start again from the guess on N.
             t.set_guess(&own_guess);
             let mut again = solve_from_guess(t, cancel, progress);
             again.include_earlier(refined);
@@ -104,37 +100,18 @@ pub fn solve(t: &mut Transcription, cancel: Option<Arc<AtomicBool>>, progress: O
     outcome
 }
 
-/// Ipopt's barrier-parameter oracle for the stages on N that start from a
-/// coarse solution (unless the problem's Ipopt settings choose one):
-/// Mehrotra's probing heuristic (the centering of an affine-scaling
-/// predictor step, one back-solve more per iteration) instead of
-/// Ipopt's default quality function, which the coarse stage keeps. Measured
-/// on the swing-up's grid (60 solves, the coarse mesh on, back to back):
-/// 20.0 s with it against 30.1 s without; median 0.15 / 0.18 / 0.26 s
-/// against 0.20 / 0.37 / 0.80 (cone, N = 50 / 100 / 200) and 0.12 / 0.33 /
-/// 0.65 against 0.18 / 0.22 / 0.73 (Coulomb). From a guess far from
-/// feasible it is worse: probing on every stage, the coarse one too, took
-/// 22.4 s with long tails (the naive guess at Coulomb N = 200: 714
-/// iterations), and 177.7 s with no coarse mesh; on the roll (an
-/// objective) 157 s instead of 70.
-pub const REFINEMENT_MU_ORACLE: &str = "probing";
-
-/// The iterations a stage on N may take under [`REFINEMENT_MU_ORACLE`]
-/// before it is handed to the continuation's retry (monotone barrier, from
-/// its last iterate). Probing can stall near a solution: the off-centre
-/// wheel's swing-up at N = 50 took 3000 iterations at eps = 9e-7, then 72
-/// in the retry. No stage of the cube's grid takes more than 456.
-pub const REFINEMENT_MAX_ITER: u64 = 500;
-
 /// The continuation on N from the coarse solution (the transcription's
-/// guess), with [`REFINEMENT_MU_ORACLE`] and [`REFINEMENT_MAX_ITER`] (both
-/// only when the problem's Ipopt settings do not choose the oracle).
+/// guess), with the strategy's barrier oracle and iteration cap (both only
+/// when the problem's Ipopt settings do not choose the oracle).
 fn solve_refinement(t: &mut Transcription, cancel: Option<Arc<AtomicBool>>, progress: Option<ProgressFn>) -> SolveOutcome {
     let settings = t.config.ipopt.clone();
+    let strategy = t.config.strategy.clone();
     if !settings.options.contains_key("mu_oracle") {
-        t.config.ipopt.options.insert("mu_oracle".into(), ConfigValue::Text(REFINEMENT_MU_ORACLE.into()));
-        let cap = settings.max_iter.unwrap_or(DEFAULT_MAX_ITER).min(REFINEMENT_MAX_ITER);
-        t.config.ipopt.max_iter = Some(cap);
+        t.config.ipopt.options.insert("mu_oracle".into(), ConfigValue::Text(strategy.refinement_mu_oracle.as_str().into()));
+        if strategy.refinement_max_iter > 0 {
+            let cap = settings.max_iter.unwrap_or(DEFAULT_MAX_ITER).min(strategy.refinement_max_iter);
+            t.config.ipopt.max_iter = Some(cap);
+        }
     }
     let outcome = cube_runtime::trajopt::solve(t, cancel, progress);
     t.config.ipopt = settings;
@@ -152,6 +129,7 @@ fn coarse_solve(t: &mut Transcription, cancel: Option<Arc<AtomicBool>>, progress
     cfg.eps_accept = cfg.eps_start;
     let spec = problem.spec(&t.params, &cfg).ok()?;
     let mut coarse = Transcription::build(&t.params, &cfg, spec, &t.guess().resample(cfg.knots)).ok()?;
+    coarse.stage_faults = t.stage_faults.clone();
     let outcome = cube_runtime::trajopt::solve(&mut coarse, cancel, progress);
     if outcome.stages.iter().any(|s| s.converged) {
         t.set_guess(&outcome.trajectory.resample(t.config.knots));
@@ -164,7 +142,7 @@ fn coarse_solve(t: &mut Transcription, cancel: Option<Arc<AtomicBool>>, progress
 fn solve_from_guess(t: &mut Transcription, cancel: Option<Arc<AtomicBool>>, progress: Option<ProgressFn>) -> SolveOutcome {
     let first = cube_runtime::trajopt::solve(t, cancel.clone(), progress.clone());
     let stopped = cancel.as_ref().is_some_and(|c| c.load(Ordering::SeqCst));
-    if first.success || first.stages.iter().any(|s| s.converged) || stopped || t.config.guess.is_some() {
+    if first.success || first.stages.iter().any(|s| s.converged) || stopped || t.config.guess.is_some() || !t.config.strategy.shorter_guess_fallback {
         return first;
     }
     let Ok((_, problem)) = lookup(&t.config.model, &t.config.problem) else {

@@ -161,6 +161,8 @@ pub struct RawConfig {
     pub params: BTreeMap<String, f64>,
     #[serde(default)]
     pub ipopt: IpoptConfig,
+    /// A problem file's `[strategy]`; fields it leaves out keep their defaults.
+    pub strategy: Option<Strategy>,
 }
 
 /// The most stages a continuation may have: a factor close to 1 would
@@ -208,6 +210,103 @@ pub struct TrajoptConfig {
     pub perturbation_scale: f64,
     pub params: BTreeMap<String, f64>,
     pub ipopt: IpoptConfig,
+    #[serde(default)]
+    pub strategy: Strategy,
+}
+
+named_enum! {
+    /// Ipopt's barrier-parameter oracles of its adaptive strategy (`mu_oracle`).
+    pub enum MuOracle {
+        /// Ipopt's default: minimize a quality function of the step.
+        QualityFunction = "quality-function",
+        /// Mehrotra's probing heuristic (one back-solve more per iteration).
+        Probing = "probing",
+        /// LOQO's rule.
+        Loqo = "loqo",
+    }
+}
+
+/// How a solve goes about a problem beyond Ipopt's own options: the
+/// continuation's retry and inserted relaxations, the refinement of a
+/// coarse solution, and the fallbacks when no stage converges. Every
+/// default was chosen on the convergence grid of every model
+/// (`cube trajopt-grid --models all`, README "The solve strategy"), not on
+/// a single case.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Strategy {
+    /// A stage that fails is solved once more from its last iterate, primal
+    /// only, with the monotone barrier.
+    pub retry: bool,
+    /// Relaxations the continuation may insert, halfway (geometrically)
+    /// between the last converged one and one that failed its retry; each
+    /// failure can cost two full `max_iter` runs.
+    pub max_inserted_stages: usize,
+    /// Ipopt's barrier oracle on the stages on N that refine a coarse
+    /// solution (the coarse stage keeps Ipopt's default), unless `[ipopt]`
+    /// sets `mu_oracle` itself.
+    pub refinement_mu_oracle: MuOracle,
+    /// Iterations a refinement stage may take before it is handed to the
+    /// retry (0: the problem's own `max_iter`).
+    pub refinement_max_iter: u64,
+    /// When no stage on N converges from the refined coarse solution, solve
+    /// again from the problem's guess on N.
+    pub refinement_fallback: bool,
+    /// When no stage converges from the problem's own guess (no guess
+    /// file), solve again from that guess over a shorter duration, a
+    /// quarter of the way from `t_min` to `t_guess`.
+    pub shorter_guess_fallback: bool,
+}
+
+impl Default for Strategy {
+    fn default() -> Self {
+        Strategy {
+            retry: true,
+            max_inserted_stages: 2,
+            refinement_mu_oracle: MuOracle::Probing,
+            refinement_max_iter: 500,
+            refinement_fallback: true,
+            shorter_guess_fallback: true,
+        }
+    }
+}
+
+impl Strategy {
+    /// Set one field by its name, from text (`retry=false`, a command line's
+    /// `--strategy`).
+    pub fn set(&mut self, name: &str, value: &str) -> Result<(), ConfigError> {
+        let field = format!("strategy.{name}");
+        let flag = |v: &str| v.parse::<bool>().map_err(|_| err(&field, format!("{v:?} is not true or false")));
+        let count = |v: &str, hi: u64| match v.parse::<u64>() {
+            Ok(n) if n <= hi => Ok(n),
+            _ => Err(err(&field, format!("{v:?} is outside the allowed range [0, {hi}]"))),
+        };
+        match name {
+            "retry" => self.retry = flag(value)?,
+            "max_inserted_stages" => self.max_inserted_stages = count(value, MAX_STAGES as u64)? as usize,
+            "refinement_mu_oracle" => self.refinement_mu_oracle = value.parse().map_err(|e: String| err(&field, e))?,
+            "refinement_max_iter" => self.refinement_max_iter = count(value, 1_000_000)?,
+            "refinement_fallback" => self.refinement_fallback = flag(value)?,
+            "shorter_guess_fallback" => self.shorter_guess_fallback = flag(value)?,
+            _ => {
+                return Err(err(
+                    "strategy",
+                    format!("unknown setting {name:?}; the strategy has retry, max_inserted_stages, refinement_mu_oracle, refinement_max_iter, refinement_fallback, shorter_guess_fallback"),
+                ))
+            }
+        }
+        Ok(())
+    }
+
+    fn validate(&self) -> Result<(), ConfigError> {
+        if self.max_inserted_stages > MAX_STAGES {
+            return Err(err("strategy.max_inserted_stages", format!("{} is outside the allowed range [0, {MAX_STAGES}]", self.max_inserted_stages)));
+        }
+        if self.refinement_max_iter > 1_000_000 {
+            return Err(err("strategy.refinement_max_iter", format!("{} is outside the allowed range [0, 1000000]", self.refinement_max_iter)));
+        }
+        Ok(())
+    }
 }
 
 /// An invalid setting, named.
@@ -254,6 +353,9 @@ impl RawConfig {
               eps, eps_start, eps_factor, eps_accept, feasibility_stop, coarse_knots, guess, perturbation_seed, perturbation_scale);
         self.params.extend(other.params);
         self.ipopt = self.ipopt.merged_with(other.ipopt);
+        if other.strategy.is_some() {
+            self.strategy = other.strategy;
+        }
         self
     }
 
@@ -306,6 +408,7 @@ impl RawConfig {
             perturbation_scale: self.perturbation_scale.unwrap_or(1.0),
             params: self.params,
             ipopt: self.ipopt.with_defaults(),
+            strategy: self.strategy.unwrap_or_default(),
         };
         c.validate(model, defaults)?;
         Ok(c)
@@ -372,6 +475,7 @@ impl TrajoptConfig {
             ));
         }
         self.model_params(model)?;
+        self.strategy.validate()?;
         self.ipopt.validate("ipopt").map_err(|e| err(&e.field, e.message))?;
         Ok(())
     }
@@ -419,8 +523,8 @@ pub const MIN_COARSE_KNOTS: usize = 12;
 /// naive guess and 9 perturbations, N = 50/100/200) its first relaxation
 /// solved on N/4 cut the median solve time from 0.31/0.42/1.66 s to
 /// 0.20/0.37/0.80 (cone) and 0.24/0.69/3.04 to 0.18/0.22/0.73 (Coulomb),
-/// before the refinement's oracle (`REFINEMENT_MU_ORACLE` of the
-/// application) cut it further. With an objective, the coarse optimum
+/// before the refinement's oracle ([`Strategy::refinement_mu_oracle`])
+/// cut it further. With an objective, the coarse optimum
 /// leads the refinement astray: the roll's median iterations rose from
 /// 304/281/344 to 670/405/517 (Coulomb). A guess file is already a motion:
 /// it is refined directly.

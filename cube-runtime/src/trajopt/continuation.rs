@@ -14,7 +14,7 @@ use serde::Serialize;
 use super::config::{FeasibilityStop, Objective};
 use super::residuals::Residuals;
 use super::{objective_value, Transcription};
-use crate::ipopt::{ApplicationStatus, IpoptSolver, IterationInfo, LinearSolverProfile, StageKind, WarmStart};
+use crate::ipopt::{ApplicationStatus, IpoptSolver, IterationInfo, LinearSolverProfile, OptionValue, StageKind, WarmStart};
 use crate::trajectory::Trajectory;
 
 /// One stage of the eps continuation.
@@ -89,9 +89,27 @@ pub struct SolveOutcome {
 
 pub const ACCEPT_TOL: f64 = 1e-6;
 
-/// How many relaxations the continuation may insert after failed stages in
-/// one solve: each failure can cost two full `max_iter` runs.
-pub const MAX_INSERTED_STAGES: usize = 2;
+/// A stage about to be solved, as [`StageFaults`] sees it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StageAttempt {
+    pub knots: usize,
+    pub eps: f64,
+    /// The stage's place in this continuation (0: its first relaxation).
+    pub stage: usize,
+    pub retry: bool,
+    pub inserted: bool,
+    /// The attempt's iteration cap and Ipopt's barrier oracle (`None`:
+    /// Ipopt's default).
+    pub max_iter: usize,
+    pub mu_oracle: Option<String>,
+}
+
+/// A deterministic failure for tests: given an attempt, the iteration at
+/// which to stop it as failed (`None`: solve it normally). Which stage
+/// Ipopt happens to fail on changes with the CPU and its BLAS kernels; a
+/// test that needs the retry, an inserted relaxation or a fallback to run
+/// makes the failure itself.
+pub type StageFaults = Arc<dyn Fn(&StageAttempt) -> Option<usize> + Send + Sync>;
 
 /// A progress display; called from inside Ipopt's intermediate callback.
 pub type ProgressFn = Arc<dyn Fn(&Progress) + Send + Sync>;
@@ -160,6 +178,20 @@ pub fn solve(t: &mut Transcription, cancel: Option<Arc<AtomicBool>>, progress: O
                 StageKind::Cold
             };
             let settings = cfg.ipopt.stage_settings(stage_kind);
+            let fault = t.stage_faults.as_ref().and_then(|f| {
+                f(&StageAttempt {
+                    knots: cfg.knots,
+                    eps,
+                    stage,
+                    retry,
+                    inserted,
+                    max_iter: settings.max_iter.unwrap_or(crate::ipopt::config::DEFAULT_MAX_ITER as usize),
+                    mu_oracle: settings.options.iter().rev().find_map(|(n, v)| match v {
+                        OptionValue::Str(s) if n == "mu_oracle" => Some(s.clone()),
+                        _ => None,
+                    }),
+                })
+            });
             let mut solver = IpoptSolver::new(settings);
             if let Some(c) = &cancel {
                 solver.set_cancel_token(c.clone());
@@ -179,6 +211,9 @@ pub fn solve(t: &mut Transcription, cancel: Option<Arc<AtomicBool>>, progress: O
                 // Ipopt relaxes by 1e-9) meets an equality that pins the same
                 // value, it can stay at 2e-9 with the original constraints
                 // met (the cube's swing-up: hundreds of iterations).
+                if fault.is_some_and(|at| info.iter >= at) {
+                    return false;
+                }
                 if feasibility && info.iter > 0 && info.constr_viol <= viol_tol {
                     stopped_in_cb.store(true, Ordering::Relaxed);
                     return false;
@@ -229,9 +264,9 @@ pub fn solve(t: &mut Transcription, cancel: Option<Arc<AtomicBool>>, progress: O
                 stage += 1;
                 continue 'stages;
             }
-            if retry {
+            if retry || !cfg.strategy.retry {
                 match &converged {
-                    Some(c) if insertions < MAX_INSERTED_STAGES && c.eps > eps => {
+                    Some(c) if insertions < cfg.strategy.max_inserted_stages && c.eps > eps => {
                         insertions += 1;
                         pending.push_front((eps, false));
                         pending.push_front(((c.eps * eps).sqrt(), true));

@@ -21,8 +21,8 @@ use crate::nlp::{Arg, BuildError, ConstraintRows, Nlp, NlpBuilder, VarBlock};
 use crate::params::ParamValues;
 use crate::trajectory::Trajectory;
 
-pub use config::{ConfigError, FeasibilityStop, Friction, Integrator, Objective, Preset, ProblemDefaults, RawConfig, TrajoptConfig};
-pub use continuation::{solve, Progress, ProgressFn, SolveOutcome, StageReport, ACCEPT_TOL, MAX_INSERTED_STAGES};
+pub use config::{ConfigError, FeasibilityStop, Friction, Integrator, MuOracle, Objective, Preset, ProblemDefaults, RawConfig, Strategy, TrajoptConfig};
+pub use continuation::{solve, Progress, ProgressFn, SolveOutcome, StageAttempt, StageFaults, StageReport, ACCEPT_TOL};
 pub use guess::{naive_guess, perturb};
 pub use problem::{Pin, Problem, ProblemError, ProblemSpec, StateBound, TargetCost};
 pub use residuals::Residuals;
@@ -117,6 +117,9 @@ pub struct Transcription {
     /// build when `coarse_knots` is set, false once
     /// [`set_guess`](Self::set_guess) gives a guess of its own.
     coarse_start: bool,
+    /// Stages to fail on purpose (tests of the retry, the inserted
+    /// relaxations and the fallbacks); none in normal use.
+    pub stage_faults: Option<StageFaults>,
 }
 
 impl Transcription {
@@ -295,7 +298,7 @@ impl Transcription {
         }
 
         let nlp = b.build()?;
-        let mut t = Transcription { config: config.clone(), params: params.clone(), spec, layout, nlp, complementarity_rows, coarse_start: false };
+        let mut t = Transcription { config: config.clone(), params: params.clone(), spec, layout, nlp, complementarity_rows, coarse_start: false, stage_faults: None };
         t.set_guess(guess);
         t.coarse_start = config.coarse_knots > 0;
         Ok(t)
