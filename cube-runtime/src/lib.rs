@@ -5,6 +5,7 @@
 //! generated functions with per-instance buffers, checks their derivatives,
 //! and drives the solvers. It knows nothing about any particular model.
 
+pub mod compliant;
 pub mod control;
 pub mod csv_table;
 pub mod derivcheck;

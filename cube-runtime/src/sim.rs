@@ -1050,7 +1050,7 @@ pub struct Simulator {
     lemke: Lemke,
 }
 
-fn check_function(
+pub(crate) fn check_function(
     model: &'static ModelInfo,
     role: &str,
     inputs: &[(&str, usize)],

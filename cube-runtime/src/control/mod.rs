@@ -9,13 +9,15 @@
 //! - [`Pd`]: a PD law on one coordinate;
 //! - [`playback`]: a plan's inputs fed forward, then a feedback controller;
 //! - [`closed_loop`]: plant, controller, pushes and noise, and the metrics
-//!   of a run (through an [`closed_loop::Observer`]).
+//!   of a run (through an [`closed_loop::Observer`]);
+//! - [`plants`]: which physics a loop runs on (exact or compliant contact).
 
 pub mod balance;
 pub mod closed_loop;
 pub mod contact_implicit;
 pub mod lti;
 pub mod pinned;
+pub mod plants;
 pub mod playback;
 pub mod tracking;
 
@@ -45,6 +47,8 @@ pub struct ControlOutput {
     pub solve_seconds: f64,
     /// The optimizer failed or ran out of time; a safe input was applied.
     pub fallback: bool,
+    /// The optimizer's iterations in this step (0 for a law without one).
+    pub iterations: usize,
 }
 
 /// A feedback law: every `period` seconds, inputs from the measured state.
@@ -86,6 +90,6 @@ impl Controller for Pd {
         u.fill(0.0);
         let j = self.coordinate;
         u[self.input] = (self.kp * (state[j] - self.target) + self.kd * state[self.nq + j]).clamp(-self.u_max, self.u_max);
-        ControlOutput { solve_seconds: start.elapsed().as_secs_f64(), fallback: false }
+        ControlOutput { solve_seconds: start.elapsed().as_secs_f64(), ..ControlOutput::default() }
     }
 }
