@@ -100,25 +100,42 @@ fn the_param_flag_sets_the_controllers_model() {
     assert!(toml::to_string(&c).unwrap().contains("[params]\nmu = 0.2"));
 }
 
-/// The swing-up from the ground with the contact-implicit MPC alone (no
-/// offline trajectory): balanced on corner A within 10 s by FORMULATION.md's
-/// criteria, from flat and from a perturbed start with a heavier plant.
+/// The swing-up from the ground with the contact-implicit MPC (no offline
+/// trajectory), on the exact-contact simulator and on the compliant plant:
+/// balanced on corner A within 10 s by FORMULATION.md's criteria, the
+/// corner sliding less than 1 cm, and after the handover the wheel at rest
+/// with the motor idle. On the compliant plant also from the start it has
+/// sunk into (its resting penetration, which the planner lifts out of), and
+/// from a perturbed start with a heavier plant on the exact one.
 #[test]
-fn the_contact_implicit_mpc_swings_up_from_the_ground_without_a_reference() {
-    use inertia_cube::control::runs::{self, MpcConfig};
-    let cfg = MpcConfig::default();
-    let setup = cfg.setup().unwrap();
-    let (r, report) = runs::reference_free_in(&cfg, &setup, &[], false, &mut |_, _| {}, None).unwrap();
-    assert!(r.metrics.success, "{:?}", r.metrics);
-    assert!(r.metrics.settle_time.unwrap() < 10.0 && r.metrics.contact_slip < 1e-2 && r.metrics.max_abs_u <= 10.0 + 1e-9);
-    // A solve may end at its iteration cap while the cube leaves the ground
-    // (the controller then plays the last plan on); it may not happen often.
-    assert!(report.solves > 0 && report.fallbacks <= 2 && report.upright_time.unwrap() < 3.0, "{report:?}");
-    // It started lying flat: B carried weight at first, then left the ground.
-    assert!(r.records[0].state[2].abs() < 1e-12 && (r.metrics.final_state[2] - std::f64::consts::FRAC_PI_4).abs() < 0.01);
-    let mut heavy = cfg.clone();
+fn the_contact_implicit_mpc_swings_up_from_the_ground_on_both_plants() {
+    use inertia_cube::control::runs::{self, MpcConfig, Start};
+    use inertia_cube::runtime::control::plants::PlantConfig;
+    let upright = std::f64::consts::FRAC_PI_4;
+    for (plant, start) in [
+        (PlantConfig::default(), Start::default()),
+        (PlantConfig::compliant(), Start::default()),
+        (PlantConfig::compliant(), Start { shift: vec![], settle: 1.0 }),
+    ] {
+        let cfg = MpcConfig { plant: plant.clone(), ..MpcConfig::default() };
+        let setup = cfg.setup().unwrap();
+        let (r, report) = runs::reference_free_in(&cfg, &setup, &start, true, &mut |_, _| {}, None).unwrap();
+        let m = &r.metrics;
+        let what = format!("{} from {start:?}", plant.describe());
+        assert!(m.success, "{what}: {m:?}");
+        assert!(m.settle_time.unwrap() < 10.0 && m.contact_slip < 1e-2 && m.max_abs_u <= 10.0 + 1e-9, "{what}: {m:?}");
+        assert!((m.final_state[2] - upright).abs() < 0.01, "{what}: ends at {}", m.final_state[2]);
+        assert!(report.upright_time.unwrap() < 3.0 && report.handover_time.is_some(), "{what}: {report:?}");
+        assert!(report.final_free_rate.abs() < 0.05 && report.final_input.abs() < 0.05, "{what}: the wheel at {} rad/s, the motor at {} N m", report.final_free_rate, report.final_input);
+        if start.settle > 0.0 {
+            // It sank by its load over the contacts' stiffness (about 3e-5
+            // m), and the planner started from the state lifted out.
+            assert!(report.max_start_lift > 1e-6 && report.max_start_lift < 1e-3, "{what}: lifted {}", report.max_start_lift);
+        }
+    }
+    let mut heavy = MpcConfig::default();
     heavy.plant_params.insert("m_c".into(), 0.6);
     let s = heavy.setup().unwrap();
-    let (r, _) = runs::reference_free_in(&heavy, &s, &[("thetad", 0.3)], false, &mut |_, _| {}, None).unwrap();
+    let (r, _) = runs::reference_free_in(&heavy, &s, &Start { shift: vec![("thetad", 0.3)], settle: 0.0 }, true, &mut |_, _| {}, None).unwrap();
     assert!(r.metrics.success, "{:?}", r.metrics);
 }

@@ -266,6 +266,38 @@ typedef struct ic_mpc_options {
     int32_t formulation;
 } ic_mpc_options;
 
+/**
+ * What a controller's steps have cost so far (`ic_controller_stats`).
+ */
+typedef struct ic_controller_statistics {
+    /**
+     * Control steps (`ic_controller_step` calls that returned IC_OK).
+     */
+    size_t steps;
+    /**
+     * Steps whose optimizer failed or ran out of time, so a safe input was
+     * applied (the balance MPC's LQR, the contact-implicit MPC's last
+     * feasible plan).
+     */
+    size_t fallbacks;
+    /**
+     * The optimizer's iterations in all steps and in the last one (0 for
+     * a law without one: the LQR, the PD).
+     */
+    size_t iterations;
+    size_t last_iterations;
+    /**
+     * Wall-clock time of the last step and the longest [s].
+     */
+    double last_solve_seconds;
+    double max_solve_seconds;
+    /**
+     * The controller's period now [s] (a contact-implicit MPC that handed
+     * over to the balance MPC runs at the balance MPC's).
+     */
+    double period;
+} ic_controller_statistics;
+
 #ifdef __cplusplus
 extern "C" {
 #endif // __cplusplus
@@ -543,9 +575,20 @@ enum ic_status ic_controller_step(struct ic_controller *controller,
                                   double *solve_seconds);
 
 /**
- * The controller's period [s] (NaN for an invalid handle).
+ * The controller's period [s] (NaN for an invalid handle). It may change
+ * after a step: a contact-implicit MPC that hands over to the balance MPC
+ * near the upright then runs at the balance MPC's period, so a loop asks
+ * again after every step.
  */
 double ic_controller_period(const struct ic_controller *controller);
+
+/**
+ * The controller's statistics so far into `stats` (see
+ * `ic_controller_statistics`): steps, fallbacks, the optimizer's
+ * iterations and solve times, the current period.
+ */
+enum ic_status ic_controller_stats(const struct ic_controller *controller,
+                                   struct ic_controller_statistics *stats);
 
 /**
  * Frees an MPC (NULL: nothing).

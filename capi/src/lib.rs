@@ -203,6 +203,28 @@ pub struct ic_controller {
     _private: [u8; 0],
 }
 
+/// What a controller's steps have cost so far (`ic_controller_stats`).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ic_controller_statistics {
+    /// Control steps (`ic_controller_step` calls that returned IC_OK).
+    pub steps: usize,
+    /// Steps whose optimizer failed or ran out of time, so a safe input was
+    /// applied (the balance MPC's LQR, the contact-implicit MPC's last
+    /// feasible plan).
+    pub fallbacks: usize,
+    /// The optimizer's iterations in all steps and in the last one (0 for
+    /// a law without one: the LQR, the PD).
+    pub iterations: usize,
+    pub last_iterations: usize,
+    /// Wall-clock time of the last step and the longest [s].
+    pub last_solve_seconds: f64,
+    pub max_solve_seconds: f64,
+    /// The controller's period now [s] (a contact-implicit MPC that handed
+    /// over to the balance MPC runs at the balance MPC's).
+    pub period: f64,
+}
+
 // ---------------------------------------------------------------------------
 // Errors and handles
 // ---------------------------------------------------------------------------
@@ -1295,6 +1317,7 @@ pub struct ControllerState {
     wrap: WrapCheck,
     x: Vec<f64>,
     u: Vec<f64>,
+    stats: ic_controller_statistics,
 }
 
 /// A controller of `model` (NULL: `cube2d`) of kind `kind`
@@ -1376,12 +1399,12 @@ pub unsafe extern "C" fn ic_controller_new(
             IC_CONTROLLER_CONTACT_IMPLICIT_MPC => {
                 let setup = cfg.setup().map_err(bad)?;
                 let (_, start, _) = cube::control::runs::reference_free_settings(&cfg, &setup).map_err(bad)?;
-                Box::new(cube::control::runs::reference_free_controller(&cfg, &setup, &start, false).map_err(bad)?)
+                Box::new(cube::control::runs::reference_free_controller(&cfg, &setup, &start, true).map_err(bad)?)
             }
             k => return Err(Error::invalid("kind", format!("{k} is not an IC_CONTROLLER_* kind (0 to 4)"))),
         };
         let setup = cfg.setup().map_err(bad)?;
-        Ok(ControllerState { controller, wrap: WrapCheck::new(&setup), x: vec![0.0; m.dims.nx], u: vec![0.0; m.dims.nu] })
+        Ok(ControllerState { controller, wrap: WrapCheck::new(&setup), x: vec![0.0; m.dims.nx], u: vec![0.0; m.dims.nu], stats: ic_controller_statistics::default() })
     })
 }
 
@@ -1413,6 +1436,13 @@ pub unsafe extern "C" fn ic_controller_step(controller: *mut ic_controller, t: f
             }
             s.wrap.check(&s.x)?;
             let info = s.controller.control(t, &s.x, &mut s.u);
+            let st = &mut s.stats;
+            st.steps += 1;
+            st.fallbacks += info.fallback as usize;
+            st.iterations += info.iterations;
+            st.last_iterations = info.iterations;
+            st.last_solve_seconds = info.solve_seconds;
+            st.max_solve_seconds = st.max_solve_seconds.max(info.solve_seconds);
             write_optional(u, &s.u);
             write_optional(solve_seconds, &[info.solve_seconds]);
             Ok(())
@@ -1420,10 +1450,32 @@ pub unsafe extern "C" fn ic_controller_step(controller: *mut ic_controller, t: f
     }
 }
 
-/// The controller's period [s] (NaN for an invalid handle).
+/// The controller's period [s] (NaN for an invalid handle). It may change
+/// after a step: a contact-implicit MPC that hands over to the balance MPC
+/// near the upright then runs at the balance MPC's period, so a loop asks
+/// again after every step.
 #[no_mangle]
 pub unsafe extern "C" fn ic_controller_period(controller: *const ic_controller) -> f64 {
     unsafe { run(controller as *mut ic_controller, "ic_controller_period", |s| Ok(s.controller.period())) }.unwrap_or(f64::NAN)
+}
+
+/// The controller's statistics so far into `stats` (see
+/// `ic_controller_statistics`): steps, fallbacks, the optimizer's
+/// iterations and solve times, the current period.
+#[no_mangle]
+pub unsafe extern "C" fn ic_controller_stats(controller: *const ic_controller, stats: *mut ic_controller_statistics) -> ic_status {
+    unsafe {
+        call(controller as *mut ic_controller, "ic_controller_stats", |s| {
+            if stats.is_null() {
+                return Err(Error::null("stats"));
+            }
+            let mut out = s.stats;
+            out.period = s.controller.period();
+            // SAFETY: `stats` is non-null and, by the contract, points to one writable ic_controller_stats.
+            std::ptr::write(stats, out);
+            Ok(())
+        })
+    }
 }
 
 /// Frees an MPC (NULL: nothing).

@@ -99,7 +99,7 @@ fn the_tracking_and_contact_implicit_mpcs_through_c_equal_rust_bit_for_bit() {
     let c = new(IC_CONTROLLER_CONTACT_IMPLICIT_MPC, None);
     let (_, start, _) = runs::reference_free_settings(&cfg, &setup).unwrap();
     let run = c_loop(c, &start, 1.0);
-    compare("contact-implicit", &mut runs::reference_free_controller(&cfg, &setup, &start, false).unwrap(), &run);
+    compare("contact-implicit", &mut runs::reference_free_controller(&cfg, &setup, &start, true).unwrap(), &run);
     unsafe { ic_controller_free(c) };
 }
 

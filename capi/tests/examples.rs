@@ -65,6 +65,12 @@ fn check_results(out: &Output) {
     // The swing-up from flat with no reference, balanced at the end.
     let error = value_after(&text, "swing-up without a reference: final |theta - upright| =");
     assert!(error < 0.01, "reference-free swing-up error {error}");
+    // Its statistics, through ic_controller_stats: every step counted, the
+    // balance MPC's 20 ms period after the handover.
+    let stats = text.lines().find(|l| l.contains("swing-up without a reference: ") && l.contains(" steps, ")).unwrap_or_else(|| panic!("no statistics in\n{text}"));
+    let steps: usize = stats.split("reference: ").nth(1).and_then(|r| r.split(' ').next()).and_then(|n| n.parse().ok()).unwrap_or(0);
+    assert!(steps > 100, "{stats}");
+    assert!(stats.contains("period now 20 ms"), "{stats}");
     println!("{text}");
 }
 

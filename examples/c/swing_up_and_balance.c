@@ -142,9 +142,12 @@ static int balance(void) {
 
 /* The swing-up from lying flat with no precomputed trajectory: the
    contact-implicit MPC (Ipopt on the full contact model every 40 ms) lifts
-   the cube onto corner A and balances it there, on the simulator. */
+   the cube onto corner A, then hands over to the balance MPC, which
+   balances it there and brings the wheel to rest, on the simulator. The
+   period changes at the handover, so the loop asks for it after every
+   step. */
 static int swing_up_without_reference(void) {
-    const double sim_dt = 0.001, duration = 4.0;
+    const double sim_dt = 0.001, duration = 8.0;
     ic_mpc_options options = ic_mpc_default_options();
     ic_controller *mpc = ic_controller_new(NULL, IC_CONTROLLER_CONTACT_IMPLICIT_MPC, &options, NULL, NULL, 0, NULL, NULL, 0,
                                            0, 0.0, NULL, NULL, NULL);
@@ -158,23 +161,30 @@ static int swing_up_without_reference(void) {
     /* Lying on face AB at rest: the centre L/2 above the ground. */
     double state[8] = {0.0, 0.5, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0}, upright = upright_theta();
     int ok = check(ic_sim_reset(sim, state), sim, "ic_sim_reset");
-    int steps = (int)lround(duration / sim_dt), per_control = (int)lround(ic_controller_period(mpc) / sim_dt);
-    double u = 0.0, max_u = 0.0, max_solve = 0.0, upright_at = -1.0;
+    int steps = (int)lround(duration / sim_dt), next_control = 0;
+    double u = 0.0, max_u = 0.0, upright_at = -1.0;
     for (int k = 0; ok && k < steps; k++) {
-        if (k % per_control == 0) {
-            double solve_seconds = 0.0;
-            ok = check(ic_controller_step(mpc, k * sim_dt, state, &u, &solve_seconds), mpc, "ic_controller_step");
+        if (k == next_control) {
+            ok = check(ic_controller_step(mpc, k * sim_dt, state, &u, NULL), mpc, "ic_controller_step");
             max_u = fmax(max_u, fabs(u));
-            max_solve = fmax(max_solve, solve_seconds);
+            long per_control = lround(ic_controller_period(mpc) / sim_dt);
+            next_control = k + (per_control > 0 ? (int)per_control : 1);
         }
         ok = ok && check(ic_sim_step(sim, &u, state, NULL), sim, "ic_sim_step");
         if (upright_at < 0.0 && fabs(state[2] - upright) < 0.01 && fabs(state[6]) < 0.05) {
             upright_at = ic_sim_time(sim);
         }
     }
+    ic_controller_statistics stats;
+    ok = ok && check(ic_controller_stats(mpc, &stats), mpc, "ic_controller_stats");
     double error = fabs(state[2] - upright);
-    printf("swing-up without a reference: first within 0.01 rad at %.2f s, max |u| = %.3f N m, max solve %.1f ms\n",
-           upright_at, max_u, 1e3 * max_solve);
+    printf("swing-up without a reference: first within 0.01 rad at %.2f s, max |u| = %.3f N m, final wheel rate %.3f rad/s, torque %.3f N m\n",
+           upright_at, max_u, state[7], u);
+    if (ok) {
+        printf("swing-up without a reference: %zu steps, %zu fallbacks, %zu iterations (last step %zu, %.2f ms), max solve %.1f ms, period now %.0f ms\n",
+               stats.steps, stats.fallbacks, stats.iterations, stats.last_iterations, 1e3 * stats.last_solve_seconds,
+               1e3 * stats.max_solve_seconds, 1e3 * stats.period);
+    }
     printf("swing-up without a reference: final |theta - upright| = %.3e, thetad = %.3e\n", error, state[6]);
     if (ok && !(error < 0.01 && fabs(state[6]) < 0.05)) {
         fprintf(stderr, "swing-up without a reference: not balanced at the end\n");

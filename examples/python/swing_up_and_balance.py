@@ -62,6 +62,18 @@ class MpcOptions(Structure):
     ]
 
 
+class ControllerStatistics(Structure):
+    _fields_ = [
+        ("steps", c_size_t),
+        ("fallbacks", c_size_t),
+        ("iterations", c_size_t),
+        ("last_iterations", c_size_t),
+        ("last_solve_seconds", c_double),
+        ("max_solve_seconds", c_double),
+        ("period", c_double),
+    ]
+
+
 def load(path):
     lib = ctypes.CDLL(path)
     dp, sz = POINTER(c_double), c_size_t
@@ -92,6 +104,7 @@ def load(path):
         "ic_controller_free": (None, [c_void_p]),
         "ic_controller_step": (c_int, [c_void_p, c_double, dp, dp, dp]),
         "ic_controller_period": (c_double, [c_void_p]),
+        "ic_controller_stats": (c_int, [c_void_p, POINTER(ControllerStatistics)]),
     }
     for name, (restype, argtypes) in signatures.items():
         f = getattr(lib, name)
@@ -195,9 +208,11 @@ def balance(lib, offset=0.1, duration=5.0, sim_dt=1e-3):
 IC_CONTROLLER_CONTACT_IMPLICIT_MPC = 4
 
 
-def swing_up_without_reference(lib, duration=4.0, sim_dt=1e-3):
+def swing_up_without_reference(lib, duration=8.0, sim_dt=1e-3):
     """From lying flat with no precomputed trajectory: the contact-implicit
-    MPC lifts the cube onto corner A and balances it there."""
+    MPC lifts the cube onto corner A, then the balance MPC it hands over to
+    balances it there and brings the wheel to rest (its period is then the
+    balance MPC's: the loop asks for it after every step)."""
     options = lib.ic_mpc_default_options()
     mpc = lib.ic_controller_new(None, IC_CONTROLLER_CONTACT_IMPLICIT_MPC, byref(options), None, None, 0, None, None, 0,
                                 0, 0.0, None, None, None)
@@ -209,16 +224,22 @@ def swing_up_without_reference(lib, duration=4.0, sim_dt=1e-3):
         d = dims(lib)
         state = (c_double * d.nx)(0.0, 0.5, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # lying on face AB at rest
         check(lib, lib.ic_sim_reset(sim, state), sim, "ic_sim_reset")
-        per_control = round(lib.ic_controller_period(mpc) / sim_dt)
         u, solve = c_double(0.0), c_double(0.0)
-        max_u = max_solve = 0.0
+        max_u = 0.0
+        next_control = 0
         for k in range(round(duration / sim_dt)):
-            if k % per_control == 0:
+            if k == next_control:
                 check(lib, lib.ic_controller_step(mpc, k * sim_dt, state, byref(u), byref(solve)), mpc, "ic_controller_step")
-                max_u, max_solve = max(max_u, abs(u.value)), max(max_solve, solve.value)
+                max_u = max(max_u, abs(u.value))
+                next_control = k + max(1, round(lib.ic_controller_period(mpc) / sim_dt))
             check(lib, lib.ic_sim_step(sim, byref(u), state, None), sim, "ic_sim_step")
+        stats = ControllerStatistics()
+        check(lib, lib.ic_controller_stats(mpc, byref(stats)), mpc, "ic_controller_stats")
         error = abs(state[2] - theta_up)
-        print(f"swing-up without a reference: max |u| = {max_u:.3f} N m, max solve {1e3 * max_solve:.1f} ms")
+        print(f"swing-up without a reference: max |u| = {max_u:.3f} N m, final wheel rate {state[7]:.3f} rad/s, torque {u.value:.3f} N m")
+        print(f"swing-up without a reference: {stats.steps} steps, {stats.fallbacks} fallbacks, {stats.iterations} iterations "
+              f"(last step {stats.last_iterations}, {1e3 * stats.last_solve_seconds:.2f} ms), max solve {1e3 * stats.max_solve_seconds:.1f} ms, "
+              f"period now {1e3 * stats.period:.0f} ms")
         print(f"swing-up without a reference: final |theta - upright| = {error:.3e}, thetad = {state[6]:.3e}")
         if not (error < 0.01 and abs(state[6]) < 0.05):
             raise IcError("swing-up without a reference: not balanced at the end")

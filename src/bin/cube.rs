@@ -163,6 +163,16 @@ struct MpcArgs {
     /// Plant parameter override NAME=VALUE (repeatable): model mismatch.
     #[arg(long = "plant-param", value_parser = parse_param)]
     plant_params: Vec<(String, f64)>,
+    /// The plant's contact: `exact` (complementarity, the LCP simulator) or
+    /// `compliant` (spring-damper contacts, regularized Coulomb friction).
+    #[arg(long)]
+    plant: Option<cube_runtime::control::plants::ContactModel>,
+    /// The compliant contact's time constant, s (default 0.002).
+    #[arg(long)]
+    contact_time_constant: Option<f64>,
+    /// The compliant contact's damping ratio (default 1: critically damped).
+    #[arg(long)]
+    contact_damping_ratio: Option<f64>,
     /// Output folder: new, empty, or an earlier run folder.
     #[arg(long, default_value = "out/mpc")]
     out: PathBuf,
@@ -182,10 +192,11 @@ struct SwingArgs {
     /// `none`: the contact-implicit MPC from the ground, no reference.
     #[arg(long)]
     reference: Option<PathBuf>,
-    /// With `--reference none`: hand over to the balance MPC near the
-    /// upright (default: the contact-implicit MPC balances too).
+    /// With `--reference none`: the contact-implicit MPC balances too,
+    /// instead of handing over to the balance MPC near the upright (which
+    /// brings the wheel to rest).
     #[arg(long)]
-    handover: bool,
+    no_handover: bool,
     /// With `--reference none`: the robustness table (perturbed starts,
     /// +-20 % mass and friction in the plant) instead of one run.
     #[arg(long)]
@@ -565,6 +576,15 @@ fn mpc_config(model: Option<&str>, a: &MpcArgs) -> Result<MpcConfig, String> {
          u_max => u_max, friction_margin => friction_margin, formulation => formulation, torque_noise => torque_noise_std, seed => seed);
     c.params.extend(a.params.iter().cloned());
     c.plant_params.extend(a.plant_params.iter().cloned());
+    if let Some(contact) = a.plant {
+        c.plant.contact = contact;
+    }
+    if let Some(v) = a.contact_time_constant {
+        c.plant.time_constant = v;
+    }
+    if let Some(v) = a.contact_damping_ratio {
+        c.plant.damping_ratio = v;
+    }
     c.validate()?;
     Ok(c)
 }
@@ -595,31 +615,65 @@ fn run_mpc(given: Option<&str>, action: MpcAction) -> Result<bool, String> {
             let setup = cfg.setup()?;
             let folder = prepare(&a.common.out, a.common.overwrite)?;
             if a.reference.as_deref() == Some(std::path::Path::new("none")) {
+                let handover = !a.no_handover;
                 if a.table {
                     let bar = progress::bar("runs", 1.0, a.common.quiet);
-                    let rows = runs::reference_free_table(&cfg, &mut |d, t| progress::set(&bar, d as f64, t as f64))?;
+                    let rows = runs::reference_free_table(&cfg, handover, &mut |d, t| progress::set(&bar, d as f64, t as f64))?;
                     bar.finish_and_clear();
-                    println!("| case | balanced | near the upright s | settle s | max abs u | slip of A m | fallbacks | solve / period median | p99 |");
-                    println!("|---|---|---|---|---|---|---|---|---|");
-                    let mut csv = String::from("case,success,upright_time,settle_time,max_abs_u,contact_slip,fallbacks,real_time_factor_median,real_time_factor_p99\n");
+                    println!("{}", cfg.plant.describe());
+                    println!("| case | balanced | near the upright s | settle s | max abs u | slip of A m | fallbacks | swing-up solve / period median | p99 | max | wheel rate at 12 s | torque at 12 s |");
+                    println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
+                    let mut csv = String::from("case,success,upright_time,settle_time,max_abs_u,contact_slip,fallbacks,swing_up_factor_median,swing_up_factor_p99,swing_up_factor_max,final_free_rate,final_input\n");
                     let opt = |v: Option<f64>| v.map_or("-".to_string(), |t| format!("{t:.2}"));
                     for r in &rows {
-                        println!("| {} | {} | {} | {} | {:.2} | {:.1e} | {} | {:.2} | {:.2} |", r.case, if r.success { "yes" } else { "no" }, opt(r.upright_time), opt(r.settle_time), r.max_abs_u, r.contact_slip, r.fallbacks, r.real_time_factor_median, r.real_time_factor_p99);
-                        csv += &format!("{},{},{},{},{},{},{},{},{}\n", r.case, r.success, r.upright_time.map_or(String::new(), |t| t.to_string()), r.settle_time.map_or(String::new(), |t| t.to_string()), r.max_abs_u, r.contact_slip, r.fallbacks, r.real_time_factor_median, r.real_time_factor_p99);
+                        println!(
+                            "| {} | {} | {} | {} | {:.2} | {:.1e} | {} | {:.2} | {:.2} | {:.2} | {:.3} | {:.3} |",
+                            r.case,
+                            if r.success { "yes" } else { "no" },
+                            opt(r.upright_time),
+                            opt(r.settle_time),
+                            r.max_abs_u,
+                            r.contact_slip,
+                            r.fallbacks,
+                            r.swing_up_factor_median,
+                            r.swing_up_factor_p99,
+                            r.swing_up_factor_max,
+                            r.final_free_rate,
+                            r.final_input
+                        );
+                        csv += &format!(
+                            "{},{},{},{},{},{},{},{},{},{},{},{}\n",
+                            r.case,
+                            r.success,
+                            r.upright_time.map_or(String::new(), |t| t.to_string()),
+                            r.settle_time.map_or(String::new(), |t| t.to_string()),
+                            r.max_abs_u,
+                            r.contact_slip,
+                            r.fallbacks,
+                            r.swing_up_factor_median,
+                            r.swing_up_factor_p99,
+                            r.swing_up_factor_max,
+                            r.final_free_rate,
+                            r.final_input
+                        );
                     }
+                    println!("{}/{} balanced", rows.iter().filter(|r| r.success).count(), rows.len());
                     let c = folder.commit("reference-free-table", rows.iter().all(|r| r.success), &[("table.csv", csv.as_bytes())]).map_err(|e| e.to_string())?;
                     report_committed(&c, &a.common.out);
                     return Ok(rows.iter().all(|r| r.success));
                 }
                 let bar = progress::bar("simulated s", cfg.duration.max(12.0), a.common.quiet);
-                let (r, report) = runs::reference_free_in(&cfg, &setup, &[], a.handover, &mut |d, t| progress::set(&bar, d, t), Some(&cancel))?;
+                let (r, report) = runs::reference_free_in(&cfg, &setup, &runs::Start::default(), handover, &mut |d, t| progress::set(&bar, d, t), Some(&cancel))?;
                 bar.finish_and_clear();
                 if !a.common.quiet {
-                    print_metrics("mpc swing-up (no reference)", &r.metrics);
+                    print_metrics(&format!("mpc swing-up (no reference), {}", cfg.plant.describe()), &r.metrics);
                     println!(
-                        "  near the upright at {:?} s, handover {:?} s; {} solves, {} fallbacks, {} iterations; solve / period median {:.2}, p99 {:.2}, max {:.2}",
-                        report.upright_time, report.handover_time, report.solves, report.fallbacks, report.iterations,
-                        report.real_time_factor_median, report.real_time_factor_p99, report.real_time_factor_max
+                        "  first plan {:.2} s ({} iterations); near the upright at {:?} s, handover {:?} s; {} solves, {} fallbacks, {} iterations",
+                        report.first_plan_seconds, report.first_plan_iterations, report.upright_time, report.handover_time, report.solves, report.fallbacks, report.iterations,
+                    );
+                    println!(
+                        "  swing-up solves / period: median {:.2}, p99 {:.2}, max {:.2}; at 12 s the free rate {:.3}, the torque {:.3}",
+                        report.swing_up.factor_median, report.swing_up.factor_p99, report.swing_up.factor_max, report.final_free_rate, report.final_input
                     );
                 }
                 let extra = serde_json::json!({ "reference_free": report });
@@ -808,23 +862,42 @@ fn run_mpc(given: Option<&str>, action: MpcAction) -> Result<bool, String> {
             let setup = cfg.setup()?;
             if setup.task.reference_free().is_some() {
                 println!();
-                println!("The contact-implicit MPC's real-time factor (solve time over its period), swing-up from flat:");
-                println!("| period ms | success | solves | fallbacks | median ms | p99 ms | max ms | factor median | p99 | max |");
+                println!("The contact-implicit MPC's solve times, every case of `mpc swing-up --reference none --table` on each plant (the");
+                println!("swing-up: the solves before the first time near the upright; the first plan is made before the loop starts):");
+                println!("| plant | phase | runs balanced | solves | fallbacks | median ms | p99 ms | max ms | p99 / period | max / period |");
                 println!("|---|---|---|---|---|---|---|---|---|---|");
-                let (r, rep) = runs::reference_free_in(&cfg, &setup, &[], false, &mut |_, _| {}, None)?;
-                let period = 1e3 * rep.solve_median / rep.real_time_factor_median;
-                println!(
-                    "| {period:.0} | {} | {} | {} | {:.1} | {:.1} | {:.1} | {:.2} | {:.2} | {:.2} |",
-                    r.metrics.success,
-                    rep.solves,
-                    rep.fallbacks,
-                    1e3 * rep.solve_median,
-                    1e3 * rep.solve_p99,
-                    1e3 * rep.solve_max,
-                    rep.real_time_factor_median,
-                    rep.real_time_factor_p99,
-                    rep.real_time_factor_max
-                );
+                for plant in [inertia_cube::runtime::control::plants::PlantConfig::default(), inertia_cube::runtime::control::plants::PlantConfig::compliant()] {
+                    let cfg = MpcConfig { plant: plant.clone(), ..cfg.clone() };
+                    let rows = runs::reference_free_table(&cfg, true, &mut |_, _| {})?;
+                    let reports: Vec<&runs::ReferenceFreeReport> = rows.iter().filter_map(|r| r.report.as_ref()).collect();
+                    let balanced = rows.iter().filter(|r| r.success).count();
+                    let period = reports.first().map_or(f64::NAN, |r| r.period);
+                    let mut first: Vec<f64> = reports.iter().map(|r| r.first_plan_seconds).collect();
+                    first.sort_by(f64::total_cmp);
+                    for phase in ["swing-up", "balancing"] {
+                        let all = runs::phase_seconds(&reports, phase == "swing-up");
+                        let fallbacks: usize = reports.iter().map(|r| if phase == "swing-up" { r.swing_up.fallbacks } else { r.balancing.fallbacks }).sum();
+                        let q = |f: f64| 1e3 * cube_runtime::control::closed_loop::quantile(&all, f);
+                        println!(
+                            "| {} | {phase} | {balanced}/{} | {} | {fallbacks} | {:.1} | {:.1} | {:.1} | {:.2} | {:.2} |",
+                            plant.contact,
+                            rows.len(),
+                            all.len(),
+                            q(0.5),
+                            q(0.99),
+                            q(1.0),
+                            q(0.99) / (1e3 * period),
+                            q(1.0) / (1e3 * period)
+                        );
+                    }
+                    println!(
+                        "| {} | first plan | | {} | | {:.1} | | {:.1} | | |",
+                        plant.contact,
+                        first.len(),
+                        1e3 * cube_runtime::control::closed_loop::quantile(&first, 0.5),
+                        1e3 * cube_runtime::control::closed_loop::quantile(&first, 1.0)
+                    );
+                }
             }
             Ok(true)
         }

@@ -7,7 +7,9 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::sync::atomic::AtomicBool;
 
-use cube_runtime::control::closed_loop::{run, Criteria, LoopResult, LoopSettings, Push, SimPlant};
+use cube_runtime::control::closed_loop::{run, Criteria, LoopResult, LoopSettings, Push};
+use cube_runtime::control::contact_implicit::SolveRecord;
+use cube_runtime::control::plants::PlantConfig;
 use cube_runtime::control::pinned::PinnedCoordinates;
 use cube_runtime::equilibrium::RestingPose;
 use cube_runtime::trajectory::Trajectory;
@@ -91,6 +93,9 @@ pub struct MpcConfig {
     /// Parameters of the simulated plant (`--plant-param`; default: the
     /// controller's), for mismatch studies.
     pub plant_params: BTreeMap<String, f64>,
+    /// The physics of the plant (`[plant]`, `--plant`): exact contact (the
+    /// default) or compliant contact.
+    pub plant: PlantConfig,
     pub pushes: Vec<Push>,
     pub torque_noise_std: f64,
     pub angle_noise_std: f64,
@@ -117,6 +122,7 @@ impl Default for MpcConfig {
             qp_time_limit: 0.05,
             params: BTreeMap::new(),
             plant_params: BTreeMap::new(),
+            plant: PlantConfig::default(),
             pushes: vec![],
             torque_noise_std: 0.0,
             angle_noise_std: 0.0,
@@ -179,6 +185,7 @@ impl MpcConfig {
         check("torque_noise_std", self.torque_noise_std, 0.0, 100.0)?;
         check("angle_noise_std", self.angle_noise_std, 0.0, 1.0)?;
         check("rate_noise_std", self.rate_noise_std, 0.0, 10.0)?;
+        self.plant.validate()?;
         if self.seed > i64::MAX as u64 {
             // TOML integers are 64-bit signed: a larger seed could not be written back.
             return Err(format!("invalid `seed`: {} is outside the allowed range [0, {}]", self.seed, i64::MAX));
@@ -300,12 +307,12 @@ pub fn balance_with_progress(cfg: &MpcConfig, progress: &mut dyn FnMut(f64, f64)
 
 /// [`balance_with_progress`] with the configuration's [`Setup`] already made.
 pub fn balance_in(cfg: &MpcConfig, setup: &Setup, progress: &mut dyn FnMut(f64, f64), cancel: Option<&AtomicBool>) -> Result<LoopResult, String> {
-    let mut plant = SimPlant::new(setup.model, setup.plant_params.as_slice(), cfg.sim_dt)?;
+    let mut plant = cfg.plant.build(setup.model, setup.plant_params.as_slice(), cfg.sim_dt)?;
     let mut controller = cfg.controller(setup)?;
     let x0 = setup.task.start(&setup.plant_params, &setup.plant_rest, cfg.offset)?;
     let criteria = setup.task.criteria(setup.model, &setup.rest, 5.0)?;
     Ok(run(
-        &mut plant,
+        plant.as_mut(),
         controller.as_mut(),
         setup.plant_params.as_slice(),
         &x0,
@@ -430,13 +437,14 @@ pub fn tracking_in(
     progress: &mut dyn FnMut(f64, f64),
     cancel: Option<&AtomicBool>,
 ) -> Result<(LoopResult, Option<f64>), String> {
-    let mut plant = SimPlant::new(setup.model, setup.plant_params.as_slice(), cfg.sim_dt)?;
+    let mut plant = cfg.plant.build(setup.model, setup.plant_params.as_slice(), cfg.sim_dt)?;
     let mut controller = tracking_controller(cfg, setup, reference)?;
     let x0 = reference.states[0].clone();
     let mut loop_settings = cfg.loop_settings(setup);
     loop_settings.duration = cfg.duration.max(12.0);
     let criteria: Criteria = setup.task.criteria(setup.model, &setup.rest, 10.0)?;
-    let r = run(&mut plant, &mut controller, setup.plant_params.as_slice(), &x0, &loop_settings, &criteria, &mut no_observer, progress, cancel);
+    let r = run(
+        plant.as_mut(), &mut controller, setup.plant_params.as_slice(), &x0, &loop_settings, &criteria, &mut no_observer, progress, cancel);
     Ok((r, controller.handover_time))
 }
 
@@ -482,7 +490,7 @@ pub fn jump_up_in(
     cancel: Option<&AtomicBool>,
 ) -> Result<(LoopResult, Option<f64>), String> {
     use cube_runtime::control::playback::{Handover, Playback};
-    let mut plant = SimPlant::new(setup.model, setup.plant_params.as_slice(), cfg.sim_dt)?;
+    let mut plant = cfg.plant.build(setup.model, setup.plant_params.as_slice(), cfg.sim_dt)?;
     let balance = BalanceMpc::new(&setup.params, &setup.coords, &setup.rest, cfg.balance_settings(setup)).map_err(|e| e.to_string())?;
     // The plan's end, not the balance rest (at A = 0): A stays where it lies.
     let target_q = plan.states.last().ok_or("the plan has no knots")?[..setup.model.dims.nq].to_vec();
@@ -495,7 +503,8 @@ pub fn jump_up_in(
     let mut loop_settings = cfg.loop_settings(setup);
     loop_settings.duration = cfg.duration.max(12.0);
     let criteria: Criteria = setup.task.criteria(setup.model, &setup.rest, 10.0)?;
-    let r = run(&mut plant, &mut controller, setup.plant_params.as_slice(), &x0, &loop_settings, &criteria, &mut no_observer, progress, cancel);
+    let r = run(
+        plant.as_mut(), &mut controller, setup.plant_params.as_slice(), &x0, &loop_settings, &criteria, &mut no_observer, progress, cancel);
     Ok((r, controller.handover_time))
 }
 
@@ -684,7 +693,7 @@ pub fn soak_with_criteria(model: &str, duration: f64, push_every: f64, seed: u64
             Push { time: push_every * k as f64, impulse: dir.iter().map(|d| d * size).collect(), duration: 0.1 }
         })
         .collect();
-    let mut plant = SimPlant::new(setup.model, setup.plant_params.as_slice(), 1e-3)?;
+    let mut plant = cfg.plant.build(setup.model, setup.plant_params.as_slice(), 1e-3)?;
     let mut mpc = BalanceMpc::new(&setup.params, &setup.coords, &setup.rest, cfg.balance_settings(&setup)).map_err(|e| e.to_string())?;
     let x0 = setup.task.start(&setup.plant_params, &setup.plant_rest, cfg.offset)?;
     let mut settings = LoopSettings::new(setup.model, duration);
@@ -693,7 +702,8 @@ pub fn soak_with_criteria(model: &str, duration: f64, push_every: f64, seed: u64
     settings.seed = seed;
     let criteria = setup.task.criteria(setup.model, &setup.rest, duration)?;
     let before = resident_kib();
-    let r = run(&mut plant, &mut mpc, setup.plant_params.as_slice(), &x0, &settings, &criteria, &mut no_observer, &mut |_, _| {}, None);
+    let r = run(
+        plant.as_mut(), &mut mpc, setup.plant_params.as_slice(), &x0, &settings, &criteria, &mut no_observer, &mut |_, _| {}, None);
     let after = resident_kib();
     Ok((r, before.zip(after), criteria))
 }
@@ -758,6 +768,39 @@ pub fn reference_free_settings(cfg: &MpcConfig, setup: &Setup) -> Result<(Contac
     Ok((settings, start, d))
 }
 
+/// The solve times of one phase of a reference-free run.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct PhaseTimes {
+    pub solves: usize,
+    pub fallbacks: usize,
+    /// Solve times (s).
+    pub median: f64,
+    pub p99: f64,
+    pub max: f64,
+    /// The same over the period.
+    pub factor_median: f64,
+    pub factor_p99: f64,
+    pub factor_max: f64,
+}
+
+impl PhaseTimes {
+    fn of(records: &[SolveRecord], period: f64) -> Self {
+        let mut times: Vec<f64> = records.iter().map(|r| r.seconds).collect();
+        times.sort_by(f64::total_cmp);
+        let pick = |q: f64| quantile(&times, q);
+        PhaseTimes {
+            solves: records.len(),
+            fallbacks: records.iter().filter(|r| r.fallback).count(),
+            median: pick(0.5),
+            p99: pick(0.99),
+            max: pick(1.0),
+            factor_median: pick(0.5) / period,
+            factor_p99: pick(0.99) / period,
+            factor_max: pick(1.0) / period,
+        }
+    }
+}
+
 /// What a reference-free swing-up adds to its run's summary.
 #[derive(Clone, Debug, Serialize)]
 pub struct ReferenceFreeReport {
@@ -765,61 +808,108 @@ pub struct ReferenceFreeReport {
     pub solves: usize,
     pub fallbacks: usize,
     pub iterations: usize,
-    /// The contact-implicit MPC's solve times (s) and over the period.
-    pub solve_median: f64,
-    pub solve_p99: f64,
-    pub solve_max: f64,
-    pub real_time_factor_median: f64,
-    pub real_time_factor_p99: f64,
-    pub real_time_factor_max: f64,
+    /// The contact-implicit MPC's period (s).
+    pub period: f64,
+    /// The first plan, made from the start before the loop runs.
+    pub first_plan_seconds: f64,
+    pub first_plan_iterations: usize,
+    /// The solves up to the first time near the upright (the swing-up),
+    /// and after it (the contact-implicit MPC balancing, if it does).
+    pub swing_up: PhaseTimes,
+    pub balancing: PhaseTimes,
+    /// The deepest penetration of a measured state the planner lifted (m).
+    pub max_start_lift: f64,
     /// First time the body is within the handover tolerance of the target.
     pub upright_time: Option<f64>,
+    /// The wheel's rate and the motor's torque at the end (the first motor
+    /// and the state of largest |rate| among the coordinates the balance
+    /// task does not keep still: for the cube, the wheel).
+    pub final_free_rate: f64,
+    pub final_input: f64,
+    /// Every solve time of the swing-up and of the balancing (s).
+    #[serde(skip)]
+    pub swing_up_seconds: Vec<f64>,
+    #[serde(skip)]
+    pub balancing_seconds: Vec<f64>,
+}
+
+/// Every solve time of the swing-up phases (or of the balancing ones) of
+/// `reports`, sorted.
+pub fn phase_seconds(reports: &[&ReferenceFreeReport], swing_up: bool) -> Vec<f64> {
+    let mut all: Vec<f64> = reports.iter().flat_map(|r| if swing_up { r.swing_up_seconds.iter() } else { r.balancing_seconds.iter() }).copied().collect();
+    all.sort_by(f64::total_cmp);
+    all
+}
+
+/// A start of the reference-free swing-up: the problem's start plus
+/// `shift` (by state name), then, with `settle`, left to the plant for that
+/// long with no input (a compliant plant sinks into its resting
+/// penetration, an exact one stays).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Start {
+    pub shift: Vec<(&'static str, f64)>,
+    pub settle: f64,
 }
 
 /// The swing-up with the contact-implicit MPC alone, from the model's
-/// problem's start (plus `perturbation`, by state name), on the
-/// simulator with the plant's parameters. With `handover`, the balance
-/// MPC takes over near the upright; otherwise the contact-implicit MPC
-/// balances too. Success as for the tracking run (FORMULATION.md's
-/// mpc-swing-up): balanced within 10 s, the contact never sliding more
-/// than 1 cm.
+/// problem's start (moved by `start`), on the configured plant with the
+/// plant's parameters. With `handover`, the balance MPC takes over near the
+/// upright (and brings the wheel to rest); otherwise the contact-implicit
+/// MPC balances too. Success as for the tracking run (FORMULATION.md's
+/// mpc-swing-up): balanced within 10 s, the contact never sliding more than
+/// 1 cm.
 pub fn reference_free_in(
     cfg: &MpcConfig,
     setup: &Setup,
-    perturbation: &[(&str, f64)],
+    start: &Start,
     handover: bool,
     progress: &mut dyn FnMut(f64, f64),
     cancel: Option<&AtomicBool>,
 ) -> Result<(LoopResult, ReferenceFreeReport), String> {
     let model = setup.model;
     let (_, mut x0, _) = reference_free_settings(cfg, setup)?;
-    for (name, dv) in perturbation {
+    for (name, dv) in &start.shift {
         x0[model.state(name)?] += dv;
+    }
+    let mut plant = cfg.plant.build(model, setup.plant_params.as_slice(), cfg.sim_dt)?;
+    if start.settle > 0.0 {
+        plant.reset(&x0)?;
+        let idle = vec![0.0; model.dims.nu];
+        for _ in 0..(start.settle / plant.dt()).round() as usize {
+            plant.step(&idle)?;
+        }
+        x0 = plant.state().to_vec();
     }
     let near = near_rest(setup);
     let mut controller = reference_free_controller(cfg, setup, &x0, handover)?;
     let (dt, target) = (controller.period(), controller.target().to_vec());
-    let mut plant = SimPlant::new(model, setup.plant_params.as_slice(), cfg.sim_dt)?;
     let mut loop_settings = cfg.loop_settings(setup);
     loop_settings.duration = cfg.duration.max(12.0);
     let criteria: Criteria = setup.task.criteria(model, &setup.rest, 10.0)?;
-    let r = run(&mut plant, &mut controller, setup.plant_params.as_slice(), &x0, &loop_settings, &criteria, &mut no_observer, progress, cancel);
-    let mut times = controller.stats.solve_seconds.clone();
-    times.sort_by(f64::total_cmp);
-    let pick = |q: f64| quantile(&times, q);
+    let r = run(plant.as_mut(), &mut controller, setup.plant_params.as_slice(), &x0, &loop_settings, &criteria, &mut no_observer, progress, cancel);
     let upright_time = r.records.iter().find(|rec| near.reached(&rec.state, &target)).map(|rec| rec.t);
+    let records = &controller.stats.records;
+    let split = records.partition_point(|rec| upright_time.map_or(true, |u| rec.t < u));
+    let kept = setup.coords.kept();
+    let nq = model.dims.nq;
+    let free = (0..nq).filter(|i| !kept.contains(i) || model.dims.nq == kept.len()).max_by(|&a, &b| r.metrics.final_state[nq + a].abs().total_cmp(&r.metrics.final_state[nq + b].abs()));
+    let last_u = r.records.iter().rev().find(|rec| !rec.u.is_empty()).map_or(f64::NAN, |rec| rec.u[0]);
     let report = ReferenceFreeReport {
         handover_time: controller.handover_time,
         solves: controller.stats.solves,
         fallbacks: controller.stats.fallbacks,
         iterations: controller.stats.iterations,
-        solve_median: pick(0.5),
-        solve_p99: pick(0.99),
-        solve_max: pick(1.0),
-        real_time_factor_median: pick(0.5) / dt,
-        real_time_factor_p99: pick(0.99) / dt,
-        real_time_factor_max: pick(1.0) / dt,
+        period: dt,
+        first_plan_seconds: controller.stats.first_plan_seconds,
+        first_plan_iterations: controller.stats.first_plan_iterations,
+        swing_up: PhaseTimes::of(&records[..split], dt),
+        balancing: PhaseTimes::of(&records[split..], dt),
+        max_start_lift: controller.stats.max_start_lift,
         upright_time,
+        final_free_rate: free.map_or(f64::NAN, |i| r.metrics.final_state[nq + i]),
+        final_input: last_u,
+        swing_up_seconds: records[..split].iter().map(|r| r.seconds).collect(),
+        balancing_seconds: records[split..].iter().map(|r| r.seconds).collect(),
     };
     Ok((r, report))
 }
@@ -842,9 +932,20 @@ pub fn reference_free_controller(cfg: &MpcConfig, setup: &Setup, start: &[f64], 
     let mu = model.params[model.friction_param].name;
     planning.set(mu, d.friction_fraction * setup.params.friction()).map_err(|e| e.to_string())?;
     let mut controller = ContactImplicitMpc::new(&planning, settings, start)?;
+    controller.prepare(start);
     if handover {
-        let balance = BalanceMpc::new(&setup.params, &setup.coords, &setup.rest, cfg.balance_settings(setup)).map_err(|e| e.to_string())?;
-        controller = controller.then(Box::new(balance), near_rest(setup));
+        let mut settings = cfg.balance_settings(setup);
+        for (name, w) in &d.handover_state_weights {
+            // The run's own weights win.
+            if !cfg.state_weights.contains_key(*name) {
+                if let Some(entry) = settings.state_weights.iter_mut().find(|(n, _)| n == name) {
+                    entry.1 = *w;
+                }
+            }
+        }
+        let balance = BalanceMpc::new(&setup.params, &setup.coords, &setup.rest, settings).map_err(|e| e.to_string())?;
+        let near = NearTarget { kept: setup.coords.kept(), tolerance: d.handover.0, rate_tolerance: d.handover.1 };
+        controller = controller.then(Box::new(balance), near);
     }
     Ok(controller)
 }
@@ -859,35 +960,49 @@ pub struct ReferenceFreeRow {
     pub max_abs_u: f64,
     pub contact_slip: f64,
     pub fallbacks: usize,
-    pub real_time_factor_median: f64,
-    pub real_time_factor_p99: f64,
+    pub swing_up_factor_median: f64,
+    pub swing_up_factor_p99: f64,
+    pub swing_up_factor_max: f64,
+    pub final_free_rate: f64,
+    pub final_input: f64,
+    #[serde(skip)]
+    pub report: Option<ReferenceFreeReport>,
 }
 
-/// The nominal start, the model's perturbed starts, and +-20 % of each
-/// mismatched parameter of the balance task's mass and friction in the
-/// plant (`m_*` and the friction coefficient).
-pub fn reference_free_table(cfg: &MpcConfig, progress: &mut dyn FnMut(usize, usize)) -> Result<Vec<ReferenceFreeRow>, String> {
+/// The cases of the reference-free swing-up's robustness table: the
+/// nominal start, the model's perturbed starts, the start left to settle
+/// on the plant for 1 s (a compliant plant's resting penetration), and
+/// +-20 % of each of the balance task's masses (`m_*`) and of the friction
+/// coefficient in the plant.
+pub fn reference_free_cases(cfg: &MpcConfig) -> Result<Vec<(String, MpcConfig, Start)>, String> {
     let setup = cfg.setup()?;
     let d = setup.task.reference_free().ok_or_else(|| format!("model {} has no reference-free swing-up", setup.model.name))?;
     let model = setup.model;
     let mu = model.params[model.friction_param].name;
-    let mut cases: Vec<(String, MpcConfig, Vec<(&str, f64)>)> = vec![("nominal".into(), cfg.clone(), vec![])];
+    let mut cases: Vec<(String, MpcConfig, Start)> = vec![("nominal".into(), cfg.clone(), Start::default())];
     for p in &d.perturbed_starts {
-        let name = p.iter().map(|(n, v)| format!("{n} {v:+}")).collect::<Vec<_>>().join(", ");
-        cases.push((format!("start {name}"), cfg.clone(), p.clone()));
+        let name = p.iter().map(|(n, v)| format!("{n} {v:+e}").replace("e0", "")).collect::<Vec<_>>().join(", ");
+        cases.push((format!("start {name}"), cfg.clone(), Start { shift: p.clone(), settle: 0.0 }));
     }
+    cases.push(("start settled 1 s on the plant".into(), cfg.clone(), Start { shift: vec![], settle: 1.0 }));
     for name in setup.task.mismatch_params().iter().filter(|n| n.starts_with("m_") || **n == mu) {
         for f in [0.8, 1.2] {
             let mut c = cfg.clone();
             c.plant_params.insert(name.to_string(), f * setup.params.get(name).map_err(|e| e.to_string())?);
-            cases.push((format!("plant {name} x{f}"), c, vec![]));
+            cases.push((format!("plant {name} x{f}"), c, Start::default()));
         }
     }
+    Ok(cases)
+}
+
+/// Every case of [`reference_free_cases`], run.
+pub fn reference_free_table(cfg: &MpcConfig, handover: bool, progress: &mut dyn FnMut(usize, usize)) -> Result<Vec<ReferenceFreeRow>, String> {
+    let cases = reference_free_cases(cfg)?;
     let mut rows = vec![];
-    for (i, (case, c, perturbation)) in cases.iter().enumerate() {
+    for (i, (case, c, start)) in cases.iter().enumerate() {
         progress(i, cases.len());
         let s = c.setup()?;
-        let (r, rep) = reference_free_in(c, &s, perturbation, false, &mut |_, _| {}, None)?;
+        let (r, rep) = reference_free_in(c, &s, start, handover, &mut |_, _| {}, None)?;
         rows.push(ReferenceFreeRow {
             case: case.clone(),
             success: r.metrics.success,
@@ -896,8 +1011,12 @@ pub fn reference_free_table(cfg: &MpcConfig, progress: &mut dyn FnMut(usize, usi
             max_abs_u: r.metrics.max_abs_u,
             contact_slip: r.metrics.contact_slip,
             fallbacks: rep.fallbacks,
-            real_time_factor_median: rep.real_time_factor_median,
-            real_time_factor_p99: rep.real_time_factor_p99,
+            swing_up_factor_median: rep.swing_up.factor_median,
+            swing_up_factor_p99: rep.swing_up.factor_p99,
+            swing_up_factor_max: rep.swing_up.factor_max,
+            final_free_rate: rep.final_free_rate,
+            final_input: rep.final_input,
+            report: Some(rep),
         });
     }
     progress(cases.len(), cases.len());

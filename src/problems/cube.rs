@@ -541,12 +541,35 @@ impl Balancing for CornerBalance {
         // state 30 times a stage's.
         Some(ReferenceFreeDefaults {
             problem: "swing-up",
-            solve: HorizonSolve { horizon: 25, dt: 0.04, eps: 1e-3, max_iter: 100, time_limit: 1.0, feasibility_tol: 1e-4 },
+            solve: HorizonSolve { horizon: 25, dt: 0.04, eps: 1e-3, max_iter: 100, time_limit: 0.04, feasibility_tol: 1e-4, first_max_iter: 3000 },
             state_weights: vec![("theta", 100.0), ("thetad", 1.0), ("alphad", 0.001)],
             terminal_factor: 30.0,
             input_weight: 0.01,
             friction_fraction: 0.7,
-            perturbed_starts: vec![vec![("thetad", 0.3)], vec![("alphad", 5.0)], vec![("alphad", -5.0), ("xd", 0.05)]],
+            // At rest perturbed by 1e-9 to 1e-3 in the angle and the height
+            // (below: into the ground), by small rates, and spun.
+            perturbed_starts: vec![
+                vec![("theta", 1e-9)],
+                vec![("theta", -1e-9)],
+                vec![("theta", 1e-3)],
+                vec![("theta", -1e-3)],
+                vec![("y", -1e-9)],
+                vec![("y", -1e-6)],
+                vec![("y", 1e-3)],
+                vec![("thetad", 0.3)],
+                vec![("xd", 0.01), ("yd", -0.01)],
+                vec![("alphad", 5.0)],
+                vec![("alphad", -5.0), ("xd", 0.05)],
+            ],
+            // Chosen on the robustness table of both plants (README, "MPC
+            // swing-up without a reference"): the balance MPC takes over
+            // where the jump-up's does, and spends the wheel's angular
+            // momentum with half the balance task's weight on its rate
+            // (1: 19/19 exact, 17/19 compliant, the heavier plants settle
+            // at 10.3 s; 0.3: 19/19 both, the slowest at 9.3 s; 0.5:
+            // 19/19 both, the slowest at 8.5 s).
+            handover: (0.05, 0.3),
+            handover_state_weights: vec![("alphad", 0.5)],
         })
     }
 }

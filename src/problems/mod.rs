@@ -152,6 +152,12 @@ pub struct ReferenceFreeDefaults {
     pub friction_fraction: f64,
     /// Perturbed starts of the robustness table: (state name, added value).
     pub perturbed_starts: Vec<Vec<(&'static str, f64)>>,
+    /// When the balance MPC takes over: `(tolerance, rate_tolerance)` on the
+    /// kept positions and their rates.
+    pub handover: (f64, f64),
+    /// The balance MPC's weights after the handover (by reduced-state name;
+    /// the rest are the balance task's).
+    pub handover_state_weights: Vec<(&'static str, f64)>,
 }
 
 /// The balance task of `model`, if its problem definitions have one.

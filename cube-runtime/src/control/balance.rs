@@ -210,12 +210,13 @@ enum BalanceQp {
 }
 
 impl BalanceQp {
-    fn solve(&mut self, x: &[f64]) -> bool {
+    /// Whether the QP was solved, and Clarabel's iterations.
+    fn solve(&mut self, x: &[f64]) -> (bool, usize) {
         let step = match self {
             BalanceQp::Sparse(m) => m.step(x),
             BalanceQp::Condensed(m) => m.step(x),
         };
-        step.is_ok_and(|s| s.solved)
+        step.map_or((false, 0), |s| (s.solved, s.iterations as usize))
     }
 
     fn input(&self) -> &[f64] {
@@ -307,7 +308,8 @@ impl Controller for BalanceMpc {
         let start = std::time::Instant::now();
         self.model.reduce(state, &mut self.x);
         let u0 = &self.model.lin.rest.u;
-        let fallback = if self.qp.solve(&self.x) {
+        let (solved, iterations) = self.qp.solve(&self.x);
+        let fallback = if solved {
             for (o, (du, u0)) in u.iter_mut().zip(self.qp.input().iter().zip(u0)) {
                 *o = u0 + du;
             }
@@ -319,7 +321,7 @@ impl Controller for BalanceMpc {
             true
         };
         self.model.release_brakes(u);
-        ControlOutput { solve_seconds: start.elapsed().as_secs_f64(), fallback }
+        ControlOutput { solve_seconds: start.elapsed().as_secs_f64(), fallback, iterations }
     }
 }
 
@@ -360,6 +362,6 @@ impl Controller for Lqr {
         self.model.reduce(state, &mut self.x);
         saturated_lqr(&self.gain, &self.x, &self.model.lin.rest.u, &self.settings.input_limits, u);
         self.model.release_brakes(u);
-        ControlOutput { solve_seconds: start.elapsed().as_secs_f64(), fallback: false }
+        ControlOutput { solve_seconds: start.elapsed().as_secs_f64(), ..ControlOutput::default() }
     }
 }

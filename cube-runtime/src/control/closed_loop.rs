@@ -275,7 +275,9 @@ pub fn run(
         Err(e) => return fail(metrics, records, e),
     };
     let dt = plant.dt();
-    let per_control = ((controller.period() / dt).round() as usize).max(1);
+    // The next fine step with a control step; the period is asked after
+    // each one (a controller that hands over may change it).
+    let mut next_control = 0;
     let steps = (settings.duration / dt).round() as usize;
     let mut rng = SplitMix64::new(settings.seed);
     let mut u = vec![0.0; d.nu];
@@ -305,7 +307,7 @@ pub fn run(
             progress(t, settings.duration);
         }
         let mut solve = f64::NAN;
-        if k % per_control == 0 {
+        if k == next_control {
             if cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
                 metrics.error = Some(format!("interrupted at t = {t:.3} s"));
                 break;
@@ -314,6 +316,7 @@ pub fn run(
                 *m = if s > 0.0 { x + s * rng.normal() } else { x };
             }
             let out: ControlOutput = controller.control(t, &measured, &mut u);
+            next_control = k + ((controller.period() / dt).round() as usize).max(1);
             let mut fallback = out.fallback;
             if u.iter().any(|v| !v.is_finite()) {
                 u.fill(0.0);

@@ -37,6 +37,11 @@ pub struct HorizonSolve {
     /// A solve stopped by its cap is still used if its constraint
     /// violation is below this.
     pub feasibility_tol: f64,
+    /// Iteration cap of the first plan, made from the start state before
+    /// the loop runs ([`ContactImplicitMpc::prepare`]): from rest the
+    /// horizon problem needs a few hundred iterations, and a plan cut off
+    /// early waits instead of tipping.
+    pub first_max_iter: usize,
 }
 
 /// Settings of the contact-implicit MPC.
@@ -54,18 +59,44 @@ pub struct ContactImplicitSettings {
     pub hold: Option<usize>,
 }
 
+/// One solve of the loop.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct SolveRecord {
+    /// The control time it was made at (s).
+    pub t: f64,
+    /// Its wall-clock time (s).
+    pub seconds: f64,
+    pub iterations: usize,
+    /// It gave no feasible plan in time: the last plan's next input was applied.
+    pub fallback: bool,
+}
+
 /// Statistics of the solves so far.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct SolveStats {
     pub solves: usize,
     pub fallbacks: usize,
     pub iterations: usize,
-    /// Wall-clock time of every solve (s).
-    pub solve_seconds: Vec<f64>,
+    /// Every solve of the loop, in order.
+    pub records: Vec<SolveRecord>,
+    /// The first plan's, made before the loop ([`ContactImplicitMpc::prepare`]).
+    pub first_plan_seconds: f64,
+    pub first_plan_iterations: usize,
+    /// The largest lift of the measured state onto the planner's contact
+    /// ([`StartProjection`]), m.
+    pub max_start_lift: f64,
+}
+
+impl SolveStats {
+    /// The wall-clock times of the solves made before `t` (all: infinity).
+    pub fn seconds_before(&self, t: f64) -> Vec<f64> {
+        self.records.iter().filter(|r| r.t < t).map(|r| r.seconds).collect()
+    }
 }
 
 pub struct ContactImplicitMpc {
     transcription: Transcription,
+    projection: StartProjection,
     settings: ContactImplicitSettings,
     ipopt: IpoptSettings,
     /// The last feasible plan and the control step it was made at.
@@ -134,7 +165,48 @@ impl ContactImplicitMpc {
             .max_iter(settings.solve.max_iter)
             .mu_init(1e-2)
             .option("max_wall_time", settings.solve.time_limit);
-        Ok(ContactImplicitMpc { transcription, settings, ipopt, plan: None, step: 0, then: None, handover_time: None, stats: SolveStats::default() })
+        let projection = StartProjection::new(params)?;
+        Ok(ContactImplicitMpc { transcription, projection, settings, ipopt, plan: None, step: 0, then: None, handover_time: None, stats: SolveStats::default() })
+    }
+
+    /// Make the first plan from `state` with the larger iteration cap
+    /// [`HorizonSolve::first_max_iter`], before the loop starts: a robot at
+    /// rest loses nothing while it plans, and the loop's solves then start
+    /// from a converged plan. Returns whether a feasible plan was found (if
+    /// not, the first step starts from rest as without this call).
+    pub fn prepare(&mut self, state: &[f64]) -> bool {
+        let start = Instant::now();
+        let mut consistent = state.to_vec();
+        self.projection.project(&mut consistent);
+        self.fix_start(&consistent);
+        let guess = self.shifted_guess(&consistent);
+        self.transcription.set_guess(&guess);
+        let warm = WarmStart::primal(self.transcription.nlp.guess().to_vec());
+        let settings = self.ipopt.clone().max_iter(self.settings.solve.first_max_iter).option("max_wall_time", 60.0);
+        let result = IpoptSolver::new(settings).solve(&mut self.transcription.nlp, Some(&warm));
+        let ok = match result {
+            Ok(r) => {
+                self.stats.first_plan_iterations = r.iterations;
+                let plan = self.transcription.trajectory(&r.x);
+                let violation = self.transcription.constraint_violation(&plan).unwrap_or(f64::INFINITY);
+                let ok = r.is_success() || violation <= self.settings.solve.feasibility_tol;
+                if ok {
+                    self.plan = Some((plan, self.step));
+                }
+                ok
+            }
+            Err(_) => false,
+        };
+        self.stats.first_plan_seconds = start.elapsed().as_secs_f64();
+        ok
+    }
+
+    /// Fix the horizon's first state at `state`.
+    fn fix_start(&mut self, state: &[f64]) {
+        let s0 = self.transcription.layout.s[0];
+        for (i, &v) in state.iter().enumerate() {
+            self.transcription.nlp.set_variable_bounds(s0.index(i), v, v);
+        }
     }
 
     /// Hand over to `then` near the target.
@@ -184,8 +256,12 @@ impl Controller for ContactImplicitMpc {
         "contact-implicit-mpc"
     }
 
+    /// The horizon's step; after the handover, the controller's it handed over to.
     fn period(&self) -> f64 {
-        self.settings.solve.dt
+        match (&self.then, self.handover_time) {
+            (Some((then, _)), Some(_)) => then.period(),
+            _ => self.settings.solve.dt,
+        }
     }
 
     fn control(&mut self, t: f64, state: &[f64], u: &mut [f64]) -> ControlOutput {
@@ -199,19 +275,23 @@ impl Controller for ContactImplicitMpc {
             out.solve_seconds = start.elapsed().as_secs_f64();
             return out;
         }
-        let s0 = self.transcription.layout.s[0];
-        for (i, &v) in state.iter().enumerate() {
-            self.transcription.nlp.set_variable_bounds(s0.index(i), v, v);
-        }
+        // The plan starts from the measured state moved onto the planner's
+        // rigid contact (see StartProjection).
+        let mut consistent = state.to_vec();
+        let lift = self.projection.project(&mut consistent);
+        self.stats.max_start_lift = self.stats.max_start_lift.max(lift);
+        let state = &consistent[..];
+        self.fix_start(state);
         let guess = self.shifted_guess(state);
         self.transcription.set_guess(&guess);
         let warm = WarmStart::primal(self.transcription.nlp.guess().to_vec());
         let mut solver = IpoptSolver::new(self.ipopt.clone());
         let result = solver.solve(&mut self.transcription.nlp, Some(&warm));
         self.stats.solves += 1;
+        let iterations = result.as_ref().map_or(0, |r| r.iterations);
+        self.stats.iterations += iterations;
         let feasible = match &result {
             Ok(r) => {
-                self.stats.iterations += r.iterations;
                 // Ipopt's own inf_pr is of its scaled problem: judge the
                 // plan by its unscaled constraint violation.
                 let plan = self.transcription.trajectory(&r.x);
@@ -238,8 +318,8 @@ impl Controller for ContactImplicitMpc {
         }
         self.step += 1;
         let seconds = start.elapsed().as_secs_f64();
-        self.stats.solve_seconds.push(seconds);
-        ControlOutput { solve_seconds: seconds, fallback }
+        self.stats.records.push(SolveRecord { t, seconds, iterations, fallback });
+        ControlOutput { solve_seconds: seconds, fallback, iterations }
     }
 }
 
@@ -253,5 +333,82 @@ fn at_rest(model: &crate::model::ModelInfo, settings: &ContactImplicitSettings, 
         inputs: vec![vec![0.0; d.nu]; n],
         forces: vec![vec![0.0; d.n_forces]; n],
         slacks: if settings.friction == Friction::Coulomb { vec![vec![0.0; d.n_slacks]; n] } else { vec![] },
+    }
+}
+
+/// The measured state moved onto the planner's rigid contact. A plant with
+/// compliant contact (a real one, or an engine such as MuJoCo) rests with
+/// its contacts below the ground, by their load over their stiffness. The
+/// plan cannot start there: it holds a contact where it is measured and
+/// keeps every gap non-negative, so a held contact below the ground makes
+/// the horizon problem infeasible by the penetration, and Ipopt returns a
+/// point (within the feasibility tolerance) that never tips (measured on
+/// the cube: 3.5e-7 m of penetration turns the first torque from -5.96 to
+/// -0.71 N m). The coordinates are moved by the least M-weighted step that
+/// closes the penetrating gaps, `dq = M^-1 Jn' (Jn M^-1 Jn')^-1 (-phi)`,
+/// repeated for the gaps' curvature; velocities are kept. On a state that
+/// penetrates nowhere (the exact-contact simulator's) it changes nothing.
+struct StartProjection {
+    params: Vec<f64>,
+    nq: usize,
+    nc: usize,
+    gap: (crate::function::Evaluator, crate::sparsity::Sparsity),
+    jac: (crate::function::Evaluator, crate::sparsity::Sparsity),
+    mass: (crate::function::Evaluator, crate::sparsity::Sparsity),
+}
+
+impl StartProjection {
+    fn new(params: &ParamValues) -> Result<Self, String> {
+        let model = params.model();
+        let ev = |role: &str| -> Result<_, String> {
+            let spec = model.function(role).map_err(|e| e.to_string())?;
+            Ok((crate::function::Evaluator::new(spec), spec.outputs[0].sparsity))
+        };
+        Ok(StartProjection { params: params.as_slice().to_vec(), nq: model.dims.nq, nc: model.dims.n_contacts, gap: ev("contact_gap")?, jac: ev("contact_jacobian")?, mass: ev("mass_matrix")? })
+    }
+
+    fn dense(ev: &mut (crate::function::Evaluator, crate::sparsity::Sparsity), inputs: &[&[f64]], out: &mut [f64]) -> bool {
+        let mut nz = vec![0.0; ev.1.nnz()];
+        ev.0.eval(inputs, &mut [&mut nz]).is_ok() && {
+            ev.1.to_dense_column_major(&nz, out);
+            out.iter().all(|x| x.is_finite())
+        }
+    }
+
+    /// Move `state`'s coordinates out of the ground; returns how far the
+    /// deepest contact was lifted (0 if none penetrated).
+    fn project(&mut self, state: &mut [f64]) -> f64 {
+        let (nq, nc) = (self.nq, self.nc);
+        let mut phi = vec![0.0; nc];
+        let mut j = vec![0.0; 2 * nc * nq];
+        let mut m = vec![0.0; nq * nq];
+        let mut deepest = 0.0f64;
+        for round in 0..4 {
+            let q = state[..nq].to_vec();
+            if !Self::dense(&mut self.gap, &[&q, &self.params], &mut phi) {
+                return deepest;
+            }
+            let pen: Vec<usize> = (0..nc).filter(|&c| phi[c] < 0.0).collect();
+            if round == 0 {
+                deepest = pen.iter().map(|&c| -phi[c]).fold(0.0, f64::max);
+            }
+            if pen.is_empty() || !Self::dense(&mut self.jac, &[&q, &self.params], &mut j) || !Self::dense(&mut self.mass, &[&q, &self.params], &mut m) {
+                return deepest;
+            }
+            let mm = nalgebra::DMatrix::from_column_slice(nq, nq, &m);
+            let Some(chol) = mm.cholesky() else { return deepest };
+            let jn = nalgebra::DMatrix::from_fn(pen.len(), nq, |r, i| j[(2 * pen[r] + 1) + i * 2 * nc]);
+            let minv_jnt = chol.solve(&jn.transpose());
+            let g = &jn * &minv_jnt;
+            let rhs = nalgebra::DVector::from_iterator(pen.len(), pen.iter().map(|&c| -phi[c]));
+            // Contacts that rest on one face share a pose: their rows may be
+            // dependent (a least-squares solve of the consistent system).
+            let Ok(lambda) = g.svd(true, true).solve(&rhs, 1e-12) else { return deepest };
+            let dq = minv_jnt * lambda;
+            for i in 0..nq {
+                state[i] += dq[i];
+            }
+        }
+        deepest
     }
 }

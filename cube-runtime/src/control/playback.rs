@@ -183,7 +183,7 @@ impl Controller for Playback {
             let torque = u[b.input].abs();
             u[b.input] = if torque > self.brake_floor { torque } else { 0.0 };
         }
-        ControlOutput { solve_seconds: start.elapsed().as_secs_f64(), fallback: false }
+        ControlOutput { solve_seconds: start.elapsed().as_secs_f64(), ..ControlOutput::default() }
     }
 }
 
