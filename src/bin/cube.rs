@@ -112,6 +112,9 @@ enum MpcAction {
         /// Replace an existing file that this project did not write.
         #[arg(long)]
         overwrite: bool,
+        /// The plant's contact: `exact` (the LCP simulator) or `compliant`.
+        #[arg(long, default_value = "exact")]
+        plant: cube_runtime::control::plants::ContactModel,
     },
     /// Soak: a long balance with pushes every few seconds; reports QP failures and memory.
     Soak {
@@ -125,6 +128,11 @@ enum MpcAction {
     Bench {
         #[arg(long, value_delimiter = ',', default_values_t = [10usize, 30, 60])]
         horizons: Vec<usize>,
+        /// Instead: the contact-implicit MPC's real-time levers (horizon
+        /// against period, iteration cap per period, the first plan), each
+        /// on the nominal swing-up on both plants, in one run.
+        #[arg(long)]
+        levers: bool,
     },
 }
 
@@ -776,12 +784,13 @@ fn run_mpc(given: Option<&str>, action: MpcAction) -> Result<bool, String> {
             }
             Ok(r.metrics.success)
         }
-        MpcAction::Sweep { out, overwrite } => {
+        MpcAction::Sweep { out, overwrite, plant } => {
             use ControllerKind::*;
             run_folder::check_owned_file(&out, overwrite).map_err(|e| e.to_string())?;
             let controllers = [Mpc, Lqr, Pd];
             let bar = progress::counter("sweep cases", 1, false);
-            let rows = runs::sweep(model, &controllers, &mut |done, total| {
+            let plant = cube_runtime::control::plants::PlantConfig { contact: plant, ..Default::default() };
+            let rows = runs::sweep(model, &plant, &controllers, &mut |done, total| {
                 bar.set_length(total as u64);
                 bar.set_position(done as u64);
             })?;
@@ -819,7 +828,8 @@ fn run_mpc(given: Option<&str>, action: MpcAction) -> Result<bool, String> {
             );
             Ok(ok)
         }
-        MpcAction::Bench { horizons } => {
+        MpcAction::Bench { levers: true, .. } => reference_free_levers(model),
+        MpcAction::Bench { horizons, .. } => {
             println!("| formulation | horizon | success | steps | min ms | median ms | p99 ms | max ms |");
             println!("|---|---|---|---|---|---|---|---|");
             for formulation in [Formulation::Sparse, Formulation::Condensed] {
@@ -902,6 +912,57 @@ fn run_mpc(given: Option<&str>, action: MpcAction) -> Result<bool, String> {
             Ok(true)
         }
     }
+}
+
+/// The contact-implicit MPC's levers, each against the default in one run:
+/// the nominal reference-free swing-up on both plants.
+fn reference_free_levers(model: &str) -> Result<bool, String> {
+    use inertia_cube::runtime::control::plants::PlantConfig;
+    let base = MpcConfig { model: model.to_string(), ..MpcConfig::default() };
+    let setup = base.setup()?;
+    let d = setup.task.reference_free().ok_or_else(|| format!("model {model} has no reference-free swing-up"))?;
+    let default = d.solve.clone();
+    let with = |f: &dyn Fn(&mut inertia_cube::runtime::control::contact_implicit::HorizonSolve)| {
+        let mut s = default.clone();
+        f(&mut s);
+        s
+    };
+    let levers: Vec<(String, inertia_cube::runtime::control::contact_implicit::HorizonSolve)> = vec![
+        ("default (25 x 40 ms, <= 100 iterations, stop at the period, first plan to convergence)".into(), default.clone()),
+        ("no first plan before the loop".into(), with(&|s| s.first_max_iter = 0)),
+        ("20 x 50 ms".into(), with(&|s| (s.horizon, s.dt, s.time_limit) = (20, 0.05, 0.05))),
+        ("30 x 30 ms".into(), with(&|s| (s.horizon, s.dt, s.time_limit) = (30, 0.03, 0.03))),
+        ("15 x 40 ms (0.6 s)".into(), with(&|s| s.horizon = 15)),
+        ("<= 20 iterations per period".into(), with(&|s| s.max_iter = 20)),
+        ("<= 10 iterations per period".into(), with(&|s| s.max_iter = 10)),
+        ("<= 5 iterations per period".into(), with(&|s| s.max_iter = 5)),
+    ];
+    println!("| lever | plant | balanced | settle s | swing-up solves | fallbacks | iterations / solve | median ms | p99 ms | max ms | p99 / period | first plan ms |");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
+    for (name, solve) in &levers {
+        for plant in [PlantConfig::default(), PlantConfig::compliant()] {
+            let cfg = MpcConfig { plant: plant.clone(), horizon_solve: Some(solve.clone()), ..base.clone() };
+            let s = cfg.setup()?;
+            let (r, rep) = runs::reference_free_in(&cfg, &s, &runs::Start::default(), true, &mut |_, _| {}, None)?;
+            let times = runs::phase_seconds(&[&rep], true);
+            let q = |f: f64| 1e3 * cube_runtime::control::closed_loop::quantile(&times, f);
+            println!(
+                "| {name} | {} | {} | {} | {} | {} | {:.1} | {:.1} | {:.1} | {:.1} | {:.2} | {:.0} |",
+                plant.contact,
+                r.metrics.success,
+                r.metrics.settle_time.map_or("-".into(), |t| format!("{t:.2}")),
+                rep.swing_up.solves,
+                rep.swing_up.fallbacks,
+                rep.swing_up_iterations as f64 / rep.swing_up.solves.max(1) as f64,
+                q(0.5),
+                q(0.99),
+                q(1.0),
+                q(0.99) / (1e3 * solve.dt),
+                1e3 * rep.first_plan_seconds
+            );
+        }
+    }
+    Ok(true)
 }
 
 fn run_demo(model: &str, out: &Path, overwrite: bool) -> Result<bool, String> {

@@ -8,7 +8,7 @@ use std::fmt::Write as _;
 use std::sync::atomic::AtomicBool;
 
 use cube_runtime::control::closed_loop::{run, Criteria, LoopResult, LoopSettings, Push};
-use cube_runtime::control::contact_implicit::SolveRecord;
+use cube_runtime::control::contact_implicit::{HorizonSolve, SolveRecord};
 use cube_runtime::control::plants::PlantConfig;
 use cube_runtime::control::pinned::PinnedCoordinates;
 use cube_runtime::equilibrium::RestingPose;
@@ -96,6 +96,10 @@ pub struct MpcConfig {
     /// The physics of the plant (`[plant]`, `--plant`): exact contact (the
     /// default) or compliant contact.
     pub plant: PlantConfig,
+    /// The contact-implicit MPC's horizon and solve settings instead of the
+    /// model's (a benchmark's levers; not in a run file).
+    #[serde(skip)]
+    pub horizon_solve: Option<HorizonSolve>,
     pub pushes: Vec<Push>,
     pub torque_noise_std: f64,
     pub angle_noise_std: f64,
@@ -123,6 +127,7 @@ impl Default for MpcConfig {
             params: BTreeMap::new(),
             plant_params: BTreeMap::new(),
             plant: PlantConfig::default(),
+            horizon_solve: None,
             pushes: vec![],
             torque_noise_std: 0.0,
             angle_noise_std: 0.0,
@@ -574,8 +579,8 @@ pub struct SweepRow {
 
 /// Offsets, model mismatch (each of the task's parameters +-20 % in the
 /// plant), pushes, and noise; every case for every controller.
-pub fn sweep(model: &str, controllers: &[ControllerKind], progress: &mut dyn FnMut(usize, usize)) -> Result<Vec<SweepRow>, String> {
-    let base = MpcConfig { model: model.to_string(), ..MpcConfig::default() };
+pub fn sweep(model: &str, plant: &PlantConfig, controllers: &[ControllerKind], progress: &mut dyn FnMut(usize, usize)) -> Result<Vec<SweepRow>, String> {
+    let base = MpcConfig { model: model.to_string(), plant: plant.clone(), ..MpcConfig::default() };
     let info = crate::models::by_name(model)?;
     let task = problems::balancing(info)?;
     let defaults = ParamValues::defaults(info);
@@ -758,7 +763,7 @@ pub fn reference_free_settings(cfg: &MpcConfig, setup: &Setup) -> Result<(Contac
     }
     let terminal = w.iter().map(|v| v * d.terminal_factor).collect();
     let settings = ContactImplicitSettings {
-        solve: d.solve.clone(),
+        solve: cfg.horizon_solve.clone().unwrap_or_else(|| d.solve.clone()),
         input_limits: (0..model.dims.nu).map(|i| if model.is_brake(i) { (0.0, 0.0) } else { (-cfg.u_max, cfg.u_max) }).collect(),
         friction: trajopt::Friction::Cone,
         f_max: tcfg.f_max,
@@ -831,6 +836,8 @@ pub struct ReferenceFreeReport {
     pub swing_up_seconds: Vec<f64>,
     #[serde(skip)]
     pub balancing_seconds: Vec<f64>,
+    /// Ipopt's iterations over the swing-up's solves.
+    pub swing_up_iterations: usize,
 }
 
 /// Every solve time of the swing-up phases (or of the balancing ones) of
@@ -910,6 +917,7 @@ pub fn reference_free_in(
         final_input: last_u,
         swing_up_seconds: records[..split].iter().map(|r| r.seconds).collect(),
         balancing_seconds: records[split..].iter().map(|r| r.seconds).collect(),
+        swing_up_iterations: records[..split].iter().map(|r| r.iterations).sum(),
     };
     Ok((r, report))
 }

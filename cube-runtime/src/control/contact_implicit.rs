@@ -40,7 +40,7 @@ pub struct HorizonSolve {
     /// Iteration cap of the first plan, made from the start state before
     /// the loop runs ([`ContactImplicitMpc::prepare`]): from rest the
     /// horizon problem needs a few hundred iterations, and a plan cut off
-    /// early waits instead of tipping.
+    /// early waits instead of tipping. 0: no first plan.
     pub first_max_iter: usize,
 }
 
@@ -83,7 +83,7 @@ pub struct SolveStats {
     pub first_plan_seconds: f64,
     pub first_plan_iterations: usize,
     /// The largest lift of the measured state onto the planner's contact
-    /// ([`StartProjection`]), m.
+    /// (see `ContactImplicitMpc::control`), m.
     pub max_start_lift: f64,
 }
 
@@ -175,6 +175,9 @@ impl ContactImplicitMpc {
     /// from a converged plan. Returns whether a feasible plan was found (if
     /// not, the first step starts from rest as without this call).
     pub fn prepare(&mut self, state: &[f64]) -> bool {
+        if self.settings.solve.first_max_iter == 0 {
+            return false;
+        }
         let start = Instant::now();
         let mut consistent = state.to_vec();
         self.projection.project(&mut consistent);
