@@ -112,12 +112,18 @@ fn the_contact_implicit_mpc_swings_up_from_the_ground_on_both_plants() {
     use inertia_cube::control::runs::{self, MpcConfig, Start};
     use inertia_cube::runtime::control::plants::PlantConfig;
     let upright = std::f64::consts::FRAC_PI_4;
+    // The control law is under test, not this machine's speed (tests run
+    // side by side): a solve may take up to 1 s instead of its 40 ms
+    // period. `cube mpc bench` measures the real-time budget.
+    let setup = MpcConfig::default().setup().unwrap();
+    let mut solve = setup.task.reference_free().unwrap().solve;
+    solve.time_limit = 1.0;
     for (plant, start) in [
         (PlantConfig::default(), Start::default()),
         (PlantConfig::compliant(), Start::default()),
         (PlantConfig::compliant(), Start { shift: vec![], settle: 1.0 }),
     ] {
-        let cfg = MpcConfig { plant: plant.clone(), ..MpcConfig::default() };
+        let cfg = MpcConfig { plant: plant.clone(), horizon_solve: Some(solve.clone()), ..MpcConfig::default() };
         let setup = cfg.setup().unwrap();
         let (r, report) = runs::reference_free_in(&cfg, &setup, &start, true, &mut |_, _| {}, None).unwrap();
         let m = &r.metrics;
@@ -133,7 +139,7 @@ fn the_contact_implicit_mpc_swings_up_from_the_ground_on_both_plants() {
             assert!(report.max_start_lift > 1e-6 && report.max_start_lift < 1e-3, "{what}: lifted {}", report.max_start_lift);
         }
     }
-    let mut heavy = MpcConfig::default();
+    let mut heavy = MpcConfig { horizon_solve: Some(solve), ..MpcConfig::default() };
     heavy.plant_params.insert("m_c".into(), 0.6);
     let s = heavy.setup().unwrap();
     let (r, _) = runs::reference_free_in(&heavy, &s, &Start { shift: vec![("thetad", 0.3)], settle: 0.0 }, true, &mut |_, _| {}, None).unwrap();

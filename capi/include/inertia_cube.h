@@ -281,6 +281,12 @@ typedef struct ic_controller_statistics {
      */
     size_t fallbacks;
     /**
+     * Steps whose optimizer was stopped by its wall-clock limit (its point
+     * used if feasible, else a fallback): the machine was too slow or too
+     * busy for the period.
+     */
+    size_t late;
+    /**
      * The optimizer's iterations in all steps and in the last one (0 for
      * a law without one: the LQR, the PD).
      */
@@ -527,11 +533,14 @@ struct ic_mpc *ic_mpc_new_model(const char *model,
  * states `(N + 1) * nx`, inputs `N * nu`, forces `N * n_forces`; it must
  * start where the model's swing-up starts and end at its upright.
  *
- * IC_CONTROLLER_CONTACT_IMPLICIT_MPC builds its transcription here, its
- * first guess at the model's swing-up start (lying on face AB at rest for
- * the cube), and solves from the measured state at every step; its
- * period is 40 ms (`ic_controller_period`), its settings are the model's
- * (README, "MPC swing-up without a reference").
+ * IC_CONTROLLER_CONTACT_IMPLICIT_MPC builds its transcription here and
+ * makes its first plan, to convergence, from the model's swing-up start
+ * (lying on face AB at rest for the cube: a fraction of a second, before
+ * any step), then solves from the measured state at every step, each
+ * solve stopped at its period; its period is 40 ms until, near the
+ * upright, it hands over to the balance MPC, whose period
+ * (`ic_controller_period`, asked after every step) it then has. Its
+ * settings are the model's (README, "MPC swing-up without a reference").
  *
  * NULL on error (see `ic_last_error(NULL)`).
  */

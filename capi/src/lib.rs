@@ -213,6 +213,10 @@ pub struct ic_controller_statistics {
     /// applied (the balance MPC's LQR, the contact-implicit MPC's last
     /// feasible plan).
     pub fallbacks: usize,
+    /// Steps whose optimizer was stopped by its wall-clock limit (its point
+    /// used if feasible, else a fallback): the machine was too slow or too
+    /// busy for the period.
+    pub late: usize,
     /// The optimizer's iterations in all steps and in the last one (0 for
     /// a law without one: the LQR, the PD).
     pub iterations: usize,
@@ -1333,11 +1337,14 @@ pub struct ControllerState {
 /// states `(N + 1) * nx`, inputs `N * nu`, forces `N * n_forces`; it must
 /// start where the model's swing-up starts and end at its upright.
 ///
-/// IC_CONTROLLER_CONTACT_IMPLICIT_MPC builds its transcription here, its
-/// first guess at the model's swing-up start (lying on face AB at rest for
-/// the cube), and solves from the measured state at every step; its
-/// period is 40 ms (`ic_controller_period`), its settings are the model's
-/// (README, "MPC swing-up without a reference").
+/// IC_CONTROLLER_CONTACT_IMPLICIT_MPC builds its transcription here and
+/// makes its first plan, to convergence, from the model's swing-up start
+/// (lying on face AB at rest for the cube: a fraction of a second, before
+/// any step), then solves from the measured state at every step, each
+/// solve stopped at its period; its period is 40 ms until, near the
+/// upright, it hands over to the balance MPC, whose period
+/// (`ic_controller_period`, asked after every step) it then has. Its
+/// settings are the model's (README, "MPC swing-up without a reference").
 ///
 /// NULL on error (see `ic_last_error(NULL)`).
 #[no_mangle]
@@ -1439,6 +1446,7 @@ pub unsafe extern "C" fn ic_controller_step(controller: *mut ic_controller, t: f
             let st = &mut s.stats;
             st.steps += 1;
             st.fallbacks += info.fallback as usize;
+            st.late += info.late as usize;
             st.iterations += info.iterations;
             st.last_iterations = info.iterations;
             st.last_solve_seconds = info.solve_seconds;

@@ -28,8 +28,10 @@ fn rust_config() -> MpcConfig {
 }
 
 /// A closed loop of `duration` s through C from `start`; the measured
-/// states and times of every control step and the inputs C gave.
-fn c_loop(controller: *mut ic_controller, start: &[f64], duration: f64) -> Vec<(f64, Vec<f64>, f64)> {
+/// states and times of every control step, the inputs C gave and whether
+/// the step fell back or was cut by its wall-clock limit (from
+/// `ic_controller_stats`).
+fn c_loop(controller: *mut ic_controller, start: &[f64], duration: f64) -> Vec<(f64, Vec<f64>, f64, bool)> {
     unsafe {
         let sim = ic_sim_new(1e-3, null(), null(), 0);
         assert!(!sim.is_null());
@@ -38,11 +40,15 @@ fn c_loop(controller: *mut ic_controller, start: &[f64], duration: f64) -> Vec<(
         let per = (ic_controller_period(controller) / 1e-3).round() as usize;
         let mut u = 0.0;
         let mut out = vec![];
+        let mut stats = ic_controller_statistics::default();
         for k in 0..(duration / 1e-3) as usize {
             if k % per == 0 {
                 let t = k as f64 * 1e-3;
+                let before = stats.fallbacks + stats.late;
                 assert_eq!(ic_controller_step(controller, t, state.as_ptr(), &mut u, null_mut()), IC_OK, "{}", message(controller as *const c_void));
-                out.push((t, state.clone(), u));
+                assert_eq!(ic_controller_stats(controller, &mut stats), IC_OK);
+                assert_eq!(stats.steps, out.len() + 1);
+                out.push((t, state.clone(), u, stats.fallbacks + stats.late > before));
             }
             assert_eq!(ic_sim_step(sim, &u, state.as_mut_ptr(), null_mut()), IC_OK);
         }
@@ -51,10 +57,17 @@ fn c_loop(controller: *mut ic_controller, start: &[f64], duration: f64) -> Vec<(
     }
 }
 
-fn compare(kind: &str, rust: &mut dyn Controller, run: &[(f64, Vec<f64>, f64)]) {
+/// The same inputs, bit for bit, up to the first step that fell back or
+/// was cut by its wall-clock limit on either side: what such a solve
+/// returns depends on the machine's load, not on the binding.
+fn compare(kind: &str, rust: &mut dyn Controller, run: &[(f64, Vec<f64>, f64, bool)]) {
     let mut u = [0.0];
-    for (k, (t, state, c_u)) in run.iter().enumerate() {
-        rust.control(*t, state, &mut u);
+    for (k, (t, state, c_u, c_fell_back)) in run.iter().enumerate() {
+        let out = rust.control(*t, state, &mut u);
+        if out.fallback || out.late || *c_fell_back {
+            assert!(k > 0, "{kind}: the first step fell back");
+            return;
+        }
         assert_eq!(u[0].to_bits(), c_u.to_bits(), "{kind}: step {k} at t = {t}: Rust {} against C {c_u}", u[0]);
     }
 }

@@ -66,6 +66,7 @@ class ControllerStatistics(Structure):
     _fields_ = [
         ("steps", c_size_t),
         ("fallbacks", c_size_t),
+        ("late", c_size_t),
         ("iterations", c_size_t),
         ("last_iterations", c_size_t),
         ("last_solve_seconds", c_double),

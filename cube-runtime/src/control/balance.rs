@@ -210,13 +210,14 @@ enum BalanceQp {
 }
 
 impl BalanceQp {
-    /// Whether the QP was solved, and Clarabel's iterations.
-    fn solve(&mut self, x: &[f64]) -> (bool, usize) {
+    /// Whether the QP was solved, Clarabel's iterations, and whether its
+    /// time limit stopped it.
+    fn solve(&mut self, x: &[f64]) -> (bool, usize, bool) {
         let step = match self {
             BalanceQp::Sparse(m) => m.step(x),
             BalanceQp::Condensed(m) => m.step(x),
         };
-        step.map_or((false, 0), |s| (s.solved, s.iterations as usize))
+        step.map_or((false, 0, false), |s| (s.solved, s.iterations as usize, s.status == clarabel::solver::SolverStatus::MaxTime))
     }
 
     fn input(&self) -> &[f64] {
@@ -308,7 +309,7 @@ impl Controller for BalanceMpc {
         let start = std::time::Instant::now();
         self.model.reduce(state, &mut self.x);
         let u0 = &self.model.lin.rest.u;
-        let (solved, iterations) = self.qp.solve(&self.x);
+        let (solved, iterations, late) = self.qp.solve(&self.x);
         let fallback = if solved {
             for (o, (du, u0)) in u.iter_mut().zip(self.qp.input().iter().zip(u0)) {
                 *o = u0 + du;
@@ -321,7 +322,7 @@ impl Controller for BalanceMpc {
             true
         };
         self.model.release_brakes(u);
-        ControlOutput { solve_seconds: start.elapsed().as_secs_f64(), fallback, iterations }
+        ControlOutput { solve_seconds: start.elapsed().as_secs_f64(), fallback, iterations, late }
     }
 }
 

@@ -69,6 +69,8 @@ pub struct SolveRecord {
     pub iterations: usize,
     /// It gave no feasible plan in time: the last plan's next input was applied.
     pub fallback: bool,
+    /// It was stopped by its wall-clock limit.
+    pub late: bool,
 }
 
 /// Statistics of the solves so far.
@@ -292,6 +294,7 @@ impl Controller for ContactImplicitMpc {
         let result = solver.solve(&mut self.transcription.nlp, Some(&warm));
         self.stats.solves += 1;
         let iterations = result.as_ref().map_or(0, |r| r.iterations);
+        let late = result.as_ref().is_ok_and(|r| matches!(r.status, crate::ipopt::ApplicationStatus::MaximumWallTimeExceeded | crate::ipopt::ApplicationStatus::MaximumCpuTimeExceeded));
         self.stats.iterations += iterations;
         let feasible = match &result {
             Ok(r) => {
@@ -321,8 +324,8 @@ impl Controller for ContactImplicitMpc {
         }
         self.step += 1;
         let seconds = start.elapsed().as_secs_f64();
-        self.stats.records.push(SolveRecord { t, seconds, iterations, fallback });
-        ControlOutput { solve_seconds: seconds, fallback, iterations }
+        self.stats.records.push(SolveRecord { t, seconds, iterations, fallback, late });
+        ControlOutput { solve_seconds: seconds, fallback, iterations, late }
     }
 }
 

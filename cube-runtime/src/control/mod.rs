@@ -49,6 +49,10 @@ pub struct ControlOutput {
     pub fallback: bool,
     /// The optimizer's iterations in this step (0 for a law without one).
     pub iterations: usize,
+    /// The optimizer was stopped by the step's wall-clock limit (its point
+    /// was used if feasible, else `fallback`): what it returned depends on
+    /// the machine's speed and load.
+    pub late: bool,
 }
 
 /// A feedback law: every `period` seconds, inputs from the measured state.

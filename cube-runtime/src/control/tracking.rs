@@ -276,7 +276,8 @@ impl Controller for TrackingMpc {
         }
         let step = self.mpc.update_stages(&self.stages, &self.u_lo, &self.u_hi).ok().and_then(|_| self.mpc.step(&self.dx).ok());
         let solved = step.as_ref().is_some_and(|s| s.solved);
-        let iterations = step.map_or(0, |s| s.iterations as usize);
+        let iterations = step.as_ref().map_or(0, |s| s.iterations as usize);
+        let late = step.is_some_and(|s| s.status == clarabel::solver::SolverStatus::MaxTime);
         let r = &self.reference[k0];
         for j in 0..nu {
             let du = if solved { self.mpc.input()[j] } else { 0.0 };
@@ -289,6 +290,6 @@ impl Controller for TrackingMpc {
         if !solved {
             self.fallbacks += 1;
         }
-        ControlOutput { solve_seconds: start.elapsed().as_secs_f64(), fallback: !solved, iterations }
+        ControlOutput { solve_seconds: start.elapsed().as_secs_f64(), fallback: !solved, iterations, late }
     }
 }
