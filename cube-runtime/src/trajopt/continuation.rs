@@ -138,8 +138,10 @@ impl SolveOutcome {
     }
 }
 
-/// Run the eps continuation from the transcription's guess.
-pub fn solve(t: &mut Transcription, cancel: Option<Arc<AtomicBool>>, progress: Option<ProgressFn>) -> SolveOutcome {
+/// Run the eps continuation from the transcription's guess, on its own
+/// mesh: the core of [`super::solve`], which adds the coarse mesh and the
+/// fallbacks around it.
+pub fn run(t: &mut Transcription, cancel: Option<Arc<AtomicBool>>, progress: Option<ProgressFn>) -> SolveOutcome {
     let cfg = t.config.clone();
     let schedule = cfg.eps_schedule();
     let feasibility = cfg.objective == Objective::None && cfg.feasibility_stop == FeasibilityStop::Primal;

@@ -7,7 +7,7 @@
 //! settings (TOML / flags) --RawConfig::resolve--> TrajoptConfig
 //! Problem::spec(params, config) -------------> ProblemSpec (boundary values, pins, bounds)
 //! Transcription::build(params, config, spec) -> the NLP (NlpBuilder, exact sparse derivatives)
-//! solve(&mut transcription, ...) ------------> SolveOutcome (continuation, residuals, success)
+//! solve(&mut transcription, ...) ------------> SolveOutcome (coarse mesh, continuation, fallbacks, residuals, success)
 //! ```
 
 pub mod config;
@@ -15,6 +15,7 @@ pub mod continuation;
 pub mod guess;
 pub mod problem;
 pub mod residuals;
+pub mod strategy;
 
 use crate::model::ModelInfo;
 use crate::nlp::{Arg, BuildError, ConstraintRows, Nlp, NlpBuilder, VarBlock};
@@ -22,7 +23,8 @@ use crate::params::ParamValues;
 use crate::trajectory::Trajectory;
 
 pub use config::{ConfigError, FeasibilityStop, Friction, Integrator, MuOracle, Objective, Preset, ProblemDefaults, RawConfig, Strategy, TrajoptConfig};
-pub use continuation::{solve, Progress, ProgressFn, SolveOutcome, StageAttempt, StageFaults, StageReport, ACCEPT_TOL};
+pub use continuation::{Progress, ProgressFn, SolveOutcome, StageAttempt, StageFaults, StageReport, ACCEPT_TOL};
+pub use strategy::{configured_guess, solve};
 pub use guess::{naive_guess, perturb};
 pub use problem::{Pin, Problem, ProblemError, ProblemSpec, StateBound, TargetCost};
 pub use residuals::Residuals;
@@ -120,6 +122,9 @@ pub struct Transcription {
     /// Stages to fail on purpose (tests of the retry, the inserted
     /// relaxations and the fallbacks); none in normal use.
     pub stage_faults: Option<StageFaults>,
+    /// The problem it was built for ([`Transcription::for_problem`]): what
+    /// the strategy's coarse mesh and shorter guess are built from.
+    problem: Option<&'static dyn Problem>,
 }
 
 impl Transcription {
@@ -298,10 +303,26 @@ impl Transcription {
         }
 
         let nlp = b.build()?;
-        let mut t = Transcription { config: config.clone(), params: params.clone(), spec, layout, nlp, complementarity_rows, coarse_start: false, stage_faults: None };
+        let mut t = Transcription { config: config.clone(), params: params.clone(), spec, layout, nlp, complementarity_rows, coarse_start: false, stage_faults: None, problem: None };
         t.set_guess(guess);
         t.coarse_start = config.coarse_knots > 0;
         Ok(t)
+    }
+
+    /// The transcription of `problem` on `params` with the settings `cfg`,
+    /// started from the guess the settings configure ([`configured_guess`]):
+    /// what [`solve`] needs for the whole strategy.
+    pub fn for_problem(problem: &'static dyn Problem, params: &ParamValues, cfg: &TrajoptConfig) -> Result<Self, String> {
+        let spec = problem.spec(params, cfg).map_err(|e| e.to_string())?;
+        let guess = configured_guess(problem, params, cfg, &spec)?;
+        let mut t = Transcription::build(params, cfg, spec, &guess).map_err(|e| e.to_string())?;
+        t.problem = Some(problem);
+        Ok(t)
+    }
+
+    /// The problem it was built for, if any.
+    pub fn problem(&self) -> Option<&'static dyn Problem> {
+        self.problem
     }
 
     /// Start the next solve from `traj` (its N must be the problem's;
