@@ -928,12 +928,12 @@ fn reference_free_levers(model: &str) -> Result<bool, String> {
         s
     };
     let levers: Vec<(String, inertia_cube::runtime::control::contact_implicit::HorizonSolve)> = vec![
-        ("default (25 x 40 ms, <= 100 iterations, stop at the period, first plan to convergence)".into(), default.clone()),
+        ("default (25 x 40 ms, <= 20 iterations, stop at the period, first plan to convergence)".into(), default.clone()),
+        ("<= 100 iterations per period".into(), with(&|s| s.max_iter = 100)),
         ("no first plan before the loop".into(), with(&|s| s.first_max_iter = 0)),
         ("20 x 50 ms".into(), with(&|s| (s.horizon, s.dt, s.time_limit) = (20, 0.05, 0.05))),
         ("30 x 30 ms".into(), with(&|s| (s.horizon, s.dt, s.time_limit) = (30, 0.03, 0.03))),
         ("15 x 40 ms (0.6 s)".into(), with(&|s| s.horizon = 15)),
-        ("<= 20 iterations per period".into(), with(&|s| s.max_iter = 20)),
         ("<= 10 iterations per period".into(), with(&|s| s.max_iter = 10)),
         ("<= 5 iterations per period".into(), with(&|s| s.max_iter = 5)),
     ];

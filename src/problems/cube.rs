@@ -538,10 +538,15 @@ impl Balancing for CornerBalance {
     fn reference_free(&self) -> Option<ReferenceFreeDefaults> {
         // Chosen on the closed loop (README, "MPC swing-up without a
         // reference"): a 1 s horizon at the 40 ms period; the terminal
-        // state 30 times a stage's.
+        // state 30 times a stage's; at most 20 iterations per period, as a
+        // real-time iteration scheme caps them (on the robustness table of
+        // both plants, 19/19 each with a cap of 10, 20 or 100: 20 puts the
+        // slowest solve at half the period with 5 fallbacks in 825 solves,
+        // 10 at a third with 20, 100 at the period's wall-clock stop); the
+        // first plan, made before the loop, to convergence.
         Some(ReferenceFreeDefaults {
             problem: "swing-up",
-            solve: HorizonSolve { horizon: 25, dt: 0.04, eps: 1e-3, max_iter: 100, time_limit: 0.04, feasibility_tol: 1e-4, first_max_iter: 3000 },
+            solve: HorizonSolve { horizon: 25, dt: 0.04, eps: 1e-3, max_iter: 20, time_limit: 0.04, feasibility_tol: 1e-4, first_max_iter: 3000 },
             state_weights: vec![("theta", 100.0), ("thetad", 1.0), ("alphad", 0.001)],
             terminal_factor: 30.0,
             input_weight: 0.01,
