@@ -27,10 +27,11 @@
 //! let first = trajopt::solve(&mut t, None, None);
 //! assert!(first.success, "residuals {:?}", first.residuals);
 //!
-//! // Warm start from the solution (e.g. after changing a bound).
+//! // Warm start from the solution (e.g. after changing a bound): the same
+//! // optimum (in how many iterations depends on the CPU's BLAS kernels).
 //! t.set_guess(&first.trajectory);
 //! let again = trajopt::solve(&mut t, None, None);
-//! assert!(again.success && again.iterations <= first.iterations);
+//! assert!(again.success && (again.objective - first.objective).abs() < 1e-6 * first.objective);
 //!
 //! // Read the trajectory: knots 0..=N, inputs and forces per interval. The
 //! // end pose is the model's (the next face down), computed from its contacts.
@@ -78,8 +79,10 @@ pub mod checks;
 pub mod control;
 pub mod model;
 pub mod models;
+#[cfg(feature = "cli")]
 pub mod plot;
 pub mod problems;
+#[cfg(feature = "cli")]
 pub mod progress;
 pub mod run_info;
 pub mod trajopt;

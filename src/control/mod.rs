@@ -3,6 +3,7 @@
 //! model's balance task ([`crate::problems::Balancing`]), and the runs the
 //! CLI and the tests use ([`runs`]).
 
+#[cfg(feature = "cli")]
 pub mod qp_bench;
 pub mod runs;
 
