@@ -76,12 +76,15 @@
 
 pub mod animate;
 pub mod checks;
+#[cfg(feature = "cli")]
+pub mod cli;
 pub mod control;
 pub mod model;
 pub mod models;
 #[cfg(feature = "cli")]
 pub mod plot;
 pub mod problems;
+pub mod registry;
 #[cfg(feature = "cli")]
 pub mod progress;
 pub mod run_info;

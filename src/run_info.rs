@@ -17,7 +17,7 @@ pub fn model_of_run(dir: &Path, columns: &[String]) -> Result<(&'static ModelInf
         let value: toml::Table = text.parse().map_err(|e| format!("{}: {e}", path.display()))?;
         let name = match value.get("model") {
             Some(v) => v.as_str().ok_or_else(|| format!("{}: `model` is not a name", path.display()))?,
-            None => crate::models::DEFAULT,
+            None => crate::models::default_name(),
         };
         let model = crate::models::by_name(name).map_err(|e| format!("{}: {e}", path.display()))?;
         let mut params = ParamValues::defaults(model);
@@ -32,7 +32,8 @@ pub fn model_of_run(dir: &Path, columns: &[String]) -> Result<(&'static ModelInf
         return Ok((model, params));
     }
     let has = |c: &str| columns.iter().any(|x| x == c);
-    crate::models::ALL
+    let models = crate::registry::Registry::current().models();
+    models
         .iter()
         .copied()
         .find(|m| csv_columns(m, false).iter().all(|c| has(c)))
@@ -42,7 +43,7 @@ pub fn model_of_run(dir: &Path, columns: &[String]) -> Result<(&'static ModelInf
                 "{}: no problem.toml or config.toml names the model, and the CSV's columns ({}) are not those of any model ({})",
                 dir.display(),
                 columns.join(","),
-                crate::models::ALL.iter().map(|m| m.name).collect::<Vec<_>>().join(", ")
+                models.iter().map(|m| m.name).collect::<Vec<_>>().join(", ")
             )
         })
 }

@@ -589,7 +589,7 @@ impl OutArray {
 /// A model by name (NULL: the default model, `cube2d`).
 unsafe fn model_arg(name: *const c_char) -> Result<&'static ModelInfo, Error> {
     if name.is_null() {
-        return cube::models::by_name(cube::models::DEFAULT).map_err(|e| Error::invalid("model", e));
+        return cube::models::by_name(cube::models::default_name()).map_err(|e| Error::invalid("model", e));
     }
     let name = unsafe { str_arg(name, "model") }?;
     cube::models::by_name(name).map_err(|e| Error::invalid("model", e))

@@ -16,11 +16,13 @@
 
 mod bindings;
 pub mod manifest;
+mod models_build;
 
 use std::fs;
 use std::path::{Path, PathBuf};
 
 pub use manifest::Manifest;
+pub use models_build::ModelBuild;
 use sha2::{Digest, Sha256};
 
 /// Render bindings for `manifest` as pretty-printed Rust source.

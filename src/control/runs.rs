@@ -110,7 +110,7 @@ pub struct MpcConfig {
 impl Default for MpcConfig {
     fn default() -> Self {
         MpcConfig {
-            model: crate::models::DEFAULT.to_string(),
+            model: crate::models::default_name().to_string(),
             controller: ControllerKind::Mpc,
             offset: 0.1,
             duration: 6.0,

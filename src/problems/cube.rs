@@ -413,6 +413,10 @@ impl Problem for Roll {
 /// The cube family's trajectory-optimization problems.
 pub static PROBLEMS: &[&dyn Problem] = &[&SwingUp, &Roll, &JumpUp];
 
+/// The cube family's problem definitions, for any polygon with a wheel
+/// whose contacts are named A, B, ... (`Registry::with_model_like`).
+pub const FAMILY: crate::registry::Family = crate::registry::Family { problems: PROBLEMS, balance: Some(&BALANCE) };
+
 // --------------------------------------------------------------- control
 
 use cube_runtime::control::closed_loop::{Criteria, SettleCheck};

@@ -123,6 +123,9 @@ impl Problem for Hop {
 /// The hopper's trajectory-optimization problems.
 pub static PROBLEMS: &[&dyn Problem] = &[&Hop];
 
+/// The hopper's problem definitions.
+pub const FAMILY: crate::registry::Family = crate::registry::Family { problems: PROBLEMS, balance: Some(&BALANCE) };
+
 /// Standing on the foot: pinned at the foot, moving on the body's pitch,
 /// the hip angle and the leg length.
 pub struct FootBalance;

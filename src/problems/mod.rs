@@ -1,6 +1,6 @@
-//! The problems each model offers, by model name: the one place a new
-//! model's problem definitions are registered (README, "Add your own
-//! model").
+//! The problem definitions of the built-in model families (the cube's,
+//! the hopper's) and the traits a model's problem definitions implement;
+//! which model has which family is the [`crate::registry::Registry`]'s.
 
 pub mod cube;
 pub mod hopper;
@@ -8,53 +8,26 @@ pub mod hopper;
 use cube_runtime::trajopt::Problem;
 use cube_runtime::ModelInfo;
 
-/// The problem definitions of a family of models: the models by name,
-/// their trajectory-optimization problems and their balance task.
-struct Family {
-    models: &'static [&'static str],
-    problems: &'static [&'static dyn Problem],
-    balance: &'static dyn Balancing,
-}
+use crate::registry::Registry;
 
-/// The one place a model's problem definitions are registered.
-static FAMILIES: &[Family] = &[
-    Family { models: &["cube2d", "cube2d_offset", "cube2d_rect", "cube2d_brake"], problems: cube::PROBLEMS, balance: &cube::BALANCE },
-    Family { models: &["hopper2d"], problems: hopper::PROBLEMS, balance: &hopper::BALANCE },
-];
-
-/// Problems that need what the default model lacks, and the model they
-/// are solved on when none is named (the jump-up needs a brake).
-static DEFAULT_MODELS: &[(&str, &str)] = &[("jump-up", "cube2d_brake")];
-
-/// The model `problem` is solved on when the settings name none.
+/// The model `problem` is solved on when the settings name none (in the
+/// current registry).
 pub fn default_model(problem: &str) -> &'static str {
-    DEFAULT_MODELS.iter().find(|(p, _)| *p == problem).map_or(crate::models::DEFAULT, |(_, m)| m)
+    Registry::current().default_model_for(problem)
 }
 
-fn family(model: &ModelInfo) -> Option<&'static Family> {
-    FAMILIES.iter().find(|f| f.models.contains(&model.name))
-}
-
-/// The trajectory-optimization problems of `model`: its family's that
-/// it can pose (none for a model without problem definitions: its
-/// functions, checks and simulator still work).
+/// The trajectory-optimization problems of `model` that it can pose (in
+/// the current registry; none for a model without problem definitions:
+/// its functions, checks and simulator still work).
 pub fn of(model: &ModelInfo) -> Vec<&'static dyn Problem> {
-    family(model).map_or(vec![], |f| f.problems.iter().copied().filter(|p| p.poses(model).is_ok()).collect())
+    Registry::current().problems(model)
 }
 
-/// A problem of `model` by name; the error lists what the model has, or
-/// says why its family's problem of that name does not apply to it.
+/// A problem of `model` by name (in the current registry); the error lists
+/// what the model has, or says why its family's problem of that name does
+/// not apply to it.
 pub fn find(model: &ModelInfo, name: &str) -> Result<&'static dyn Problem, String> {
-    if let Some(p) = family(model).and_then(|f| f.problems.iter().copied().find(|p| p.name() == name)) {
-        p.poses(model)?;
-        return Ok(p);
-    }
-    let names: Vec<&str> = of(model).iter().map(|p| p.name()).collect();
-    if names.is_empty() {
-        Err(format!("model {} has no trajectory-optimization problems", model.name))
-    } else {
-        Err(format!("{name:?} is not a problem of model {}; it has {}", model.name, names.join(", ")))
-    }
+    Registry::current().problem(model, name)
 }
 
 use cube_runtime::control::closed_loop::Criteria;
@@ -160,7 +133,8 @@ pub struct ReferenceFreeDefaults {
     pub handover_state_weights: Vec<(&'static str, f64)>,
 }
 
-/// The balance task of `model`, if its problem definitions have one.
+/// The balance task of `model`, if its problem definitions have one (in
+/// the current registry).
 pub fn balancing(model: &ModelInfo) -> Result<&'static dyn Balancing, String> {
-    family(model).map(|f| f.balance).ok_or_else(|| format!("model {} has no balance task in its problem definitions", model.name))
+    Registry::current().balancing(model)
 }
