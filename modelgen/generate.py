@@ -11,63 +11,15 @@ version give byte-identical files.
 
 import argparse
 import importlib
-import math
 import os
 import sys
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 
-from mechgen import FunctionSet, ModelError, add_stage_functions, source_hash  # noqa: E402
+from mechgen import FunctionSet, ModelError, add_stage_functions, manifest_extra, source_hash  # noqa: E402
 
 GENERATOR = "modelgen/generate.py (mechgen)"
-
-
-def bound(value):
-    """JSON has no infinities: an unbounded side is written as null."""
-    return None if math.isinf(value) else value
-
-
-def manifest_extra(system, model_file):
-    contacts = [c.name for c in system.contacts]
-    _, drawing = system.shape_values()
-    extra = {
-        "generator": GENERATOR,
-        "model_file": model_file,
-        "source_hash": source_hash(HERE, system.name),
-        "dimensions": {
-            "nq": system.nq,
-            "nx": system.nx,
-            "nu": system.nu,
-            "n_contacts": len(contacts),
-            "n_forces": system.nforce,
-            "n_slacks": 3 * len(contacts),
-        },
-        "names": {
-            "q": list(system.coordinate_names),
-            "x": system.state_names(),
-            "u": list(system.input_names),
-            "contacts": contacts,
-            "forces": system.force_names(),
-            "slacks": system.slack_names(),
-        },
-        "params": [
-            {
-                "name": prm.name,
-                "default": prm.default,
-                "doc": prm.doc,
-                "lower": bound(prm.lower),
-                "lower_inclusive": prm.lower_inclusive,
-                "upper": bound(prm.upper),
-            }
-            for prm in system.params
-        ],
-        "friction_param": system.friction_param(),
-        "drawing": drawing,
-    }
-    if system.brakes:
-        extra["brakes"] = [{"input": b.input, "capacity_param": b.capacity} for b in system.brakes]
-    return extra
 
 
 def models():
@@ -86,7 +38,7 @@ def generate(name, out):
     system.validate(model_file)
     fs = FunctionSet(system.name)
     add_stage_functions(fs, system)
-    fs.generate(out, manifest_extra(system, model_file))
+    fs.generate(out, manifest_extra(system, GENERATOR, model_file, source_hash(HERE, system.name)))
     print(f"wrote {len(fs.entries)} functions (+ derivatives) of {system.name} to {out}")
 
 

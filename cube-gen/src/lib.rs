@@ -102,7 +102,7 @@ pub fn write_if_changed(path: &Path, text: &str) -> Result<(), String> {
 /// The generator sources `modelgen` hashes into `model`'s manifest:
 /// `requirements.txt` and every `*.py` below `root` except other models'
 /// files (`models/OTHER.py`) and the tests (`tests/`), skipping hidden
-/// folders and `__pycache__`, as sorted relative POSIX paths. Editing one
+/// folders, `__pycache__` and `target`, as sorted relative POSIX paths. Editing one
 /// model's file therefore marks only that model stale.
 pub fn source_files(root: &Path, model: &str) -> Vec<(String, PathBuf)> {
     fn walk(root: &Path, dir: &Path, out: &mut Vec<(String, PathBuf)>) {
@@ -111,7 +111,9 @@ pub fn source_files(root: &Path, model: &str) -> Vec<(String, PathBuf)> {
             let path = entry.path();
             let name = entry.file_name().to_string_lossy().into_owned();
             if path.is_dir() {
-                if !name.starts_with('.') && name != "__pycache__" {
+                // Hidden folders (a virtual environment), caches and a
+                // crate's build output are not sources.
+                if !name.starts_with('.') && name != "__pycache__" && name != "target" {
                     walk(root, &path, out);
                 }
             } else {

@@ -171,7 +171,9 @@ def source_files(modelgen_root, model):
     (relative POSIX path, full path), sorted by the path's bytes."""
     files = []
     for dirpath, dirnames, filenames in os.walk(modelgen_root):
-        dirnames[:] = [d for d in dirnames if not d.startswith(".") and d != "__pycache__"]
+        # Hidden folders (a virtual environment), caches and a crate's build
+        # output are not sources.
+        dirnames[:] = [d for d in dirnames if not d.startswith(".") and d not in ("__pycache__", "target")]
         for fn in filenames:
             full = os.path.join(dirpath, fn)
             rel = os.path.relpath(full, modelgen_root).replace(os.sep, "/")

@@ -17,8 +17,8 @@ sys.path.insert(0, os.path.dirname(HERE))
 
 import casadi as ca  # noqa: E402
 
-from generate import manifest_extra  # noqa: E402
-from mechgen import FunctionSet, MechanicalSystem, ModelError, Param, add_stage_functions  # noqa: E402
+from mechgen import FunctionSet, MechanicalSystem, ModelError, Param, add_stage_functions, manifest_extra  # noqa: E402
+from mechgen import cli, source_hash  # noqa: E402
 
 SOURCE = "modelgen/models/point.py"
 
@@ -47,7 +47,7 @@ def generate(system):
     out = tempfile.mkdtemp()
     fs = FunctionSet(system.name)
     add_stage_functions(fs, system)
-    fs.generate(out, manifest_extra(system, SOURCE))
+    fs.generate(out, manifest_extra(system, "test", SOURCE, "sha256:test"))
     with open(os.path.join(out, "manifest.json")) as fh:
         text = fh.read()
     # Strict JSON: no NaN or Infinity literals.
@@ -140,10 +140,6 @@ class Manifests(unittest.TestCase):
         self.assertTrue(math.isfinite(manifest["params"][2]["default"]))
 
 
-if __name__ == "__main__":
-    unittest.main()
-
-
 class Brakes(unittest.TestCase):
     def braked(self, capacity="B", inputs=("fx", "fb")):
         params = [Param("m", 1.0, "mass"), Param("mu", 0.5, "friction"), Param("B", 10.0, "capacity", lower_inclusive=True)]
@@ -167,3 +163,61 @@ class Brakes(unittest.TestCase):
         plain, _ = generate(point_mass())
         self.assertNotIn("brakes", plain)
         self.assertFalse(any(f["role"].startswith("brake") for f in plain["functions"]))
+
+
+POINT_MODEL = """
+import casadi as ca
+from mechgen import MechanicalSystem, Param
+
+
+def build():
+    s = MechanicalSystem(name="point", coordinate_names=["x", "y"], input_names=["fx"],
+                         params=[Param("m", 1.0, "mass"), Param("mu", 0.5, "friction")])
+    x, y = s.q[0], s.q[1]
+    xd, yd = s.v[0], s.v[1]
+    s.set_energies(kinetic=0.5 * s.param("m") * (xd**2 + yd**2), potential=9.81 * s.param("m") * y)
+    s.actuate("fx", x)
+    s.add_contact("P", ca.vertcat(x, y))
+    s.set_friction("mu")
+    s.draw_circle("body", ca.vertcat(x, y), 0.1, 0)
+    return s
+"""
+
+
+class GenerateCommand(unittest.TestCase):
+    """`mechgen generate` on a model file of a crate of one's own."""
+
+    def crate(self):
+        root = tempfile.mkdtemp()
+        os.makedirs(os.path.join(root, "models"))
+        with open(os.path.join(root, "models", "point.py"), "w") as fh:
+            fh.write(POINT_MODEL)
+        return root
+
+    def test_a_model_file_anywhere_gives_a_deterministic_folder_with_its_hash(self):
+        root = self.crate()
+        outs = []
+        for k in range(2):
+            out = os.path.join(root, f"generated{k}")
+            self.assertEqual(cli.main(["generate", os.path.join(root, "models", "point.py"), "--out", out]), 0)
+            with open(os.path.join(out, "point", "manifest.json")) as fh:
+                outs.append(fh.read())
+            for f in ("point.c", "point.h"):
+                self.assertTrue(os.path.isfile(os.path.join(out, "point", f)))
+        self.assertEqual(outs[0], outs[1], "the same sources give the same bytes")
+        manifest = json.loads(outs[0])
+        self.assertEqual(manifest["model_file"], "models/point.py")
+        self.assertEqual(manifest["generator"], "mechgen generate")
+        self.assertEqual(manifest["source_hash"], source_hash(root, "point"))
+
+    def test_a_model_named_other_than_its_file_or_missing_is_refused(self):
+        root = self.crate()
+        other = os.path.join(root, "models", "dot.py")
+        with open(other, "w") as fh:
+            fh.write(POINT_MODEL)
+        self.assertEqual(cli.main(["generate", other, "--out", os.path.join(root, "g")]), 1)
+        self.assertEqual(cli.main(["generate", os.path.join(root, "models", "none.py"), "--out", os.path.join(root, "g")]), 1)
+
+
+if __name__ == "__main__":
+    unittest.main()

@@ -16,9 +16,11 @@
 
 mod demo;
 mod mpc;
+mod new;
 mod trajopt_commands;
 
 use demo::run_demo;
+use new::run_new;
 use mpc::run_mpc;
 use trajopt_commands::{run_bench, run_grid, run_trajopt};
 
@@ -101,6 +103,18 @@ enum Command {
     Mpc {
         #[command(subcommand)]
         action: MpcAction,
+    },
+    /// A crate of your own for a model of your own (like `cargo new`): `cube new PATH --model FILE.py
+    /// [--like MODEL]` writes the model file, its generated code, a one-call build.rs and a main.rs that
+    /// is this command over the built-in models plus yours. Here `--model` is the model file NAME.py (a
+    /// `build()` returning a MechanicalSystem named NAME).
+    New {
+        /// The new crate's folder (new or empty).
+        path: PathBuf,
+        /// Give the model the problem definitions of this registered model (e.g. cube2d: any
+        /// polygon with a wheel whose contacts are named A, B, ...).
+        #[arg(long)]
+        like: Option<String>,
     },
 }
 
@@ -704,6 +718,10 @@ where
         }),
         Command::TrajoptBench(args) => run_bench(&model, args),
         Command::Trajopt(args) => run_trajopt(given.as_deref(), args),
+        Command::New { path, like } => match &given {
+            Some(file) => run_new(&path, Path::new(file), like.as_deref()),
+            None => Err("`cube new PATH` needs `--model FILE.py`, the model file".into()),
+        },
     };
     exit_code(result)
 }
