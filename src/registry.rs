@@ -194,6 +194,29 @@ impl Registry {
         }
     }
 
+    /// What the commands can do with `model`, for the message of one it
+    /// cannot: `trajopt hop, mpc balance` for the hopper.
+    pub fn offers(&self, model: &ModelInfo) -> String {
+        let mut out: Vec<String> = self.problems(model).iter().map(|p| format!("trajopt {}", p.name())).collect();
+        if let Ok(b) = self.balancing(model) {
+            out.push("mpc balance".into());
+            if b.tracking().is_some() {
+                out.push("mpc swing-up".into());
+            }
+            if b.reference_free().is_some() {
+                out.push("mpc swing-up --reference none".into());
+            }
+            if !model.brakes.is_empty() && self.problems(model).iter().any(|p| p.name() == "jump-up") {
+                out.push("mpc jump-up".into());
+            }
+        }
+        if out.is_empty() {
+            "model check, the simulator, plot, animate".into()
+        } else {
+            out.join(", ")
+        }
+    }
+
     /// The balance task of `model`, if its problem definitions have one.
     pub fn balancing(&self, model: &ModelInfo) -> Result<&'static dyn Balancing, String> {
         self.family(model).and_then(|f| f.balance).ok_or_else(|| format!("model {} has no balance task in its problem definitions", model.name))

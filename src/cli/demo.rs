@@ -6,13 +6,18 @@ pub(super) fn run_demo(model: &str, out: &Path, overwrite: bool) -> Result<bool,
     let started = std::time::Instant::now();
     let cfg_mpc = MpcConfig { model: model.to_string(), ..MpcConfig::default() };
     let setup = cfg_mpc.setup()?;
+    // The demo is a swing-up by trajectory optimization, tracked, and a
+    // balance: a model's problem definitions must have them.
+    if setup.task.tracking().is_none() {
+        return Err(format!("the demo swings up and tracks; model {model} has no tracking swing-up (it offers {})", Registry::current().offers(setup.model)));
+    }
     // Every output is checked before any work.
     let swing_folder = prepare(&out.join("trajopt-swing-up"), overwrite)?;
     let mpc_swing_folder = prepare(&out.join("mpc-swing-up"), overwrite)?;
     let balance_folder = prepare(&out.join("mpc-balance"), overwrite)?;
     // The jump-up needs a model with a brake: with the default model the
     // demo also jumps its braked twin.
-    let jump_model = (model == crate::models::DEFAULT).then(|| crate::problems::default_model("jump-up"));
+    let jump_model = (model == crate::models::DEFAULT && Registry::current().model(crate::problems::default_model("jump-up")).is_ok()).then(|| crate::problems::default_model("jump-up"));
     let jump_folders = match jump_model {
         Some(_) => Some((prepare(&out.join("trajopt-jump-up"), overwrite)?, prepare(&out.join("mpc-jump-up"), overwrite)?)),
         None => None,

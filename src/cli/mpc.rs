@@ -357,7 +357,7 @@ fn reference_free_levers(model: &str) -> Result<bool, String> {
     use crate::runtime::control::plants::PlantConfig;
     let base = MpcConfig { model: model.to_string(), ..MpcConfig::default() };
     let setup = base.setup()?;
-    let d = setup.task.reference_free().ok_or_else(|| format!("model {model} has no reference-free swing-up"))?;
+    let d = setup.task.reference_free().ok_or_else(|| format!("model {model} has no reference-free swing-up; it offers {}", Registry::current().offers(setup.model)))?;
     let default = d.solve.clone();
     let with = |f: &dyn Fn(&mut crate::runtime::control::contact_implicit::HorizonSolve)| {
         let mut s = default.clone();

@@ -331,7 +331,7 @@ pub fn balance_in(cfg: &MpcConfig, setup: &Setup, progress: &mut dyn FnMut(f64, 
 
 /// The model's tracking run, or an error naming the model.
 fn tracking_of(setup: &Setup) -> Result<TrackingDefaults, String> {
-    setup.task.tracking().ok_or_else(|| format!("model {} has no tracking run", setup.model.name))
+    setup.task.tracking().ok_or_else(|| format!("model {} has no tracking swing-up; it offers {}", setup.model.name, crate::registry::Registry::current().offers(setup.model)))
 }
 
 /// The settings of the reference a model's tracking run follows (the
@@ -747,7 +747,7 @@ fn with_released_brakes(setup: &Setup, motor_limits: Vec<(f64, f64)>) -> Vec<(f6
 /// for the model's reference-free swing-up ([`ReferenceFreeDefaults`]).
 pub fn reference_free_settings(cfg: &MpcConfig, setup: &Setup) -> Result<(ContactImplicitSettings, Vec<f64>, ReferenceFreeDefaults), String> {
     let model = setup.model;
-    let d = setup.task.reference_free().ok_or_else(|| format!("model {} has no reference-free swing-up", model.name))?;
+    let d = setup.task.reference_free().ok_or_else(|| format!("model {} has no reference-free swing-up; it offers {}", model.name, crate::registry::Registry::current().offers(model)))?;
     let (_, problem) = trajopt::lookup(model.name, d.problem)?;
     let raw = trajopt::RawConfig { model: Some(model.name.to_string()), problem: Some(d.problem.to_string()), ..trajopt::RawConfig::default() };
     let tcfg = trajopt::resolve(raw)?;
@@ -984,7 +984,7 @@ pub struct ReferenceFreeRow {
 /// coefficient in the plant.
 pub fn reference_free_cases(cfg: &MpcConfig) -> Result<Vec<(String, MpcConfig, Start)>, String> {
     let setup = cfg.setup()?;
-    let d = setup.task.reference_free().ok_or_else(|| format!("model {} has no reference-free swing-up", setup.model.name))?;
+    let d = setup.task.reference_free().ok_or_else(|| format!("model {} has no reference-free swing-up; it offers {}", setup.model.name, crate::registry::Registry::current().offers(setup.model)))?;
     let model = setup.model;
     let mu = model.params[model.friction_param].name;
     let mut cases: Vec<(String, MpcConfig, Start)> = vec![("nominal".into(), cfg.clone(), Start::default())];
