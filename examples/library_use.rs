@@ -1,6 +1,6 @@
 //! The README's "Use it from your project / Rust" example, kept compiling
 //! and running: `cargo run --release --example library_use`.
-use inertia_cube::control::runs::MpcConfig;
+use inertia_cube::control::runs::{MpcConfig, Resolve};
 use inertia_cube::control::{BalanceMpc, Controller, Plant, SimPlant};
 use inertia_cube::trajopt::{self, RawConfig};
 

@@ -44,7 +44,7 @@
 //! # An MPC controller, stepped with a measured state
 //!
 //! ```
-//! use inertia_cube::control::runs::MpcConfig;
+//! use inertia_cube::control::runs::{MpcConfig, Resolve};
 //! use inertia_cube::control::{BalanceMpc, Controller};
 //!
 //! // The model's balance task: the resting pose on corner A, computed from the model.

@@ -27,22 +27,11 @@ use std::sync::{Arc, RwLock};
 use cube_runtime::trajopt::Problem;
 use cube_runtime::ModelInfo;
 
+use cube_runtime::control::task;
+
 use crate::problems::{self, Balancing};
 
-/// The problem definitions of a family of models: its trajectory-
-/// optimization problems and its balance task.
-#[derive(Clone, Copy)]
-pub struct Family {
-    pub problems: &'static [&'static dyn Problem],
-    pub balance: Option<&'static dyn Balancing>,
-}
-
-impl std::fmt::Debug for Family {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        let names: Vec<&str> = self.problems.iter().map(|p| p.name()).collect();
-        f.debug_struct("Family").field("problems", &names).field("balance", &self.balance.is_some()).finish()
-    }
-}
+pub use cube_runtime::control::task::Family;
 
 /// A model and its problem definitions (none: its functions, checks and
 /// simulator still work).
@@ -176,49 +165,26 @@ impl Registry {
 
     /// The trajectory-optimization problems of `model` that it can pose.
     pub fn problems(&self, model: &ModelInfo) -> Vec<&'static dyn Problem> {
-        self.family(model).map_or(vec![], |f| f.problems.iter().copied().filter(|p| p.poses(model).is_ok()).collect())
+        self.family(model).map_or(vec![], |f| f.problems_of(model))
     }
 
     /// A problem of `model` by name; the error lists what the model has,
     /// or says why its family's problem of that name does not apply.
     pub fn problem(&self, model: &ModelInfo, name: &str) -> Result<&'static dyn Problem, String> {
-        if let Some(p) = self.family(model).and_then(|f| f.problems.iter().copied().find(|p| p.name() == name)) {
-            p.poses(model)?;
-            return Ok(p);
-        }
-        let names: Vec<&str> = self.problems(model).iter().map(|p| p.name()).collect();
-        if names.is_empty() {
-            Err(format!("model {} has no trajectory-optimization problems", model.name))
-        } else {
-            Err(format!("{name:?} is not a problem of model {}; it has {}", model.name, names.join(", ")))
+        match self.family(model) {
+            Some(f) => f.problem(model, name),
+            None => Err(task::no_such_problem(model, name, &[])),
         }
     }
 
     /// What the commands can do with `model`, for the message of one it
     /// cannot: `trajopt hop, mpc balance` for the hopper.
     pub fn offers(&self, model: &ModelInfo) -> String {
-        let mut out: Vec<String> = self.problems(model).iter().map(|p| format!("trajopt {}", p.name())).collect();
-        if let Ok(b) = self.balancing(model) {
-            out.push("mpc balance".into());
-            if b.tracking().is_some() {
-                out.push("mpc swing-up".into());
-            }
-            if b.reference_free().is_some() {
-                out.push("mpc swing-up --reference none".into());
-            }
-            if !model.brakes.is_empty() && self.problems(model).iter().any(|p| p.name() == "jump-up") {
-                out.push("mpc jump-up".into());
-            }
-        }
-        if out.is_empty() {
-            "model check, the simulator, plot, animate".into()
-        } else {
-            out.join(", ")
-        }
+        Family::offers(self.family(model).as_ref(), model)
     }
 
     /// The balance task of `model`, if its problem definitions have one.
     pub fn balancing(&self, model: &ModelInfo) -> Result<&'static dyn Balancing, String> {
-        self.family(model).and_then(|f| f.balance).ok_or_else(|| format!("model {} has no balance task in its problem definitions", model.name))
+        self.family(model).and_then(|f| f.balance).ok_or_else(|| task::no_balance_task(model))
     }
 }

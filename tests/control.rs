@@ -4,7 +4,7 @@
 
 use std::f64::consts::FRAC_PI_4;
 
-use inertia_cube::control::runs::{self, ControllerKind, MpcConfig};
+use inertia_cube::control::runs::{self, ControllerKind, MpcConfig, Resolve};
 
 fn balance(controller: ControllerKind, offset: f64) -> inertia_cube::control::Metrics {
     runs::balance(&MpcConfig { controller, offset, ..MpcConfig::default() }).unwrap().metrics

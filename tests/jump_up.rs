@@ -4,7 +4,7 @@
 //! refused as infeasible, and the plan is caught by the balance MPC on the
 //! simulator.
 
-use inertia_cube::control::runs::{self, MpcConfig};
+use inertia_cube::control::runs::{self, MpcConfig, Resolve};
 use inertia_cube::problems::cube::{instant_brake_bound, jump_metrics, JUMP_U_MAX};
 use inertia_cube::runtime::trajopt::Residuals;
 use inertia_cube::runtime::ParamValues;

@@ -4,7 +4,7 @@
 //! with every pose computed from the model. Expected values come from each
 //! model's closed form where there is one (README, "Edit the model").
 
-use inertia_cube::control::runs::{self, MpcConfig};
+use inertia_cube::control::runs::{self, MpcConfig, Resolve};
 use inertia_cube::runtime::trajopt::Residuals;
 use inertia_cube::trajopt::{self, RawConfig};
 

@@ -5,7 +5,7 @@
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 
-use inertia_cube::control::runs::MpcConfig;
+use inertia_cube::control::runs::{MpcConfig, Resolve};
 use inertia_cube::control::{BalanceMpc, Controller, TrackingMpc};
 use inertia_cube::runtime::control::pinned::PinnedDynamics;
 use inertia_cube::runtime::ipopt::NlpProblem;

@@ -2,7 +2,7 @@
 //! states far from the linearization, and a (short) soak.
 
 use inertia_cube::control::closed_loop::{run, LoopSettings, Plant, SimPlant};
-use inertia_cube::control::runs::{self, MpcConfig, Setup};
+use inertia_cube::control::runs::{self, MpcConfig, Resolve, Setup};
 use inertia_cube::control::{BalanceMpc, Controller};
 use inertia_cube::runtime::trajectory;
 use inertia_cube::trajopt::{self, output, Friction, RawConfig};

@@ -1,7 +1,7 @@
 //! A short soak in its own test binary, so that no other test shares the
 //! process whose resident memory it watches.
 
-use inertia_cube::control::runs::{self, MpcConfig};
+use inertia_cube::control::runs::{self, MpcConfig, Resolve};
 
 #[test]
 fn soak_balance_with_pushes_keeps_working_with_flat_memory() {

@@ -42,7 +42,7 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 
-use cube::control::runs::MpcConfig;
+use cube::control::runs::{MpcConfig, Resolve};
 use cube::control::{BalanceMpc, Controller, Formulation};
 use cube::runtime::sim::{SimSettings, Simulator};
 use cube::runtime::trajectory::Trajectory;

@@ -8,7 +8,7 @@
 use std::ffi::{c_void, CStr, CString};
 use std::ptr::{null, null_mut};
 
-use cube::control::runs::{self, ControllerKind, MpcConfig};
+use cube::control::runs::{self, ControllerKind, MpcConfig, Resolve};
 use cube::control::Controller;
 use inertia_cube_c::ic_status::*;
 use inertia_cube_c::*;

@@ -33,7 +33,7 @@ use clap::{Args, Parser, Subcommand};
 
 use crate::registry::Registry;
 use crate::checks::check_all_derivatives;
-use crate::control::runs::{self, ControllerKind, MpcConfig};
+use crate::control::runs::{self, ControllerKind, MpcConfig, Resolve};
 use crate::control::{Formulation, LoopResult, Metrics};
 use crate::progress;
 use crate::runtime::derivcheck::CheckSettings;

@@ -14,6 +14,10 @@ fn mpc_config(model: Option<&str>, a: &MpcArgs) -> Result<MpcConfig, String> {
     if let Some(m) = model {
         c.model = m.to_string();
     }
+    if c.model.is_empty() {
+        // The run file says which model ran.
+        c.model = crate::registry::Registry::current().default_model().to_string();
+    }
     macro_rules! set {
         ($($f:ident => $g:ident),*) => { $( if let Some(v) = a.$f { c.$g = v; } )* };
     }
@@ -63,7 +67,7 @@ pub(super) fn run_mpc(given: Option<&str>, action: MpcAction) -> Result<bool, St
                 let handover = !a.no_handover;
                 if a.table {
                     let bar = progress::bar("runs", 1.0, a.common.quiet);
-                    let rows = runs::reference_free_table(&cfg, handover, &mut |d, t| progress::set(&bar, d as f64, t as f64))?;
+                    let rows = runs::reference_free_table(&cfg, &setup, handover, &mut |d, t| progress::set(&bar, d as f64, t as f64))?;
                     bar.finish_and_clear();
                     println!("{}", cfg.plant.describe());
                     println!("| case | balanced | near the upright s | settle s | max abs u | slip of A m | fallbacks | swing-up solve / period median | p99 | max | wheel rate at 12 s | torque at 12 s |");
@@ -315,7 +319,7 @@ pub(super) fn run_mpc(given: Option<&str>, action: MpcAction) -> Result<bool, St
                 println!("|---|---|---|---|---|---|---|---|---|---|");
                 for plant in [crate::runtime::control::plants::PlantConfig::default(), crate::runtime::control::plants::PlantConfig::compliant()] {
                     let cfg = MpcConfig { plant: plant.clone(), ..cfg.clone() };
-                    let rows = runs::reference_free_table(&cfg, true, &mut |_, _| {})?;
+                    let rows = runs::reference_free_table(&cfg, &cfg.setup()?, true, &mut |_, _| {})?;
                     let reports: Vec<&runs::ReferenceFreeReport> = rows.iter().filter_map(|r| r.report.as_ref()).collect();
                     let balanced = rows.iter().filter(|r| r.success).count();
                     let period = reports.first().map_or(f64::NAN, |r| r.period);

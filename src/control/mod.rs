@@ -1,7 +1,7 @@
-//! Closed-loop control of the registered models on the exact-contact
-//! simulator: the controllers of [`cube_runtime::control`] set up from a
-//! model's balance task ([`crate::problems::Balancing`]), and the runs the
-//! CLI and the tests use ([`runs`]).
+//! Closed-loop control of the registered models: the controllers and the
+//! runs of [`cube_runtime::control`] (set up from a model's balance task,
+//! [`crate::problems::Balancing`]), with the model found by name in the
+//! current registry ([`runs`]).
 
 #[cfg(feature = "cli")]
 pub mod qp_bench;

@@ -5,7 +5,7 @@ use std::time::Instant;
 
 use cube_runtime::mpc::{sparse_qp, MpcSettings, SparseMpc};
 
-use super::runs::{self, MpcConfig};
+use super::runs::{self, MpcConfig, Resolve};
 use super::BalanceMpc;
 
 #[derive(Clone, Debug)]

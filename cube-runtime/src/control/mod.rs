@@ -10,7 +10,10 @@
 //! - [`playback`]: a plan's inputs fed forward, then a feedback controller;
 //! - [`closed_loop`]: plant, controller, pushes and noise, and the metrics
 //!   of a run (through an [`closed_loop::Observer`]);
-//! - [`plants`]: which physics a loop runs on (exact or compliant contact).
+//! - [`plants`]: which physics a loop runs on (exact or compliant contact);
+//! - [`task`]: what a model's problem definitions tell the runs (its
+//!   balance task and problems);
+//! - [`runs`]: the closed-loop runs of any model with a balance task.
 
 pub mod balance;
 pub mod closed_loop;
@@ -19,6 +22,8 @@ pub mod lti;
 pub mod pinned;
 pub mod plants;
 pub mod playback;
+pub mod runs;
+pub mod task;
 pub mod tracking;
 
 /// When a maneuver counts as arrived, for a handover to a balance

@@ -1,7 +1,7 @@
 //! A roll of the cube by trajectory optimization, then the balance MPC on
 //! the exact-contact simulator: what a project that links the toolchain
 //! does first.
-use inertia_cube::control::runs::MpcConfig;
+use inertia_cube::control::runs::{MpcConfig, Resolve};
 use inertia_cube::control::{BalanceMpc, Controller, Plant, SimPlant};
 use inertia_cube::trajopt::{self, RawConfig, Residuals};
 
