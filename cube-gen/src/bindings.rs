@@ -203,6 +203,16 @@ pub(crate) fn generate(m: &Manifest, runtime_path: &str) -> Result<TokenStream, 
     let n_params = Literal::usize_unsuffixed(m.params.len());
     let (model_name, casadi_version, source_hash) = (&m.model, &m.casadi_version, &m.source_hash);
     let coordinate_names = str_array(&m.names.q);
+    let angles = m
+        .names
+        .angles
+        .iter()
+        .map(|a| {
+            m.names.q.iter().position(|q| q == a).map(Literal::usize_unsuffixed).ok_or_else(|| {
+                format!("manifest of {}: angle {a:?} is not a coordinate (names.q: {})", m.model, m.names.q.join(", "))
+            })
+        })
+        .collect::<Result<Vec<_>, String>>()?;
     let state_names = str_array(&m.names.x);
     let input_names = str_array(&m.names.u);
     let contact_names = str_array(&m.names.contacts);
@@ -376,6 +386,7 @@ pub(crate) fn generate(m: &Manifest, runtime_path: &str) -> Result<TokenStream, 
             source_hash: #source_hash,
             dims: #rt::Dimensions { nq: NQ, nx: NX, nu: NU, n_contacts: N_CONTACTS, n_forces: N_FORCES, n_slacks: N_SLACKS },
             coordinate_names: &COORDINATE_NAMES,
+            angles: &[#(#angles),*],
             state_names: &STATE_NAMES,
             input_names: &INPUT_NAMES,
             contact_names: &CONTACT_NAMES,

@@ -52,6 +52,10 @@ pub struct Dimensions {
 #[serde(deny_unknown_fields)]
 pub struct Names {
     pub q: Vec<String>,
+    /// The coordinates that are angles (absent in manifests of generators
+    /// before it: none).
+    #[serde(default)]
+    pub angles: Vec<String>,
     pub x: Vec<String>,
     pub u: Vec<String>,
     pub contacts: Vec<String>,

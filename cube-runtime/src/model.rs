@@ -174,6 +174,9 @@ pub struct ModelInfo {
     pub source_hash: &'static str,
     pub dims: Dimensions,
     pub coordinate_names: &'static [&'static str],
+    /// The coordinates that are angles (indices into q, ascending): the
+    /// same pose recurs every 2 pi in each (the model file's `angles`).
+    pub angles: &'static [usize],
     pub state_names: &'static [&'static str],
     pub input_names: &'static [&'static str],
     pub contact_names: &'static [&'static str],
@@ -233,6 +236,11 @@ impl ModelInfo {
         self.coordinate_names.iter().position(|c| *c == name).ok_or_else(|| {
             format!("model {} ({}) has no coordinate {name:?}; it has {}", self.name, self.model_file, self.coordinate_names.join(", "))
         })
+    }
+
+    /// Whether coordinate `i` is an angle.
+    pub fn is_angle(&self, i: usize) -> bool {
+        self.angles.contains(&i)
     }
 
     /// A state's index by name (`"theta"`, `"thetad"`), like

@@ -27,7 +27,7 @@ NAMES = ["A", "B", "C", "D", "E", "F"]
 
 
 def build():
-    hexa = MechanicalSystem(name="hexbot", coordinate_names=["x", "y", "theta", "alpha"], input_names=["u"], params=PARAMS)
+    hexa = MechanicalSystem(name="hexbot", coordinate_names=["x", "y", "theta", "alpha"], angles=["theta", "alpha"], input_names=["u"], params=PARAMS)
     P = hexa.param
     m = P("m_c") + P("m_w")
     x, y, theta, alpha = (hexa.coordinate(n) for n in ("x", "y", "theta", "alpha"))

@@ -27,6 +27,7 @@ def manifest_extra(system, generator, model_file, source_hash):
         },
         "names": {
             "q": list(system.coordinate_names),
+            "angles": [q for q in system.coordinate_names if q in system.angles],
             "x": system.state_names(),
             "u": list(system.input_names),
             "contacts": contacts,

@@ -137,6 +137,10 @@ class MechanicalSystem:
     coordinate_names: list
     input_names: list
     params: list
+    # The coordinates that are angles: a pose and the same pose with such a
+    # coordinate 2 pi further are one; the C API's controllers refuse an
+    # angle measured more than pi from its resting value (unwrapped).
+    angles: list = field(default_factory=list)
     q: ca.SX = field(init=False)
     v: ca.SX = field(init=False)
     u: ca.SX = field(init=False)
@@ -229,6 +233,12 @@ class MechanicalSystem:
             dupes = sorted({n for n in names if names.count(n) > 1})
             if dupes:
                 problems.append(f"{kind} names must be unique: {', '.join(map(str, dupes))} appear more than once")
+        for a in self.angles:
+            if a not in self.coordinate_names:
+                problems.append(f"angle {a!r} is not a coordinate; the coordinates are {', '.join(self.coordinate_names)}")
+        dupes = sorted({a for a in self.angles if list(self.angles).count(a) > 1})
+        if dupes:
+            problems.append(f"angles must be unique: {', '.join(map(str, dupes))} appear more than once")
         for prm in self.params:
             problems.extend(prm.problems())
         param_names = [p.name for p in self.params]

@@ -34,6 +34,7 @@ def build():
     cube = MechanicalSystem(
         name="cube2d",
         coordinate_names=["x", "y", "theta", "alpha"],
+        angles=["theta", "alpha"],
         input_names=["u"],
         params=PARAMS,
     )

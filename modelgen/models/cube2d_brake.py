@@ -46,6 +46,7 @@ def build():
     cube = MechanicalSystem(
         name="cube2d_brake",
         coordinate_names=["x", "y", "theta", "alpha"],
+        angles=["theta", "alpha"],
         input_names=["u", "u_b"],
         params=PARAMS,
     )

@@ -38,6 +38,7 @@ def build():
     cube = MechanicalSystem(
         name="cube2d_offset",
         coordinate_names=["x", "y", "theta", "alpha"],
+        angles=["theta", "alpha"],
         input_names=["u"],
         params=PARAMS,
     )

@@ -37,6 +37,7 @@ def build():
     body = MechanicalSystem(
         name="cube2d_rect",
         coordinate_names=["x", "y", "theta", "alpha"],
+        angles=["theta", "alpha"],
         input_names=["u"],
         params=PARAMS,
     )

@@ -33,6 +33,7 @@ def build():
     hopper = MechanicalSystem(
         name="hopper2d",
         coordinate_names=["x", "z", "phi", "psi", "l"],
+        angles=["phi", "psi"],
         input_names=["tau_hip", "f_leg"],
         params=PARAMS,
     )

@@ -75,6 +75,18 @@ class Rules(unittest.TestCase):
         self.refused(point_mass(params=[Param("m", 1.0, ""), Param("mu", 0.5, ""), Param("m", 2.0, "")]),
                      "unique", "m")
 
+    def test_angles_are_declared_coordinates_and_reach_the_manifest(self):
+        system = point_mass(coordinates=("x", "y"))
+        system.angles = ["theta"]
+        self.refused(system, "angle 'theta' is not a coordinate", "x, y")
+        system.angles = ["x", "x"]
+        self.refused(system, "angles must be unique", "x")
+        system.angles = ["y"]
+        manifest, _ = generate(system)
+        self.assertEqual(manifest["names"]["angles"], ["y"])
+        manifest, _ = generate(point_mass())
+        self.assertEqual(manifest["names"]["angles"], [], "no declaration: no angles")
+
     def test_csv_columns_do_not_collide(self):
         # Coordinate "x" has the velocity column "xd": an input named "xd" collides.
         self.refused(point_mass(inputs=("xd",)), "xd", "CSV")

@@ -361,6 +361,7 @@ pub static MODEL_INFO: ::cube_runtime::ModelInfo = ::cube_runtime::ModelInfo {
         n_slacks: N_SLACKS,
     },
     coordinate_names: &COORDINATE_NAMES,
+    angles: &[],
     state_names: &STATE_NAMES,
     input_names: &INPUT_NAMES,
     contact_names: &CONTACT_NAMES,

@@ -24,7 +24,7 @@ PARAMS = [
 
 
 def build():
-    tri = MechanicalSystem(name="tribot", coordinate_names=["x", "y", "theta", "alpha"], input_names=["u"], params=PARAMS)
+    tri = MechanicalSystem(name="tribot", coordinate_names=["x", "y", "theta", "alpha"], angles=["theta", "alpha"], input_names=["u"], params=PARAMS)
     P = tri.param
     m = P("m_c") + P("m_w")
     x, y, theta, alpha = (tri.coordinate(n) for n in ("x", "y", "theta", "alpha"))
