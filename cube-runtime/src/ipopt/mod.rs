@@ -84,6 +84,7 @@
 
 mod callbacks;
 pub mod config;
+mod result;
 mod settings;
 mod solver;
 mod status;

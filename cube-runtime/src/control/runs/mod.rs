@@ -8,23 +8,28 @@
 //! look-up.
 
 use std::collections::BTreeMap;
-use std::fmt::Write as _;
 use std::sync::atomic::AtomicBool;
 
 use serde::{Deserialize, Serialize};
 
 use crate::control::balance::{BalanceMpc, BalanceSettings, Formulation, Lqr};
-use crate::control::closed_loop::{quantile, run, Criteria, LoopResult, LoopSettings, Push};
-use crate::control::contact_implicit::{ContactImplicitMpc, ContactImplicitSettings, HorizonSolve, SolveRecord};
+use crate::control::closed_loop::{run, Criteria, LoopResult, LoopSettings, Push};
+use crate::control::contact_implicit::HorizonSolve;
 use crate::control::pinned::PinnedCoordinates;
 use crate::control::plants::PlantConfig;
-use crate::control::task::{Balancing, Family, ReferenceFreeDefaults, TrackingDefaults};
+use crate::control::task::{Balancing, Family, TrackingDefaults};
 use crate::control::tracking::{TrackingMpc, TrackingSettings};
 use crate::control::{Controller, NearTarget};
 use crate::equilibrium::RestingPose;
 use crate::trajectory::Trajectory;
-use crate::trajopt::{self, TargetCost, Transcription, TrajoptConfig};
+use crate::trajopt::{self, Transcription, TrajoptConfig};
 use crate::{ModelInfo, ParamValues};
+
+mod reference_free;
+mod robustness;
+
+pub use reference_free::*;
+pub use robustness::*;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -482,148 +487,7 @@ fn transcription(setup: &Setup, cfg: &TrajoptConfig) -> Result<Transcription, St
 }
 
 /// An observer of a closed loop that looks at nothing.
-fn no_observer(_: f64, _: &[f64], _: &[f64]) {}
-
-/// One row of the robustness sweep.
-#[derive(Clone, Debug, Serialize)]
-pub struct SweepRow {
-    pub category: String,
-    pub case: String,
-    pub controller: ControllerKind,
-    pub success: bool,
-    pub settle_time: Option<f64>,
-    pub contact_slip: f64,
-    pub max_abs_u: f64,
-}
-
-/// Offsets, model mismatch (each of the task's parameters +-20 % in the
-/// plant), pushes, and noise; every case for every controller. The cases
-/// are `base` (the set-up's configuration) with their changes.
-pub fn sweep_in(base: &MpcConfig, setup: &Setup, controllers: &[ControllerKind], progress: &mut dyn FnMut(usize, usize)) -> Result<Vec<SweepRow>, String> {
-    let (info, task) = (setup.model, setup.task);
-    let defaults = ParamValues::defaults(info);
-    let mut cases: Vec<(String, String, MpcConfig)> = vec![];
-    for k in -6..=6 {
-        let d = k as f64 * 0.05;
-        cases.push(("offset".into(), format!("{d:+.2}"), MpcConfig { offset: d, ..base.clone() }));
-    }
-    for &name in task.mismatch_params() {
-        for f in [0.8, 1.2] {
-            for d in [-0.2, 0.2] {
-                let mut c = MpcConfig { offset: d, ..base.clone() };
-                c.plant_params.insert(name.into(), defaults.get(name).map_err(|e| e.to_string())? * f);
-                cases.push(("mismatch".into(), format!("{name} x{f} at {d:+.1}"), c));
-            }
-        }
-    }
-    // Pushes along the task's push direction, 0.1 s long: 0.5 N and 1.5 N
-    // for the cube (about 1.96 N would need more friction than the pivot
-    // has, whatever the torque).
-    let dir = task.push_direction(info);
-    for px in [-0.15, -0.05, 0.05, 0.15] {
-        let impulse = dir.iter().map(|d| d * px).collect();
-        let c = MpcConfig { offset: 0.0, pushes: vec![Push { time: 0.5, impulse, duration: 0.1 }], ..base.clone() };
-        cases.push(("push".into(), format!("impulse {px:+.2} N s over 0.1 s at 0.5 s"), c));
-    }
-    for (seed, d) in [(1, 0.1), (2, -0.1), (3, 0.2), (4, -0.2)] {
-        let c = MpcConfig { offset: d, torque_noise_std: 0.2, angle_noise_std: 1e-3, rate_noise_std: 1e-2, seed, ..base.clone() };
-        cases.push(("noise".into(), format!("noise seed {seed} at {d:+.1}"), c));
-    }
-    let total = cases.len() * controllers.len();
-    let mut rows = vec![];
-    for (category, case, cfg) in &cases {
-        for &ck in controllers {
-            let cfg = MpcConfig { controller: ck, ..cfg.clone() };
-            let r = balance_in(&cfg, &cfg.setup_like(setup)?, &mut |_, _| {}, None)?;
-            rows.push(SweepRow {
-                category: category.clone(),
-                case: case.clone(),
-                controller: ck,
-                success: r.metrics.success,
-                settle_time: r.metrics.settle_time,
-                contact_slip: r.metrics.contact_slip,
-                max_abs_u: r.metrics.max_abs_u,
-            });
-            progress(rows.len(), total);
-        }
-    }
-    Ok(rows)
-}
-
-/// Success rate per category and controller, as a Markdown table.
-pub fn sweep_table(rows: &[SweepRow], controllers: &[ControllerKind]) -> String {
-    let mut cats: Vec<&str> = rows.iter().map(|r| r.category.as_str()).collect();
-    cats.dedup();
-    let mut out = String::from("| cases |");
-    for c in controllers {
-        let _ = write!(out, " {c:?} |");
-    }
-    out += "\n|---|";
-    for _ in controllers {
-        out += "---|";
-    }
-    out += "\n";
-    for cat in cats.iter().copied().chain(std::iter::once("all")) {
-        let _ = write!(out, "| {cat} |");
-        for &c in controllers {
-            let sel: Vec<&SweepRow> = rows.iter().filter(|r| r.controller == c && (cat == "all" || r.category == cat)).collect();
-            let ok = sel.iter().filter(|r| r.success).count();
-            let _ = write!(out, " {ok}/{} |", sel.len());
-        }
-        out += "\n";
-    }
-    out
-}
-
-pub fn sweep_csv(rows: &[SweepRow]) -> String {
-    let mut out = String::from("category,case,controller,success,settle_time,contact_slip,max_abs_u\n");
-    for r in rows {
-        let _ = writeln!(
-            out,
-            "{},\"{}\",{:?},{},{},{:.3e},{:.3}",
-            r.category,
-            r.case,
-            r.controller,
-            r.success,
-            r.settle_time.map_or(String::new(), |t| format!("{t:.3}")),
-            r.contact_slip,
-            r.max_abs_u
-        );
-    }
-    out
-}
-
-/// Long closed-loop balance with a push every `push_every` seconds
-/// (alternating sides, 0.05-0.1 N s over 0.1 s along the task's push
-/// direction) for `cfg.duration`: the soak of the reliability checks.
-/// Returns the loop result, the resident memory (KiB) before and after,
-/// where the platform tells it, and the balance criteria it was judged by.
-pub fn soak_in(cfg: &MpcConfig, setup: &Setup, push_every: f64, seed: u64) -> Result<(LoopResult, Option<(u64, u64)>, Criteria), String> {
-    let duration = cfg.duration;
-    let mut rng = crate::rng::SplitMix64::new(seed);
-    let n = (duration / push_every).floor() as usize;
-    let dir = setup.task.push_direction(setup.model);
-    let pushes = (1..=n)
-        .map(|k| {
-            let side = if k % 2 == 0 { 1.0 } else { -1.0 };
-            let size = side * rng.uniform(0.05, 0.1);
-            Push { time: push_every * k as f64, impulse: dir.iter().map(|d| d * size).collect(), duration: 0.1 }
-        })
-        .collect();
-    let mut plant = cfg.plant.build(setup.model, setup.plant_params.as_slice(), 1e-3)?;
-    let mut mpc = BalanceMpc::new(&setup.params, &setup.coords, &setup.rest, cfg.balance_settings(setup)).map_err(|e| e.to_string())?;
-    let x0 = setup.task.start(&setup.plant_params, &setup.plant_rest, cfg.offset)?;
-    let mut settings = LoopSettings::new(setup.model, duration);
-    settings.pushes = pushes;
-    settings.record_every = 1000;
-    settings.seed = seed;
-    let criteria = setup.task.criteria(setup.model, &setup.rest, duration)?;
-    let before = resident_kib();
-    let r = run(
-        plant.as_mut(), &mut mpc, setup.plant_params.as_slice(), &x0, &settings, &criteria, &mut no_observer, &mut |_, _| {}, None);
-    let after = resident_kib();
-    Ok((r, before.zip(after), criteria))
-}
+pub(super) fn no_observer(_: f64, _: &[f64], _: &[f64]) {}
 
 /// Resident set size of this process in KiB (Linux), for memory checks.
 pub fn resident_kib() -> Option<u64> {
@@ -636,7 +500,7 @@ pub fn resident_kib() -> Option<u64> {
 /// task's limits are its motors' (in order), and a brake stays released
 /// (its columns of the linearization are zero, the controllers write 0
 /// for it, and its QP bounds never bind).
-fn with_released_brakes(setup: &Setup, motor_limits: Vec<(f64, f64)>) -> Vec<(f64, f64)> {
+pub(super) fn with_released_brakes(setup: &Setup, motor_limits: Vec<(f64, f64)>) -> Vec<(f64, f64)> {
     let model = setup.model;
     if model.brakes.is_empty() {
         return motor_limits;
@@ -655,289 +519,11 @@ fn with_released_brakes(setup: &Setup, motor_limits: Vec<(f64, f64)>) -> Vec<(f6
         .collect()
 }
 
-/// The contact-implicit MPC's settings, its start and its held contact
-/// for the model's reference-free swing-up ([`ReferenceFreeDefaults`]).
-pub fn reference_free_settings(cfg: &MpcConfig, setup: &Setup) -> Result<(ContactImplicitSettings, Vec<f64>, ReferenceFreeDefaults), String> {
-    let model = setup.model;
-    let d = setup.task.reference_free().ok_or_else(|| format!("model {} has no reference-free swing-up; it offers {}", model.name, Family::offers(Some(&setup.family), model)))?;
-    let problem = setup.family.problem(model, d.problem).map_err(|e| format!("invalid `problem`: {e}"))?;
-    let raw = trajopt::RawConfig { model: Some(model.name.to_string()), problem: Some(d.problem.to_string()), ..trajopt::RawConfig::default() };
-    let tcfg = raw.resolve(model, &problem.defaults()).map_err(|e| e.to_string())?;
-    // The run starts where the plant lies; the controller aims where its
-    // own model says the end is.
-    let plant_spec = problem.spec(&setup.plant_params, &tcfg).map_err(|e| e.to_string())?;
-    let spec = problem.spec(&setup.params, &tcfg).map_err(|e| e.to_string())?;
-    let start: Vec<f64> = plant_spec.start.iter().map(|v| v.unwrap_or(0.0)).collect();
-    let target: Vec<f64> = spec.end.iter().zip(&start).map(|(e, s)| e.unwrap_or(*s)).collect();
-    let mut w = vec![0.0; model.dims.nx];
-    for (name, value) in &d.state_weights {
-        w[model.state(name)?] = *value;
-    }
-    let terminal = w.iter().map(|v| v * d.terminal_factor).collect();
-    let settings = ContactImplicitSettings {
-        solve: cfg.horizon_solve.clone().unwrap_or_else(|| d.solve.clone()),
-        input_limits: (0..model.dims.nu).map(|i| if model.is_brake(i) { (0.0, 0.0) } else { (-cfg.u_max, cfg.u_max) }).collect(),
-        friction: trajopt::Friction::Cone,
-        f_max: tcfg.f_max,
-        target: TargetCost { state: target, stage_weights: w, terminal_weights: terminal, input_weight: d.input_weight },
-        hold: spec.pins.first().map(|p| p.contact),
-    };
-    Ok((settings, start, d))
-}
-
-/// The solve times of one phase of a reference-free run.
-#[derive(Clone, Debug, Default, Serialize)]
-pub struct PhaseTimes {
-    pub solves: usize,
-    pub fallbacks: usize,
-    /// Solve times (s).
-    pub median: f64,
-    pub p99: f64,
-    pub max: f64,
-    /// The same over the period.
-    pub factor_median: f64,
-    pub factor_p99: f64,
-    pub factor_max: f64,
-}
-
-impl PhaseTimes {
-    fn of(records: &[SolveRecord], period: f64) -> Self {
-        let mut times: Vec<f64> = records.iter().map(|r| r.seconds).collect();
-        times.sort_by(f64::total_cmp);
-        let pick = |q: f64| quantile(&times, q);
-        PhaseTimes {
-            solves: records.len(),
-            fallbacks: records.iter().filter(|r| r.fallback).count(),
-            median: pick(0.5),
-            p99: pick(0.99),
-            max: pick(1.0),
-            factor_median: pick(0.5) / period,
-            factor_p99: pick(0.99) / period,
-            factor_max: pick(1.0) / period,
-        }
-    }
-}
-
-/// What a reference-free swing-up adds to its run's summary.
-#[derive(Clone, Debug, Serialize)]
-pub struct ReferenceFreeReport {
-    pub handover_time: Option<f64>,
-    pub solves: usize,
-    pub fallbacks: usize,
-    pub iterations: usize,
-    /// The contact-implicit MPC's period (s).
-    pub period: f64,
-    /// The first plan, made from the start before the loop runs.
-    pub first_plan_seconds: f64,
-    pub first_plan_iterations: usize,
-    /// The solves up to the first time near the upright (the swing-up),
-    /// and after it (the contact-implicit MPC balancing, if it does).
-    pub swing_up: PhaseTimes,
-    pub balancing: PhaseTimes,
-    /// The deepest penetration of a measured state the planner lifted (m).
-    pub max_start_lift: f64,
-    /// First time the body is within the handover tolerance of the target.
-    pub upright_time: Option<f64>,
-    /// The wheel's rate and the motor's torque at the end (the first motor
-    /// and the state of largest |rate| among the coordinates the balance
-    /// task does not keep still: for the cube, the wheel).
-    pub final_free_rate: f64,
-    pub final_input: f64,
-    /// Every solve time of the swing-up and of the balancing (s).
-    #[serde(skip)]
-    pub swing_up_seconds: Vec<f64>,
-    #[serde(skip)]
-    pub balancing_seconds: Vec<f64>,
-    /// Ipopt's iterations over the swing-up's solves.
-    pub swing_up_iterations: usize,
-}
-
-/// Every solve time of the swing-up phases (or of the balancing ones) of
-/// `reports`, sorted.
-pub fn phase_seconds(reports: &[&ReferenceFreeReport], swing_up: bool) -> Vec<f64> {
-    let mut all: Vec<f64> = reports.iter().flat_map(|r| if swing_up { r.swing_up_seconds.iter() } else { r.balancing_seconds.iter() }).copied().collect();
-    all.sort_by(f64::total_cmp);
-    all
-}
-
-/// A start of the reference-free swing-up: the problem's start plus
-/// `shift` (by state name), then, with `settle`, left to the plant for that
-/// long with no input (a compliant plant sinks into its resting
-/// penetration, an exact one stays).
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct Start {
-    pub shift: Vec<(&'static str, f64)>,
-    pub settle: f64,
-}
-
-/// The swing-up with the contact-implicit MPC alone, from the model's
-/// problem's start (moved by `start`), on the configured plant with the
-/// plant's parameters. With `handover`, the balance MPC takes over near the
-/// upright (and brings the wheel to rest); otherwise the contact-implicit
-/// MPC balances too. Success as for the tracking run (FORMULATION.md's
-/// mpc-swing-up): balanced within 10 s, the contact never sliding more than
-/// 1 cm.
-pub fn reference_free_in(
-    cfg: &MpcConfig,
-    setup: &Setup,
-    start: &Start,
-    handover: bool,
-    progress: &mut dyn FnMut(f64, f64),
-    cancel: Option<&AtomicBool>,
-) -> Result<(LoopResult, ReferenceFreeReport), String> {
-    let model = setup.model;
-    let (_, mut x0, _) = reference_free_settings(cfg, setup)?;
-    for (name, dv) in &start.shift {
-        x0[model.state(name)?] += dv;
-    }
-    let mut plant = cfg.plant.build(model, setup.plant_params.as_slice(), cfg.sim_dt)?;
-    if start.settle > 0.0 {
-        plant.reset(&x0)?;
-        let idle = vec![0.0; model.dims.nu];
-        for _ in 0..(start.settle / plant.dt()).round() as usize {
-            plant.step(&idle)?;
-        }
-        x0 = plant.state().to_vec();
-    }
-    let near = near_rest(setup);
-    let mut controller = reference_free_controller(cfg, setup, &x0, handover)?;
-    let (dt, target) = (controller.period(), controller.target().to_vec());
-    let mut loop_settings = cfg.loop_settings(setup);
-    loop_settings.duration = cfg.duration.max(12.0);
-    let criteria: Criteria = setup.task.criteria(model, &setup.rest, 10.0)?;
-    let r = run(plant.as_mut(), &mut controller, setup.plant_params.as_slice(), &x0, &loop_settings, &criteria, &mut no_observer, progress, cancel);
-    let upright_time = r.records.iter().find(|rec| near.reached(&rec.state, &target)).map(|rec| rec.t);
-    let records = &controller.stats.records;
-    let split = records.partition_point(|rec| upright_time.map_or(true, |u| rec.t < u));
-    let kept = setup.coords.kept();
-    let nq = model.dims.nq;
-    let free = (0..nq).filter(|i| !kept.contains(i) || model.dims.nq == kept.len()).max_by(|&a, &b| r.metrics.final_state[nq + a].abs().total_cmp(&r.metrics.final_state[nq + b].abs()));
-    let last_u = r.records.iter().rev().find(|rec| !rec.u.is_empty()).map_or(f64::NAN, |rec| rec.u[0]);
-    let report = ReferenceFreeReport {
-        handover_time: controller.handover_time,
-        solves: controller.stats.solves,
-        fallbacks: controller.stats.fallbacks,
-        iterations: controller.stats.iterations,
-        period: dt,
-        first_plan_seconds: controller.stats.first_plan_seconds,
-        first_plan_iterations: controller.stats.first_plan_iterations,
-        swing_up: PhaseTimes::of(&records[..split], dt),
-        balancing: PhaseTimes::of(&records[split..], dt),
-        max_start_lift: controller.stats.max_start_lift,
-        upright_time,
-        final_free_rate: free.map_or(f64::NAN, |i| r.metrics.final_state[nq + i]),
-        final_input: last_u,
-        swing_up_seconds: records[..split].iter().map(|r| r.seconds).collect(),
-        balancing_seconds: records[split..].iter().map(|r| r.seconds).collect(),
-        swing_up_iterations: records[..split].iter().map(|r| r.iterations).sum(),
-    };
-    Ok((r, report))
-}
-
 /// Near the resting pose, by the model's balance task: where the jump-up's
 /// and the reference-free swing-up's handovers happen, and the latter's
 /// "near the upright" time.
-fn near_rest(setup: &Setup) -> NearTarget {
+pub(super) fn near_rest(setup: &Setup) -> NearTarget {
     let (tolerance, rate_tolerance) = setup.task.near_rest();
     NearTarget { kept: setup.coords.kept(), tolerance, rate_tolerance }
 }
 
-/// The contact-implicit MPC of the model's reference-free swing-up, its
-/// first plan's guess at `start`; with `handover`, passing to the balance
-/// MPC near the upright.
-pub fn reference_free_controller(cfg: &MpcConfig, setup: &Setup, start: &[f64], handover: bool) -> Result<ContactImplicitMpc, String> {
-    let model = setup.model;
-    let (settings, _, d) = reference_free_settings(cfg, setup)?;
-    let mut planning = setup.params.clone();
-    let mu = model.params[model.friction_param].name;
-    planning.set(mu, d.friction_fraction * setup.params.friction()).map_err(|e| e.to_string())?;
-    let mut controller = ContactImplicitMpc::new(&planning, settings, start)?;
-    controller.prepare(start);
-    if handover {
-        let mut settings = cfg.balance_settings(setup);
-        for (name, w) in &d.handover_state_weights {
-            // The run's own weights win.
-            if !cfg.state_weights.contains_key(*name) {
-                if let Some(entry) = settings.state_weights.iter_mut().find(|(n, _)| n == name) {
-                    entry.1 = *w;
-                }
-            }
-        }
-        let balance = BalanceMpc::new(&setup.params, &setup.coords, &setup.rest, settings).map_err(|e| e.to_string())?;
-        let near = NearTarget { kept: setup.coords.kept(), tolerance: d.handover.0, rate_tolerance: d.handover.1 };
-        controller = controller.then(Box::new(balance), near);
-    }
-    Ok(controller)
-}
-
-/// One row of the reference-free swing-up's robustness table.
-#[derive(Clone, Debug, Serialize)]
-pub struct ReferenceFreeRow {
-    pub case: String,
-    pub success: bool,
-    pub upright_time: Option<f64>,
-    pub settle_time: Option<f64>,
-    pub max_abs_u: f64,
-    pub contact_slip: f64,
-    pub fallbacks: usize,
-    pub swing_up_factor_median: f64,
-    pub swing_up_factor_p99: f64,
-    pub swing_up_factor_max: f64,
-    pub final_free_rate: f64,
-    pub final_input: f64,
-    #[serde(skip)]
-    pub report: Option<ReferenceFreeReport>,
-}
-
-/// The cases of the reference-free swing-up's robustness table: the
-/// nominal start, the model's perturbed starts, the start left to settle
-/// on the plant for 1 s (a compliant plant's resting penetration), and
-/// +-20 % of each of the balance task's masses (`m_*`) and of the friction
-/// coefficient in the plant.
-pub fn reference_free_cases(cfg: &MpcConfig, setup: &Setup) -> Result<Vec<(String, MpcConfig, Start)>, String> {
-    let d = setup.task.reference_free().ok_or_else(|| format!("model {} has no reference-free swing-up; it offers {}", setup.model.name, Family::offers(Some(&setup.family), setup.model)))?;
-    let model = setup.model;
-    let mu = model.params[model.friction_param].name;
-    let mut cases: Vec<(String, MpcConfig, Start)> = vec![("nominal".into(), cfg.clone(), Start::default())];
-    for p in &d.perturbed_starts {
-        let name = p.iter().map(|(n, v)| format!("{n} {v:+e}").replace("e0", "")).collect::<Vec<_>>().join(", ");
-        cases.push((format!("start {name}"), cfg.clone(), Start { shift: p.clone(), settle: 0.0 }));
-    }
-    cases.push(("start settled 1 s on the plant".into(), cfg.clone(), Start { shift: vec![], settle: 1.0 }));
-    for name in setup.task.mismatch_params().iter().filter(|n| n.starts_with("m_") || **n == mu) {
-        for f in [0.8, 1.2] {
-            let mut c = cfg.clone();
-            c.plant_params.insert(name.to_string(), f * setup.params.get(name).map_err(|e| e.to_string())?);
-            cases.push((format!("plant {name} x{f}"), c, Start::default()));
-        }
-    }
-    Ok(cases)
-}
-
-/// Every case of [`reference_free_cases`], run.
-pub fn reference_free_table(cfg: &MpcConfig, setup: &Setup, handover: bool, progress: &mut dyn FnMut(usize, usize)) -> Result<Vec<ReferenceFreeRow>, String> {
-    let cases = reference_free_cases(cfg, setup)?;
-    let mut rows = vec![];
-    for (i, (case, c, start)) in cases.iter().enumerate() {
-        progress(i, cases.len());
-        let s = c.setup_like(setup)?;
-        let (r, rep) = reference_free_in(c, &s, start, handover, &mut |_, _| {}, None)?;
-        rows.push(ReferenceFreeRow {
-            case: case.clone(),
-            success: r.metrics.success,
-            upright_time: rep.upright_time,
-            settle_time: r.metrics.settle_time,
-            max_abs_u: r.metrics.max_abs_u,
-            contact_slip: r.metrics.contact_slip,
-            fallbacks: rep.fallbacks,
-            swing_up_factor_median: rep.swing_up.factor_median,
-            swing_up_factor_p99: rep.swing_up.factor_p99,
-            swing_up_factor_max: rep.swing_up.factor_max,
-            final_free_rate: rep.final_free_rate,
-            final_input: rep.final_input,
-            report: Some(rep),
-        });
-    }
-    progress(cases.len(), cases.len());
-    Ok(rows)
-}
