@@ -1,0 +1,236 @@
+//! Handles: the table of live ones, and the wrappers that run every
+//! exported function's body inside `catch_unwind`.
+
+use std::ffi::CString;
+use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::sync::Mutex;
+
+use crate::status::{c_string, panic_message, set_thread_error, Error};
+use crate::ic_status::{self, *};
+
+/// The start of every handle: `ic_last_error` reads it through any handle type.
+#[repr(C)]
+pub(crate) struct Header {
+    pub(crate) magic: u64,
+    pub(crate) poisoned: bool,
+    pub(crate) error: CString,
+}
+
+#[repr(C)]
+pub(crate) struct Handle<T> {
+    pub(crate) header: Header,
+    pub(crate) inner: T,
+}
+
+pub(crate) const MAGIC_TRAJOPT: u64 = 0x1c7a_0001_7a1e_c70f;
+pub(crate) const MAGIC_MPC: u64 = 0x1c7a_0002_3bc0_0a11;
+pub(crate) const MAGIC_SIM: u64 = 0x1c7a_0003_5113_0c0e;
+pub(crate) const MAGIC_CONTROLLER: u64 = 0x1c7a_0004_c0e7_2011;
+
+pub(crate) trait Opaque {
+    type Inner;
+    const MAGIC: u64;
+    const NAME: &'static str;
+}
+
+/// Every live handle. The pointer a C caller holds is not an address but
+/// a slot number and the slot's generation, so a stale pointer (freed,
+/// then its memory reused by a new handle) is refused instead of reaching
+/// the new handle: a second `free` of an old handle cannot release a new
+/// one. Looking a handle up takes this lock once per call, without
+/// allocating.
+pub(crate) struct Table {
+    slots: Vec<Slot>,
+    vacant: Vec<usize>,
+}
+
+pub(crate) struct Slot {
+    generation: u64,
+    magic: u64,
+    /// The boxed `Handle<T>` (its `Header` first), or null when vacant.
+    header: *mut Header,
+    drop_box: unsafe fn(*mut Header),
+}
+
+// SAFETY: the table only stores the pointers; every access to a handle
+// follows the C API's rule that one handle is used by one thread at a time.
+unsafe impl Send for Table {}
+
+pub(crate) static TABLE: Mutex<Table> = Mutex::new(Table { slots: Vec::new(), vacant: Vec::new() });
+
+/// Slot numbers take the low 24 bits of a handle's value (plus one, so no
+/// handle is NULL), the generation the bits above.
+const SLOT_BITS: u32 = 24;
+
+pub(crate) fn table() -> std::sync::MutexGuard<'static, Table> {
+    TABLE.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
+pub(crate) unsafe fn drop_handle<T>(header: *mut Header) {
+    drop(unsafe { Box::from_raw(header as *mut Handle<T>) });
+}
+
+impl Table {
+    fn insert<T>(&mut self, magic: u64, handle: Box<Handle<T>>) -> Option<usize> {
+        let header = Box::into_raw(handle) as *mut Header;
+        let slot = match self.vacant.pop() {
+            Some(i) => i,
+            None if self.slots.len() < (1 << SLOT_BITS) - 1 => {
+                self.slots.push(Slot { generation: 0, magic: 0, header: std::ptr::null_mut(), drop_box: drop_handle::<T> });
+                self.slots.len() - 1
+            }
+            None => {
+                // SAFETY: just made from a Box<Handle<T>>.
+                unsafe { drop_handle::<T>(header) };
+                return None;
+            }
+        };
+        let s = &mut self.slots[slot];
+        s.generation = s.generation.wrapping_add(1) & (u64::MAX >> SLOT_BITS);
+        s.magic = magic;
+        s.header = header;
+        s.drop_box = drop_handle::<T>;
+        Some(((s.generation as usize) << SLOT_BITS) | (slot + 1))
+    }
+
+    /// The handle behind `value` if it is live (and of kind `magic`, when given).
+    pub(crate) fn find(&self, value: usize, magic: Option<u64>) -> Option<(usize, *mut Header)> {
+        let slot = (value & ((1 << SLOT_BITS) - 1)).checked_sub(1)?;
+        let generation = (value >> SLOT_BITS) as u64;
+        let s = self.slots.get(slot)?;
+        (!s.header.is_null() && s.generation == generation && magic.is_none_or(|m| m == s.magic)).then_some((slot, s.header))
+    }
+
+    fn remove(&mut self, slot: usize) -> (*mut Header, unsafe fn(*mut Header)) {
+        let s = &mut self.slots[slot];
+        let taken = (std::mem::replace(&mut s.header, std::ptr::null_mut()), s.drop_box);
+        s.magic = 0;
+        self.vacant.push(slot);
+        taken
+    }
+}
+
+/// Run a constructor: a handle, or NULL with the thread's error set.
+pub(crate) fn create<P: Opaque>(func: &str, f: impl FnOnce() -> Result<P::Inner, Error>) -> *mut P {
+    let result = catch_unwind(AssertUnwindSafe(|| {
+        f().and_then(|inner| {
+            let handle = Handle { header: Header { magic: P::MAGIC, poisoned: false, error: CString::default() }, inner };
+            let value = table().insert(P::MAGIC, Box::new(handle)).ok_or_else(|| Error::new(IC_INTERNAL, "too many live handles"))?;
+            Ok(value as *mut P)
+        })
+    }));
+    let message = match result {
+        Ok(Ok(ptr)) => return ptr,
+        Ok(Err(e)) => format!("{func}: {}", e.message),
+        Err(p) => format!("{func}: internal error (caught panic: {})", panic_message(p.as_ref())),
+    };
+    let _ = catch_unwind(AssertUnwindSafe(|| set_thread_error(&message)));
+    std::ptr::null_mut()
+}
+
+/// The live handle behind `ptr` (checked: not NULL, right kind, not freed).
+pub(crate) unsafe fn handle_mut<'a, P: Opaque>(ptr: *mut P, func: &str) -> Result<&'a mut Handle<P::Inner>, Error> {
+    if ptr.is_null() {
+        return Err(Error::null(P::NAME));
+    }
+    let Some((_, header)) = table().find(ptr as usize, Some(P::MAGIC)) else {
+        return Err(Error::invalid(P::NAME, format!("not a live {} handle (freed, or another kind)", P::NAME)));
+    };
+    // SAFETY: a live slot of kind P holds a Box<Handle<P::Inner>>; the C
+    // API's rule (one thread per handle at a time) makes this the only
+    // reference.
+    let h = unsafe { &mut *(header as *mut Handle<P::Inner>) };
+    if h.header.poisoned {
+        return Err(Error::new(IC_INTERNAL, format!("the handle is unusable after an internal error; free it (called {func})")));
+    }
+    Ok(h)
+}
+
+/// Run a method: its value, or the status, with the error recorded on the
+/// handle (when it is one) and on the thread.
+pub(crate) unsafe fn run<P: Opaque, R>(ptr: *mut P, func: &str, f: impl FnOnce(&mut P::Inner) -> Result<R, Error>) -> Result<R, ic_status> {
+    let result = catch_unwind(AssertUnwindSafe(|| {
+        let h = unsafe { handle_mut::<P>(ptr, func) }?;
+        f(&mut h.inner)
+    }));
+    let (status, message, poison) = match result {
+        Ok(Ok(value)) => return Ok(value),
+        Ok(Err(e)) => (e.status, format!("{func}: {}", e.message), false),
+        Err(p) => (
+            IC_INTERNAL,
+            format!("{func}: internal error (caught panic: {}); the handle is unusable, free it", panic_message(p.as_ref())),
+            true,
+        ),
+    };
+    let _ = catch_unwind(AssertUnwindSafe(|| {
+        set_thread_error(&message);
+        if let Some((_, header)) = table().find(ptr as usize, Some(P::MAGIC)) {
+            // SAFETY: as in `handle_mut`; the method's own borrow has ended.
+            let h = unsafe { &mut *header };
+            h.error = c_string(&message);
+            h.poisoned |= poison;
+        }
+    }));
+    Err(status)
+}
+
+pub(crate) unsafe fn call<P: Opaque>(ptr: *mut P, func: &str, f: impl FnOnce(&mut P::Inner) -> Result<(), Error>) -> ic_status {
+    match unsafe { run(ptr, func, f) } {
+        Ok(()) => IC_OK,
+        Err(status) => status,
+    }
+}
+
+/// A function without a handle: errors go to the thread.
+pub(crate) fn call_free(func: &str, f: impl FnOnce() -> Result<(), Error>) -> ic_status {
+    let (status, message) = match catch_unwind(AssertUnwindSafe(f)) {
+        Ok(Ok(())) => return IC_OK,
+        Ok(Err(e)) => (e.status, format!("{func}: {}", e.message)),
+        Err(p) => (IC_INTERNAL, format!("{func}: internal error (caught panic: {})", panic_message(p.as_ref()))),
+    };
+    let _ = catch_unwind(AssertUnwindSafe(|| set_thread_error(&message)));
+    status
+}
+
+pub(crate) unsafe fn free<P: Opaque>(ptr: *mut P, func: &str) {
+    if ptr.is_null() {
+        return;
+    }
+    let _ = catch_unwind(AssertUnwindSafe(|| {
+        let taken = {
+            let mut t = table();
+            t.find(ptr as usize, Some(P::MAGIC)).map(|(slot, _)| t.remove(slot))
+        };
+        match taken {
+            // SAFETY: the slot held this box and no longer does.
+            Some((header, drop_box)) => unsafe { drop_box(header) },
+            None => set_thread_error(&format!("{func}: not a live {} handle (freed twice, or another kind); nothing freed", P::NAME)),
+        }
+    }));
+}
+
+#[cfg(test)]
+mod tests {
+    use std::ffi::{c_void, CStr};
+
+    use super::*;
+    use crate::{ic_last_error, ic_sim, ic_sim_free, ic_sim_new, ic_sim_reset, SimState};
+
+    #[test]
+    fn a_panic_is_caught_reported_and_poisons_the_handle() {
+        let sim = unsafe { ic_sim_new(1e-3, std::ptr::null(), std::ptr::null(), 0) };
+        assert!(!sim.is_null());
+        let status = unsafe { call(sim, "test_panic", |_| -> Result<(), Error> { panic!("deliberate") }) };
+        assert_eq!(status, IC_INTERNAL);
+        let msg = unsafe { CStr::from_ptr(ic_last_error(sim as *const c_void)) }.to_str().unwrap().to_string();
+        assert!(msg.contains("deliberate") && msg.contains("unusable"), "{msg}");
+        let x = [0.0, 0.5, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+        assert_eq!(unsafe { ic_sim_reset(sim, x.as_ptr()) }, IC_INTERNAL);
+        unsafe { ic_sim_free(sim) };
+        // A panicking constructor gives NULL and the thread's message.
+        let p = create::<ic_sim>("test_new", || -> Result<SimState, Error> { panic!("in new") });
+        assert!(p.is_null());
+        let msg = unsafe { CStr::from_ptr(ic_last_error(std::ptr::null())) }.to_str().unwrap().to_string();
+        assert!(msg.contains("in new"), "{msg}");
+    }
+}
