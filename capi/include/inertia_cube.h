@@ -319,11 +319,21 @@ const char *ic_version(void);
  * call on the calling thread (the only record of a failed `*_new`). Empty
  * if none failed. Never NULL; valid until the next failing call on that
  * handle (or thread) or until the handle is freed.
+ *
+ * # Safety
+ *
+ * `handle` may be any value (only a live handle's is read); no other
+ * thread uses that handle during the call.
  */
 const char *ic_last_error(const void *handle);
 
 /**
  * The sizes of `model` (NULL: `cube2d`) into `dims`.
+ *
+ * # Safety
+ *
+ * `model` is NULL or a NUL-terminated string; `dims` is NULL or points to
+ * a writable `ic_dims`.
  */
 enum ic_status ic_model_dims(const char *model, struct ic_dims *dims);
 
@@ -332,6 +342,12 @@ enum ic_status ic_model_dims(const char *model, struct ic_dims *dims);
  * rest on its balance contact, `offset` away from the resting pose (for
  * `cube2d`: the cube's angle theta* + offset, corner A at the origin), with
  * `n_params` parameters by name. Writes `nx` values into `state`.
+ *
+ * # Safety
+ *
+ * `model` is NULL or a NUL-terminated string; `param_names` and
+ * `param_values` are NULL or hold `n_params` entries, each name NULL or a
+ * NUL-terminated string; `state` is NULL or has room for `nx` doubles.
  */
 enum ic_status ic_balance_start(const char *model,
                                 const char *const *param_names,
@@ -344,6 +360,10 @@ enum ic_status ic_balance_start(const char *model,
  * A problem of the default model, `cube2d`, with the defaults of the CLI
  * (`cube trajopt PROBLEM`): `problem` is "swing-up" or "roll"; strict
  * preset, N = 100, cone friction. NULL on error (see `ic_last_error(NULL)`).
+ *
+ * # Safety
+ *
+ * `problem` is NULL or a NUL-terminated string.
  */
 struct ic_trajopt *ic_trajopt_new(const char *problem);
 
@@ -351,11 +371,20 @@ struct ic_trajopt *ic_trajopt_new(const char *problem);
  * A problem of `model` (NULL: `cube2d`; `cube model list` names them) by
  * name (`cube --model MODEL model info` lists a model's problems). NULL on
  * error (see `ic_last_error(NULL)`).
+ *
+ * # Safety
+ *
+ * `model` and `problem` are NULL or NUL-terminated strings.
  */
 struct ic_trajopt *ic_trajopt_new_model(const char *model, const char *problem);
 
 /**
  * The sizes of the problem's model into `dims`.
+ *
+ * # Safety
+ *
+ * No other thread uses `problem` during the call; `dims` is NULL or points
+ * to a writable `ic_dims`.
  */
 enum ic_status ic_trajopt_dims(const struct ic_trajopt *problem, struct ic_dims *dims);
 
@@ -363,11 +392,20 @@ enum ic_status ic_trajopt_dims(const struct ic_trajopt *problem, struct ic_dims 
  * A problem from the text of a TOML problem file (the fields of
  * `cube trajopt --config`, `problem` among them; unknown fields are
  * rejected). NULL on error (see `ic_last_error(NULL)`).
+ *
+ * # Safety
+ *
+ * `toml` is NULL or a NUL-terminated string.
  */
 struct ic_trajopt *ic_trajopt_from_toml(const char *toml);
 
 /**
  * Frees a problem (NULL: nothing).
+ *
+ * # Safety
+ *
+ * No other thread uses `problem` during the call (`ic_trajopt_cancel`
+ * excepted, which does not touch the handle).
  */
 void ic_trajopt_free(struct ic_trajopt *problem);
 
@@ -380,6 +418,12 @@ void ic_trajopt_free(struct ic_trajopt *problem);
  * iterate and `ipopt_status` 5 (User_Requested_Stop). The handle itself is
  * not touched, so this is safe during a solve; IC_INVALID_ARGUMENT if
  * `problem` is not a live `ic_trajopt`.
+ *
+ * # Safety
+ *
+ * None beyond the C ABI: `problem` may be any value, and any thread may
+ * call this at any time (it is compared with the live handles' values,
+ * never read).
  */
 enum ic_status ic_trajopt_cancel(const struct ic_trajopt *problem);
 
@@ -389,53 +433,99 @@ enum ic_status ic_trajopt_cancel(const struct ic_trajopt *problem);
  * or "[ipopt.options]\nmumps_pivot_order = 5". `[ipopt]` settings are
  * judged by Ipopt here, not at the solve. On any error nothing changes;
  * this is true of every setter.
+ *
+ * # Safety
+ *
+ * No other thread uses `problem` during the call; `toml` is NULL or a
+ * NUL-terminated string.
  */
 enum ic_status ic_trajopt_merge_toml(struct ic_trajopt *problem, const char *toml);
 
 /**
  * One of the model's problems by name ("swing-up" or "roll" for `cube2d`).
+ *
+ * # Safety
+ *
+ * No other thread uses `problem` during the call; `kind` is NULL or a
+ * NUL-terminated string.
  */
 enum ic_status ic_trajopt_set_problem(struct ic_trajopt *problem, const char *kind);
 
 /**
  * "strict" (exact contact) or "paper" (the paper's slack).
+ *
+ * # Safety
+ *
+ * No other thread uses `problem` during the call; `preset` is NULL or a
+ * NUL-terminated string.
  */
 enum ic_status ic_trajopt_set_preset(struct ic_trajopt *problem, const char *preset);
 
 /**
  * N, the number of intervals, in [1, 100000].
+ *
+ * # Safety
+ *
+ * No other thread uses `problem` during the call.
  */
 enum ic_status ic_trajopt_set_knots(struct ic_trajopt *problem, size_t knots);
 
 /**
  * "cone" or "coulomb" (maximal dissipation).
+ *
+ * # Safety
+ *
+ * No other thread uses `problem` during the call; `friction` is NULL or a
+ * NUL-terminated string.
  */
 enum ic_status ic_trajopt_set_friction(struct ic_trajopt *problem, const char *friction);
 
 /**
  * "none", "effort", "time" or "speed" (where the problem defines it: the cube's roll).
+ *
+ * # Safety
+ *
+ * No other thread uses `problem` during the call; `objective` is NULL or a
+ * NUL-terminated string.
  */
 enum ic_status ic_trajopt_set_objective(struct ic_trajopt *problem, const char *objective);
 
 /**
  * The input limit |u| <= u_max, in (0, inf).
+ *
+ * # Safety
+ *
+ * No other thread uses `problem` during the call.
  */
 enum ic_status ic_trajopt_set_u_max(struct ic_trajopt *problem, double u_max);
 
 /**
  * Bounds on the duration N h [s]: 0 < t_min <= t_max (set together, so no
  * order of two calls is needed).
+ *
+ * # Safety
+ *
+ * No other thread uses `problem` during the call.
  */
 enum ic_status ic_trajopt_set_time_bounds(struct ic_trajopt *problem, double t_min, double t_max);
 
 /**
  * A model parameter by name (for `cube2d`: `m_c, m_w, I_c, I_w, b_c, b_w,
  * g, L, mu`), range-checked.
+ *
+ * # Safety
+ *
+ * No other thread uses `problem` during the call; `name` is NULL or a
+ * NUL-terminated string.
  */
 enum ic_status ic_trajopt_set_param(struct ic_trajopt *problem, const char *name, double value);
 
 /**
  * Ipopt's iteration limit per stage of the continuation, in [1, 2147483647] (default 3000).
+ *
+ * # Safety
+ *
+ * No other thread uses `problem` during the call.
  */
 enum ic_status ic_trajopt_set_max_iter(struct ic_trajopt *problem, size_t max_iter);
 
@@ -444,6 +534,12 @@ enum ic_status ic_trajopt_set_max_iter(struct ic_trajopt *problem, size_t max_it
  * the time step `h` > 0, `knots + 1` states (row-major, nx each), `knots`
  * inputs (nu each) and `knots` force rows (n_forces each); resampled when
  * `knots` differs from the problem's N. `knots == 0` clears it.
+ *
+ * # Safety
+ *
+ * No other thread uses `problem` during the call; unless `knots` is 0,
+ * `states`, `inputs` and `forces` are NULL or hold `(knots + 1) * nx`,
+ * `knots * nu` and `knots * n_forces` doubles.
  */
 enum ic_status ic_trajopt_set_guess(struct ic_trajopt *problem,
                                     size_t knots,
@@ -456,6 +552,10 @@ enum ic_status ic_trajopt_set_guess(struct ic_trajopt *problem,
  * N of the current settings (0 for an invalid handle): the arrays of
  * `ic_trajopt_solve` need N + 1 times, (N + 1) * nx states, N * nu inputs
  * and N * n_forces forces (`ic_trajopt_dims`).
+ *
+ * # Safety
+ *
+ * No other thread uses `problem` during the call.
  */
 size_t ic_trajopt_knots(const struct ic_trajopt *problem);
 
@@ -463,6 +563,10 @@ size_t ic_trajopt_knots(const struct ic_trajopt *problem);
  * The fully resolved settings as a TOML problem file (what `cube trajopt`
  * writes as problem.toml); NULL on error. Valid until the next call of this
  * function on the handle or until it is freed.
+ *
+ * # Safety
+ *
+ * No other thread uses `problem` during the call.
  */
 const char *ic_trajopt_to_toml(struct ic_trajopt *problem);
 
@@ -475,6 +579,12 @@ const char *ic_trajopt_to_toml(struct ic_trajopt *problem);
  * the solve. IC_OK only when the solve succeeded (summary.success); on
  * IC_SOLVE_FAILED the arrays and the summary hold the last iterate and the
  * message says which stage failed and which residual is too large.
+ *
+ * # Safety
+ *
+ * No other thread uses `problem` during the call; each array is NULL or
+ * has room for its length's doubles; `summary` is NULL or points to a
+ * writable `ic_trajopt_summary`.
  */
 enum ic_status ic_trajopt_solve(struct ic_trajopt *problem,
                                 double *times,
@@ -495,6 +605,10 @@ struct ic_mpc_options ic_mpc_default_options(void);
 /**
  * A balance MPC of the default model `cube2d` on corner A: see
  * `ic_mpc_new_model`.
+ *
+ * # Safety
+ *
+ * As `ic_mpc_new_model`.
  */
 struct ic_mpc *ic_mpc_new(const struct ic_mpc_options *options,
                           const char *const *param_names,
@@ -509,6 +623,13 @@ struct ic_mpc *ic_mpc_new(const struct ic_mpc_options *options,
  * (`n_weights` names of reduced states or inputs, e.g. for `cube2d`
  * "theta", "thetad", "alphad" [rad, rad/s] and "u"; the model's defaults
  * for the others). NULL on error (see `ic_last_error(NULL)`).
+ *
+ * # Safety
+ *
+ * `model` is NULL or a NUL-terminated string; `options` is NULL or an
+ * `ic_mpc_options` with at least `options->size` readable bytes; the name
+ * and value arrays are NULL or hold `n_params` (`n_weights`) entries, each
+ * name NULL or a NUL-terminated string.
  */
 struct ic_mpc *ic_mpc_new_model(const char *model,
                                 const struct ic_mpc_options *options,
@@ -543,6 +664,14 @@ struct ic_mpc *ic_mpc_new_model(const char *model,
  * settings are the model's (README, "MPC swing-up without a reference").
  *
  * NULL on error (see `ic_last_error(NULL)`).
+ *
+ * # Safety
+ *
+ * As `ic_mpc_new_model` for `model`, `options`, the parameters and the
+ * weights; for IC_CONTROLLER_TRACKING_MPC, `reference_states`,
+ * `reference_inputs` and `reference_forces` are NULL or hold the
+ * `(N + 1) * nx`, `N * nu` and `N * n_forces` doubles above (other kinds
+ * do not read them).
  */
 struct ic_controller *ic_controller_new(const char *model,
                                         int32_t kind,
@@ -561,6 +690,10 @@ struct ic_controller *ic_controller_new(const char *model,
 
 /**
  * Frees a controller (NULL: nothing).
+ *
+ * # Safety
+ *
+ * No other thread uses `controller` during the call.
  */
 void ic_controller_free(struct ic_controller *controller);
 
@@ -576,6 +709,12 @@ void ic_controller_free(struct ic_controller *controller);
  * may be NULL. A failed or late solve falls back (the balance MPC to its
  * LQR, the contact-implicit MPC to its last feasible plan) and is still
  * IC_OK.
+ *
+ * # Safety
+ *
+ * No other thread uses `controller` during the call; `state` is NULL or
+ * holds `nx` doubles; `u` is NULL or has room for `nu`; `solve_seconds` is
+ * NULL or points to a writable double.
  */
 enum ic_status ic_controller_step(struct ic_controller *controller,
                                   double t,
@@ -588,6 +727,10 @@ enum ic_status ic_controller_step(struct ic_controller *controller,
  * after a step: a contact-implicit MPC that hands over to the balance MPC
  * near the upright then runs at the balance MPC's period, so a loop asks
  * again after every step.
+ *
+ * # Safety
+ *
+ * No other thread uses `controller` during the call.
  */
 double ic_controller_period(const struct ic_controller *controller);
 
@@ -595,12 +738,21 @@ double ic_controller_period(const struct ic_controller *controller);
  * The controller's statistics so far into `stats` (see
  * `ic_controller_statistics`): steps, fallbacks, the optimizer's
  * iterations and solve times, the current period.
+ *
+ * # Safety
+ *
+ * No other thread uses `controller` during the call; `stats` is NULL or
+ * points to a writable `ic_controller_statistics`.
  */
 enum ic_status ic_controller_stats(const struct ic_controller *controller,
                                    struct ic_controller_statistics *stats);
 
 /**
  * Frees an MPC (NULL: nothing).
+ *
+ * # Safety
+ *
+ * No other thread uses `mpc` during the call.
  */
 void ic_mpc_free(struct ic_mpc *mpc);
 
@@ -611,6 +763,12 @@ void ic_mpc_free(struct ic_mpc *mpc);
  * only (for `cube2d`: theta, thetad, alphad; not x, y). `solve_seconds`
  * may be NULL. When the QP fails the saturated LQR of the same model gives
  * the inputs (still IC_OK; `ic_mpc_fallbacks` counts these).
+ *
+ * # Safety
+ *
+ * No other thread uses `mpc` during the call; `state` is NULL or holds
+ * `nx` doubles; `u` is NULL or has room for `nu`; `solve_seconds` is NULL
+ * or points to a writable double.
  */
 enum ic_status ic_mpc_step(struct ic_mpc *mpc,
                            const double *state,
@@ -619,16 +777,28 @@ enum ic_status ic_mpc_step(struct ic_mpc *mpc,
 
 /**
  * The control period dt [s] (NaN for an invalid handle).
+ *
+ * # Safety
+ *
+ * No other thread uses `mpc` during the call.
  */
 double ic_mpc_period(const struct ic_mpc *mpc);
 
 /**
  * Steps whose QP failed and whose inputs came from the saturated LQR.
+ *
+ * # Safety
+ *
+ * No other thread uses `mpc` during the call.
  */
 size_t ic_mpc_fallbacks(const struct ic_mpc *mpc);
 
 /**
  * The exact-contact simulator of the default model `cube2d`: see `ic_sim_new_model`.
+ *
+ * # Safety
+ *
+ * As `ic_sim_new_model`.
  */
 struct ic_sim *ic_sim_new(double dt,
                           const char *const *param_names,
@@ -641,6 +811,12 @@ struct ic_sim *ic_sim_new(double dt,
  * with `n_params` parameters by name (the defaults for the others). The
  * state starts at zero: call `ic_sim_reset`. NULL on error (see
  * `ic_last_error(NULL)`).
+ *
+ * # Safety
+ *
+ * `model` is NULL or a NUL-terminated string; `param_names` and
+ * `param_values` are NULL or hold `n_params` entries, each name NULL or a
+ * NUL-terminated string.
  */
 struct ic_sim *ic_sim_new_model(const char *model,
                                 double dt,
@@ -650,11 +826,20 @@ struct ic_sim *ic_sim_new_model(const char *model,
 
 /**
  * Frees a simulator (NULL: nothing).
+ *
+ * # Safety
+ *
+ * No other thread uses `sim` during the call.
  */
 void ic_sim_free(struct ic_sim *sim);
 
 /**
  * Sets the state (`nx` values, finite) and the time to zero.
+ *
+ * # Safety
+ *
+ * No other thread uses `sim` during the call; `state` is NULL or holds
+ * `nx` doubles.
  */
 enum ic_status ic_sim_reset(struct ic_sim *sim, const double *state);
 
@@ -666,16 +851,31 @@ enum ic_status ic_sim_reset(struct ic_sim *sim, const double *state);
  * contact forces (`n_forces` values) to `forces` (either may be NULL).
  * IC_SOLVE_FAILED when the contact LCP cannot be solved (the state is then
  * left unchanged).
+ *
+ * # Safety
+ *
+ * No other thread uses `sim` during the call; `u` is NULL or holds `nu`
+ * doubles; `state` is NULL or has room for `nx`, `forces` NULL or room for
+ * `n_forces`.
  */
 enum ic_status ic_sim_step(struct ic_sim *sim, const double *u, double *state, double *forces);
 
 /**
  * The current state into `state` (`nx` values).
+ *
+ * # Safety
+ *
+ * No other thread uses `sim` during the call; `state` is NULL or has room
+ * for `nx` doubles.
  */
 enum ic_status ic_sim_get_state(const struct ic_sim *sim, double *state);
 
 /**
  * Time since the last reset [s] (NaN for an invalid handle).
+ *
+ * # Safety
+ *
+ * No other thread uses `sim` during the call.
  */
 double ic_sim_time(const struct ic_sim *sim);
 
@@ -683,6 +883,11 @@ double ic_sim_time(const struct ic_sim *sim);
  * A push: adds M(q)^-1 impulse to the velocities, for a generalized
  * impulse `impulse` of `nq` values (finite; for `cube2d` on (x, y, theta,
  * alpha)).
+ *
+ * # Safety
+ *
+ * No other thread uses `sim` during the call; `impulse` is NULL or holds
+ * `nq` doubles.
  */
 enum ic_status ic_sim_push(struct ic_sim *sim, const double *impulse);
 

@@ -27,7 +27,29 @@ pub(crate) const MAGIC_MPC: u64 = 0x1c7a_0002_3bc0_0a11;
 pub(crate) const MAGIC_SIM: u64 = 0x1c7a_0003_5113_0c0e;
 pub(crate) const MAGIC_CONTROLLER: u64 = 0x1c7a_0004_c0e7_2011;
 
-pub(crate) trait Opaque {
+// `handle_mut` casts a slot to `Handle<P::Inner>` when its magic is P's, so
+// no two kinds may share one.
+const _: () = {
+    let magics = [MAGIC_TRAJOPT, MAGIC_MPC, MAGIC_SIM, MAGIC_CONTROLLER];
+    let mut i = 0;
+    while i < magics.len() {
+        let mut j = i + 1;
+        while j < magics.len() {
+            assert!(magics[i] != magics[j], "two handle kinds share a magic");
+            j += 1;
+        }
+        i += 1;
+    }
+};
+
+/// A kind of handle: the opaque C type, the state it owns, its magic.
+///
+/// # Safety
+///
+/// `MAGIC` is this kind's alone (one of the `MAGIC_*` above, which a
+/// constant assertion keeps distinct): a slot with this magic is taken to
+/// hold a `Handle<Self::Inner>`.
+pub(crate) unsafe trait Opaque {
     type Inner;
     const MAGIC: u64;
     const NAME: &'static str;
@@ -52,8 +74,9 @@ pub(crate) struct Slot {
     drop_box: unsafe fn(*mut Header),
 }
 
-// SAFETY: the table only stores the pointers; every access to a handle
-// follows the C API's rule that one handle is used by one thread at a time.
+// SAFETY: the table never dereferences its pointers (it stores, finds and hands
+// back boxes); every access to a handle's contents follows the C API's rule
+// that one handle is used by one thread at a time.
 unsafe impl Send for Table {}
 
 pub(crate) static TABLE: Mutex<Table> = Mutex::new(Table { slots: Vec::new(), vacant: Vec::new() });
@@ -66,30 +89,39 @@ pub(crate) fn table() -> std::sync::MutexGuard<'static, Table> {
     TABLE.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
 }
 
+/// # Safety
+///
+/// `header` comes from `Box::into_raw` of a `Box<Handle<T>>` (this `T`)
+/// and nothing uses it afterwards.
 pub(crate) unsafe fn drop_handle<T>(header: *mut Header) {
+    // SAFETY: by this function's contract, the box is a Handle<T> and ours to
+    // drop (`Header` is its first field, so the cast back is exact).
     drop(unsafe { Box::from_raw(header as *mut Handle<T>) });
 }
 
 impl Table {
-    fn insert<T>(&mut self, magic: u64, handle: Box<Handle<T>>) -> Option<usize> {
+    // Generic over the kind, not over a magic and a type, so that a slot's
+    // magic and its drop function always belong to the same `Handle<T>`.
+    fn insert<P: Opaque>(&mut self, handle: Box<Handle<P::Inner>>) -> Option<usize> {
         let header = Box::into_raw(handle) as *mut Header;
         let slot = match self.vacant.pop() {
             Some(i) => i,
             None if self.slots.len() < (1 << SLOT_BITS) - 1 => {
-                self.slots.push(Slot { generation: 0, magic: 0, header: std::ptr::null_mut(), drop_box: drop_handle::<T> });
+                self.slots.push(Slot { generation: 0, magic: 0, header: std::ptr::null_mut(), drop_box: drop_handle::<P::Inner> });
                 self.slots.len() - 1
             }
             None => {
-                // SAFETY: just made from a Box<Handle<T>>.
-                unsafe { drop_handle::<T>(header) };
+                // SAFETY: `header` was made from a Box<Handle<P::Inner>> just
+                // above and is stored nowhere.
+                unsafe { drop_handle::<P::Inner>(header) };
                 return None;
             }
         };
         let s = &mut self.slots[slot];
         s.generation = s.generation.wrapping_add(1) & (u64::MAX >> SLOT_BITS);
-        s.magic = magic;
+        s.magic = P::MAGIC;
         s.header = header;
-        s.drop_box = drop_handle::<T>;
+        s.drop_box = drop_handle::<P::Inner>;
         Some(((s.generation as usize) << SLOT_BITS) | (slot + 1))
     }
 
@@ -115,7 +147,7 @@ pub(crate) fn create<P: Opaque>(func: &str, f: impl FnOnce() -> Result<P::Inner,
     let result = catch_unwind(AssertUnwindSafe(|| {
         f().and_then(|inner| {
             let handle = Handle { header: Header { magic: P::MAGIC, poisoned: false, error: CString::default() }, inner };
-            let value = table().insert(P::MAGIC, Box::new(handle)).ok_or_else(|| Error::new(IC_INTERNAL, "too many live handles"))?;
+            let value = table().insert::<P>(Box::new(handle)).ok_or_else(|| Error::new(IC_INTERNAL, "too many live handles"))?;
             Ok(value as *mut P)
         })
     }));
@@ -129,6 +161,12 @@ pub(crate) fn create<P: Opaque>(func: &str, f: impl FnOnce() -> Result<P::Inner,
 }
 
 /// The live handle behind `ptr` (checked: not NULL, right kind, not freed).
+///
+/// # Safety
+///
+/// No other thread uses the handle `ptr` names while the returned reference
+/// lives (the C API's one-thread-per-handle rule). `ptr` itself may be any
+/// value: it is only looked up in the table, never dereferenced.
 pub(crate) unsafe fn handle_mut<'a, P: Opaque>(ptr: *mut P, func: &str) -> Result<&'a mut Handle<P::Inner>, Error> {
     if ptr.is_null() {
         return Err(Error::null(P::NAME));
@@ -136,9 +174,10 @@ pub(crate) unsafe fn handle_mut<'a, P: Opaque>(ptr: *mut P, func: &str) -> Resul
     let Some((_, header)) = table().find(ptr as usize, Some(P::MAGIC)) else {
         return Err(Error::invalid(P::NAME, format!("not a live {} handle (freed, or another kind)", P::NAME)));
     };
-    // SAFETY: a live slot of kind P holds a Box<Handle<P::Inner>>; the C
-    // API's rule (one thread per handle at a time) makes this the only
-    // reference.
+    // SAFETY: the slot is live and of kind P, so it holds a live
+    // Box<Handle<P::Inner>> (`Opaque`'s contract); by this function's contract
+    // no other thread holds a reference into it, and this thread's callers
+    // (`run`) take one at a time.
     let h = unsafe { &mut *(header as *mut Handle<P::Inner>) };
     if h.header.poisoned {
         return Err(Error::new(IC_INTERNAL, format!("the handle is unusable after an internal error; free it (called {func})")));
@@ -148,8 +187,15 @@ pub(crate) unsafe fn handle_mut<'a, P: Opaque>(ptr: *mut P, func: &str) -> Resul
 
 /// Run a method: its value, or the status, with the error recorded on the
 /// handle (when it is one) and on the thread.
+///
+/// # Safety
+///
+/// As [`handle_mut`]: no other thread uses the handle `ptr` names during
+/// the call; `ptr` may be any value.
 pub(crate) unsafe fn run<P: Opaque, R>(ptr: *mut P, func: &str, f: impl FnOnce(&mut P::Inner) -> Result<R, Error>) -> Result<R, ic_status> {
     let result = catch_unwind(AssertUnwindSafe(|| {
+        // SAFETY: this function's contract is `handle_mut`'s; `h` is the only
+        // reference to the handle until `f` returns.
         let h = unsafe { handle_mut::<P>(ptr, func) }?;
         f(&mut h.inner)
     }));
@@ -165,7 +211,10 @@ pub(crate) unsafe fn run<P: Opaque, R>(ptr: *mut P, func: &str, f: impl FnOnce(&
     let _ = catch_unwind(AssertUnwindSafe(|| {
         set_thread_error(&message);
         if let Some((_, header)) = table().find(ptr as usize, Some(P::MAGIC)) {
-            // SAFETY: as in `handle_mut`; the method's own borrow has ended.
+            // SAFETY: a live slot's header (the lock is held); the method's
+            // borrow ended with `f`, whose result cannot borrow from it (`R`
+            // does not name the argument's lifetime), and no other thread uses
+            // the handle (this function's contract).
             let h = unsafe { &mut *header };
             h.error = c_string(&message);
             h.poisoned |= poison;
@@ -174,7 +223,13 @@ pub(crate) unsafe fn run<P: Opaque, R>(ptr: *mut P, func: &str, f: impl FnOnce(&
     Err(status)
 }
 
+/// [`run`] for a method that returns only a status.
+///
+/// # Safety
+///
+/// As [`run`].
 pub(crate) unsafe fn call<P: Opaque>(ptr: *mut P, func: &str, f: impl FnOnce(&mut P::Inner) -> Result<(), Error>) -> ic_status {
+    // SAFETY: this function's contract is `run`'s.
     match unsafe { run(ptr, func, f) } {
         Ok(()) => IC_OK,
         Err(status) => status,
@@ -192,6 +247,13 @@ pub(crate) fn call_free(func: &str, f: impl FnOnce() -> Result<(), Error>) -> ic
     status
 }
 
+/// Free the handle `ptr` names; NULL, a freed handle or another kind is
+/// not touched (the latter two set the thread's error).
+///
+/// # Safety
+///
+/// No other thread uses the handle during the call (afterwards its value is
+/// refused as any stale one is).
 pub(crate) unsafe fn free<P: Opaque>(ptr: *mut P, func: &str) {
     if ptr.is_null() {
         return;
@@ -202,7 +264,10 @@ pub(crate) unsafe fn free<P: Opaque>(ptr: *mut P, func: &str) {
             t.find(ptr as usize, Some(P::MAGIC)).map(|(slot, _)| t.remove(slot))
         };
         match taken {
-            // SAFETY: the slot held this box and no longer does.
+            // SAFETY: the slot held this box with its own drop function
+            // (`insert` sets both) and, removed under the lock, no longer does,
+            // so no later lookup reaches it; no other thread is inside a call
+            // on it (this function's contract).
             Some((header, drop_box)) => unsafe { drop_box(header) },
             None => set_thread_error(&format!("{func}: not a live {} handle (freed twice, or another kind); nothing freed", P::NAME)),
         }
@@ -218,18 +283,27 @@ mod tests {
 
     #[test]
     fn a_panic_is_caught_reported_and_poisons_the_handle() {
+        // SAFETY: no parameters, so no arrays to read.
         let sim = unsafe { ic_sim_new(1e-3, std::ptr::null(), std::ptr::null(), 0) };
         assert!(!sim.is_null());
+        // SAFETY: this thread is the handle's only user.
         let status = unsafe { call(sim, "test_panic", |_| -> Result<(), Error> { panic!("deliberate") }) };
         assert_eq!(status, IC_INTERNAL);
+        // SAFETY: this thread is the handle's only user; ic_last_error returns
+        // a NUL-terminated string, never NULL, valid until the handle's next
+        // failure.
         let msg = unsafe { CStr::from_ptr(ic_last_error(sim as *const c_void)) }.to_str().unwrap().to_string();
         assert!(msg.contains("deliberate") && msg.contains("unusable"), "{msg}");
         let x = [0.0, 0.5, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+        // SAFETY: `x` has the nx = 8 entries of cube2d (not even read: the
+        // handle is refused first); this thread is its only user.
         assert_eq!(unsafe { ic_sim_reset(sim, x.as_ptr()) }, IC_INTERNAL);
+        // SAFETY: as above.
         unsafe { ic_sim_free(sim) };
         // A panicking constructor gives NULL and the thread's message.
         let p = create::<ic_sim>("test_new", || -> Result<SimState, Error> { panic!("in new") });
         assert!(p.is_null());
+        // SAFETY: the thread's message: NUL-terminated, never NULL.
         let msg = unsafe { CStr::from_ptr(ic_last_error(std::ptr::null())) }.to_str().unwrap().to_string();
         assert!(msg.contains("in new"), "{msg}");
     }

@@ -34,7 +34,6 @@
 //! ln_D)`, parameters by name (`m_c, m_w, I_c, I_w, b_c, b_w, g, L, mu`).
 
 #![allow(non_camel_case_types)]
-#![allow(clippy::missing_safety_doc)]
 
 // The header lists items in this order (cbindgen reads a module's items,
 // then its submodules in declaration order): keep it, or the header changes.

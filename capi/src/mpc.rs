@@ -41,6 +41,9 @@ const _: () = assert!(IC_MPC_OPTIONS_SIZE == std::mem::size_of::<ic_mpc_options>
 /// Settings of the balance MPC (`ic_mpc_default_options()` gives the
 /// defaults). Versioned: `size` is the caller's `sizeof(ic_mpc_options)`,
 /// so a library with more fields still reads an older caller's struct.
+// Integer and float fields only: `read_options` copies a caller's prefix of
+// any length over the defaults, which is sound because any bytes are a
+// valid value of each (a bool or an enum field would not be).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ic_mpc_options {
@@ -98,13 +101,16 @@ pub struct ic_controller_statistics {
     pub period: f64,
 }
 
-impl Opaque for ic_mpc {
+// SAFETY: MAGIC_MPC is used by this kind only (checked distinct in handle.rs).
+unsafe impl Opaque for ic_mpc {
     type Inner = MpcState;
     const MAGIC: u64 = MAGIC_MPC;
     const NAME: &'static str = "ic_mpc";
 }
 
-impl Opaque for ic_controller {
+// SAFETY: MAGIC_CONTROLLER is used by this kind only (checked distinct in
+// handle.rs).
+unsafe impl Opaque for ic_controller {
     type Inner = ControllerState;
     const MAGIC: u64 = MAGIC_CONTROLLER;
     const NAME: &'static str = "ic_controller";
@@ -140,11 +146,18 @@ pub extern "C" fn ic_mpc_default_options() -> ic_mpc_options {
 
 /// The caller's options: the defaults, overwritten by as many fields as
 /// the caller's `size` says its struct has.
+///
+/// # Safety
+///
+/// `options` is NULL or points to a struct whose first field, a `size_t`,
+/// says how many bytes of it are readable (any alignment).
 unsafe fn read_options(options: *const ic_mpc_options) -> Result<ic_mpc_options, Error> {
     let mut o = ic_mpc_default_options();
     if options.is_null() {
         return Ok(o);
     }
+    // SAFETY: non-null (checked above); its first field is a readable size_t
+    // (this function's contract), read unaligned and without a reference.
     let size = unsafe { std::ptr::addr_of!((*options).size).read_unaligned() };
     if size < std::mem::size_of::<usize>() || size > IC_MPC_OPTIONS_SIZE {
         return Err(Error::invalid(
@@ -152,7 +165,10 @@ unsafe fn read_options(options: *const ic_mpc_options) -> Result<ic_mpc_options,
             format!("{size} is outside the allowed range [{}, {IC_MPC_OPTIONS_SIZE}]: set it to sizeof(ic_mpc_options), or start from ic_mpc_default_options()", std::mem::size_of::<usize>()),
         ));
     }
-    // SAFETY: the caller's struct has `size` valid bytes, a prefix of ours.
+    // SAFETY: the caller's struct has `size` readable bytes (this function's
+    // contract), and `size` <= IC_MPC_OPTIONS_SIZE, the size of `o` (checked
+    // above), a local that cannot overlap it; any bytes are valid values of its
+    // integer and float fields, so a partial field is still a value.
     unsafe { std::ptr::copy_nonoverlapping(options as *const u8, std::ptr::addr_of_mut!(o) as *mut u8, size) };
     o.size = IC_MPC_OPTIONS_SIZE;
     Ok(o)
@@ -160,6 +176,10 @@ unsafe fn read_options(options: *const ic_mpc_options) -> Result<ic_mpc_options,
 
 /// A balance MPC of the default model `cube2d` on corner A: see
 /// `ic_mpc_new_model`.
+///
+/// # Safety
+///
+/// As `ic_mpc_new_model`.
 #[no_mangle]
 pub unsafe extern "C" fn ic_mpc_new(
     options: *const ic_mpc_options,
@@ -167,6 +187,7 @@ pub unsafe extern "C" fn ic_mpc_new(
     param_values: *const f64,
     n_params: usize,
 ) -> *mut ic_mpc {
+    // SAFETY: the same arguments, NULL for the model and no weights.
     unsafe { ic_mpc_new_model(std::ptr::null(), options, param_names, param_values, n_params, std::ptr::null(), std::ptr::null(), 0) }
 }
 
@@ -177,6 +198,13 @@ pub unsafe extern "C" fn ic_mpc_new(
 /// (`n_weights` names of reduced states or inputs, e.g. for `cube2d`
 /// "theta", "thetad", "alphad" [rad, rad/s] and "u"; the model's defaults
 /// for the others). NULL on error (see `ic_last_error(NULL)`).
+///
+/// # Safety
+///
+/// `model` is NULL or a NUL-terminated string; `options` is NULL or an
+/// `ic_mpc_options` with at least `options->size` readable bytes; the name
+/// and value arrays are NULL or hold `n_params` (`n_weights`) entries, each
+/// name NULL or a NUL-terminated string.
 #[no_mangle]
 #[allow(clippy::too_many_arguments)]
 pub unsafe extern "C" fn ic_mpc_new_model(
@@ -190,8 +218,13 @@ pub unsafe extern "C" fn ic_mpc_new_model(
     n_weights: usize,
 ) -> *mut ic_mpc {
     create::<ic_mpc>("ic_mpc_new", || {
+        // SAFETY: `model` is NULL or NUL-terminated (this function's contract).
         let m = unsafe { model_arg(model) }?;
+        // SAFETY: `options` is NULL or has `size` readable bytes (this
+        // function's contract).
         let o = unsafe { read_options(options) }?;
+        // SAFETY: the arrays hold `n_params` and `n_weights` entries (this
+        // function's contract).
         let cfg = unsafe { mpc_config(m, &o, param_names, param_values, n_params, weight_names, weight_values, n_weights) }?;
         let setup = cfg.setup().map_err(|e| Error::new(IC_INVALID_ARGUMENT, e))?;
         let mpc = BalanceMpc::new(&setup.params, &setup.coords, &setup.rest, cfg.balance_settings(&setup))
@@ -203,6 +236,11 @@ pub unsafe extern "C" fn ic_mpc_new_model(
 
 /// The configuration an MPC handle is made from: options, parameters and
 /// weights by name, as `ic_mpc_new_model` reads them.
+///
+/// # Safety
+///
+/// The name and value arrays are as [`read_named`] needs for `n_params`
+/// and `n_weights` entries.
 unsafe fn mpc_config(
     model: &'static ModelInfo,
     o: &ic_mpc_options,
@@ -218,6 +256,8 @@ unsafe fn mpc_config(
         IC_FORMULATION_CONDENSED => Formulation::Condensed,
         f => return Err(Error::invalid("formulation", format!("{f} is not IC_FORMULATION_SPARSE (0) or IC_FORMULATION_CONDENSED (1)"))),
     };
+    // SAFETY: the parameter arrays hold `n_params` entries (this function's
+    // contract).
     let p = unsafe { read_params(model, param_names, param_values, n_params) }?;
     let mut cfg = MpcConfig {
         model: model.name.to_string(),
@@ -231,6 +271,8 @@ unsafe fn mpc_config(
         params: p.to_map(),
         ..MpcConfig::default()
     };
+    // SAFETY: the weight arrays hold `n_weights` entries (this function's
+    // contract).
     for (name, value) in unsafe { read_named(weight_names, weight_values, n_weights, "weight") }? {
         if model.input_names.contains(&name.as_str()) {
             cfg.input_weights.insert(name, value);
@@ -299,6 +341,14 @@ pub struct ControllerState {
 /// settings are the model's (README, "MPC swing-up without a reference").
 ///
 /// NULL on error (see `ic_last_error(NULL)`).
+///
+/// # Safety
+///
+/// As `ic_mpc_new_model` for `model`, `options`, the parameters and the
+/// weights; for IC_CONTROLLER_TRACKING_MPC, `reference_states`,
+/// `reference_inputs` and `reference_forces` are NULL or hold the
+/// `(N + 1) * nx`, `N * nu` and `N * n_forces` doubles above (other kinds
+/// do not read them).
 #[no_mangle]
 #[allow(clippy::too_many_arguments)]
 pub unsafe extern "C" fn ic_controller_new(
@@ -318,8 +368,13 @@ pub unsafe extern "C" fn ic_controller_new(
     reference_forces: *const f64,
 ) -> *mut ic_controller {
     create::<ic_controller>("ic_controller_new", || {
+        // SAFETY: `model` is NULL or NUL-terminated (this function's contract).
         let m = unsafe { model_arg(model) }?;
+        // SAFETY: `options` is NULL or has `size` readable bytes (this
+        // function's contract).
         let o = unsafe { read_options(options) }?;
+        // SAFETY: the arrays hold `n_params` and `n_weights` entries (this
+        // function's contract).
         let mut cfg = unsafe { mpc_config(m, &o, param_names, param_values, n_params, weight_names, weight_values, n_weights) }?;
         let bad = |e: String| Error::new(IC_INVALID_ARGUMENT, e);
         let controller: Box<dyn Controller + Send> = match kind {
@@ -341,8 +396,14 @@ pub unsafe extern "C" fn ic_controller_new(
                 if !(reference_h.is_finite() && reference_h > 0.0) {
                     return Err(Error::invalid("reference_h", format!("{reference_h} must be positive and finite")));
                 }
+                // SAFETY: each of the three arrays is NULL (refused) or holds
+                // the (N + 1) * nx, N * nu and N * n_forces doubles of the
+                // model (this function's contract); N <= 100000 (checked
+                // above), so the lengths do not overflow.
                 let states = unsafe { read_vec(reference_states, (n + 1) * d.nx, "reference_states") }?;
+                // SAFETY: see above.
                 let inputs = unsafe { read_vec(reference_inputs, n * d.nu, "reference_inputs") }?;
+                // SAFETY: see above.
                 let forces = unsafe { read_vec(reference_forces, n * d.n_forces, "reference_forces") }?;
                 let reference = Trajectory {
                     h: reference_h,
@@ -368,8 +429,14 @@ pub unsafe extern "C" fn ic_controller_new(
 }
 
 /// Frees a controller (NULL: nothing).
+///
+/// # Safety
+///
+/// No other thread uses `controller` during the call.
 #[no_mangle]
 pub unsafe extern "C" fn ic_controller_free(controller: *mut ic_controller) {
+    // SAFETY: `free` only looks `controller` up in the handle table; no other
+    // thread uses the handle during the call (this function's contract).
     unsafe { free(controller, "ic_controller_free") }
 }
 
@@ -384,11 +451,22 @@ pub unsafe extern "C" fn ic_controller_free(controller: *mut ic_controller) {
 /// may be NULL. A failed or late solve falls back (the balance MPC to its
 /// LQR, the contact-implicit MPC to its last feasible plan) and is still
 /// IC_OK.
+///
+/// # Safety
+///
+/// No other thread uses `controller` during the call; `state` is NULL or
+/// holds `nx` doubles; `u` is NULL or has room for `nu`; `solve_seconds` is
+/// NULL or points to a writable double.
 #[no_mangle]
 pub unsafe extern "C" fn ic_controller_step(controller: *mut ic_controller, t: f64, state: *const f64, u: *mut f64, solve_seconds: *mut f64) -> ic_status {
+    // SAFETY: `call` only looks `controller` up in the handle table (a NULL,
+    // freed or foreign value is refused unread); no other thread uses the
+    // handle during the call (this function's contract).
     unsafe {
         call(controller, "ic_controller_step", |s| {
             finite("t", t)?;
+            // SAFETY: `state` is NULL (refused) or holds nx doubles, `s.x`'s
+            // length (made from the model's nx in `ic_controller_new`).
             read_into(state, &mut s.x, "state")?;
             if u.is_null() {
                 return Err(Error::null("u"));
@@ -403,8 +481,13 @@ pub unsafe extern "C" fn ic_controller_step(controller: *mut ic_controller, t: f
             st.last_iterations = info.iterations;
             st.last_solve_seconds = info.solve_seconds;
             st.max_solve_seconds = st.max_solve_seconds.max(info.solve_seconds);
-            write_optional(u, &s.u);
-            write_optional(solve_seconds, &[info.solve_seconds]);
+            // SAFETY: `u` is non-null (checked above) with room for nu doubles,
+            // and `s.u` has nu (made from the model's nu in
+            // `ic_controller_new`, only lent as a slice since); `solve_seconds`
+            // is NULL (skipped) or one writable double (this function's
+            // contract).
+            write_optional(u, &s.u, s.u.len());
+            write_optional(solve_seconds, &[info.solve_seconds], 1);
             Ok(())
         })
     }
@@ -414,16 +497,31 @@ pub unsafe extern "C" fn ic_controller_step(controller: *mut ic_controller, t: f
 /// after a step: a contact-implicit MPC that hands over to the balance MPC
 /// near the upright then runs at the balance MPC's period, so a loop asks
 /// again after every step.
+///
+/// # Safety
+///
+/// No other thread uses `controller` during the call.
 #[no_mangle]
 pub unsafe extern "C" fn ic_controller_period(controller: *const ic_controller) -> f64 {
+    // SAFETY: `run` only looks `controller` up in the handle table (a NULL,
+    // freed or foreign value is refused unread); no other thread uses the
+    // handle during the call (this function's contract).
     unsafe { run(controller as *mut ic_controller, "ic_controller_period", |s| Ok(s.controller.period())) }.unwrap_or(f64::NAN)
 }
 
 /// The controller's statistics so far into `stats` (see
 /// `ic_controller_statistics`): steps, fallbacks, the optimizer's
 /// iterations and solve times, the current period.
+///
+/// # Safety
+///
+/// No other thread uses `controller` during the call; `stats` is NULL or
+/// points to a writable `ic_controller_statistics`.
 #[no_mangle]
 pub unsafe extern "C" fn ic_controller_stats(controller: *const ic_controller, stats: *mut ic_controller_statistics) -> ic_status {
+    // SAFETY: `call` only looks `controller` up in the handle table (a NULL,
+    // freed or foreign value is refused unread); no other thread uses the
+    // handle during the call (this function's contract).
     unsafe {
         call(controller as *mut ic_controller, "ic_controller_stats", |s| {
             if stats.is_null() {
@@ -431,16 +529,24 @@ pub unsafe extern "C" fn ic_controller_stats(controller: *const ic_controller, s
             }
             let mut out = s.stats;
             out.period = s.controller.period();
-            // SAFETY: `stats` is non-null and, by the contract, points to one writable ic_controller_stats.
-            std::ptr::write(stats, out);
+            // SAFETY: non-null (checked above) and, by this function's
+            // contract, one writable ic_controller_statistics; written
+            // unaligned, as every other output, so no alignment is assumed.
+            stats.write_unaligned(out);
             Ok(())
         })
     }
 }
 
 /// Frees an MPC (NULL: nothing).
+///
+/// # Safety
+///
+/// No other thread uses `mpc` during the call.
 #[no_mangle]
 pub unsafe extern "C" fn ic_mpc_free(mpc: *mut ic_mpc) {
+    // SAFETY: `free` only looks `mpc` up in the handle table; no other thread
+    // uses the handle during the call (this function's contract).
     unsafe { free(mpc, "ic_mpc_free") }
 }
 
@@ -450,31 +556,60 @@ pub unsafe extern "C" fn ic_mpc_free(mpc: *mut ic_mpc) {
 /// only (for `cube2d`: theta, thetad, alphad; not x, y). `solve_seconds`
 /// may be NULL. When the QP fails the saturated LQR of the same model gives
 /// the inputs (still IC_OK; `ic_mpc_fallbacks` counts these).
+///
+/// # Safety
+///
+/// No other thread uses `mpc` during the call; `state` is NULL or holds
+/// `nx` doubles; `u` is NULL or has room for `nu`; `solve_seconds` is NULL
+/// or points to a writable double.
 #[no_mangle]
 pub unsafe extern "C" fn ic_mpc_step(mpc: *mut ic_mpc, state: *const f64, u: *mut f64, solve_seconds: *mut f64) -> ic_status {
+    // SAFETY: `call` only looks `mpc` up in the handle table (a NULL, freed or
+    // foreign value is refused unread); no other thread uses the handle during
+    // the call (this function's contract).
     unsafe {
         call(mpc, "ic_mpc_step", |s| {
+            // SAFETY: `state` is NULL (refused) or holds nx doubles, `s.x`'s
+            // length (made from the model's nx in `ic_mpc_new_model`).
             read_into(state, &mut s.x, "state")?;
             if u.is_null() {
                 return Err(Error::null("u"));
             }
             s.wrap.check(&s.x)?;
             let info = s.mpc.control(0.0, &s.x, &mut s.u);
-            write_optional(u, &s.u);
-            write_optional(solve_seconds, &[info.solve_seconds]);
+            // SAFETY: `u` is non-null (checked above) with room for nu doubles,
+            // and `s.u` has nu (made from the model's nu in `ic_mpc_new_model`,
+            // only lent as a slice since); `solve_seconds` is NULL (skipped) or
+            // one writable double (this function's contract).
+            write_optional(u, &s.u, s.u.len());
+            write_optional(solve_seconds, &[info.solve_seconds], 1);
             Ok(())
         })
     }
 }
 
 /// The control period dt [s] (NaN for an invalid handle).
+///
+/// # Safety
+///
+/// No other thread uses `mpc` during the call.
 #[no_mangle]
 pub unsafe extern "C" fn ic_mpc_period(mpc: *const ic_mpc) -> f64 {
+    // SAFETY: `run` only looks `mpc` up in the handle table (a NULL, freed or
+    // foreign value is refused unread); no other thread uses the handle during
+    // the call (this function's contract).
     unsafe { run(mpc as *mut ic_mpc, "ic_mpc_period", |s| Ok(s.dt)) }.unwrap_or(f64::NAN)
 }
 
 /// Steps whose QP failed and whose inputs came from the saturated LQR.
+///
+/// # Safety
+///
+/// No other thread uses `mpc` during the call.
 #[no_mangle]
 pub unsafe extern "C" fn ic_mpc_fallbacks(mpc: *const ic_mpc) -> usize {
+    // SAFETY: `run` only looks `mpc` up in the handle table (a NULL, freed or
+    // foreign value is refused unread); no other thread uses the handle during
+    // the call (this function's contract).
     unsafe { run(mpc as *mut ic_mpc, "ic_mpc_fallbacks", |s| Ok(s.mpc.fallbacks)) }.unwrap_or(0)
 }

@@ -86,6 +86,11 @@ pub extern "C" fn ic_version() -> *const c_char {
 /// call on the calling thread (the only record of a failed `*_new`). Empty
 /// if none failed. Never NULL; valid until the next failing call on that
 /// handle (or thread) or until the handle is freed.
+///
+/// # Safety
+///
+/// `handle` may be any value (only a live handle's is read); no other
+/// thread uses that handle during the call.
 #[no_mangle]
 pub unsafe extern "C" fn ic_last_error(handle: *const c_void) -> *const c_char {
     let result = catch_unwind(AssertUnwindSafe(|| {
@@ -93,8 +98,11 @@ pub unsafe extern "C" fn ic_last_error(handle: *const c_void) -> *const c_char {
             return LAST_ERROR.try_with(|e| e.borrow().as_ptr()).unwrap_or(c"".as_ptr());
         }
         match table().find(handle as usize, None) {
-            // SAFETY: a live handle's header; its message stays until the
-            // next failure on the handle or its free.
+            // SAFETY: `find` gives only a live slot's header, and the table's
+            // lock, held through this match, keeps a free from taking it
+            // meanwhile; no other thread is writing the message (this
+            // function's contract). The message's buffer lives until the next
+            // failure on the handle or its free, as documented.
             Some((_, header)) => unsafe { (*header).error.as_ptr() },
             None => c"ic_last_error: not a live inertia_cube handle".as_ptr(),
         }

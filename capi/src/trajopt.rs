@@ -68,7 +68,9 @@ pub struct ic_trajopt {
     _private: [u8; 0],
 }
 
-impl Opaque for ic_trajopt {
+// SAFETY: MAGIC_TRAJOPT is used by this kind only (checked distinct in
+// handle.rs).
+unsafe impl Opaque for ic_trajopt {
     type Inner = TrajoptState;
     const MAGIC: u64 = MAGIC_TRAJOPT;
     const NAME: &'static str = "ic_trajopt";
@@ -96,7 +98,10 @@ fn cancel_tokens() -> std::sync::MutexGuard<'static, BTreeMap<usize, Arc<AtomicB
 /// Register a new handle's token (the handle is not shared yet).
 fn registered(ptr: *mut ic_trajopt) -> *mut ic_trajopt {
     if let Some((_, header)) = table().find(ptr as usize, Some(MAGIC_TRAJOPT)) {
-        // SAFETY: `ptr` was just returned by `create`: a live, unshared handle.
+        // SAFETY: a live slot of kind ic_trajopt holds a Handle<TrajoptState>
+        // (`Opaque`'s contract), which `create` has just made and whose value
+        // has not reached the caller yet, so no other thread can be using it;
+        // the reference ends with the clone.
         let token = unsafe { &(*(header as *mut Handle<TrajoptState>)).inner.cancel }.clone();
         cancel_tokens().insert(ptr as usize, token);
     }
@@ -144,38 +149,67 @@ fn check_ipopt_settings(cfg: &TrajoptConfig) -> Result<(), Error> {
     cfg.ipopt.check_with_ipopt().map_err(|e| Error::invalid(&e.field, e.message))
 }
 
+/// Apply the settings `change` makes (run inside the handle's call).
+///
+/// # Safety
+///
+/// As [`call`]: no other thread uses the handle `problem` names during the
+/// call.
 unsafe fn trajopt_set(problem: *mut ic_trajopt, func: &str, change: impl FnOnce() -> Result<RawConfig, Error>) -> ic_status {
+    // SAFETY: this function's contract is `call`'s.
     unsafe { call(problem, func, |s| s.update(change()?)) }
 }
 
 /// A problem of the default model, `cube2d`, with the defaults of the CLI
 /// (`cube trajopt PROBLEM`): `problem` is "swing-up" or "roll"; strict
 /// preset, N = 100, cone friction. NULL on error (see `ic_last_error(NULL)`).
+///
+/// # Safety
+///
+/// `problem` is NULL or a NUL-terminated string.
 #[no_mangle]
 pub unsafe extern "C" fn ic_trajopt_new(problem: *const c_char) -> *mut ic_trajopt {
+    // SAFETY: the same argument, and NULL for the model.
     unsafe { ic_trajopt_new_model(std::ptr::null(), problem) }
 }
 
 /// A problem of `model` (NULL: `cube2d`; `cube model list` names them) by
 /// name (`cube --model MODEL model info` lists a model's problems). NULL on
 /// error (see `ic_last_error(NULL)`).
+///
+/// # Safety
+///
+/// `model` and `problem` are NULL or NUL-terminated strings.
 #[no_mangle]
 pub unsafe extern "C" fn ic_trajopt_new_model(model: *const c_char, problem: *const c_char) -> *mut ic_trajopt {
     registered(create::<ic_trajopt>("ic_trajopt_new", || {
+        // SAFETY: `model` is NULL or NUL-terminated (this function's contract).
         let m = unsafe { model_arg(model) }?;
+        // SAFETY: `problem` is NULL (refused) or NUL-terminated (this
+        // function's contract); copied below.
         let name = unsafe { str_arg(problem, "problem") }?;
         TrajoptState::new(RawConfig { model: Some(m.name.to_string()), problem: Some(name.to_string()), ..RawConfig::default() })
     }))
 }
 
 /// The sizes of the problem's model into `dims`.
+///
+/// # Safety
+///
+/// No other thread uses `problem` during the call; `dims` is NULL or points
+/// to a writable `ic_dims`.
 #[no_mangle]
 pub unsafe extern "C" fn ic_trajopt_dims(problem: *const ic_trajopt, dims: *mut ic_dims) -> ic_status {
+    // SAFETY: `call` only looks `problem` up in the handle table (a NULL, freed
+    // or foreign value is refused unread); no other thread uses the handle
+    // during the call (this function's contract).
     unsafe {
         call(problem as *mut ic_trajopt, "ic_trajopt_dims", |s| {
             if dims.is_null() {
                 return Err(Error::null("dims"));
             }
+            // SAFETY: non-null (checked above) and writable by this function's
+            // contract; an unaligned write needs no alignment.
             dims.write_unaligned(dims_of(s.model));
             Ok(())
         })
@@ -185,18 +219,31 @@ pub unsafe extern "C" fn ic_trajopt_dims(problem: *const ic_trajopt, dims: *mut 
 /// A problem from the text of a TOML problem file (the fields of
 /// `cube trajopt --config`, `problem` among them; unknown fields are
 /// rejected). NULL on error (see `ic_last_error(NULL)`).
+///
+/// # Safety
+///
+/// `toml` is NULL or a NUL-terminated string.
 #[no_mangle]
 pub unsafe extern "C" fn ic_trajopt_from_toml(toml: *const c_char) -> *mut ic_trajopt {
     registered(create::<ic_trajopt>("ic_trajopt_from_toml", || {
+        // SAFETY: `toml` is NULL (refused) or NUL-terminated (this function's
+        // contract); parsed before the call returns.
         let text = unsafe { str_arg(toml, "toml") }?;
         TrajoptState::new(RawConfig::from_toml(text)?)
     }))
 }
 
 /// Frees a problem (NULL: nothing).
+///
+/// # Safety
+///
+/// No other thread uses `problem` during the call (`ic_trajopt_cancel`
+/// excepted, which does not touch the handle).
 #[no_mangle]
 pub unsafe extern "C" fn ic_trajopt_free(problem: *mut ic_trajopt) {
     let _ = catch_unwind(|| cancel_tokens().remove(&(problem as usize)));
+    // SAFETY: `free` only looks `problem` up in the handle table; no other
+    // thread uses the handle during the call (this function's contract).
     unsafe { free(problem, "ic_trajopt_free") }
 }
 
@@ -208,6 +255,12 @@ pub unsafe extern "C" fn ic_trajopt_free(problem: *mut ic_trajopt) {
 /// iterate and `ipopt_status` 5 (User_Requested_Stop). The handle itself is
 /// not touched, so this is safe during a solve; IC_INVALID_ARGUMENT if
 /// `problem` is not a live `ic_trajopt`.
+///
+/// # Safety
+///
+/// None beyond the C ABI: `problem` may be any value, and any thread may
+/// call this at any time (it is compared with the live handles' values,
+/// never read).
 #[no_mangle]
 pub unsafe extern "C" fn ic_trajopt_cancel(problem: *const ic_trajopt) -> ic_status {
     let found = catch_unwind(|| cancel_tokens().get(&(problem as usize)).map(|t| t.store(true, Ordering::SeqCst)).is_some());
@@ -226,14 +279,34 @@ pub unsafe extern "C" fn ic_trajopt_cancel(problem: *const ic_trajopt) -> ic_sta
 /// or "[ipopt.options]\nmumps_pivot_order = 5". `[ipopt]` settings are
 /// judged by Ipopt here, not at the solve. On any error nothing changes;
 /// this is true of every setter.
+///
+/// # Safety
+///
+/// No other thread uses `problem` during the call; `toml` is NULL or a
+/// NUL-terminated string.
 #[no_mangle]
 pub unsafe extern "C" fn ic_trajopt_merge_toml(problem: *mut ic_trajopt, toml: *const c_char) -> ic_status {
+    // SAFETY: `trajopt_set` only looks `problem` up in the handle table (a
+    // NULL, freed or foreign value is refused unread); by this function's
+    // contract no other thread uses the handle during the call, and `toml` is
+    // NULL (refused) or a NUL-terminated string, copied before the call
+    // returns.
     unsafe { trajopt_set(problem, "ic_trajopt_merge_toml", || RawConfig::from_toml(str_arg(toml, "toml")?).map_err(Error::from)) }
 }
 
 /// One of the model's problems by name ("swing-up" or "roll" for `cube2d`).
+///
+/// # Safety
+///
+/// No other thread uses `problem` during the call; `kind` is NULL or a
+/// NUL-terminated string.
 #[no_mangle]
 pub unsafe extern "C" fn ic_trajopt_set_problem(problem: *mut ic_trajopt, kind: *const c_char) -> ic_status {
+    // SAFETY: `trajopt_set` only looks `problem` up in the handle table (a
+    // NULL, freed or foreign value is refused unread); by this function's
+    // contract no other thread uses the handle during the call, and `kind` is
+    // NULL (refused) or a NUL-terminated string, copied before the call
+    // returns.
     unsafe {
         trajopt_set(problem, "ic_trajopt_set_problem", || {
             let v = str_arg(kind, "kind")?;
@@ -243,8 +316,18 @@ pub unsafe extern "C" fn ic_trajopt_set_problem(problem: *mut ic_trajopt, kind: 
 }
 
 /// "strict" (exact contact) or "paper" (the paper's slack).
+///
+/// # Safety
+///
+/// No other thread uses `problem` during the call; `preset` is NULL or a
+/// NUL-terminated string.
 #[no_mangle]
 pub unsafe extern "C" fn ic_trajopt_set_preset(problem: *mut ic_trajopt, preset: *const c_char) -> ic_status {
+    // SAFETY: `trajopt_set` only looks `problem` up in the handle table (a
+    // NULL, freed or foreign value is refused unread); by this function's
+    // contract no other thread uses the handle during the call, and `preset` is
+    // NULL (refused) or a NUL-terminated string, copied before the call
+    // returns.
     unsafe {
         trajopt_set(problem, "ic_trajopt_set_preset", || {
             let v = parse_name("preset", str_arg(preset, "preset")?)?;
@@ -254,14 +337,31 @@ pub unsafe extern "C" fn ic_trajopt_set_preset(problem: *mut ic_trajopt, preset:
 }
 
 /// N, the number of intervals, in [1, 100000].
+///
+/// # Safety
+///
+/// No other thread uses `problem` during the call.
 #[no_mangle]
 pub unsafe extern "C" fn ic_trajopt_set_knots(problem: *mut ic_trajopt, knots: usize) -> ic_status {
+    // SAFETY: `trajopt_set` only looks `problem` up in the handle table (a
+    // NULL, freed or foreign value is refused unread); no other thread uses the
+    // handle during the call (this function's contract).
     unsafe { trajopt_set(problem, "ic_trajopt_set_knots", || Ok(RawConfig { knots: Some(knots), ..RawConfig::default() })) }
 }
 
 /// "cone" or "coulomb" (maximal dissipation).
+///
+/// # Safety
+///
+/// No other thread uses `problem` during the call; `friction` is NULL or a
+/// NUL-terminated string.
 #[no_mangle]
 pub unsafe extern "C" fn ic_trajopt_set_friction(problem: *mut ic_trajopt, friction: *const c_char) -> ic_status {
+    // SAFETY: `trajopt_set` only looks `problem` up in the handle table (a
+    // NULL, freed or foreign value is refused unread); by this function's
+    // contract no other thread uses the handle during the call, and `friction`
+    // is NULL (refused) or a NUL-terminated string, copied before the call
+    // returns.
     unsafe {
         trajopt_set(problem, "ic_trajopt_set_friction", || {
             let v = parse_name("friction", str_arg(friction, "friction")?)?;
@@ -271,8 +371,18 @@ pub unsafe extern "C" fn ic_trajopt_set_friction(problem: *mut ic_trajopt, frict
 }
 
 /// "none", "effort", "time" or "speed" (where the problem defines it: the cube's roll).
+///
+/// # Safety
+///
+/// No other thread uses `problem` during the call; `objective` is NULL or a
+/// NUL-terminated string.
 #[no_mangle]
 pub unsafe extern "C" fn ic_trajopt_set_objective(problem: *mut ic_trajopt, objective: *const c_char) -> ic_status {
+    // SAFETY: `trajopt_set` only looks `problem` up in the handle table (a
+    // NULL, freed or foreign value is refused unread); by this function's
+    // contract no other thread uses the handle during the call, and `objective`
+    // is NULL (refused) or a NUL-terminated string, copied before the call
+    // returns.
     unsafe {
         trajopt_set(problem, "ic_trajopt_set_objective", || {
             let v = parse_name("objective", str_arg(objective, "objective")?)?;
@@ -282,15 +392,29 @@ pub unsafe extern "C" fn ic_trajopt_set_objective(problem: *mut ic_trajopt, obje
 }
 
 /// The input limit |u| <= u_max, in (0, inf).
+///
+/// # Safety
+///
+/// No other thread uses `problem` during the call.
 #[no_mangle]
 pub unsafe extern "C" fn ic_trajopt_set_u_max(problem: *mut ic_trajopt, u_max: f64) -> ic_status {
+    // SAFETY: `trajopt_set` only looks `problem` up in the handle table (a
+    // NULL, freed or foreign value is refused unread); no other thread uses the
+    // handle during the call (this function's contract).
     unsafe { trajopt_set(problem, "ic_trajopt_set_u_max", || Ok(RawConfig { u_max: Some(u_max), ..RawConfig::default() })) }
 }
 
 /// Bounds on the duration N h [s]: 0 < t_min <= t_max (set together, so no
 /// order of two calls is needed).
+///
+/// # Safety
+///
+/// No other thread uses `problem` during the call.
 #[no_mangle]
 pub unsafe extern "C" fn ic_trajopt_set_time_bounds(problem: *mut ic_trajopt, t_min: f64, t_max: f64) -> ic_status {
+    // SAFETY: `trajopt_set` only looks `problem` up in the handle table (a
+    // NULL, freed or foreign value is refused unread); no other thread uses the
+    // handle during the call (this function's contract).
     unsafe {
         trajopt_set(problem, "ic_trajopt_set_time_bounds", || {
             Ok(RawConfig { t_min: Some(t_min), t_max: Some(t_max), ..RawConfig::default() })
@@ -300,8 +424,18 @@ pub unsafe extern "C" fn ic_trajopt_set_time_bounds(problem: *mut ic_trajopt, t_
 
 /// A model parameter by name (for `cube2d`: `m_c, m_w, I_c, I_w, b_c, b_w,
 /// g, L, mu`), range-checked.
+///
+/// # Safety
+///
+/// No other thread uses `problem` during the call; `name` is NULL or a
+/// NUL-terminated string.
 #[no_mangle]
 pub unsafe extern "C" fn ic_trajopt_set_param(problem: *mut ic_trajopt, name: *const c_char, value: f64) -> ic_status {
+    // SAFETY: `trajopt_set` only looks `problem` up in the handle table (a
+    // NULL, freed or foreign value is refused unread); by this function's
+    // contract no other thread uses the handle during the call, and `name` is
+    // NULL (refused) or a NUL-terminated string, copied before the call
+    // returns.
     unsafe {
         trajopt_set(problem, "ic_trajopt_set_param", || {
             let name = str_arg(name, "name")?;
@@ -311,8 +445,15 @@ pub unsafe extern "C" fn ic_trajopt_set_param(problem: *mut ic_trajopt, name: *c
 }
 
 /// Ipopt's iteration limit per stage of the continuation, in [1, 2147483647] (default 3000).
+///
+/// # Safety
+///
+/// No other thread uses `problem` during the call.
 #[no_mangle]
 pub unsafe extern "C" fn ic_trajopt_set_max_iter(problem: *mut ic_trajopt, max_iter: usize) -> ic_status {
+    // SAFETY: `trajopt_set` only looks `problem` up in the handle table (a
+    // NULL, freed or foreign value is refused unread); no other thread uses the
+    // handle during the call (this function's contract).
     unsafe {
         trajopt_set(problem, "ic_trajopt_set_max_iter", || {
             let mut raw = RawConfig::default();
@@ -326,6 +467,12 @@ pub unsafe extern "C" fn ic_trajopt_set_max_iter(problem: *mut ic_trajopt, max_i
 /// the time step `h` > 0, `knots + 1` states (row-major, nx each), `knots`
 /// inputs (nu each) and `knots` force rows (n_forces each); resampled when
 /// `knots` differs from the problem's N. `knots == 0` clears it.
+///
+/// # Safety
+///
+/// No other thread uses `problem` during the call; unless `knots` is 0,
+/// `states`, `inputs` and `forces` are NULL or hold `(knots + 1) * nx`,
+/// `knots * nu` and `knots * n_forces` doubles.
 #[no_mangle]
 pub unsafe extern "C" fn ic_trajopt_set_guess(
     problem: *mut ic_trajopt,
@@ -335,6 +482,9 @@ pub unsafe extern "C" fn ic_trajopt_set_guess(
     inputs: *const f64,
     forces: *const f64,
 ) -> ic_status {
+    // SAFETY: `call` only looks `problem` up in the handle table (a NULL, freed
+    // or foreign value is refused unread); no other thread uses the handle
+    // during the call (this function's contract).
     unsafe {
         call(problem, "ic_trajopt_set_guess", |s| {
             if knots == 0 {
@@ -354,6 +504,11 @@ pub unsafe extern "C" fn ic_trajopt_set_guess(
             }
             let d = s.model.dims;
             let mut traj = Trajectory { h, states: vec![], inputs: vec![], forces: vec![], slacks: vec![] };
+            // SAFETY: for the reads below, the three arrays are non-null
+            // (checked above) and hold (knots + 1) * nx, knots * nu and knots *
+            // n_forces doubles (this function's contract), so each row's offset
+            // stays inside its array; knots <= MAX_KNOTS (checked above), so
+            // the offsets do not overflow.
             for k in 0..=knots {
                 traj.states.push(read_vec(states.add(k * d.nx), d.nx, &format!("states[{k}]"))?);
             }
@@ -370,16 +525,31 @@ pub unsafe extern "C" fn ic_trajopt_set_guess(
 /// N of the current settings (0 for an invalid handle): the arrays of
 /// `ic_trajopt_solve` need N + 1 times, (N + 1) * nx states, N * nu inputs
 /// and N * n_forces forces (`ic_trajopt_dims`).
+///
+/// # Safety
+///
+/// No other thread uses `problem` during the call.
 #[no_mangle]
 pub unsafe extern "C" fn ic_trajopt_knots(problem: *const ic_trajopt) -> usize {
+    // SAFETY: `run` only looks `problem` up in the handle table (a NULL, freed
+    // or foreign value is refused unread); no other thread uses the handle
+    // during the call (this function's contract).
     unsafe { run(problem as *mut ic_trajopt, "ic_trajopt_knots", |s| Ok(s.config.knots)) }.unwrap_or(0)
 }
 
 /// The fully resolved settings as a TOML problem file (what `cube trajopt`
 /// writes as problem.toml); NULL on error. Valid until the next call of this
 /// function on the handle or until it is freed.
+///
+/// # Safety
+///
+/// No other thread uses `problem` during the call.
 #[no_mangle]
 pub unsafe extern "C" fn ic_trajopt_to_toml(problem: *mut ic_trajopt) -> *const c_char {
+    // SAFETY: `run` only looks `problem` up in the handle table (a NULL, freed
+    // or foreign value is refused unread); no other thread uses the handle
+    // during the call (this function's contract); the pointer returned is into
+    // `s.toml`, which the handle keeps.
     unsafe {
         run(problem, "ic_trajopt_to_toml", |s| {
             s.toml = c_string(&s.config.to_toml());
@@ -397,6 +567,12 @@ pub unsafe extern "C" fn ic_trajopt_to_toml(problem: *mut ic_trajopt) -> *const 
 /// the solve. IC_OK only when the solve succeeded (summary.success); on
 /// IC_SOLVE_FAILED the arrays and the summary hold the last iterate and the
 /// message says which stage failed and which residual is too large.
+///
+/// # Safety
+///
+/// No other thread uses `problem` during the call; each array is NULL or
+/// has room for its length's doubles; `summary` is NULL or points to a
+/// writable `ic_trajopt_summary`.
 #[no_mangle]
 pub unsafe extern "C" fn ic_trajopt_solve(
     problem: *mut ic_trajopt,
@@ -410,10 +586,16 @@ pub unsafe extern "C" fn ic_trajopt_solve(
     forces_len: usize,
     summary: *mut ic_trajopt_summary,
 ) -> ic_status {
+    // SAFETY: `call` only looks `problem` up in the handle table (a NULL, freed
+    // or foreign value is refused unread); no other thread uses the handle
+    // during the call (this function's contract).
     unsafe {
         call(problem, "ic_trajopt_solve", |s| {
             let n = s.config.knots;
             let d = s.model.dims;
+            // SAFETY: each of the four arrays is NULL or writable for the
+            // length passed with it until this call returns (this function's
+            // contract); `OutArray` writes at most that many.
             let times = OutArray::new(times, times_len, n + 1, "times", "N + 1", n)?;
             let states = OutArray::new(states, states_len, (n + 1) * d.nx, "states", &format!("(N + 1) * {}", d.nx), n)?;
             let inputs = OutArray::new(inputs, inputs_len, n * d.nu, "inputs", &format!("N * {}", d.nu), n)?;
@@ -465,6 +647,8 @@ pub unsafe extern "C" fn ic_trajopt_solve(
                 periodicity: r.periodicity,
             };
             if !summary.is_null() {
+                // SAFETY: non-null (checked above) and writable by this
+                // function's contract; an unaligned write needs no alignment.
                 summary.write_unaligned(ic_trajopt_summary {
                     success: outcome.success,
                     ipopt_status: outcome.status.code(),

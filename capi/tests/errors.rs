@@ -115,6 +115,43 @@ fn null_handles_and_null_arguments() {
     }
 }
 
+/// The NULL checks the controller functions' and `ic_trajopt_dims`'
+/// SAFETY notes rely on ("checked above"), and `ic_controller_stats`
+/// writing through a pointer with no particular alignment, as every other
+/// output does.
+#[test]
+fn null_arguments_of_the_controllers_and_unaligned_stats() {
+    unsafe {
+        let x = upright();
+        let mut u = 0.0;
+        expect(ic_controller_step(null_mut(), 0.0, x.as_ptr(), &mut u, null_mut()), IC_NULL_POINTER, null(), &["`ic_controller` is NULL"]);
+        assert!(ic_controller_period(null()).is_nan());
+        ic_controller_free(null_mut());
+        let o = ic_mpc_default_options();
+        let lqr = ic_controller_new(null(), IC_CONTROLLER_LQR, &o, null(), null(), 0, null(), null(), 0, 0, 0.0, null(), null(), null());
+        assert!(!lqr.is_null(), "{}", thread_message());
+        let h = lqr as *const c_void;
+        expect(ic_controller_step(lqr, 0.0, null(), &mut u, null_mut()), IC_NULL_POINTER, h, &["ic_controller_step", "`state` is NULL"]);
+        expect(ic_controller_step(lqr, 0.0, x.as_ptr(), null_mut(), null_mut()), IC_NULL_POINTER, h, &["`u` is NULL"]);
+        expect(ic_controller_stats(lqr, null_mut()), IC_NULL_POINTER, h, &["ic_controller_stats", "`stats` is NULL"]);
+        assert_eq!(ic_controller_step(lqr, 0.0, x.as_ptr(), &mut u, null_mut()), IC_OK, "{}", message(h));
+        // One byte past an aligned buffer: misaligned for the struct's fields.
+        let mut buf = vec![0u8; std::mem::size_of::<ic_controller_statistics>() + 8];
+        let at = buf.as_mut_ptr().add(1) as *mut ic_controller_statistics;
+        assert_eq!(ic_controller_stats(lqr, at), IC_OK, "{}", message(h));
+        let stats = at.read_unaligned();
+        assert_eq!(stats.steps, 1);
+        assert_eq!(stats.period, ic_controller_period(lqr));
+        ic_controller_free(lqr);
+
+        let t = ic_trajopt_new(c("roll").as_ptr());
+        assert!(!t.is_null(), "{}", thread_message());
+        expect(ic_trajopt_dims(t, null_mut()), IC_NULL_POINTER, t as _, &["ic_trajopt_dims", "`dims` is NULL"]);
+        expect(ic_trajopt_dims(null(), null_mut()), IC_NULL_POINTER, null(), &["`ic_trajopt` is NULL"]);
+        ic_trajopt_free(t);
+    }
+}
+
 #[test]
 fn wrong_lengths_are_refused_before_solving() {
     unsafe {
