@@ -34,6 +34,7 @@
 use std::path::{Path, PathBuf};
 
 use cube_runtime::csv_table::CsvTable;
+use cube_runtime::trajectory::TrajectoryRows;
 use cube_runtime::{ModelInfo, ParamValues, ShapeKind};
 
 /// A trajectory as the animation needs it: one entry per CSV row.
@@ -50,63 +51,23 @@ pub struct Frames {
 
 /// Reads a `trajectory.csv` of `model` (trajectory-optimizer or closed-loop run).
 ///
-/// Columns are found by name in the header (see [`CsvTable`]), so extra
-/// columns (slacks, velocities, `solve_seconds`, ...) in any position are
-/// ignored. `t` and the coordinates are required and finite in every row,
-/// with `t` non-decreasing; inputs and forces may be empty (the last row of
-/// a run leaves them empty) or absent, but a row gives all of them or none.
-/// Errors name the 1-based line.
+/// The runtime's reader ([`TrajectoryRows`]) finds the columns by name in
+/// the header, so extra columns (slacks, velocities, `solve_seconds`, ...)
+/// in any position are ignored. `t` and the coordinates are required and
+/// finite in every row, with `t` non-decreasing; inputs and forces may be
+/// empty (the last row of a run leaves them empty) or absent, but a row
+/// gives all of them or none. Errors name the 1-based line.
 pub fn read_trajectory_csv(model: &ModelInfo, text: &str) -> Result<Frames, String> {
-    let table = CsvTable::parse(text)?;
-    read_table(model, &table)
+    to_frames(TrajectoryRows::read(model, text)?)
 }
 
-fn read_table(model: &ModelInfo, table: &CsvTable) -> Result<Frames, String> {
-    let mut required = vec!["t"];
-    required.extend(model.coordinate_names);
-    let q_idx = table.require(&required)?;
-    let optional = |names: &[&'static str]| -> Vec<(&'static str, Option<usize>)> { names.iter().map(|n| (*n, table.index(n))).collect() };
-    let (u_idx, f_idx) = (optional(model.input_names), optional(model.force_names));
-    let mut frames = Frames { t: vec![], q: vec![], u: vec![], forces: vec![] };
-    for (row, &line_no) in table.row_lines.iter().enumerate() {
-        let finite = |i: usize| -> Result<Option<f64>, String> {
-            match table.values[i][row] {
-                Some(v) if !v.is_finite() => Err(format!("line {line_no}: column {:?} is not finite ({v})", table.columns[i])),
-                v => Ok(v),
-            }
-        };
-        let mut q = Vec::with_capacity(q_idx.len());
-        for &i in &q_idx {
-            q.push(finite(i)?.ok_or_else(|| format!("line {line_no}: column {:?} is empty", table.columns[i]))?);
-        }
-        if let Some(&prev) = frames.t.last() {
-            if q[0] < prev {
-                return Err(format!("line {line_no}: time {} is before the previous row's {prev}", q[0]));
-            }
-        }
-        let group = |cols: &[(&'static str, Option<usize>)], what: &str| -> Result<Option<Vec<f64>>, String> {
-            let mut values = vec![];
-            let mut missing = vec![];
-            for (name, idx) in cols {
-                match idx.map(finite).transpose()?.flatten() {
-                    Some(v) => values.push(v),
-                    None => missing.push(*name),
-                }
-            }
-            match missing.len() {
-                0 => Ok(Some(values)),
-                k if k == cols.len() => Ok(None),
-                _ => Err(format!("line {line_no}: some {what} are given but {} missing", missing.join(", "))),
-            }
-        };
-        let u = group(&u_idx, "inputs")?;
-        let forces = group(&f_idx, "contact forces")?;
-        frames.t.push(q[0]);
-        frames.q.push(q[1..].to_vec());
-        frames.u.push(u);
-        frames.forces.push(forces);
+fn to_frames(rows: TrajectoryRows) -> Result<Frames, String> {
+    // Only the animation needs time to run forwards without the uniform grid
+    // of a transcription (a closed-loop run's rows need not be on one).
+    if let Some(k) = (1..rows.t.len()).find(|&k| rows.t[k] < rows.t[k - 1]) {
+        return Err(format!("line {}: time {} is before the previous row's {}", rows.lines[k], rows.t[k], rows.t[k - 1]));
     }
-    Ok(frames)
+    Ok(Frames { t: rows.t, q: rows.coordinates, u: rows.inputs, forces: rows.forces })
 }
 
 /// Writes the HTML animation of `input` (a run folder holding
@@ -125,7 +86,7 @@ pub fn animate_run(input: &Path, out_html: &Path, overwrite: bool) -> Result<(),
     let text = cube_runtime::input::read_text(&csv_path, cube_runtime::input::MAX_TRAJECTORY_BYTES)?;
     let table = CsvTable::parse(&text).map_err(|e| format!("{}: {e}", csv_path.display()))?;
     let (model, params) = crate::run_info::model_of_run(&dir, &table.columns)?;
-    let frames = read_table(model, &table).map_err(|e| format!("{}: {e}", csv_path.display()))?;
+    let frames = TrajectoryRows::from_table(model, &table).and_then(to_frames).map_err(|e| format!("{}: {e}", csv_path.display()))?;
     let title = run_title(input);
     let html = render_html(&params, &frames, &title)?;
     cube_runtime::run_folder::write_owned_file(out_html, html.as_bytes(), overwrite).map_err(|e| e.to_string())

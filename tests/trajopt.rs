@@ -273,6 +273,13 @@ fn trajectory_csv_round_trips_and_rejects_bad_lines() {
     skewed[3] = cells.join(",");
     let e = trajectory::from_csv(model(), &(skewed.join("\n") + "\n")).unwrap_err();
     assert!(e.contains("line 4") && e.contains("uniform grid"), "{e}");
+    // An interval's inputs left empty before the last row: the line and the column.
+    let mut gap = lines.clone();
+    let mut cells: Vec<String> = gap[3].split(',').map(String::from).collect();
+    cells[9].clear();
+    gap[3] = cells.join(",");
+    let e = trajectory::from_csv(model(), &(gap.join("\n") + "\n")).unwrap_err();
+    assert!(e.starts_with("line 4") && e.contains(" u "), "{e}");
     // Finding 22: a byte-order mark and comment lines are read as elsewhere.
     let with_bom = format!("\u{feff}# written by a spreadsheet\n{csv}");
     assert_eq!(trajectory::from_csv(model(), &with_bom).unwrap().states, traj.states);

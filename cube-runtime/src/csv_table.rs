@@ -7,7 +7,9 @@
 //! comment lines, quoted column names, columns in any order, extra columns)
 //! and strict where a silent guess would draw the wrong thing (a cell that is
 //! not a number, a row with a different number of fields). Errors name the
-//! 1-based line and, where there is one, the column.
+//! 1-based line and, where there is one, the column. The splitting is the
+//! `csv` crate's, so quoted fields (a column name with a comma) read as
+//! written.
 
 /// A header of unique column names, then rows of numbers or empty cells.
 #[derive(Debug, Clone)]
@@ -24,11 +26,20 @@ pub struct CsvTable {
 
 impl CsvTable {
     pub fn parse(text: &str) -> Result<Self, String> {
+        // Stripped before the crate sees it: a `#` right after the mark must
+        // still start a comment line.
         let text = text.strip_prefix('\u{feff}').unwrap_or(text);
-        let skip = |l: &str| l.trim().is_empty() || l.trim_start().starts_with('#');
-        let mut lines = text.lines().enumerate().map(|(i, l)| (i + 1, l.trim_end_matches('\r'))).filter(|(_, l)| !skip(l));
-        let (header_line, header) = lines.next().ok_or("the CSV is empty (no header line)")?;
-        let columns: Vec<String> = header.split(',').map(|c| c.trim().trim_matches('"').to_string()).collect();
+        // The header is read as a record (for its line number) and field
+        // counts are checked here (flexible), so messages name both lines.
+        let mut reader = csv::ReaderBuilder::new()
+            .has_headers(false)
+            .flexible(true)
+            .comment(Some(b'#'))
+            .trim(csv::Trim::All)
+            .from_reader(text.as_bytes());
+        let mut record = csv::StringRecord::new();
+        let header_line = next_record(text.as_bytes(), &mut reader, &mut record)?.ok_or("the CSV is empty (no header line)")?;
+        let columns: Vec<String> = record.iter().map(|c| c.trim_matches('"').to_string()).collect();
         for (i, c) in columns.iter().enumerate() {
             if c.is_empty() {
                 return Err(format!("line {header_line}: column {} has an empty name", i + 1));
@@ -39,12 +50,11 @@ impl CsvTable {
         }
         let mut values = vec![Vec::new(); columns.len()];
         let mut row_lines = vec![];
-        for (n, line) in lines {
-            let cells: Vec<&str> = line.split(',').map(str::trim).collect();
-            if cells.len() != columns.len() {
-                return Err(format!("line {n}: {} fields, but the header (line {header_line}) has {}", cells.len(), columns.len()));
+        while let Some(n) = next_record(text.as_bytes(), &mut reader, &mut record)? {
+            if record.len() != columns.len() {
+                return Err(format!("line {n}: {} fields, but the header (line {header_line}) has {}", record.len(), columns.len()));
             }
-            for (j, cell) in cells.iter().enumerate() {
+            for (j, cell) in record.iter().enumerate() {
                 let v = if cell.is_empty() {
                     None
                 } else {
@@ -88,6 +98,39 @@ impl CsvTable {
     }
 }
 
+/// Reads the next record that is not blank or a comment into `record`;
+/// its 1-based line, or None at the end. `text` is what `reader` reads.
+fn next_record(text: &[u8], reader: &mut csv::Reader<&[u8]>, record: &mut csv::StringRecord) -> Result<Option<usize>, String> {
+    loop {
+        let before = reader.position().line() as usize;
+        if !reader.read_record(record).map_err(|e| format!("line {before}: {e}"))? {
+            return Ok(None);
+        }
+        // The crate skips empty lines and comments that start a line; lines
+        // of blanks and indented comments are skipped as they always were.
+        let blank = record.len() == 1 && record[0].is_empty();
+        if blank || record.get(0).is_some_and(|c| c.starts_with('#')) {
+            continue;
+        }
+        // The record's position is where the read began, before the empty
+        // and comment lines the crate skipped: count those to its first line.
+        let pos = record.position().expect("a record read from a reader has a position");
+        let (mut at, mut line) = (pos.byte() as usize, pos.line() as usize);
+        loop {
+            match text.get(at) {
+                Some(b'\n') => (at, line) = (at + 1, line + 1),
+                Some(b'\r') => at += 1,
+                Some(b'#') => match text[at..].iter().position(|&b| b == b'\n') {
+                    Some(end) => (at, line) = (at + end + 1, line + 1),
+                    None => break,
+                },
+                _ => break,
+            }
+        }
+        return Ok(Some(line));
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::CsvTable;
@@ -104,6 +147,20 @@ mod tests {
     }
 
     #[test]
+    fn quoted_fields_and_indented_comments_read_as_written() {
+        // A quoted name may hold a comma; lines of blanks and comments after
+        // blanks are skipped as lines starting with `#` are.
+        let text = "t,\"a,b\"\n   \n  # note\n0,\" 1.5\"\n\n1,2\n";
+        let t = CsvTable::parse(text).unwrap();
+        assert_eq!(t.columns, ["t", "a,b"]);
+        assert_eq!(t.row_lines, [4, 6]);
+        assert_eq!(t.column("a,b").unwrap(), [Some(1.5), Some(2.0)]);
+        // A quoted field over two lines is one row, at the line it starts on.
+        let t = CsvTable::parse("t,x\n0,\"1\n\"\n1,2\n").unwrap();
+        assert_eq!((t.row_lines.clone(), t.column("x").unwrap()), (vec![2, 4], &[Some(1.0), Some(2.0)][..]));
+    }
+
+    #[test]
     fn errors_name_the_line_and_column() {
         for (text, needles) in [
             ("", &["empty"][..]),
@@ -112,6 +169,8 @@ mod tests {
             ("t,x,t\n0,1,2\n", &["line 1", "\"t\"", "twice"]),
             ("t,x\n0,1\n\n0.1,2,3\n", &["line 4", "3 fields", "has 2"]),
             ("t,x\n0,1\n0.1,1e\n", &["line 3", "\"x\"", "\"1e\""]),
+            ("# c\n\nt,x\n0,1\n0.1\n", &["line 5", "1 fields", "(line 3) has 2"]),
+            ("\u{feff}t,x\r\n0,1\r\n0,1,2\r\n", &["line 3", "3 fields"]),
         ] {
             let e = CsvTable::parse(text).unwrap_err();
             for n in needles {

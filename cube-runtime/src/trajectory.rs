@@ -4,7 +4,8 @@
 //! the contact forces, then (Coulomb friction only) the slacks. Inputs,
 //! forces and slacks belong to the interval that starts at a row's knot,
 //! so the last row leaves them empty. [`to_csv`] writes it and [`from_csv`]
-//! reads it back (columns found by name, through [`CsvTable`]); closed-loop
+//! reads it back (columns found by name, through [`CsvTable`] and
+//! [`TrajectoryRows`], which the animation reads too); closed-loop
 //! runs write the same columns plus their own (see
 //! [`crate::control::closed_loop::records_csv`]).
 
@@ -158,21 +159,119 @@ pub fn to_csv(model: &ModelInfo, traj: &Trajectory) -> String {
     out
 }
 
+/// A trajectory CSV of `model` row by row, as every reader of one takes it
+/// before its own rules: `t` and the coordinates in every row, each other
+/// group of columns (velocities, inputs, forces, slacks) given whole or left
+/// empty in a row (`None`, also where the header lacks the group).
+/// [`from_csv`] wants a transcription's knots of it, the animation only the
+/// motion.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TrajectoryRows {
+    /// The 1-based line of the header.
+    pub header_line: usize,
+    /// The 1-based line of each row.
+    pub lines: Vec<usize>,
+    pub t: Vec<f64>,
+    /// The first `nq` states.
+    pub coordinates: Vec<Vec<f64>>,
+    /// The other `nx - nq` states.
+    pub velocities: Vec<Option<Vec<f64>>>,
+    pub inputs: Vec<Option<Vec<f64>>>,
+    pub forces: Vec<Option<Vec<f64>>>,
+    pub slacks: Vec<Option<Vec<f64>>>,
+}
+
+impl TrajectoryRows {
+    /// Reads `text` (see [`CsvTable`] for what the file may hold). Errors
+    /// name the line: `t` or a coordinate missing, empty or not finite, a
+    /// value that is not finite, a group given in part.
+    pub fn read(model: &ModelInfo, text: &str) -> Result<Self, String> {
+        Self::from_table(model, &CsvTable::parse(text)?)
+    }
+
+    /// [`TrajectoryRows::read`] of a table already parsed (a caller that
+    /// looks at the header first, to find the model).
+    pub fn from_table(model: &ModelInfo, table: &CsvTable) -> Result<Self, String> {
+        let mut required = vec!["t"];
+        required.extend(model.coordinate_names);
+        let required = table.require(&required)?;
+        let optional = |names: &[&'static str]| -> Vec<(&'static str, Option<usize>)> { names.iter().map(|n| (*n, table.index(n))).collect() };
+        let velocity_names = &model.state_names[model.coordinate_names.len()..];
+        let groups = [
+            (optional(velocity_names), "velocities"),
+            (optional(model.input_names), "inputs"),
+            (optional(model.force_names), "contact forces"),
+            (optional(model.slack_names), "friction slacks"),
+        ];
+        let rows = table.rows();
+        let mut out = TrajectoryRows {
+            header_line: table.header_line,
+            lines: table.row_lines.clone(),
+            t: Vec::with_capacity(rows),
+            coordinates: Vec::with_capacity(rows),
+            velocities: Vec::with_capacity(rows),
+            inputs: Vec::with_capacity(rows),
+            forces: Vec::with_capacity(rows),
+            slacks: Vec::with_capacity(rows),
+        };
+        for (row, &line) in table.row_lines.iter().enumerate() {
+            let finite = |i: usize| -> Result<Option<f64>, String> {
+                match table.values[i][row] {
+                    Some(v) if !v.is_finite() => Err(format!("line {line}: column {:?} is not finite ({v})", table.columns[i])),
+                    v => Ok(v),
+                }
+            };
+            let mut q = Vec::with_capacity(required.len());
+            for &i in &required {
+                q.push(finite(i)?.ok_or_else(|| format!("line {line}: column {:?} is empty", table.columns[i]))?);
+            }
+            let group = |(cols, what): &(Vec<(&'static str, Option<usize>)>, &str)| -> Result<Option<Vec<f64>>, String> {
+                let mut values = vec![];
+                let mut missing = vec![];
+                for (name, idx) in cols {
+                    match idx.map(finite).transpose()?.flatten() {
+                        Some(v) => values.push(v),
+                        None => missing.push(*name),
+                    }
+                }
+                match missing.len() {
+                    0 => Ok(Some(values)),
+                    k if k == cols.len() => Ok(None),
+                    _ => Err(format!("line {line}: some {what} are given but {} missing", missing.join(", "))),
+                }
+            };
+            let [v, u, f, s] = &groups;
+            let (v, u, f, s) = (group(v)?, group(u)?, group(f)?, group(s)?);
+            out.t.push(q[0]);
+            q.remove(0);
+            out.coordinates.push(q);
+            out.velocities.push(v);
+            out.inputs.push(u);
+            out.forces.push(f);
+            out.slacks.push(s);
+        }
+        Ok(out)
+    }
+}
+
 /// Read a trajectory of `model` (as [`to_csv`] writes it; columns in any
-/// order, extra columns ignored). Errors name the line and the column: a
-/// missing or non-finite value, slack columns given only in part, or time
-/// stamps that are not the uniform grid `t_0 + k h` of a transcription.
+/// order, extra columns ignored), through [`TrajectoryRows`]. Every row
+/// gives the whole state, every row but the last (whose interval values are
+/// not read) its inputs and forces, and its slacks when the header has them.
+/// Errors name the line and the column: a missing or non-finite value,
+/// slack columns given only in part, or time stamps that are not the
+/// uniform grid `t_0 + k h` of a transcription.
 pub fn from_csv(model: &ModelInfo, text: &str) -> Result<Trajectory, String> {
     let table = CsvTable::parse(text)?;
     let d = model.dims;
-    let t_col = table.require(&["t"])?[0];
-    let states = table.require(model.state_names)?;
-    let inputs = table.require(model.input_names)?;
-    let forces = table.require(model.force_names)?;
+    table.require(&["t"])?;
+    table.require(model.state_names)?;
+    table.require(model.input_names)?;
+    table.require(model.force_names)?;
     let slack_found: Vec<Option<usize>> = model.slack_names.iter().map(|n| table.index(n)).collect();
-    let slacks: Option<Vec<usize>> = match slack_found.iter().filter(|s| s.is_some()).count() {
-        0 => None,
-        k if k == d.n_slacks => Some(slack_found.into_iter().flatten().collect()),
+    let with_slacks = match slack_found.iter().filter(|s| s.is_some()).count() {
+        0 => false,
+        k if k == d.n_slacks => true,
         _ => {
             let missing: Vec<&str> = model.slack_names.iter().zip(&slack_found).filter(|(_, f)| f.is_none()).map(|(n, _)| *n).collect();
             return Err(format!(
@@ -187,29 +286,25 @@ pub fn from_csv(model: &ModelInfo, text: &str) -> Result<Trajectory, String> {
     if rows < 2 {
         return Err("a trajectory needs at least two rows (knots)".into());
     }
-    let cell = |col: usize, row: usize| -> Result<f64, String> {
-        let line = table.row_lines[row];
-        match table.values[col][row] {
-            Some(v) if v.is_finite() => Ok(v),
-            Some(v) => Err(format!("line {line}: column {} is not finite ({v})", table.columns[col])),
-            None => Err(format!("line {line}: column {} is empty", table.columns[col])),
-        }
+    let mut r = TrajectoryRows::from_table(model, &table)?;
+    let n = rows - 1;
+    let mut traj = Trajectory { h: 0.0, states: Vec::with_capacity(rows), inputs: vec![], forces: vec![], slacks: vec![] };
+    let given = |group: &mut Vec<Option<Vec<f64>>>, row: usize, names: &[&str]| -> Result<Vec<f64>, String> {
+        group[row].take().ok_or_else(|| format!("line {}: the column(s) {} are empty", table.row_lines[row], names.join(", ")))
     };
-    let block = |cols: &[usize], row: usize| -> Result<Vec<f64>, String> { cols.iter().map(|&c| cell(c, row)).collect() };
-    let mut traj = Trajectory { h: 0.0, states: vec![], inputs: vec![], forces: vec![], slacks: vec![] };
-    let mut times = vec![];
     for row in 0..rows {
-        times.push(cell(t_col, row)?);
-        traj.states.push(block(&states, row)?);
-        if row + 1 < rows {
-            traj.inputs.push(block(&inputs, row)?);
-            traj.forces.push(block(&forces, row)?);
-            if let Some(s) = &slacks {
-                traj.slacks.push(block(s, row)?);
+        let mut x = std::mem::take(&mut r.coordinates[row]);
+        x.extend(given(&mut r.velocities, row, &model.state_names[model.coordinate_names.len()..])?);
+        traj.states.push(x);
+        if row < n {
+            traj.inputs.push(given(&mut r.inputs, row, model.input_names)?);
+            traj.forces.push(given(&mut r.forces, row, model.force_names)?);
+            if with_slacks {
+                traj.slacks.push(given(&mut r.slacks, row, model.slack_names)?);
             }
         }
     }
-    let n = rows - 1;
+    let times = &r.t;
     let h = (times[n] - times[0]) / n as f64;
     if !(h.is_finite() && h > 0.0) {
         return Err(format!("line {}: the time column must increase (first {}, last {})", table.row_lines[n], times[0], times[n]));
