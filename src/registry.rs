@@ -22,7 +22,7 @@
 //! assert!(twin.is_err(), "an empty registry has no cube2d to be like");
 //! ```
 
-use std::sync::{Arc, RwLock};
+use std::sync::{Arc, OnceLock, RwLock};
 
 use cube_runtime::trajopt::Problem;
 use cube_runtime::ModelInfo;
@@ -52,6 +52,10 @@ pub struct Registry {
 }
 
 static CURRENT: RwLock<Option<Arc<Registry>>> = RwLock::new(None);
+
+/// What makes the current registry when none was installed: for a library
+/// whose callers never reach a Rust `main` (a C API).
+static PROVIDER: OnceLock<fn() -> Registry> = OnceLock::new();
 
 impl Registry {
     /// No models.
@@ -122,13 +126,23 @@ impl Registry {
         *CURRENT.write().unwrap_or_else(|e| e.into_inner()) = Some(Arc::new(self));
     }
 
-    /// The installed registry, or the built-in one.
+    /// Let `make` build the current registry the first time one is needed,
+    /// unless a program [`install`](Registry::install)s one first. It only
+    /// stores the function (no allocation, nothing that can fail), so it
+    /// may run before `main`, as the C API's `c_api_over!` does when its
+    /// library is loaded. False if a provider was set already (the first
+    /// one stays).
+    pub fn provide(make: fn() -> Registry) -> bool {
+        PROVIDER.set(make).is_ok()
+    }
+
+    /// The installed registry, else the provided one, else the built-in one.
     pub fn current() -> Arc<Registry> {
         if let Some(r) = CURRENT.read().unwrap_or_else(|e| e.into_inner()).as_ref() {
             return r.clone();
         }
         let mut slot = CURRENT.write().unwrap_or_else(|e| e.into_inner());
-        slot.get_or_insert_with(|| Arc::new(Registry::builtin())).clone()
+        slot.get_or_insert_with(|| Arc::new(PROVIDER.get().map_or_else(Registry::builtin, |make| make()))).clone()
     }
 
     /// Every model, in the order added.

@@ -46,6 +46,48 @@ mod mpc;
 mod sim;
 
 pub use model::{ic_balance_start, ic_dims, ic_model_dims};
+
+/// The C API over a registry of one's own, from a crate that links this one
+/// (`crate-type = ["cdylib"]` or `"staticlib"`): every `ic_*` function is
+/// exported from that library, and its models, problems and tasks are
+/// `$registry()`'s (a `fn() -> inertia_cube::registry::Registry`), so
+/// `ic_controller_new("my_robot", ...)` finds the crate's robot and a model
+/// argument of NULL its registry's default model.
+///
+/// ```ignore
+/// inertia_cube_c::c_api_over!(crate::registry);
+/// ```
+///
+/// The registry is made on the first call that needs it. What runs at load
+/// time is only [`Registry::provide`](cube::registry::Registry::provide),
+/// which stores the function: a constructor in the platform's initializer
+/// section (`.init_array` on ELF, `__mod_init_func` on Apple platforms,
+/// `.CRT$XCU` on Windows), because a C program calls the library's
+/// functions with no Rust `main` to install anything first.
+#[macro_export]
+macro_rules! c_api_over {
+    ($registry:path) => {
+        #[used]
+        #[cfg_attr(
+            any(target_os = "linux", target_os = "android", target_os = "freebsd", target_os = "netbsd", target_os = "openbsd", target_os = "dragonfly", target_os = "illumos", target_os = "solaris"),
+            link_section = ".init_array"
+        )]
+        #[cfg_attr(target_vendor = "apple", link_section = "__DATA,__mod_init_func")]
+        #[cfg_attr(windows, link_section = ".CRT$XCU")]
+        static INERTIA_CUBE_C_API_REGISTRY: extern "C" fn() = {
+            extern "C" fn provide_registry() {
+                $crate::provide_registry($registry);
+            }
+            provide_registry
+        };
+    };
+}
+
+/// What [`c_api_over!`] runs when the library is loaded.
+#[doc(hidden)]
+pub fn provide_registry(make: fn() -> cube::registry::Registry) {
+    cube::registry::Registry::provide(make);
+}
 pub use mpc::{
     ic_controller, ic_controller_free, ic_controller_new, ic_controller_period, ic_controller_statistics, ic_controller_stats,
     ic_controller_step, ic_mpc, ic_mpc_default_options, ic_mpc_fallbacks, ic_mpc_free, ic_mpc_new, ic_mpc_new_model, ic_mpc_options,

@@ -284,21 +284,24 @@ unsafe fn mpc_config(
     Ok(cfg)
 }
 
-/// Angles are not wrapped by the controllers: a kept coordinate more than
-/// pi from its resting value is refused, naming it.
+/// Angles are not wrapped by the controllers: a kept coordinate that the
+/// model declares an angle (`ModelInfo::angles`, from its manifest) and
+/// that is more than pi from its resting value is refused, naming it. A
+/// length, such as the hopper's leg, is never taken for an angle.
 #[derive(Clone, Debug)]
 struct WrapCheck {
-    kept: Vec<(usize, f64, &'static str)>,
+    angles: Vec<(usize, f64, &'static str)>,
 }
 
 impl WrapCheck {
     fn new(setup: &cube::control::runs::Setup) -> Self {
         let names = setup.model.coordinate_names;
-        WrapCheck { kept: setup.coords.kept().into_iter().map(|i| (i, setup.rest.q[i], names[i])).collect() }
+        let angles = setup.coords.kept().into_iter().filter(|&i| setup.model.is_angle(i)).map(|i| (i, setup.rest.q[i], names[i])).collect();
+        WrapCheck { angles }
     }
 
     fn check(&self, state: &[f64]) -> Result<(), Error> {
-        for &(i, rest, name) in &self.kept {
+        for &(i, rest, name) in &self.angles {
             if (state[i] - rest).abs() > std::f64::consts::PI {
                 return Err(Error::invalid(
                     &format!("state[{i}]"),

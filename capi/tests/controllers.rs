@@ -141,3 +141,37 @@ fn bad_kinds_references_and_unwrapped_angles_are_errors() {
         assert_eq!(ic_controller_step(c, 0.0, state.as_ptr(), &mut u, null_mut()), IC_INVALID_ARGUMENT);
     }
 }
+
+#[test]
+fn only_the_coordinates_the_model_declares_angles_are_checked_for_wrapping() {
+    // The hopper's balance keeps its angles phi and psi and its leg length
+    // l: 2 pi more on an angle is refused, on the length it is a (wild)
+    // state the controller answers.
+    let cfg = MpcConfig { model: "hopper2d".into(), ..MpcConfig::default() };
+    let setup = cfg.setup().unwrap();
+    let kept = setup.coords.kept();
+    let model = CString::new("hopper2d").unwrap();
+    let nx = setup.model.dims.nx;
+    assert!(kept.iter().any(|&i| setup.model.is_angle(i)) && kept.iter().any(|&i| !setup.model.is_angle(i)), "kept {kept:?}");
+    for &i in &kept {
+        unsafe {
+            let o = options();
+            let c = ic_controller_new(model.as_ptr(), IC_CONTROLLER_LQR, &o, null(), null(), 0, null(), null(), 0, 0, 0.0, null(), null(), null());
+            assert!(!c.is_null(), "{}", message(null()));
+            let mut state = vec![0.0; nx];
+            assert_eq!(ic_balance_start(model.as_ptr(), null(), null(), 0, 0.0, state.as_mut_ptr()), IC_OK);
+            state[i] += 2.0 * std::f64::consts::PI;
+            let mut u = vec![0.0; setup.model.dims.nu];
+            let status = ic_controller_step(c, 0.0, state.as_ptr(), u.as_mut_ptr(), null_mut());
+            let name = setup.model.coordinate_names[i];
+            if setup.model.is_angle(i) {
+                assert_eq!(status, IC_INVALID_ARGUMENT, "{name}");
+                let m = message(c as *const c_void);
+                assert!(m.contains("wrap the angle") && m.contains(name), "{m}");
+            } else {
+                assert_eq!(status, IC_OK, "{name} is no angle: {}", message(c as *const c_void));
+            }
+            ic_controller_free(c);
+        }
+    }
+}

@@ -1,7 +1,9 @@
 //! A triangle with a reaction wheel as a model of its own: its generated
 //! bindings ([`models`]), a problem of its own ([`Flop`]), and the
 //! registry that adds it to the built-in models ([`registry`]), with the
-//! cube family's swing-up and corner balance.
+//! cube family's swing-up and corner balance; and the C API over that
+//! registry (this crate's `libtribot.so` exports every `ic_*` function,
+//! with `tribot` among its models: `c/balance.c`).
 
 use inertia_cube::problems::cube::{self, CubeNames};
 use inertia_cube::registry::{Family, Registry};
@@ -73,3 +75,5 @@ pub fn registry() -> Registry {
         .with_model(&models::tribot::MODEL_INFO, Some(Family { problems: PROBLEMS, balance: Some(&cube::BALANCE) }))
         .with_default_model("tribot")
 }
+
+inertia_cube_c::c_api_over!(registry);
