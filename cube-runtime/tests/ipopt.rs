@@ -1,4 +1,7 @@
 //! Tests of the Ipopt layer against known problems (HS071 and friends).
+//!
+//! (Over 800 lines for a reason: 33 tests share the test problems defined
+//! at the top, about 450 lines of them; one binary links Ipopt once.)
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{mpsc, Arc};

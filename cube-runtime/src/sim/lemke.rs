@@ -337,6 +337,15 @@ impl Lemke {
     /// data (`B x_B = b`, Gaussian elimination with partial pivoting) into
     /// `zr`: this removes the round-off the tableau gathered along the path.
     /// False when the basis matrix is numerically singular.
+    ///
+    /// Written out rather than nalgebra's `LU` (measured this session):
+    /// `LU::new` allocates its permutation on every call, and a step must
+    /// not allocate; and a version on nalgebra's in-place views, which
+    /// takes the first of equal pivots and sums the back-substitution by
+    /// columns, changed the simulator's bits (the jump-up's closed loop: 922
+    /// of its trajectory's cells in the last digits, up to 1e-9), so every
+    /// closed-loop number of the README would have to be re-measured for no
+    /// gain in accuracy.
     fn refine(&mut self, n: usize, a: &[f64], b: &[f64]) -> bool {
         let lu = &mut self.lu[..n * n];
         for (i, row) in lu.chunks_exact_mut(n).enumerate() {

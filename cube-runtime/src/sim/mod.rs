@@ -1,5 +1,10 @@
 //! A time-stepping simulator with exact contact complementarity.
 //!
+//! (Over 800 lines for a reason: about 140 are the method's documentation
+//! below, and the rest is one `Simulator` whose step, from the mass matrix
+//! through the LCP to the committed state, reads as one algorithm. Its
+//! settings, errors, step report and LCP solver are modules of their own.)
+//!
 //! The plant for closed-loop experiments: the controller chooses the inputs
 //! `u`, never the contact forces. The simulator is model-agnostic; it needs
 //! four generated functions of a planar point-contact model (five with
@@ -141,13 +146,17 @@
 //! committed. Buffers are sized at construction: [`Simulator::step`]
 //! allocates nothing.
 
-use std::fmt;
-
+mod error;
 mod lemke;
+mod settings;
+mod step_info;
+pub use error::SimError;
 pub use lemke::{lcp_residual, LcpFailure, LcpStats, Lemke, RobustLcpStats, PIVOT_TOL, TIE_TOL};
+pub use settings::SimSettings;
+pub use step_info::StepInfo;
 
 use crate::function::{EvalError, Evaluator, FunctionSpec};
-use crate::model::{ModelInfo, ParamError, UnknownFunction};
+use crate::model::ModelInfo;
 use nalgebra::{Cholesky, DMatrix, DVectorViewMut, Dyn};
 use crate::sparsity::Sparsity;
 
@@ -159,222 +168,6 @@ pub const MAX_BRAKES: usize = 4;
 
 /// Lemke attempts per LCP before a step fails (see the module docs).
 pub const LCP_ATTEMPTS: usize = 4;
-
-/// Simulator settings (Clarabel style: `SimSettings::default().dt(5e-4)`).
-#[derive(Clone, Debug, PartialEq)]
-pub struct SimSettings {
-    /// Time step (s). Default 1e-3.
-    pub dt: f64,
-    /// Contacts whose gap, now and predicted one step ahead without contact,
-    /// is above this (m) are left out of the LCP (they are still checked
-    /// after the solve). `f64::INFINITY` puts every contact in every LCP.
-    /// Default 1e-2.
-    pub contact_margin: f64,
-    /// Fraction of a penetration removed per step, in (0, 1]. Default 0.2.
-    pub penetration_recovery: f64,
-    /// Pivot limit of one Lemke solve. Default 1000.
-    pub max_pivots: usize,
-    /// Accepted LCP residual `max(-w, -z, min(z, w))`, relative to
-    /// `1 + max(-b)`. Default 1e-8 (the LCP rows are velocities [m/s, rad/s]
-    /// and impulses).
-    pub lcp_tolerance: f64,
-    /// Diagonal added to the LCP matrix (relative to its largest diagonal)
-    /// in the last of the [`LCP_ATTEMPTS`] Lemke attempts. Default 1e-10.
-    pub lcp_regularization: f64,
-}
-
-impl Default for SimSettings {
-    fn default() -> Self {
-        SimSettings {
-            dt: 1e-3,
-            contact_margin: 1e-2,
-            penetration_recovery: 0.2,
-            max_pivots: 1000,
-            lcp_tolerance: 1e-8,
-            lcp_regularization: 1e-10,
-        }
-    }
-}
-
-impl SimSettings {
-    pub fn dt(mut self, dt: f64) -> Self {
-        self.dt = dt;
-        self
-    }
-
-    pub fn contact_margin(mut self, margin: f64) -> Self {
-        self.contact_margin = margin;
-        self
-    }
-
-    pub fn penetration_recovery(mut self, fraction: f64) -> Self {
-        self.penetration_recovery = fraction;
-        self
-    }
-
-    pub fn max_pivots(mut self, pivots: usize) -> Self {
-        self.max_pivots = pivots;
-        self
-    }
-
-    pub fn lcp_tolerance(mut self, tol: f64) -> Self {
-        self.lcp_tolerance = tol;
-        self
-    }
-
-    pub fn lcp_regularization(mut self, eps: f64) -> Self {
-        self.lcp_regularization = eps;
-        self
-    }
-
-    /// Every field in its allowed range.
-    pub fn validate(&self) -> Result<(), SimError> {
-        let bad = |name: &'static str, value: f64, allowed: &'static str| {
-            Err(SimError::Settings {
-                name,
-                value,
-                allowed,
-            })
-        };
-        if !(self.dt.is_finite() && self.dt > 0.0) {
-            return bad("dt", self.dt, "(0, inf)");
-        }
-        if self.contact_margin.is_nan() || self.contact_margin < 0.0 {
-            return bad("contact_margin", self.contact_margin, "[0, inf]");
-        }
-        if !(self.penetration_recovery > 0.0 && self.penetration_recovery <= 1.0) {
-            return bad("penetration_recovery", self.penetration_recovery, "(0, 1]");
-        }
-        if self.max_pivots == 0 {
-            return bad("max_pivots", 0.0, "[1, inf)");
-        }
-        if !(self.lcp_tolerance.is_finite() && self.lcp_tolerance > 0.0) {
-            return bad("lcp_tolerance", self.lcp_tolerance, "(0, inf)");
-        }
-        if !(self.lcp_regularization.is_finite() && self.lcp_regularization > 0.0) {
-            return bad("lcp_regularization", self.lcp_regularization, "(0, inf)");
-        }
-        Ok(())
-    }
-}
-
-/// Everything that can go wrong in the simulator.
-#[derive(Clone, Debug, PartialEq)]
-pub enum SimError {
-    Settings {
-        name: &'static str,
-        value: f64,
-        allowed: &'static str,
-    },
-    Params(ParamError),
-    UnknownFunction(UnknownFunction),
-    /// A generated function does not have the inputs or outputs the simulator needs.
-    ModelShape {
-        function: &'static str,
-        what: String,
-    },
-    TooManyContacts {
-        n_contacts: usize,
-        max: usize,
-    },
-    TooManyBrakes {
-        n_brakes: usize,
-        max: usize,
-    },
-    /// A brake input (its commanded capacity) is not in `[0, capacity]`.
-    BrakeCapacity {
-        input: &'static str,
-        value: f64,
-        capacity: f64,
-        capacity_param: &'static str,
-    },
-    Length {
-        what: &'static str,
-        expected: usize,
-        got: usize,
-    },
-    NonFinite {
-        what: &'static str,
-        index: usize,
-        value: f64,
-    },
-    Eval(EvalError),
-    MassMatrixNotPositiveDefinite {
-        time: f64,
-    },
-    Lcp {
-        time: f64,
-        failure: LcpFailure,
-        pivots: usize,
-        size: usize,
-    },
-    /// The step produced a non-finite value; nothing was committed.
-    NonFiniteResult {
-        time: f64,
-        what: &'static str,
-    },
-}
-
-impl fmt::Display for SimError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            SimError::Settings { name, value, allowed } => {
-                write!(f, "simulator setting {name} = {value} is outside {allowed}")
-            }
-            SimError::Params(e) => write!(f, "{e}"),
-            SimError::UnknownFunction(e) => write!(f, "{e} (the simulator needs it)"),
-            SimError::ModelShape { function, what } => write!(f, "{function}: {what}"),
-            SimError::TooManyContacts { n_contacts, max } => {
-                write!(f, "model has {n_contacts} contacts, the simulator supports at most {max}")
-            }
-            SimError::TooManyBrakes { n_brakes, max } => {
-                write!(f, "model has {n_brakes} brakes, the simulator supports at most {max}")
-            }
-            SimError::BrakeCapacity { input, value, capacity, capacity_param } => write!(
-                f,
-                "brake capacity {input} = {} is outside [0, {}] (a brake input is the torque the brake may \
-                 hold, at most the parameter {capacity_param})",
-                crate::fmt_number(*value),
-                crate::fmt_number(*capacity)
-            ),
-            SimError::Length { what, expected, got } => write!(f, "{what} has {got} entries, expected {expected}"),
-            SimError::NonFinite { what, index, value } => write!(f, "{what}[{index}] = {value} is not finite"),
-            SimError::Eval(e) => write!(f, "{e}"),
-            SimError::MassMatrixNotPositiveDefinite { time } => {
-                write!(f, "mass matrix is not positive definite at t = {time}")
-            }
-            SimError::Lcp { time, failure, pivots, size } => write!(
-                f,
-                "contact LCP (size {size}) at t = {time}: Lemke failed in all {LCP_ATTEMPTS} attempts (covering \
-                 vector 1, perturbed covering vector, tight tolerances, regularized; {pivots} pivots in all), last: \
-                 {failure}; state left unchanged"
-            ),
-            SimError::NonFiniteResult { time, what } => {
-                write!(f, "step at t = {time} produced a non-finite {what}; state left unchanged")
-            }
-        }
-    }
-}
-
-impl std::error::Error for SimError {}
-
-impl From<EvalError> for SimError {
-    fn from(e: EvalError) -> Self {
-        SimError::Eval(e)
-    }
-}
-
-impl From<ParamError> for SimError {
-    fn from(e: ParamError) -> Self {
-        SimError::Params(e)
-    }
-}
-
-impl From<UnknownFunction> for SimError {
-    fn from(e: UnknownFunction) -> Self {
-        SimError::UnknownFunction(e)
-    }
-}
 
 fn check_slice(what: &'static str, x: &[f64], expected: usize) -> Result<(), SimError> {
     if x.len() != expected {
@@ -412,74 +205,6 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 // ---------------------------------------------------------------------------
 // Simulator
 // ---------------------------------------------------------------------------
-
-/// What happened in one step.
-#[derive(Clone, Copy, Debug)]
-pub struct StepInfo {
-    /// Time at the end of the step.
-    pub time: f64,
-    /// Lemke pivots over all solves of the step.
-    pub lcp_pivots: usize,
-    /// Size of the last LCP (4 per contact in it, 3 per engaged brake).
-    pub lcp_size: usize,
-    /// LCP solves (more than one when a left-out contact had to be added).
-    pub lcp_solves: usize,
-    /// Failed Lemke attempts before the one that succeeded (see the module
-    /// docs: perturbed covering vector, tight tolerances, regularization).
-    pub lcp_retries: usize,
-    /// The LCP was solved only after regularization.
-    pub regularized: bool,
-    /// Bit `i`: contact `i` took part in the LCP.
-    pub active: u64,
-    /// Bit `i`: contact `i` carries a positive normal impulse.
-    pub loaded: u64,
-    n_forces: usize,
-    forces: [f64; 2 * MAX_CONTACTS],
-    n_brakes: usize,
-    brake_torques: [f64; MAX_BRAKES],
-}
-
-impl StepInfo {
-    fn empty(n_contacts: usize, n_brakes: usize) -> Self {
-        StepInfo {
-            time: 0.0,
-            lcp_pivots: 0,
-            lcp_size: 0,
-            lcp_solves: 0,
-            lcp_retries: 0,
-            regularized: false,
-            active: 0,
-            loaded: 0,
-            n_forces: 2 * n_contacts,
-            forces: [0.0; 2 * MAX_CONTACTS],
-            n_brakes,
-            brake_torques: [0.0; MAX_BRAKES],
-        }
-    }
-
-    /// Mean brake torques over the step (impulse / dt) on the braked
-    /// joints, in [`ModelInfo::brakes`] order; 0 for a brake at capacity 0.
-    pub fn brake_torques(&self) -> &[f64] {
-        &self.brake_torques[..self.n_brakes]
-    }
-
-    /// Mean contact forces over the step (impulse / dt), `(lt, ln)` per contact.
-    pub fn contact_forces(&self) -> &[f64] {
-        &self.forces[..self.n_forces]
-    }
-
-    pub fn is_active(&self, contact: usize) -> bool {
-        contact < 64 && self.active & (1 << contact) != 0
-    }
-
-    pub fn is_loaded(&self, contact: usize) -> bool {
-        contact < 64 && self.loaded & (1 << contact) != 0
-    }
-
-    pub fn n_active(&self) -> usize {
-        self.active.count_ones() as usize
-    }
-}
 
 /// Time-stepping simulator with Stewart-Trinkle contact (see the module docs).
 ///
