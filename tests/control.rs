@@ -4,7 +4,7 @@
 
 use std::f64::consts::FRAC_PI_4;
 
-use inertia_cube::control::runs::{self, ControllerKind, MpcConfig, Resolve};
+use inertia_cube::control::runs::{self, ControllerKind, MpcConfig, Resolve, RunError};
 
 fn balance(controller: ControllerKind, offset: f64) -> inertia_cube::control::Metrics {
     runs::balance(&MpcConfig { controller, offset, ..MpcConfig::default() }).unwrap().metrics
@@ -73,18 +73,35 @@ fn mpc_swings_up_from_lying_flat_and_holds() {
     // The roll's guess is enough: the check reads the trajectory's ends.
     let rolled = inertia_cube::trajopt::initial_guess(&inertia_cube::trajopt::build(&roll).unwrap()).unwrap();
     let e = runs::tracking(&cfg, &rolled).err().unwrap();
+    assert!(matches!(e, RunError::Reference(_)), "{e:?}");
+    let e = e.to_string();
     assert!(e.contains("does not end at the resting pose") || e.contains("does not start"), "{e}");
 }
 
 #[test]
 fn bad_settings_are_named() {
-    let e = runs::balance(&MpcConfig { horizon: 0, ..MpcConfig::default() }).err().unwrap();
-    assert!(e.contains("horizon"), "{e}");
-    let e = runs::balance(&MpcConfig { offset: f64::NAN, ..MpcConfig::default() }).err().unwrap();
-    assert!(e.contains("offset"), "{e}");
+    let field = |c: &MpcConfig| match runs::balance(c).err().unwrap() {
+        RunError::Invalid { field, reason } => (field, reason),
+        e => panic!("not a field's error: {e:?}"),
+    };
+    let (name, reason) = field(&MpcConfig { horizon: 0, ..MpcConfig::default() });
+    assert_eq!(name, "horizon");
+    assert!(reason.contains("[1, 500]"), "{reason}");
+    assert_eq!(field(&MpcConfig { offset: f64::NAN, ..MpcConfig::default() }).0, "offset");
     let mut c = MpcConfig::default();
     c.plant_params.insert("mu".into(), -1.0);
-    assert!(runs::balance(&c).err().unwrap().contains("plant_params.mu"));
+    assert_eq!(field(&c).0, "plant_params.mu");
+    assert_eq!(field(&MpcConfig { model: "hexbot".into(), ..MpcConfig::default() }).0, "model");
+    // The message names the field and its range, as before.
+    assert_eq!(
+        runs::balance(&MpcConfig { horizon: 0, ..MpcConfig::default() }).err().unwrap().to_string(),
+        "invalid `horizon`: 0 is outside the allowed range [1, 500]"
+    );
+    // What a model's task lacks is its own variant, naming what it has.
+    match runs::tracking_reference(&MpcConfig { model: "hopper2d".into(), ..MpcConfig::default() }).err().unwrap() {
+        RunError::NotOffered { model, offers, .. } => assert!(model == "hopper2d" && offers.contains("mpc balance"), "{offers}"),
+        e => panic!("{e:?}"),
+    }
 }
 
 #[test]

@@ -68,7 +68,7 @@ fn an_equilibrium_that_cannot_exist_is_named() {
     // brought above corner A with the body above the ground.
     let mut c = MpcConfig { model: "cube2d_offset".into(), ..MpcConfig::default() };
     c.params.insert("e".into(), -3.0);
-    let e = c.setup().err().unwrap();
+    let e = c.setup().err().unwrap().to_string();
     assert!(e.contains("cube2d_offset") && e.contains("modelgen/models/cube2d_offset.py") && e.contains("contact A"), "{e}");
 }
 

@@ -226,7 +226,7 @@ pub unsafe extern "C" fn ic_mpc_new_model(
         // SAFETY: the arrays hold `n_params` and `n_weights` entries (this
         // function's contract).
         let cfg = unsafe { mpc_config(m, &o, param_names, param_values, n_params, weight_names, weight_values, n_weights) }?;
-        let setup = cfg.setup().map_err(|e| Error::new(IC_INVALID_ARGUMENT, e))?;
+        let setup = cfg.setup().map_err(|e| Error::new(IC_INVALID_ARGUMENT, e.to_string()))?;
         let mpc = BalanceMpc::new(&setup.params, &setup.coords, &setup.rest, cfg.balance_settings(&setup))
             .map_err(|e| Error::new(IC_INVALID_ARGUMENT, format!("no balance MPC for these options and parameters: {e}")))?;
         let wrap = WrapCheck::new(&setup);
@@ -280,7 +280,7 @@ unsafe fn mpc_config(
             cfg.state_weights.insert(name, value);
         }
     }
-    cfg.validate().map_err(|e| Error::new(IC_INVALID_ARGUMENT, e))?;
+    cfg.validate().map_err(|e| Error::new(IC_INVALID_ARGUMENT, e.to_string()))?;
     Ok(cfg)
 }
 
@@ -379,7 +379,7 @@ pub unsafe extern "C" fn ic_controller_new(
         // SAFETY: the arrays hold `n_params` and `n_weights` entries (this
         // function's contract).
         let mut cfg = unsafe { mpc_config(m, &o, param_names, param_values, n_params, weight_names, weight_values, n_weights) }?;
-        let bad = |e: String| Error::new(IC_INVALID_ARGUMENT, e);
+        let bad = |e: cube::control::runs::RunError| Error::new(IC_INVALID_ARGUMENT, e.to_string());
         let controller: Box<dyn Controller + Send> = match kind {
             IC_CONTROLLER_BALANCE_MPC | IC_CONTROLLER_LQR | IC_CONTROLLER_PD => {
                 cfg.controller = match kind {

@@ -22,59 +22,59 @@ pub trait Resolve {
     /// Validate and compute the model's resting poses ([`MpcConfig::setup_for`]
     /// with the registry's model of that name, the default one if the
     /// name is empty, and its problem definitions).
-    fn setup(&self) -> Result<Setup, String>;
+    fn setup(&self) -> Result<Setup, RunError>;
     /// Validate every field.
-    fn validate(&self) -> Result<(), String>;
+    fn validate(&self) -> Result<(), RunError>;
 }
 
 impl Resolve for MpcConfig {
-    fn setup(&self) -> Result<Setup, String> {
+    fn setup(&self) -> Result<Setup, RunError> {
         let registry = Registry::current();
         let model = model_of(&registry, self)?;
         self.setup_for(model, registry.family(model))
     }
 
-    fn validate(&self) -> Result<(), String> {
+    fn validate(&self) -> Result<(), RunError> {
         self.validate_for(model_of(&Registry::current(), self)?)
     }
 }
 
-fn model_of(registry: &Registry, cfg: &MpcConfig) -> Result<&'static cube_runtime::ModelInfo, String> {
+fn model_of(registry: &Registry, cfg: &MpcConfig) -> Result<&'static cube_runtime::ModelInfo, RunError> {
     let name = if cfg.model.is_empty() { registry.default_model() } else { cfg.model.as_str() };
-    registry.model(name).map_err(|e| format!("invalid `model`: {e}"))
+    registry.model(name).map_err(|e| RunError::Invalid { field: "model".into(), reason: e })
 }
 
 /// Balance from the resting pose plus `offset` at rest, the contact on the
 /// ground; success as in FORMULATION.md (settled within 5 s).
-pub fn balance(cfg: &MpcConfig) -> Result<LoopResult, String> {
+pub fn balance(cfg: &MpcConfig) -> Result<LoopResult, RunError> {
     balance_with_progress(cfg, &mut |_, _| {}, None)
 }
 
 /// [`balance`] with a progress report (simulated time, duration) and a cancel flag.
-pub fn balance_with_progress(cfg: &MpcConfig, progress: &mut dyn FnMut(f64, f64), cancel: Option<&AtomicBool>) -> Result<LoopResult, String> {
+pub fn balance_with_progress(cfg: &MpcConfig, progress: &mut dyn FnMut(f64, f64), cancel: Option<&AtomicBool>) -> Result<LoopResult, RunError> {
     balance_in(cfg, &cfg.setup()?, progress, cancel)
 }
 
 /// The settings of the reference a model's tracking run follows (the
 /// cube's: a strict swing-up under |u| <= 8).
-pub fn tracking_reference_config(cfg: &MpcConfig) -> Result<trajopt::TrajoptConfig, String> {
+pub fn tracking_reference_config(cfg: &MpcConfig) -> Result<trajopt::TrajoptConfig, RunError> {
     reference_config(&cfg.setup()?)
 }
 
 /// Solve the reference of [`tracking_reference_config`].
-pub fn tracking_reference(cfg: &MpcConfig) -> Result<Trajectory, String> {
+pub fn tracking_reference(cfg: &MpcConfig) -> Result<Trajectory, RunError> {
     tracking_reference_in(&cfg.setup()?)
 }
 
 /// Check that `reference` is a trajectory the tracking run can follow
 /// ([`check_reference_in`]).
-pub fn check_reference(cfg: &MpcConfig, reference: &Trajectory) -> Result<(), String> {
+pub fn check_reference(cfg: &MpcConfig, reference: &Trajectory) -> Result<(), RunError> {
     check_reference_in(&cfg.setup()?, reference)
 }
 
 /// Track `reference` from its first state, then balance; success: the
 /// balance criteria hold from some time within 10 s on.
-pub fn tracking(cfg: &MpcConfig, reference: &Trajectory) -> Result<(LoopResult, Option<f64>), String> {
+pub fn tracking(cfg: &MpcConfig, reference: &Trajectory) -> Result<(LoopResult, Option<f64>), RunError> {
     tracking_with_progress(cfg, reference, &mut |_, _| {}, None)
 }
 
@@ -84,7 +84,7 @@ pub fn tracking_with_progress(
     reference: &Trajectory,
     progress: &mut dyn FnMut(f64, f64),
     cancel: Option<&AtomicBool>,
-) -> Result<(LoopResult, Option<f64>), String> {
+) -> Result<(LoopResult, Option<f64>), RunError> {
     let setup = cfg.setup()?;
     check_reference_in(&setup, reference)?;
     tracking_in(cfg, &setup, reference, progress, cancel)
@@ -92,7 +92,7 @@ pub fn tracking_with_progress(
 
 /// Offsets, model mismatch, pushes and noise on `model`'s balance
 /// ([`sweep_in`]); every case for every controller.
-pub fn sweep(model: &str, plant: &PlantConfig, controllers: &[ControllerKind], progress: &mut dyn FnMut(usize, usize)) -> Result<Vec<SweepRow>, String> {
+pub fn sweep(model: &str, plant: &PlantConfig, controllers: &[ControllerKind], progress: &mut dyn FnMut(usize, usize)) -> Result<Vec<SweepRow>, RunError> {
     let base = MpcConfig { model: model.to_string(), plant: plant.clone(), ..MpcConfig::default() };
     let setup = base.setup()?;
     sweep_in(&base, &setup, controllers, progress)
@@ -101,12 +101,12 @@ pub fn sweep(model: &str, plant: &PlantConfig, controllers: &[ControllerKind], p
 /// Long closed-loop balance of `model` with a push every `push_every`
 /// seconds ([`soak_in`]). Returns the loop result and the resident memory
 /// (KiB) before and after, where the platform tells it.
-pub fn soak(model: &str, duration: f64, push_every: f64, seed: u64) -> Result<(LoopResult, Option<(u64, u64)>), String> {
+pub fn soak(model: &str, duration: f64, push_every: f64, seed: u64) -> Result<(LoopResult, Option<(u64, u64)>), RunError> {
     soak_with_criteria(model, duration, push_every, seed).map(|(r, memory, _)| (r, memory))
 }
 
 /// [`soak`], also returning the balance criteria it was judged by.
-pub fn soak_with_criteria(model: &str, duration: f64, push_every: f64, seed: u64) -> Result<(LoopResult, Option<(u64, u64)>, Criteria), String> {
+pub fn soak_with_criteria(model: &str, duration: f64, push_every: f64, seed: u64) -> Result<(LoopResult, Option<(u64, u64)>, Criteria), RunError> {
     let cfg = MpcConfig { model: model.to_string(), offset: 0.05, duration, ..MpcConfig::default() };
     soak_in(&cfg, &cfg.setup()?, push_every, seed)
 }
@@ -114,7 +114,7 @@ pub fn soak_with_criteria(model: &str, duration: f64, push_every: f64, seed: u64
 /// The jump-up's plan for a closed loop: the strict `jump-up` of the
 /// controller's model and parameters (minimum time, the motor within
 /// `cfg.u_max`).
-pub fn jump_plan_config(cfg: &MpcConfig) -> Result<trajopt::TrajoptConfig, String> {
+pub fn jump_plan_config(cfg: &MpcConfig) -> Result<trajopt::TrajoptConfig, RunError> {
     let setup = cfg.setup()?;
     let mut raw = trajopt::RawConfig {
         model: Some(setup.model.name.to_string()),
@@ -123,15 +123,15 @@ pub fn jump_plan_config(cfg: &MpcConfig) -> Result<trajopt::TrajoptConfig, Strin
         ..trajopt::RawConfig::default()
     };
     raw.params = setup.params.to_map();
-    trajopt::resolve(raw)
+    Ok(trajopt::resolve(raw)?)
 }
 
 /// Solve [`jump_plan_config`]; an error if it does not converge.
-pub fn jump_plan(cfg: &MpcConfig) -> Result<Trajectory, String> {
+pub fn jump_plan(cfg: &MpcConfig) -> Result<Trajectory, RunError> {
     let mut t = trajopt::build(&jump_plan_config(cfg)?)?;
     let out = trajopt::solve(&mut t, None, None);
     if !out.success {
-        return Err(format!("the jump-up plan did not converge: {} {:?}", out.status, out.residuals));
+        return Err(RunError::NotConverged { what: "jump-up plan", status: out.status.to_string(), residuals: format!("{:?}", out.residuals) });
     }
     Ok(out.trajectory)
 }
@@ -153,7 +153,7 @@ pub struct JumpMarginRow {
 /// The margin of the jump: the closed loop of [`jump_up_in`] with the first
 /// brake at `scales` times the plan's wheel speed. The body's angle is
 /// looked up by the cube family's name, `theta`.
-pub fn jump_margins(cfg: &MpcConfig, setup: &Setup, plan: &Trajectory, scales: &[f64], progress: &mut dyn FnMut(usize, usize)) -> Result<Vec<JumpMarginRow>, String> {
+pub fn jump_margins(cfg: &MpcConfig, setup: &Setup, plan: &Trajectory, scales: &[f64], progress: &mut dyn FnMut(usize, usize)) -> Result<Vec<JumpMarginRow>, RunError> {
     let model = setup.model;
     let theta = model.coordinate("theta")?;
     let jump = problems::cube::jump_metrics(&setup.params, plan)?;

@@ -25,9 +25,11 @@ use crate::trajectory::Trajectory;
 use crate::trajopt::{self, Transcription, TrajoptConfig};
 use crate::{ModelInfo, ParamValues};
 
+mod error;
 mod reference_free;
 mod robustness;
 
+pub use error::RunError;
 pub use reference_free::*;
 pub use robustness::*;
 
@@ -145,15 +147,13 @@ impl Default for MpcConfig {
     }
 }
 
-fn check(field: &str, v: f64, lo: f64, hi: f64) -> Result<(), String> {
+fn check(field: &str, v: f64, lo: f64, hi: f64) -> Result<(), RunError> {
     if v.is_finite() && v >= lo && v <= hi {
         Ok(())
     } else {
-        Err(format!(
-            "invalid `{field}`: {} is outside the allowed range [{}, {}]",
-            crate::fmt_number(v),
-            crate::fmt_number(lo),
-            crate::fmt_number(hi)
+        Err(RunError::invalid(
+            field,
+            format!("{} is outside the allowed range [{}, {}]", crate::fmt_number(v), crate::fmt_number(lo), crate::fmt_number(hi)),
         ))
     }
 }
@@ -179,21 +179,21 @@ pub struct Setup {
 
 impl MpcConfig {
     /// Validate every field for `model` (the model this configuration names).
-    pub fn validate_for(&self, model: &'static ModelInfo) -> Result<(), String> {
+    pub fn validate_for(&self, model: &'static ModelInfo) -> Result<(), RunError> {
         self.checked(model).map(|_| ())
     }
 
     /// Validate; the controller's and the plant's parameters.
-    fn checked(&self, model: &'static ModelInfo) -> Result<(ParamValues, ParamValues), String> {
+    fn checked(&self, model: &'static ModelInfo) -> Result<(ParamValues, ParamValues), RunError> {
         check("offset", self.offset, -1.0, 1.0)?;
         check("duration", self.duration, 1e-3, 3600.0)?;
         if self.horizon == 0 || self.horizon > 500 {
-            return Err(format!("invalid `horizon`: {} is outside the allowed range [1, 500]", self.horizon));
+            return Err(RunError::invalid("horizon", format!("{} is outside the allowed range [1, 500]", self.horizon)));
         }
         check("dt", self.dt, 1e-3, 1.0)?;
         check("sim_dt", self.sim_dt, 1e-5, 1e-2)?;
         if self.dt < self.sim_dt {
-            return Err(format!("invalid `dt`: the control period {} is shorter than sim_dt {}", self.dt, self.sim_dt));
+            return Err(RunError::invalid("dt", format!("the control period {} is shorter than sim_dt {}", self.dt, self.sim_dt)));
         }
         check("u_max", self.u_max, 1e-6, 1e6)?;
         check("friction_margin", self.friction_margin, 0.0, 1.0)?;
@@ -205,7 +205,7 @@ impl MpcConfig {
         self.plant.validate()?;
         if self.seed > i64::MAX as u64 {
             // TOML integers are 64-bit signed: a larger seed could not be written back.
-            return Err(format!("invalid `seed`: {} is outside the allowed range [0, {}]", self.seed, i64::MAX));
+            return Err(RunError::invalid("seed", format!("{} is outside the allowed range [0, {}]", self.seed, i64::MAX)));
         }
         let params = overridden(ParamValues::defaults(model), &self.params, "params")?;
         // The plant is the controller's model unless told otherwise.
@@ -219,9 +219,9 @@ impl MpcConfig {
     /// Validate and compute the model's resting poses: the set-up of a run
     /// of `model` (the model this configuration names, found by the
     /// program's registry) with its problem definitions.
-    pub fn setup_for(&self, model: &'static ModelInfo, family: Option<Family>) -> Result<Setup, String> {
+    pub fn setup_for(&self, model: &'static ModelInfo, family: Option<Family>) -> Result<Setup, RunError> {
         let (params, plant_params) = self.checked(model)?;
-        let family = family.filter(|f| f.balance.is_some()).ok_or_else(|| crate::control::task::no_balance_task(model))?;
+        let family = family.filter(|f| f.balance.is_some()).ok_or(RunError::NoBalanceTask { model: model.name })?;
         let task = family.balancing(model)?;
         let coords = task.coordinates(model)?;
         let rest = task.rest(&params).map_err(|e| format!("the controller's model: {e}"))?;
@@ -235,7 +235,7 @@ impl MpcConfig {
 
     /// This configuration, another run of the same model: set up with
     /// `setup`'s model and family.
-    pub fn setup_like(&self, setup: &Setup) -> Result<Setup, String> {
+    pub fn setup_like(&self, setup: &Setup) -> Result<Setup, RunError> {
         self.setup_for(setup.model, Some(setup.family))
     }
 
@@ -263,7 +263,7 @@ impl MpcConfig {
 
     /// The tracking MPC's settings: the model's tracking defaults with this
     /// configuration's horizon, period and limits.
-    pub fn tracking_settings(&self, setup: &Setup) -> Result<TrackingSettings, String> {
+    pub fn tracking_settings(&self, setup: &Setup) -> Result<TrackingSettings, RunError> {
         let t = tracking_of(setup)?;
         Ok(TrackingSettings {
             horizon: self.horizon,
@@ -300,7 +300,7 @@ impl MpcConfig {
     }
 
     /// The balance controller of `self.controller` (MPC, LQR or PD).
-    pub fn controller(&self, setup: &Setup) -> Result<Box<dyn Controller + Send>, String> {
+    pub fn controller(&self, setup: &Setup) -> Result<Box<dyn Controller + Send>, RunError> {
         let settings = self.balance_settings(setup);
         Ok(match self.controller {
             ControllerKind::Mpc => Box::new(BalanceMpc::new(&setup.params, &setup.coords, &setup.rest, settings).map_err(|e| e.to_string())?),
@@ -313,16 +313,16 @@ impl MpcConfig {
 }
 
 /// `base` with the overrides set by name; errors name `field.NAME`.
-fn overridden(mut p: ParamValues, overrides: &BTreeMap<String, f64>, field: &str) -> Result<ParamValues, String> {
+fn overridden(mut p: ParamValues, overrides: &BTreeMap<String, f64>, field: &str) -> Result<ParamValues, RunError> {
     for (k, &v) in overrides {
-        p.set(k, v).map_err(|e| format!("invalid `{field}.{k}`: {e}"))?;
+        p.set(k, v).map_err(|e| RunError::invalid(format!("{field}.{k}"), e))?;
     }
     Ok(p)
 }
 
 /// Balance from the resting pose plus `offset` at rest, the contact on the
 /// ground; success as in FORMULATION.md (settled within 5 s).
-pub fn balance_in(cfg: &MpcConfig, setup: &Setup, progress: &mut dyn FnMut(f64, f64), cancel: Option<&AtomicBool>) -> Result<LoopResult, String> {
+pub fn balance_in(cfg: &MpcConfig, setup: &Setup, progress: &mut dyn FnMut(f64, f64), cancel: Option<&AtomicBool>) -> Result<LoopResult, RunError> {
     let mut plant = cfg.plant.build(setup.model, setup.plant_params.as_slice(), cfg.sim_dt)?;
     let mut controller = cfg.controller(setup)?;
     let x0 = setup.task.start(&setup.plant_params, &setup.plant_rest, cfg.offset)?;
@@ -341,13 +341,13 @@ pub fn balance_in(cfg: &MpcConfig, setup: &Setup, progress: &mut dyn FnMut(f64, 
 }
 
 /// The model's tracking run, or an error naming the model.
-fn tracking_of(setup: &Setup) -> Result<TrackingDefaults, String> {
-    setup.task.tracking().ok_or_else(|| format!("model {} has no tracking swing-up; it offers {}", setup.model.name, Family::offers(Some(&setup.family), setup.model)))
+fn tracking_of(setup: &Setup) -> Result<TrackingDefaults, RunError> {
+    setup.task.tracking().ok_or_else(|| RunError::NotOffered { model: setup.model.name, run: "tracking swing-up", offers: Family::offers(Some(&setup.family), setup.model) })
 }
 
 /// The settings of the reference a model's tracking run follows (the
 /// cube's: a strict swing-up under |u| <= 8).
-pub fn reference_config(setup: &Setup) -> Result<TrajoptConfig, String> {
+pub fn reference_config(setup: &Setup) -> Result<TrajoptConfig, RunError> {
     let t = tracking_of(setup)?;
     let mut raw = trajopt::RawConfig {
         model: Some(setup.model.name.to_string()),
@@ -362,17 +362,17 @@ pub fn reference_config(setup: &Setup) -> Result<TrajoptConfig, String> {
     raw.params = setup.params.to_map();
     let mu = setup.model.params[setup.model.friction_param].name;
     raw.params.insert(mu.to_string(), t.reference_friction_fraction * setup.params.friction());
-    let problem = setup.family.problem(setup.model, t.problem).map_err(|e| format!("invalid `problem`: {e}"))?;
-    raw.resolve(setup.model, &problem.defaults()).map_err(|e| e.to_string())
+    let problem = setup.family.problem(setup.model, t.problem).map_err(|e| RunError::invalid("problem", e))?;
+    Ok(raw.resolve(setup.model, &problem.defaults()).map_err(|e| e.to_string())?)
 }
 
 /// Solve the reference of [`reference_config`] (the runtime's strategy,
 /// [`trajopt::solve`]).
-pub fn tracking_reference_in(setup: &Setup) -> Result<Trajectory, String> {
+pub fn tracking_reference_in(setup: &Setup) -> Result<Trajectory, RunError> {
     let mut t = transcription(setup, &reference_config(setup)?)?;
     let out = trajopt::solve(&mut t, None, None);
     if !out.success {
-        return Err(format!("the reference did not converge: {} {:?}", out.status, out.residuals));
+        return Err(RunError::NotConverged { what: "reference", status: out.status.to_string(), residuals: format!("{:?}", out.residuals) });
     }
     Ok(out.trajectory)
 }
@@ -380,34 +380,34 @@ pub fn tracking_reference_in(setup: &Setup) -> Result<Trajectory, String> {
 /// Check that `reference` is a trajectory the tracking run can follow: of
 /// the model, starting at rest where the reference problem starts, and
 /// ending within the handover tolerance of the resting pose.
-pub fn check_reference_in(setup: &Setup, reference: &Trajectory) -> Result<(), String> {
+pub fn check_reference_in(setup: &Setup, reference: &Trajectory) -> Result<(), RunError> {
     let t = tracking_of(setup)?;
-    reference.check(setup.model)?;
+    reference.check(setup.model).map_err(RunError::Reference)?;
     let rc = reference_config(setup)?;
     let problem = setup.family.problem(setup.model, &rc.problem)?;
     let spec = problem.spec(&setup.params, &rc).map_err(|e| e.to_string())?;
     let start = &reference.states[0];
     if let Some((i, want)) = spec.start.iter().enumerate().filter_map(|(i, v)| v.map(|v| (i, v))).find(|&(i, v)| (start[i] - v).abs() > 1e-6) {
-        return Err(format!(
+        return Err(RunError::Reference(format!(
             "the reference does not start where a {} starts: {} = {} instead of {} (is it a {} trajectory?)",
             t.problem,
             setup.model.state_names[i],
             crate::fmt_number(start[i]),
             crate::fmt_number(want),
             t.problem
-        ));
+        )));
     }
     let end = reference.states.last().expect("checked");
     for i in setup.coords.kept() {
         let want = spec.end[i].unwrap_or(end[i]);
         if (end[i] - want).abs() > t.handover_tolerance {
-            return Err(format!(
+            return Err(RunError::Reference(format!(
                 "the reference does not end at the resting pose: {} = {} instead of {} (is it a {} trajectory?)",
                 setup.model.state_names[i],
                 crate::fmt_number(end[i]),
                 crate::fmt_number(want),
                 t.problem
-            ));
+            )));
         }
     }
     Ok(())
@@ -422,7 +422,7 @@ pub fn tracking_in(
     reference: &Trajectory,
     progress: &mut dyn FnMut(f64, f64),
     cancel: Option<&AtomicBool>,
-) -> Result<(LoopResult, Option<f64>), String> {
+) -> Result<(LoopResult, Option<f64>), RunError> {
     let mut plant = cfg.plant.build(setup.model, setup.plant_params.as_slice(), cfg.sim_dt)?;
     let mut controller = tracking_controller(cfg, setup, reference)?;
     let x0 = reference.states[0].clone();
@@ -450,7 +450,7 @@ pub fn jump_up_in(
     brake_speed_scale: Option<f64>,
     progress: &mut dyn FnMut(f64, f64),
     cancel: Option<&AtomicBool>,
-) -> Result<(LoopResult, Option<f64>), String> {
+) -> Result<(LoopResult, Option<f64>), RunError> {
     use crate::control::playback::{Handover, Playback};
     let mut plant = cfg.plant.build(setup.model, setup.plant_params.as_slice(), cfg.sim_dt)?;
     let balance = BalanceMpc::new(&setup.params, &setup.coords, &setup.rest, cfg.balance_settings(setup)).map_err(|e| e.to_string())?;
@@ -472,18 +472,18 @@ pub fn jump_up_in(
 
 /// The tracking MPC along `reference` (checked by [`check_reference_in`]),
 /// handing over to the balance MPC.
-pub fn tracking_controller(cfg: &MpcConfig, setup: &Setup, reference: &Trajectory) -> Result<TrackingMpc, String> {
+pub fn tracking_controller(cfg: &MpcConfig, setup: &Setup, reference: &Trajectory) -> Result<TrackingMpc, RunError> {
     let balance = BalanceMpc::new(&setup.params, &setup.coords, &setup.rest, cfg.balance_settings(setup)).map_err(|e| e.to_string())?;
     // The handover happens near the balance controller's resting pose.
-    TrackingMpc::new(&setup.params, &setup.coords, reference, cfg.tracking_settings(setup)?, Box::new(balance), setup.rest.q.clone())
+    Ok(TrackingMpc::new(&setup.params, &setup.coords, reference, cfg.tracking_settings(setup)?, Box::new(balance), setup.rest.q.clone())?)
 }
 
 /// The transcription of a resolved problem of the set-up's family, started
 /// from the guess its settings configure.
-fn transcription(setup: &Setup, cfg: &TrajoptConfig) -> Result<Transcription, String> {
+fn transcription(setup: &Setup, cfg: &TrajoptConfig) -> Result<Transcription, RunError> {
     let problem = setup.family.problem(setup.model, &cfg.problem)?;
     let params = cfg.model_params(setup.model).map_err(|e| e.to_string())?;
-    Transcription::for_problem(problem, &params, cfg)
+    Ok(Transcription::for_problem(problem, &params, cfg)?)
 }
 
 /// An observer of a closed loop that looks at nothing.

@@ -5,7 +5,7 @@ use std::sync::atomic::AtomicBool;
 
 use serde::Serialize;
 
-use super::{near_rest, no_observer, MpcConfig, Setup};
+use super::{RunError, near_rest, no_observer, MpcConfig, Setup};
 use crate::control::balance::BalanceMpc;
 use crate::control::closed_loop::{quantile, run, Criteria, LoopResult};
 use crate::control::contact_implicit::{ContactImplicitMpc, ContactImplicitSettings, SolveRecord};
@@ -15,10 +15,10 @@ use crate::trajopt::{self, TargetCost};
 
 /// The contact-implicit MPC's settings, its start and its held contact
 /// for the model's reference-free swing-up ([`ReferenceFreeDefaults`]).
-pub fn reference_free_settings(cfg: &MpcConfig, setup: &Setup) -> Result<(ContactImplicitSettings, Vec<f64>, ReferenceFreeDefaults), String> {
+pub fn reference_free_settings(cfg: &MpcConfig, setup: &Setup) -> Result<(ContactImplicitSettings, Vec<f64>, ReferenceFreeDefaults), RunError> {
     let model = setup.model;
-    let d = setup.task.reference_free().ok_or_else(|| format!("model {} has no reference-free swing-up; it offers {}", model.name, Family::offers(Some(&setup.family), model)))?;
-    let problem = setup.family.problem(model, d.problem).map_err(|e| format!("invalid `problem`: {e}"))?;
+    let d = setup.task.reference_free().ok_or_else(|| not_offered(setup))?;
+    let problem = setup.family.problem(model, d.problem).map_err(|e| RunError::invalid("problem", e))?;
     let raw = trajopt::RawConfig { model: Some(model.name.to_string()), problem: Some(d.problem.to_string()), ..trajopt::RawConfig::default() };
     let tcfg = raw.resolve(model, &problem.defaults()).map_err(|e| e.to_string())?;
     // The run starts where the plant lies; the controller aims where its
@@ -41,6 +41,11 @@ pub fn reference_free_settings(cfg: &MpcConfig, setup: &Setup) -> Result<(Contac
         hold: spec.pins.first().map(|p| p.contact),
     };
     Ok((settings, start, d))
+}
+
+/// The error of a model whose task has no reference-free swing-up.
+fn not_offered(setup: &Setup) -> RunError {
+    RunError::NotOffered { model: setup.model.name, run: "reference-free swing-up", offers: Family::offers(Some(&setup.family), setup.model) }
 }
 
 /// The solve times of one phase of a reference-free run.
@@ -142,7 +147,7 @@ pub fn reference_free_in(
     handover: bool,
     progress: &mut dyn FnMut(f64, f64),
     cancel: Option<&AtomicBool>,
-) -> Result<(LoopResult, ReferenceFreeReport), String> {
+) -> Result<(LoopResult, ReferenceFreeReport), RunError> {
     let model = setup.model;
     let (_, mut x0, _) = reference_free_settings(cfg, setup)?;
     for (name, dv) in &start.shift {
@@ -195,7 +200,7 @@ pub fn reference_free_in(
 /// The contact-implicit MPC of the model's reference-free swing-up, its
 /// first plan's guess at `start`; with `handover`, passing to the balance
 /// MPC near the upright.
-pub fn reference_free_controller(cfg: &MpcConfig, setup: &Setup, start: &[f64], handover: bool) -> Result<ContactImplicitMpc, String> {
+pub fn reference_free_controller(cfg: &MpcConfig, setup: &Setup, start: &[f64], handover: bool) -> Result<ContactImplicitMpc, RunError> {
     let model = setup.model;
     let (settings, _, d) = reference_free_settings(cfg, setup)?;
     let mut planning = setup.params.clone();
@@ -244,8 +249,8 @@ pub struct ReferenceFreeRow {
 /// on the plant for 1 s (a compliant plant's resting penetration), and
 /// +-20 % of each of the balance task's masses (`m_*`) and of the friction
 /// coefficient in the plant.
-pub fn reference_free_cases(cfg: &MpcConfig, setup: &Setup) -> Result<Vec<(String, MpcConfig, Start)>, String> {
-    let d = setup.task.reference_free().ok_or_else(|| format!("model {} has no reference-free swing-up; it offers {}", setup.model.name, Family::offers(Some(&setup.family), setup.model)))?;
+pub fn reference_free_cases(cfg: &MpcConfig, setup: &Setup) -> Result<Vec<(String, MpcConfig, Start)>, RunError> {
+    let d = setup.task.reference_free().ok_or_else(|| not_offered(setup))?;
     let model = setup.model;
     let mu = model.params[model.friction_param].name;
     let mut cases: Vec<(String, MpcConfig, Start)> = vec![("nominal".into(), cfg.clone(), Start::default())];
@@ -265,7 +270,7 @@ pub fn reference_free_cases(cfg: &MpcConfig, setup: &Setup) -> Result<Vec<(Strin
 }
 
 /// Every case of [`reference_free_cases`], run.
-pub fn reference_free_table(cfg: &MpcConfig, setup: &Setup, handover: bool, progress: &mut dyn FnMut(usize, usize)) -> Result<Vec<ReferenceFreeRow>, String> {
+pub fn reference_free_table(cfg: &MpcConfig, setup: &Setup, handover: bool, progress: &mut dyn FnMut(usize, usize)) -> Result<Vec<ReferenceFreeRow>, RunError> {
     let cases = reference_free_cases(cfg, setup)?;
     let mut rows = vec![];
     for (i, (case, c, start)) in cases.iter().enumerate() {

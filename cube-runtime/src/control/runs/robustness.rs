@@ -4,7 +4,7 @@ use std::fmt::Write as _;
 
 use serde::Serialize;
 
-use super::{balance_in, no_observer, resident_kib, ControllerKind, MpcConfig, Setup};
+use super::{RunError, balance_in, no_observer, resident_kib, ControllerKind, MpcConfig, Setup};
 use crate::control::balance::BalanceMpc;
 use crate::control::closed_loop::{run, Criteria, LoopResult, LoopSettings, Push};
 use crate::ParamValues;
@@ -24,7 +24,7 @@ pub struct SweepRow {
 /// Offsets, model mismatch (each of the task's parameters +-20 % in the
 /// plant), pushes, and noise; every case for every controller. The cases
 /// are `base` (the set-up's configuration) with their changes.
-pub fn sweep_in(base: &MpcConfig, setup: &Setup, controllers: &[ControllerKind], progress: &mut dyn FnMut(usize, usize)) -> Result<Vec<SweepRow>, String> {
+pub fn sweep_in(base: &MpcConfig, setup: &Setup, controllers: &[ControllerKind], progress: &mut dyn FnMut(usize, usize)) -> Result<Vec<SweepRow>, RunError> {
     let (info, task) = (setup.model, setup.task);
     let defaults = ParamValues::defaults(info);
     let mut cases: Vec<(String, String, MpcConfig)> = vec![];
@@ -123,7 +123,7 @@ pub fn sweep_csv(rows: &[SweepRow]) -> String {
 /// direction) for `cfg.duration`: the soak of the reliability checks.
 /// Returns the loop result, the resident memory (KiB) before and after,
 /// where the platform tells it, and the balance criteria it was judged by.
-pub fn soak_in(cfg: &MpcConfig, setup: &Setup, push_every: f64, seed: u64) -> Result<(LoopResult, Option<(u64, u64)>, Criteria), String> {
+pub fn soak_in(cfg: &MpcConfig, setup: &Setup, push_every: f64, seed: u64) -> Result<(LoopResult, Option<(u64, u64)>, Criteria), RunError> {
     let duration = cfg.duration;
     let mut rng = crate::rng::SplitMix64::new(seed);
     let n = (duration / push_every).floor() as usize;
