@@ -105,6 +105,13 @@ fn the_strict_jump_up_converges_with_a_motor_that_cannot_tip_the_cube() {
     // It brakes hard, after a spin-up; corner B leaves the ground.
     let jm = jump_metrics(p, traj).unwrap();
     assert!(jm.spin_up_time > 0.3 && jm.wheel_speed_at_brake > 2.0 && jm.peak_brake_torque > 2.0 * tipping, "{jm}");
+    // The problem reports the same figures, which the commands print and
+    // write without knowing the cube.
+    let jump_up = inertia_cube::problems::find(p.model(), "jump-up").unwrap();
+    let report = jump_up.report(p, traj).expect("the jump-up reports its figures");
+    assert_eq!((report.label, report.text.as_str()), ("jump", jm.to_string().as_str()));
+    assert_eq!(report.fields["wheel_speed_at_brake"].as_f64(), Some(jm.wheel_speed_at_brake));
+    assert!(inertia_cube::problems::find(p.model(), "swing-up").unwrap().report(p, traj).is_none(), "the swing-up has no figures of its own");
     let b_gap = inertia_cube::problems::cube::contact_gaps(p, &traj.states.last().unwrap()[..4]).unwrap()[1];
     assert!(b_gap > 0.1, "B ends {b_gap} m above the ground");
 }

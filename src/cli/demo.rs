@@ -87,20 +87,22 @@ pub(super) fn run_demo(model: &str, out: &Path, overwrite: bool) -> Result<bool,
     dirs.push(dir);
 
     if let (Some(jump_model), Some((plan_folder, loop_folder))) = (jump_model, jump_folders) {
-        eprintln!("[4/{steps}] trajectory optimization: the jump-up by braking ({jump_model}, strict, |u| <= {} N m) ...", crate::problems::cube::JUMP_U_MAX);
-        let cfg_jump = MpcConfig { model: jump_model.to_string(), u_max: crate::problems::cube::JUMP_U_MAX, ..MpcConfig::default() };
+        let jump_problem = crate::problems::find(crate::models::by_name(jump_model)?, "jump-up")?;
+        let u_max = jump_problem.defaults().u_max;
+        eprintln!("[4/{steps}] trajectory optimization: the jump-up by braking ({jump_model}, strict, |u| <= {u_max} N m) ...");
+        let cfg_jump = MpcConfig { model: jump_model.to_string(), u_max, ..MpcConfig::default() };
         let jump_setup = cfg_jump.setup()?;
         let plan_cfg = runs::jump_plan_config(&cfg_jump)?;
         let mut t = trajopt::build(&plan_cfg)?;
         let sol = trajopt::solve(&mut t, Some(cancel_flag()), None);
         writing_results();
         dirs.push(output::write_run(plan_folder, &plan_cfg, &sol)?.path);
-        let jump = crate::problems::cube::jump_metrics(&jump_setup.params, &sol.trajectory)?;
-        rows.push((format!("trajopt jump-up (strict, {jump_model})"), sol.success, format!("T = {:.2} s, {jump}, {} iterations", sol.trajectory.duration(), sol.iterations)));
+        let jump = jump_problem.report(&jump_setup.params, &sol.trajectory).ok_or("the jump-up's plan has no spin-up and brake to report")?;
+        rows.push((format!("trajopt jump-up (strict, {jump_model})"), sol.success, format!("T = {:.2} s, {}, {} iterations", sol.trajectory.duration(), jump.text, sol.iterations)));
         if sol.success {
             eprintln!("[5/{steps}] MPC jump-up on the simulator: the plan fed forward, then balance ...");
             let (r, handover) = runs::jump_up_in(&cfg_jump, &jump_setup, &sol.trajectory, None, &mut |_, _| {}, Some(&cancel_flag()))?;
-            let dir = write_loop(loop_folder, jump_setup.model, &cfg_jump, &r, serde_json::json!({"handover_time": handover, "plan": jump}), vec![])?.path;
+            let dir = write_loop(loop_folder, jump_setup.model, &cfg_jump, &r, serde_json::json!({"handover_time": handover, "plan": jump.fields}), vec![])?.path;
             let m = &r.metrics;
             rows.push((
                 "MPC jump-up (simulator)".into(),

@@ -169,8 +169,11 @@ pub(super) fn run_mpc(given: Option<&str>, action: MpcAction) -> Result<bool, St
         }
         MpcAction::JumpUp(a) => {
             let mut args = a.common;
-            args.u_max = args.u_max.or(Some(crate::problems::cube::JUMP_U_MAX));
-            let cfg = mpc_config(Some(given.unwrap_or(crate::problems::default_model("jump-up"))), &args)?;
+            let jump_model = given.unwrap_or(crate::problems::default_model("jump-up"));
+            let jump_problem = crate::problems::find(crate::models::by_name(jump_model)?, "jump-up")?;
+            // The balance after the jump keeps the plan's motor limit.
+            args.u_max = args.u_max.or(Some(jump_problem.defaults().u_max));
+            let cfg = mpc_config(Some(jump_model), &args)?;
             let setup = cfg.setup()?;
             let folder = prepare(&args.out, args.overwrite)?;
             let plan = match &a.plan {
@@ -206,17 +209,17 @@ pub(super) fn run_mpc(given: Option<&str>, action: MpcAction) -> Result<bool, St
             let bar = progress::bar("simulated s", cfg.duration.max(12.0), args.quiet);
             let (r, handover) = runs::jump_up_in(&cfg, &setup, &plan, a.brake_speed_scale, &mut |d, t| progress::set(&bar, d, t), Some(&cancel))?;
             bar.finish_and_clear();
-            let jump = crate::problems::cube::jump_metrics(&setup.params, &plan)?;
+            let jump = jump_problem.report(&setup.params, &plan).ok_or("the plan has no spin-up and brake to report")?;
             if !args.quiet {
                 print_metrics("mpc jump-up", &r.metrics);
-                println!("  plan {:.2} s: {jump}; handover to balance at {:?} s", plan.duration(), handover);
+                println!("  plan {:.2} s: {}; handover to balance at {:?} s", plan.duration(), jump.text, handover);
             }
             let c = write_loop(
                 folder,
                 setup.model,
                 &cfg,
                 &r,
-                serde_json::json!({"handover_time": handover, "plan_duration": plan.duration(), "plan": jump}),
+                serde_json::json!({"handover_time": handover, "plan_duration": plan.duration(), "plan": jump.fields}),
                 vec![("plan.csv", trajectory::to_csv(setup.model, &plan))],
             )?;
             report_committed(&c, &args.out);

@@ -315,11 +315,10 @@ pub(super) fn run_trajopt(model: Option<&str>, a: TrajoptArgs) -> Result<bool, S
             "  residuals: defect {:.1e}, complementarity {:.1e}, friction {:.1e}, penetration {:.1e}, bounds {:.1e}, pin {:.1e}, periodicity {:.1e}, brake {:.1e}",
             r.defect, r.complementarity, r.friction, r.penetration, r.bounds, r.pin, r.periodicity, r.brake
         );
-        if cfg.problem == "jump-up" {
-            let params = cfg.model_params(crate::models::by_name(&cfg.model)?).map_err(|e| e.to_string())?;
-            if let Ok(jump) = crate::problems::cube::jump_metrics(&params, &outcome.trajectory) {
-                println!("  jump: {jump}");
-            }
+        let (model, problem) = trajopt::lookup(&cfg.model, &cfg.problem)?;
+        let params = cfg.model_params(model).map_err(|e| e.to_string())?;
+        if let Some(report) = problem.report(&params, &outcome.trajectory) {
+            println!("  {}: {}", report.label, report.text);
         }
         println!("  wrote {}", committed.path.display());
     }

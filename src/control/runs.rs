@@ -1,19 +1,17 @@
 //! The runtime's closed-loop runs ([`cube_runtime::control::runs`]) over
 //! the current registry: a configuration names its model, the
 //! [`Registry`] finds it and its problem definitions ([`Resolve`]), and
-//! every run is the runtime's. What stays here is what is specific to the
-//! cube's family: the jump-up's plan and its margins.
+//! every run is the runtime's. The cube family's jump-up plan and margins
+//! are [`crate::problems::cube`]'s, re-exported here.
 
 use std::sync::atomic::AtomicBool;
 
-use serde::Serialize;
-
+pub use crate::problems::cube::{jump_margins, jump_plan, jump_plan_config, JumpMarginRow};
 pub use cube_runtime::control::runs::*;
 use cube_runtime::control::closed_loop::{Criteria, LoopResult};
 use cube_runtime::control::plants::PlantConfig;
 use cube_runtime::trajectory::Trajectory;
 
-use crate::problems;
 use crate::registry::Registry;
 use crate::trajopt;
 
@@ -109,70 +107,4 @@ pub fn soak(model: &str, duration: f64, push_every: f64, seed: u64) -> Result<(L
 pub fn soak_with_criteria(model: &str, duration: f64, push_every: f64, seed: u64) -> Result<(LoopResult, Option<(u64, u64)>, Criteria), RunError> {
     let cfg = MpcConfig { model: model.to_string(), offset: 0.05, duration, ..MpcConfig::default() };
     soak_in(&cfg, &cfg.setup()?, push_every, seed)
-}
-
-/// The jump-up's plan for a closed loop: the strict `jump-up` of the
-/// controller's model and parameters (minimum time, the motor within
-/// `cfg.u_max`).
-pub fn jump_plan_config(cfg: &MpcConfig) -> Result<trajopt::TrajoptConfig, RunError> {
-    let setup = cfg.setup()?;
-    let mut raw = trajopt::RawConfig {
-        model: Some(setup.model.name.to_string()),
-        problem: Some("jump-up".into()),
-        u_max: Some(cfg.u_max),
-        ..trajopt::RawConfig::default()
-    };
-    raw.params = setup.params.to_map();
-    Ok(trajopt::resolve(raw)?)
-}
-
-/// Solve [`jump_plan_config`]; an error if it does not converge.
-pub fn jump_plan(cfg: &MpcConfig) -> Result<Trajectory, RunError> {
-    let mut t = trajopt::build(&jump_plan_config(cfg)?)?;
-    let out = trajopt::solve(&mut t, None, None);
-    if !out.success {
-        return Err(RunError::NotConverged { what: "jump-up plan", status: out.status.to_string(), residuals: format!("{:?}", out.residuals) });
-    }
-    Ok(out.trajectory)
-}
-
-/// One closed-loop jump with the first brake at a scaled wheel speed.
-#[derive(Clone, Debug, Serialize)]
-pub struct JumpMarginRow {
-    pub scale: f64,
-    /// The wheel's relative rate the brake fired at (rad/s).
-    pub wheel_speed: f64,
-    pub success: bool,
-    pub settle_time: Option<f64>,
-    /// How far the body's angle went past the upright (rad; 0 if never).
-    pub overshoot: f64,
-    pub contact_slip: f64,
-    pub contact_lift: f64,
-}
-
-/// The margin of the jump: the closed loop of [`jump_up_in`] with the first
-/// brake at `scales` times the plan's wheel speed. The body's angle is
-/// looked up by the cube family's name, `theta`.
-pub fn jump_margins(cfg: &MpcConfig, setup: &Setup, plan: &Trajectory, scales: &[f64], progress: &mut dyn FnMut(usize, usize)) -> Result<Vec<JumpMarginRow>, RunError> {
-    let model = setup.model;
-    let theta = model.coordinate("theta")?;
-    let jump = problems::cube::jump_metrics(&setup.params, plan)?;
-    let upright = plan.states.last().ok_or("the plan has no knots")?[theta];
-    let mut rows = vec![];
-    for (i, &scale) in scales.iter().enumerate() {
-        progress(i, scales.len());
-        let (r, _) = jump_up_in(cfg, setup, plan, Some(scale), &mut |_, _| {}, None)?;
-        let overshoot = r.records.iter().fold(0.0f64, |m, rec| m.max(rec.state[theta] - upright));
-        rows.push(JumpMarginRow {
-            scale,
-            wheel_speed: scale * jump.wheel_speed_at_brake,
-            success: r.metrics.success,
-            settle_time: r.metrics.settle_time,
-            overshoot,
-            contact_slip: r.metrics.contact_slip,
-            contact_lift: r.metrics.contact_lift,
-        });
-    }
-    progress(scales.len(), scales.len());
-    Ok(rows)
 }

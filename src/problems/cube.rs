@@ -10,7 +10,7 @@
 
 use cube_runtime::equilibrium::{rest_on_contact, solve_pose, Axis, PointTarget, RestingPose};
 use cube_runtime::trajectory::Trajectory;
-use cube_runtime::trajopt::{naive_guess, Friction, Objective, Pin, Problem, ProblemDefaults, ProblemError, ProblemSpec, StateBound, TrajoptConfig};
+use cube_runtime::trajopt::{naive_guess, Friction, Objective, Pin, Problem, ProblemDefaults, ProblemError, ProblemSpec, SolutionReport, StateBound, TrajoptConfig};
 use cube_runtime::{ModelInfo, ParamValues};
 
 /// The names this family's problems need from a model.
@@ -307,6 +307,11 @@ impl Problem for JumpUp {
             }
         }
         g
+    }
+
+    fn report(&self, params: &ParamValues, trajectory: &Trajectory) -> Option<SolutionReport> {
+        let m = jump_metrics(params, trajectory).ok()?;
+        Some(SolutionReport { label: "jump", text: m.to_string(), fields: serde_json::to_value(m).ok()? })
     }
 }
 
@@ -635,4 +640,77 @@ pub fn jump_metrics(params: &ParamValues, traj: &Trajectory) -> Result<JumpMetri
         peak_brake_torque: peak,
         upright_time: upright as f64 * traj.h,
     })
+}
+
+// ---------------------------------------------------------------------------
+// The jump-up in a closed loop: its plan, and the margin of its brake
+// ---------------------------------------------------------------------------
+
+use crate::control::runs::{jump_up_in, MpcConfig, Resolve, RunError, Setup};
+use crate::trajopt;
+
+/// The jump-up's plan for a closed loop: the strict `jump-up` of the
+/// controller's model and parameters (minimum time, the motor within
+/// `cfg.u_max`).
+pub fn jump_plan_config(cfg: &MpcConfig) -> Result<trajopt::TrajoptConfig, RunError> {
+    let setup = cfg.setup()?;
+    let mut raw = trajopt::RawConfig {
+        model: Some(setup.model.name.to_string()),
+        problem: Some("jump-up".into()),
+        u_max: Some(cfg.u_max),
+        ..trajopt::RawConfig::default()
+    };
+    raw.params = setup.params.to_map();
+    Ok(trajopt::resolve(raw)?)
+}
+
+/// Solve [`jump_plan_config`]; an error if it does not converge.
+pub fn jump_plan(cfg: &MpcConfig) -> Result<Trajectory, RunError> {
+    let mut t = trajopt::build(&jump_plan_config(cfg)?)?;
+    let out = trajopt::solve(&mut t, None, None);
+    if !out.success {
+        return Err(RunError::NotConverged { what: "jump-up plan", status: out.status.to_string(), residuals: format!("{:?}", out.residuals) });
+    }
+    Ok(out.trajectory)
+}
+
+/// One closed-loop jump with the first brake at a scaled wheel speed.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct JumpMarginRow {
+    pub scale: f64,
+    /// The wheel's relative rate the brake fired at (rad/s).
+    pub wheel_speed: f64,
+    pub success: bool,
+    pub settle_time: Option<f64>,
+    /// How far the body's angle went past the upright (rad; 0 if never).
+    pub overshoot: f64,
+    pub contact_slip: f64,
+    pub contact_lift: f64,
+}
+
+/// The margin of the jump: the closed loop of [`jump_up_in`] with the first
+/// brake at `scales` times the plan's wheel speed. The body's angle is
+/// looked up by the cube family's name, `theta`.
+pub fn jump_margins(cfg: &MpcConfig, setup: &Setup, plan: &Trajectory, scales: &[f64], progress: &mut dyn FnMut(usize, usize)) -> Result<Vec<JumpMarginRow>, RunError> {
+    let model = setup.model;
+    let theta = model.coordinate("theta")?;
+    let jump = jump_metrics(&setup.params, plan)?;
+    let upright = plan.states.last().ok_or("the plan has no knots")?[theta];
+    let mut rows = vec![];
+    for (i, &scale) in scales.iter().enumerate() {
+        progress(i, scales.len());
+        let (r, _) = jump_up_in(cfg, setup, plan, Some(scale), &mut |_, _| {}, None)?;
+        let overshoot = r.records.iter().fold(0.0f64, |m, rec| m.max(rec.state[theta] - upright));
+        rows.push(JumpMarginRow {
+            scale,
+            wheel_speed: scale * jump.wheel_speed_at_brake,
+            success: r.metrics.success,
+            settle_time: r.metrics.settle_time,
+            overshoot,
+            contact_slip: r.metrics.contact_slip,
+            contact_lift: r.metrics.contact_lift,
+        });
+    }
+    progress(scales.len(), scales.len());
+    Ok(rows)
 }

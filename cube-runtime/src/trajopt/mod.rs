@@ -26,7 +26,7 @@ pub use config::{ConfigError, FeasibilityStop, Friction, Integrator, MuOracle, O
 pub use continuation::{Progress, ProgressFn, SolveOutcome, StageAttempt, StageFaults, StageReport, ACCEPT_TOL};
 pub use strategy::{configured_guess, solve};
 pub use guess::{naive_guess, perturb};
-pub use problem::{Pin, Problem, ProblemError, ProblemSpec, StateBound, TargetCost};
+pub use problem::{Pin, Problem, ProblemError, ProblemSpec, SolutionReport, StateBound, TargetCost};
 pub use residuals::Residuals;
 
 /// Where every knot's and interval's variables sit in the decision vector.

@@ -160,4 +160,22 @@ pub trait Problem: Sync {
     fn guess(&self, params: &ParamValues, cfg: &TrajoptConfig, spec: &ProblemSpec) -> Trajectory {
         naive_guess(params, cfg, spec)
     }
+    /// What the problem reports of a solution beside the generic figures
+    /// (the jump-up: its spin-up, brake and upright times), where it has
+    /// such figures and they can be read off `trajectory`.
+    fn report(&self, params: &ParamValues, trajectory: &Trajectory) -> Option<SolutionReport> {
+        let _ = (params, trajectory);
+        None
+    }
+}
+
+/// A problem's own figures of a solution ([`Problem::report`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct SolutionReport {
+    /// What the figures are of, one word (`jump`).
+    pub label: &'static str,
+    /// One line for the terminal.
+    pub text: String,
+    /// The same figures by name, for a run's summary.
+    pub fields: serde_json::Value,
 }
