@@ -12,7 +12,7 @@ include!(concat!(env!("OUT_DIR"), "/models.rs"));
 pub const DEFAULT: &str = "cube2d";
 
 /// A model of the current registry by name.
-pub fn by_name(name: &str) -> Result<&'static cube_runtime::ModelInfo, String> {
+pub fn by_name(name: &str) -> Result<&'static cube_runtime::ModelInfo, cube_runtime::control::task::LookupError> {
     crate::registry::Registry::current().model(name)
 }
 

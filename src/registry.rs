@@ -27,7 +27,7 @@ use std::sync::{Arc, OnceLock, RwLock};
 use cube_runtime::trajopt::Problem;
 use cube_runtime::ModelInfo;
 
-use cube_runtime::control::task;
+use cube_runtime::control::task::LookupError;
 
 use crate::problems::{self, Balancing};
 
@@ -99,9 +99,9 @@ impl Registry {
     /// Add `model` with the problem definitions of the registered model
     /// `like` (its family's problems apply where the model can pose them:
     /// [`Problem::poses`]).
-    pub fn with_model_like(self, model: &'static ModelInfo, like: &str) -> Result<Self, String> {
+    pub fn with_model_like(self, model: &'static ModelInfo, like: &str) -> Result<Self, LookupError> {
         let family = self.family_of(like).ok_or_else(|| match self.model(like) {
-            Ok(_) => format!("model {like} has no problem definitions for {} to share", model.name),
+            Ok(_) => LookupError::NothingToShare { like: like.to_string(), model: model.name },
             Err(e) => e,
         })?;
         Ok(self.with_model(model, Some(family)))
@@ -151,10 +151,10 @@ impl Registry {
     }
 
     /// A model by name; the error lists the registered ones.
-    pub fn model(&self, name: &str) -> Result<&'static ModelInfo, String> {
-        self.entries.iter().find(|e| e.model.name == name).map(|e| e.model).ok_or_else(|| {
-            let known: Vec<&str> = self.entries.iter().map(|e| e.model.name).collect();
-            format!("unknown model {name:?}; the registered models are {}", known.join(", "))
+    pub fn model(&self, name: &str) -> Result<&'static ModelInfo, LookupError> {
+        self.entries.iter().find(|e| e.model.name == name).map(|e| e.model).ok_or_else(|| LookupError::UnknownModel {
+            name: name.to_string(),
+            registered: self.entries.iter().map(|e| e.model.name).collect(),
         })
     }
 
@@ -184,10 +184,10 @@ impl Registry {
 
     /// A problem of `model` by name; the error lists what the model has,
     /// or says why its family's problem of that name does not apply.
-    pub fn problem(&self, model: &ModelInfo, name: &str) -> Result<&'static dyn Problem, String> {
+    pub fn problem(&self, model: &ModelInfo, name: &str) -> Result<&'static dyn Problem, LookupError> {
         match self.family(model) {
             Some(f) => f.problem(model, name),
-            None => Err(task::no_such_problem(model, name, &[])),
+            None => Err(LookupError::no_such_problem(model, name, &[])),
         }
     }
 
@@ -198,7 +198,7 @@ impl Registry {
     }
 
     /// The balance task of `model`, if its problem definitions have one.
-    pub fn balancing(&self, model: &ModelInfo) -> Result<&'static dyn Balancing, String> {
-        self.family(model).and_then(|f| f.balance).ok_or_else(|| task::no_balance_task(model))
+    pub fn balancing(&self, model: &ModelInfo) -> Result<&'static dyn Balancing, LookupError> {
+        self.family(model).and_then(|f| f.balance).ok_or(LookupError::NoBalanceTask { model: model.name })
     }
 }

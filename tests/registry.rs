@@ -6,6 +6,7 @@
 use std::process::Command;
 
 use inertia_cube::models;
+use inertia_cube::problems::LookupError;
 use inertia_cube::registry::{Family, Registry};
 
 #[test]
@@ -15,7 +16,8 @@ fn models_and_their_problems_come_from_the_registry_a_program_installs() {
     assert_eq!(names, ["cube2d", "cube2d_brake", "cube2d_offset", "cube2d_rect", "hopper2d"]);
     assert_eq!((builtin.default_model(), builtin.default_model_for("jump-up"), builtin.default_model_for("roll")), ("cube2d", "cube2d_brake", "cube2d"));
     let e = builtin.model("hexbot").unwrap_err();
-    assert!(e.contains("hexbot") && e.contains("cube2d_rect"), "{e}");
+    assert!(matches!(&e, LookupError::UnknownModel { name, registered } if name == "hexbot" && registered.contains(&"cube2d_rect")), "{e:?}");
+    assert_eq!(e.to_string(), "unknown model \"hexbot\"; the registered models are cube2d, cube2d_brake, cube2d_offset, cube2d_rect, hopper2d");
 
     // A registry of one's own: the rectangle without problem definitions,
     // the hopper with the cube family's (its problems then say why they
@@ -25,18 +27,24 @@ fn models_and_their_problems_come_from_the_registry_a_program_installs() {
     let own = Registry::empty().with_model(rect, None).with_model(models::ALL[0], Some(inertia_cube::problems::cube::FAMILY));
     assert_eq!(own.default_model(), "cube2d_rect", "the first model added");
     assert!(own.problems(rect).is_empty());
-    assert!(own.problem(rect, "swing-up").err().unwrap().contains("no trajectory-optimization problems"));
-    assert!(own.balancing(rect).err().unwrap().contains("no balance task"));
+    assert_eq!(own.problem(rect, "swing-up").err().unwrap(), LookupError::NoProblems { model: "cube2d_rect" });
+    assert!(own.problem(rect, "swing-up").err().unwrap().to_string().contains("no trajectory-optimization problems"));
+    assert_eq!(own.balancing(rect).err().unwrap(), LookupError::NoBalanceTask { model: "cube2d_rect" });
     let own = own.with_model_like(hopper, "cube2d").unwrap().with_default_model("hopper2d");
     assert!(own.problems(hopper).iter().any(|p| p.name() == "swing-up"));
-    assert!(Registry::empty().with_model_like(hopper, "cube2d").unwrap_err().contains("unknown model \"cube2d\""));
+    match own.problem(hopper, "nothing").err().unwrap() {
+        LookupError::NotAProblem { name, model, has } => assert!(name == "nothing" && model == "hopper2d" && has.contains(&"swing-up"), "{has:?}"),
+        e => panic!("{e:?}"),
+    }
+    assert!(matches!(Registry::empty().with_model_like(hopper, "cube2d").unwrap_err(), LookupError::UnknownModel { .. }));
     let no_family = Registry::empty().with_model(rect, None).with_model_like(hopper, "cube2d_rect").unwrap_err();
-    assert!(no_family.contains("no problem definitions"), "{no_family}");
+    assert_eq!(no_family, LookupError::NothingToShare { like: "cube2d_rect".into(), model: "hopper2d" });
+    assert!(no_family.to_string().contains("no problem definitions"), "{no_family}");
 
     // Installed, it is what every look-up by name uses.
     let mine = Registry::empty().with_model(hopper, Some(Family { problems: inertia_cube::problems::hopper::PROBLEMS, balance: None }));
     mine.install();
-    assert!(models::by_name("cube2d").unwrap_err().contains("the registered models are hopper2d"));
+    assert!(models::by_name("cube2d").unwrap_err().to_string().contains("the registered models are hopper2d"));
     assert_eq!(models::default_name(), "hopper2d");
     assert!(inertia_cube::problems::balancing(hopper).is_err());
     Registry::builtin().install();

@@ -691,7 +691,7 @@ where
     };
     let given = cli.model.clone();
     let model = given.clone().unwrap_or_else(|| crate::models::default_name().to_string());
-    let info = || crate::models::by_name(&model);
+    let info = || crate::models::by_name(&model).map_err(String::from);
     let result = match cli.command {
         Command::Model { action: ModelAction::List } => {
             for m in Registry::current().models() {

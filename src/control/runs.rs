@@ -39,7 +39,7 @@ impl Resolve for MpcConfig {
 
 fn model_of(registry: &Registry, cfg: &MpcConfig) -> Result<&'static cube_runtime::ModelInfo, RunError> {
     let name = if cfg.model.is_empty() { registry.default_model() } else { cfg.model.as_str() };
-    registry.model(name).map_err(|e| RunError::Invalid { field: "model".into(), reason: e })
+    registry.model(name).map_err(|e| RunError::Invalid { field: "model".into(), reason: e.to_string() })
 }
 
 /// Balance from the resting pose plus `offset` at rest, the contact on the

@@ -26,14 +26,14 @@ pub fn of(model: &ModelInfo) -> Vec<&'static dyn Problem> {
 /// A problem of `model` by name (in the current registry); the error lists
 /// what the model has, or says why its family's problem of that name does
 /// not apply to it.
-pub fn find(model: &ModelInfo, name: &str) -> Result<&'static dyn Problem, String> {
+pub fn find(model: &ModelInfo, name: &str) -> Result<&'static dyn Problem, LookupError> {
     Registry::current().problem(model, name)
 }
 
-pub use cube_runtime::control::task::{BalanceDefaults, Balancing, Family, ReferenceFreeDefaults, TrackingDefaults};
+pub use cube_runtime::control::task::{BalanceDefaults, Balancing, Family, LookupError, ReferenceFreeDefaults, TrackingDefaults};
 
 /// The balance task of `model`, if its problem definitions have one (in
 /// the current registry).
-pub fn balancing(model: &ModelInfo) -> Result<&'static dyn Balancing, String> {
+pub fn balancing(model: &ModelInfo) -> Result<&'static dyn Balancing, LookupError> {
     Registry::current().balancing(model)
 }

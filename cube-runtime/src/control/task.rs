@@ -135,17 +135,17 @@ impl Family {
 
     /// A problem of `model` by name; the error lists what the model has,
     /// or says why the family's problem of that name does not apply.
-    pub fn problem(&self, model: &ModelInfo, name: &str) -> Result<&'static dyn Problem, String> {
+    pub fn problem(&self, model: &ModelInfo, name: &str) -> Result<&'static dyn Problem, LookupError> {
         if let Some(p) = self.problems.iter().copied().find(|p| p.name() == name) {
-            p.poses(model)?;
+            p.poses(model).map_err(|reason| LookupError::NotPosed { problem: p.name(), model: model.name, reason })?;
             return Ok(p);
         }
-        Err(no_such_problem(model, name, &self.problems_of(model)))
+        Err(LookupError::no_such_problem(model, name, &self.problems_of(model)))
     }
 
     /// The balance task, or an error naming the model.
-    pub fn balancing(&self, model: &ModelInfo) -> Result<&'static dyn Balancing, String> {
-        self.balance.ok_or_else(|| no_balance_task(model))
+    pub fn balancing(&self, model: &ModelInfo) -> Result<&'static dyn Balancing, LookupError> {
+        self.balance.ok_or(LookupError::NoBalanceTask { model: model.name })
     }
 
     /// What the commands can do with `model` (`trajopt hop, mpc balance`
@@ -173,17 +173,44 @@ impl Family {
     }
 }
 
-/// The error of a problem look-up that found nothing.
-pub fn no_such_problem(model: &ModelInfo, name: &str, has: &[&'static dyn Problem]) -> String {
-    let names: Vec<&str> = has.iter().map(|p| p.name()).collect();
-    if names.is_empty() {
-        format!("model {} has no trajectory-optimization problems", model.name)
-    } else {
-        format!("{name:?} is not a problem of model {}; it has {}", model.name, names.join(", "))
+/// What a look-up by name (of a model in a registry, of a problem or the
+/// balance task in a model's problem definitions) did not find, with what
+/// there is instead.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[non_exhaustive]
+pub enum LookupError {
+    #[error("unknown model {name:?}; the registered models are {}", registered.join(", "))]
+    UnknownModel { name: String, registered: Vec<&'static str> },
+    #[error("model {model} has no trajectory-optimization problems")]
+    NoProblems { model: &'static str },
+    #[error("{name:?} is not a problem of model {model}; it has {}", has.join(", "))]
+    NotAProblem { name: String, model: &'static str, has: Vec<&'static str> },
+    /// The family has the problem, but this model cannot pose it (the
+    /// problem's reason: a jump by braking needs a brake).
+    #[error("{reason}")]
+    NotPosed { problem: &'static str, model: &'static str, reason: String },
+    #[error("model {model} has no balance task in its problem definitions")]
+    NoBalanceTask { model: &'static str },
+    /// `with_model_like(model, like)` with a `like` that has no problem
+    /// definitions.
+    #[error("model {like} has no problem definitions for {model} to share")]
+    NothingToShare { like: String, model: &'static str },
+}
+
+impl LookupError {
+    /// The error of a problem look-up that found nothing among `has`.
+    pub fn no_such_problem(model: &ModelInfo, name: &str, has: &[&'static dyn Problem]) -> Self {
+        if has.is_empty() {
+            LookupError::NoProblems { model: model.name }
+        } else {
+            LookupError::NotAProblem { name: name.to_string(), model: model.name, has: has.iter().map(|p| p.name()).collect() }
+        }
     }
 }
 
-/// The error of a model with no balance task.
-pub fn no_balance_task(model: &ModelInfo) -> String {
-    format!("model {} has no balance task in its problem definitions", model.name)
+/// For callers whose errors are messages (the CLI).
+impl From<LookupError> for String {
+    fn from(e: LookupError) -> Self {
+        e.to_string()
+    }
 }

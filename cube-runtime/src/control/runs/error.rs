@@ -12,9 +12,9 @@ pub enum RunError {
     /// what the model does not have.
     #[error("invalid `{field}`: {reason}")]
     Invalid { field: String, reason: String },
-    /// The model's problem definitions have no balance task.
-    #[error("model {model} has no balance task in its problem definitions")]
-    NoBalanceTask { model: &'static str },
+    /// A model, problem or task the run needs is not there.
+    #[error(transparent)]
+    Lookup(#[from] crate::control::task::LookupError),
     /// The model's problem definitions do not offer this run.
     #[error("model {model} has no {run}; it offers {offers}")]
     NotOffered { model: &'static str, run: &'static str, offers: String },

@@ -17,7 +17,7 @@ use crate::control::closed_loop::{run, Criteria, LoopResult, LoopSettings, Push}
 use crate::control::contact_implicit::HorizonSolve;
 use crate::control::pinned::PinnedCoordinates;
 use crate::control::plants::PlantConfig;
-use crate::control::task::{Balancing, Family, TrackingDefaults};
+use crate::control::task::{Balancing, Family, LookupError, TrackingDefaults};
 use crate::control::tracking::{TrackingMpc, TrackingSettings};
 use crate::control::{Controller, NearTarget};
 use crate::equilibrium::RestingPose;
@@ -221,7 +221,7 @@ impl MpcConfig {
     /// program's registry) with its problem definitions.
     pub fn setup_for(&self, model: &'static ModelInfo, family: Option<Family>) -> Result<Setup, RunError> {
         let (params, plant_params) = self.checked(model)?;
-        let family = family.filter(|f| f.balance.is_some()).ok_or(RunError::NoBalanceTask { model: model.name })?;
+        let family = family.filter(|f| f.balance.is_some()).ok_or(LookupError::NoBalanceTask { model: model.name })?;
         let task = family.balancing(model)?;
         let coords = task.coordinates(model)?;
         let rest = task.rest(&params).map_err(|e| format!("the controller's model: {e}"))?;
