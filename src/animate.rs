@@ -33,7 +33,7 @@
 
 use std::path::{Path, PathBuf};
 
-use cube_runtime::csv_table::CsvTable;
+use cube_runtime::csv_table::{CsvError, CsvTable};
 use cube_runtime::trajectory::TrajectoryRows;
 use cube_runtime::{ModelInfo, ParamValues, ShapeKind};
 
@@ -57,15 +57,15 @@ pub struct Frames {
 /// finite in every row, with `t` non-decreasing; inputs and forces may be
 /// empty (the last row of a run leaves them empty) or absent, but a row
 /// gives all of them or none. Errors name the 1-based line.
-pub fn read_trajectory_csv(model: &ModelInfo, text: &str) -> Result<Frames, String> {
+pub fn read_trajectory_csv(model: &ModelInfo, text: &str) -> Result<Frames, CsvError> {
     to_frames(TrajectoryRows::read(model, text)?)
 }
 
-fn to_frames(rows: TrajectoryRows) -> Result<Frames, String> {
+fn to_frames(rows: TrajectoryRows) -> Result<Frames, CsvError> {
     // Only the animation needs time to run forwards without the uniform grid
     // of a transcription (a closed-loop run's rows need not be on one).
     if let Some(k) = (1..rows.t.len()).find(|&k| rows.t[k] < rows.t[k - 1]) {
-        return Err(format!("line {}: time {} is before the previous row's {}", rows.lines[k], rows.t[k], rows.t[k - 1]));
+        return Err(CsvError::at(rows.lines[k], format!("time {} is before the previous row's {}", rows.t[k], rows.t[k - 1])));
     }
     Ok(Frames { t: rows.t, q: rows.coordinates, u: rows.inputs, forces: rows.forces })
 }

@@ -59,7 +59,7 @@ impl TrajectoryTable {
     /// error messages.
     fn from_table(model: &ModelInfo, mut table: CsvTable, what: &str) -> Result<Self, String> {
         let in_source = |e: String| format!("{what}: {e}");
-        table.require(&cube_runtime::trajectory::csv_columns(model, false)).map_err(in_source)?;
+        table.require(&cube_runtime::trajectory::csv_columns(model, false)).map_err(|e| in_source(e.to_string()))?;
         if let Some(row) = table.column("t").and_then(|t| t.iter().position(|v| !v.is_some_and(plottable))) {
             return Err(in_source(format!("line {}: the time t is empty, not finite or beyond +-{PLOTTABLE:e}", table.row_lines[row])));
         }

@@ -79,7 +79,7 @@ fn csv_reader_is_tolerant_and_names_lines() {
         ("t,x,y,theta,alpha,lt_A,ln_A\n0,0,0.5,0,0,1,\n", &["line 2", "ln_A"]),
         ("", &["empty"]),
     ] {
-        let err = read(text).unwrap_err();
+        let err = read(text).unwrap_err().to_string();
         assert!(needles.iter().all(|n| err.contains(n)), "{err}");
     }
 }

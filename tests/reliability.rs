@@ -53,7 +53,7 @@ proptest! {
         let text = format!("{}\n{}", trajectory::csv_columns(model, false).join(","), body);
         match trajectory::from_csv(model, &text) {
             Ok(t) => prop_assert!(t.h > 0.0 && t.states.len() >= 2),
-            Err(e) => prop_assert!(!e.is_empty()),
+            Err(e) => prop_assert!(!e.to_string().is_empty()),
         }
     }
 

@@ -253,9 +253,10 @@ fn trajectory_csv_round_trips_and_rejects_bad_lines() {
     assert!((back.h - traj.h).abs() < 1e-15);
     let bad = csv.replacen("0.00000000000000000e0", "abc", 1);
     let e = trajectory::from_csv(model(), &bad).unwrap_err();
-    assert!(e.starts_with("line 2"), "{e}");
+    assert_eq!(e.line, Some(2), "{e}");
+    assert!(e.to_string().starts_with("line 2"), "{e}");
     let short: String = csv.lines().take(3).map(|l| l.to_string() + "\n").collect::<String>() + "1,2\n";
-    assert!(trajectory::from_csv(model(), &short).unwrap_err().contains("line 4"));
+    assert_eq!(trajectory::from_csv(model(), &short).unwrap_err().line, Some(4));
     // Finding 11: part of the slack header is an error naming what is missing, not a panic.
     let header = csv.lines().next().unwrap();
     let partial_header = header.split(',').take_while(|c| *c != "lm_A").collect::<Vec<_>>().join(",");
@@ -263,7 +264,7 @@ fn trajectory_csv_round_trips_and_rejects_bad_lines() {
         .chain(csv.lines().skip(1).map(|l| l.split(',').take(partial_header.split(',').count()).collect::<Vec<_>>().join(",")))
         .map(|l| l + "\n")
         .collect();
-    let e = trajectory::from_csv(model(), &partial).unwrap_err();
+    let e = trajectory::from_csv(model(), &partial).unwrap_err().to_string();
     assert!(e.contains("slack") && e.contains("lm_A"), "{e}");
     // Finding 14: a middle time stamp off the uniform grid is refused.
     let lines: Vec<String> = csv.lines().map(String::from).collect();
@@ -271,14 +272,14 @@ fn trajectory_csv_round_trips_and_rejects_bad_lines() {
     let mut cells: Vec<String> = skewed[3].split(',').map(String::from).collect();
     cells[0] = "1000".into();
     skewed[3] = cells.join(",");
-    let e = trajectory::from_csv(model(), &(skewed.join("\n") + "\n")).unwrap_err();
+    let e = trajectory::from_csv(model(), &(skewed.join("\n") + "\n")).unwrap_err().to_string();
     assert!(e.contains("line 4") && e.contains("uniform grid"), "{e}");
     // An interval's inputs left empty before the last row: the line and the column.
     let mut gap = lines.clone();
     let mut cells: Vec<String> = gap[3].split(',').map(String::from).collect();
     cells[9].clear();
     gap[3] = cells.join(",");
-    let e = trajectory::from_csv(model(), &(gap.join("\n") + "\n")).unwrap_err();
+    let e = trajectory::from_csv(model(), &(gap.join("\n") + "\n")).unwrap_err().to_string();
     assert!(e.starts_with("line 4") && e.contains(" u "), "{e}");
     // Finding 22: a byte-order mark and comment lines are read as elsewhere.
     let with_bom = format!("\u{feff}# written by a spreadsheet\n{csv}");

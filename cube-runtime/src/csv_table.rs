@@ -11,6 +11,34 @@
 //! `csv` crate's, so quoted fields (a column name with a comma) read as
 //! written.
 
+/// Why a CSV file was not read: the 1-based line at fault where there is
+/// one (the header's for a missing column), and what is wrong there.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("{}{message}", line.map_or(String::new(), |l| format!("line {l}: ")))]
+pub struct CsvError {
+    pub line: Option<usize>,
+    pub message: String,
+}
+
+impl CsvError {
+    /// At line `line`.
+    pub fn at(line: usize, message: impl Into<String>) -> Self {
+        CsvError { line: Some(line), message: message.into() }
+    }
+
+    /// Of the file as a whole.
+    pub fn whole(message: impl Into<String>) -> Self {
+        CsvError { line: None, message: message.into() }
+    }
+}
+
+/// For callers whose errors are messages (the CLI).
+impl From<CsvError> for String {
+    fn from(e: CsvError) -> Self {
+        e.to_string()
+    }
+}
+
 /// A header of unique column names, then rows of numbers or empty cells.
 #[derive(Debug, Clone)]
 pub struct CsvTable {
@@ -25,7 +53,7 @@ pub struct CsvTable {
 }
 
 impl CsvTable {
-    pub fn parse(text: &str) -> Result<Self, String> {
+    pub fn parse(text: &str) -> Result<Self, CsvError> {
         // Stripped before the crate sees it: a `#` right after the mark must
         // still start a comment line.
         let text = text.strip_prefix('\u{feff}').unwrap_or(text);
@@ -38,34 +66,34 @@ impl CsvTable {
             .trim(csv::Trim::All)
             .from_reader(text.as_bytes());
         let mut record = csv::StringRecord::new();
-        let header_line = next_record(text.as_bytes(), &mut reader, &mut record)?.ok_or("the CSV is empty (no header line)")?;
+        let header_line = next_record(text.as_bytes(), &mut reader, &mut record)?.ok_or(CsvError::whole("the CSV is empty (no header line)"))?;
         let columns: Vec<String> = record.iter().map(|c| c.trim_matches('"').to_string()).collect();
         for (i, c) in columns.iter().enumerate() {
             if c.is_empty() {
-                return Err(format!("line {header_line}: column {} has an empty name", i + 1));
+                return Err(CsvError::at(header_line, format!("column {} has an empty name", i + 1)));
             }
             if columns[..i].contains(c) {
-                return Err(format!("line {header_line}: column {c:?} appears twice"));
+                return Err(CsvError::at(header_line, format!("column {c:?} appears twice")));
             }
         }
         let mut values = vec![Vec::new(); columns.len()];
         let mut row_lines = vec![];
         while let Some(n) = next_record(text.as_bytes(), &mut reader, &mut record)? {
             if record.len() != columns.len() {
-                return Err(format!("line {n}: {} fields, but the header (line {header_line}) has {}", record.len(), columns.len()));
+                return Err(CsvError::at(n, format!("{} fields, but the header (line {header_line}) has {}", record.len(), columns.len())));
             }
             for (j, cell) in record.iter().enumerate() {
                 let v = if cell.is_empty() {
                     None
                 } else {
-                    Some(cell.parse::<f64>().map_err(|_| format!("line {n}: column {:?}: {cell:?} is not a number", columns[j]))?)
+                    Some(cell.parse::<f64>().map_err(|_| CsvError::at(n, format!("column {:?}: {cell:?} is not a number", columns[j])))?)
                 };
                 values[j].push(v);
             }
             row_lines.push(n);
         }
         if row_lines.is_empty() {
-            return Err(format!("no data rows after the header (line {header_line})"));
+            return Err(CsvError::whole(format!("no data rows after the header (line {header_line})")));
         }
         Ok(Self { columns, values, header_line, row_lines })
     }
@@ -83,15 +111,13 @@ impl CsvTable {
     }
 
     /// The indices of `names`, or an error listing every missing one.
-    pub fn require(&self, names: &[&str]) -> Result<Vec<usize>, String> {
+    pub fn require(&self, names: &[&str]) -> Result<Vec<usize>, CsvError> {
         let found: Vec<Option<usize>> = names.iter().map(|n| self.index(n)).collect();
         let missing: Vec<&str> = names.iter().zip(&found).filter(|(_, i)| i.is_none()).map(|(n, _)| *n).collect();
         if !missing.is_empty() {
-            return Err(format!(
-                "line {}: the header lacks the column(s) {} (it has {})",
+            return Err(CsvError::at(
                 self.header_line,
-                missing.join(", "),
-                self.columns.join(",")
+                format!("the header lacks the column(s) {} (it has {})", missing.join(", "), self.columns.join(",")),
             ));
         }
         Ok(found.into_iter().flatten().collect())
@@ -100,10 +126,10 @@ impl CsvTable {
 
 /// Reads the next record that is not blank or a comment into `record`;
 /// its 1-based line, or None at the end. `text` is what `reader` reads.
-fn next_record(text: &[u8], reader: &mut csv::Reader<&[u8]>, record: &mut csv::StringRecord) -> Result<Option<usize>, String> {
+fn next_record(text: &[u8], reader: &mut csv::Reader<&[u8]>, record: &mut csv::StringRecord) -> Result<Option<usize>, CsvError> {
     loop {
         let before = reader.position().line() as usize;
-        if !reader.read_record(record).map_err(|e| format!("line {before}: {e}"))? {
+        if !reader.read_record(record).map_err(|e| CsvError::at(before, e.to_string()))? {
             return Ok(None);
         }
         // The crate skips empty lines and comments that start a line; lines
@@ -173,12 +199,18 @@ mod tests {
             ("\u{feff}t,x\r\n0,1\r\n0,1,2\r\n", &["line 3", "3 fields"]),
         ] {
             let e = CsvTable::parse(text).unwrap_err();
+            // The line is a field: a needle "line N" at the message's start is it.
+            let line = needles[0].strip_prefix("line ").map(|n| n.parse::<usize>().unwrap());
+            assert_eq!(e.line, line, "{text:?}: {e:?}");
+            let e = e.to_string();
             for n in needles {
                 assert!(e.contains(n), "{text:?}: {e:?} lacks {n:?}");
             }
         }
         let t = CsvTable::parse("t,x\n0,1\n").unwrap();
         let e = t.require(&["t", "y", "z"]).unwrap_err();
+        assert_eq!(e.line, Some(1));
+        let e = e.to_string();
         assert!(e.contains("line 1") && e.contains("y, z") && e.contains("it has t,x"), "{e}");
     }
 }

@@ -11,6 +11,7 @@
 
 use std::fmt::Write as _;
 
+pub use crate::csv_table::CsvError;
 use crate::csv_table::CsvTable;
 use crate::model::ModelInfo;
 
@@ -185,13 +186,13 @@ impl TrajectoryRows {
     /// Reads `text` (see [`CsvTable`] for what the file may hold). Errors
     /// name the line: `t` or a coordinate missing, empty or not finite, a
     /// value that is not finite, a group given in part.
-    pub fn read(model: &ModelInfo, text: &str) -> Result<Self, String> {
+    pub fn read(model: &ModelInfo, text: &str) -> Result<Self, CsvError> {
         Self::from_table(model, &CsvTable::parse(text)?)
     }
 
     /// [`TrajectoryRows::read`] of a table already parsed (a caller that
     /// looks at the header first, to find the model).
-    pub fn from_table(model: &ModelInfo, table: &CsvTable) -> Result<Self, String> {
+    pub fn from_table(model: &ModelInfo, table: &CsvTable) -> Result<Self, CsvError> {
         let mut required = vec!["t"];
         required.extend(model.coordinate_names);
         let required = table.require(&required)?;
@@ -215,17 +216,17 @@ impl TrajectoryRows {
             slacks: Vec::with_capacity(rows),
         };
         for (row, &line) in table.row_lines.iter().enumerate() {
-            let finite = |i: usize| -> Result<Option<f64>, String> {
+            let finite = |i: usize| -> Result<Option<f64>, CsvError> {
                 match table.values[i][row] {
-                    Some(v) if !v.is_finite() => Err(format!("line {line}: column {:?} is not finite ({v})", table.columns[i])),
+                    Some(v) if !v.is_finite() => Err(CsvError::at(line, format!("column {:?} is not finite ({v})", table.columns[i]))),
                     v => Ok(v),
                 }
             };
             let mut q = Vec::with_capacity(required.len());
             for &i in &required {
-                q.push(finite(i)?.ok_or_else(|| format!("line {line}: column {:?} is empty", table.columns[i]))?);
+                q.push(finite(i)?.ok_or_else(|| CsvError::at(line, format!("column {:?} is empty", table.columns[i])))?);
             }
-            let group = |(cols, what): &(Vec<(&'static str, Option<usize>)>, &str)| -> Result<Option<Vec<f64>>, String> {
+            let group = |(cols, what): &(Vec<(&'static str, Option<usize>)>, &str)| -> Result<Option<Vec<f64>>, CsvError> {
                 let mut values = vec![];
                 let mut missing = vec![];
                 for (name, idx) in cols {
@@ -237,7 +238,7 @@ impl TrajectoryRows {
                 match missing.len() {
                     0 => Ok(Some(values)),
                     k if k == cols.len() => Ok(None),
-                    _ => Err(format!("line {line}: some {what} are given but {} missing", missing.join(", "))),
+                    _ => Err(CsvError::at(line, format!("some {what} are given but {} missing", missing.join(", ")))),
                 }
             };
             let [v, u, f, s] = &groups;
@@ -261,7 +262,7 @@ impl TrajectoryRows {
 /// Errors name the line and the column: a missing or non-finite value,
 /// slack columns given only in part, or time stamps that are not the
 /// uniform grid `t_0 + k h` of a transcription.
-pub fn from_csv(model: &ModelInfo, text: &str) -> Result<Trajectory, String> {
+pub fn from_csv(model: &ModelInfo, text: &str) -> Result<Trajectory, CsvError> {
     let table = CsvTable::parse(text)?;
     let d = model.dims;
     table.require(&["t"])?;
@@ -274,23 +275,21 @@ pub fn from_csv(model: &ModelInfo, text: &str) -> Result<Trajectory, String> {
         k if k == d.n_slacks => true,
         _ => {
             let missing: Vec<&str> = model.slack_names.iter().zip(&slack_found).filter(|(_, f)| f.is_none()).map(|(n, _)| *n).collect();
-            return Err(format!(
-                "line {}: the header has some friction slack columns but not {} (give all {} or none)",
+            return Err(CsvError::at(
                 table.header_line,
-                missing.join(", "),
-                d.n_slacks
+                format!("the header has some friction slack columns but not {} (give all {} or none)", missing.join(", "), d.n_slacks),
             ));
         }
     };
     let rows = table.rows();
     if rows < 2 {
-        return Err("a trajectory needs at least two rows (knots)".into());
+        return Err(CsvError::whole("a trajectory needs at least two rows (knots)"));
     }
     let mut r = TrajectoryRows::from_table(model, &table)?;
     let n = rows - 1;
     let mut traj = Trajectory { h: 0.0, states: Vec::with_capacity(rows), inputs: vec![], forces: vec![], slacks: vec![] };
-    let given = |group: &mut Vec<Option<Vec<f64>>>, row: usize, names: &[&str]| -> Result<Vec<f64>, String> {
-        group[row].take().ok_or_else(|| format!("line {}: the column(s) {} are empty", table.row_lines[row], names.join(", ")))
+    let given = |group: &mut Vec<Option<Vec<f64>>>, row: usize, names: &[&str]| -> Result<Vec<f64>, CsvError> {
+        group[row].take().ok_or_else(|| CsvError::at(table.row_lines[row], format!("the column(s) {} are empty", names.join(", "))))
     };
     for row in 0..rows {
         let mut x = std::mem::take(&mut r.coordinates[row]);
@@ -307,18 +306,20 @@ pub fn from_csv(model: &ModelInfo, text: &str) -> Result<Trajectory, String> {
     let times = &r.t;
     let h = (times[n] - times[0]) / n as f64;
     if !(h.is_finite() && h > 0.0) {
-        return Err(format!("line {}: the time column must increase (first {}, last {})", table.row_lines[n], times[0], times[n]));
+        return Err(CsvError::at(table.row_lines[n], format!("the time column must increase (first {}, last {})", times[0], times[n])));
     }
     let tolerance = 1e-6 * h;
     for (k, &t) in times.iter().enumerate() {
         let expected = times[0] + k as f64 * h;
         if (t - expected).abs() > tolerance {
-            return Err(format!(
-                "line {}: t = {} is not on the uniform grid of this trajectory (expected {}, step h = {}); the knots of a transcription are equally spaced",
+            return Err(CsvError::at(
                 table.row_lines[k],
-                crate::fmt_number(t),
-                crate::fmt_number(expected),
-                crate::fmt_number(h)
+                format!(
+                    "t = {} is not on the uniform grid of this trajectory (expected {}, step h = {}); the knots of a transcription are equally spaced",
+                    crate::fmt_number(t),
+                    crate::fmt_number(expected),
+                    crate::fmt_number(h)
+                ),
             ));
         }
     }
