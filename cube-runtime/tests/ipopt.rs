@@ -1354,6 +1354,23 @@ fn the_multifrontal_ldl_solves_kkt_systems_with_their_inertia() {
         ffi::ic_ldl_solve(2, 2, 3, rows.as_ptr(), [1, 1, 3].as_ptr(), values.as_ptr(), 1e-10, 1, x.as_mut_ptr(), &mut found)
     };
     assert_eq!(refused, -1);
+    // A NaN or an infinity among the values is refused before any pivot
+    // test could drop it (the matrix is otherwise regular: [[2, 1], [1, 3]]).
+    let (rows, cols) = ([1, 2, 2], [1, 1, 2]);
+    for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+        for k in 0..3 {
+            let mut values = [2.0, 1.0, 3.0];
+            values[k] = bad;
+            let mut x = [1.0, 1.0];
+            // SAFETY: as above.
+            let status = unsafe { ffi::ic_ldl_solve(2, 2, 3, rows.as_ptr(), cols.as_ptr(), values.as_ptr(), 1e-10, 1, x.as_mut_ptr(), &mut found) };
+            assert_eq!(status, -1, "{bad} at entry {k}");
+        }
+    }
+    let mut x = [1.0, 1.0];
+    // SAFETY: as above.
+    let regular = unsafe { ffi::ic_ldl_solve(2, 2, 3, rows.as_ptr(), cols.as_ptr(), [2.0, 1.0, 3.0].as_ptr(), 1e-10, 1, x.as_mut_ptr(), &mut found) };
+    assert_eq!((regular, found), (0, 0), "the same matrix with finite values");
 }
 
 #[test]

@@ -210,8 +210,15 @@ public:
                 return SYMSOLVER_WRONG_INERTIA;
             }
             if (multifrontal_) {
-                if (ldl_.Factorize(reduced_values_.data()) != ic::MultifrontalLdl::Status::Ok) {
-                    return SYMSOLVER_SINGULAR;
+                switch (ldl_.Factorize(reduced_values_.data())) {
+                    case ic::MultifrontalLdl::Status::Ok:
+                        break;
+                    case ic::MultifrontalLdl::Status::Singular:
+                        return SYMSOLVER_SINGULAR;
+                    case ic::MultifrontalLdl::Status::NonFinite:
+                        // Not a matrix a perturbation could mend: Ipopt
+                        // stops with an error in the step computation.
+                        return SYMSOLVER_FATAL_ERROR;
                 }
                 profile_->delayed_pivots += ldl_.DelayedPivots();
                 if (check_NegEVals && ldl_.NegativeEigenvalues() + eliminated_negatives_ != numberOfNegEVals) {
@@ -791,8 +798,13 @@ int ic_ldl_solve(ic_index n, ic_index n_primal, ic_index nnz, const ic_index* ro
         ic::MultifrontalLdl ldl;
         ldl.SetThreshold(pivtol);
         ldl.Analyze(n, n_primal, nnz, rows, cols);
-        if (ldl.Factorize(values) != ic::MultifrontalLdl::Status::Ok) {
-            return 1;
+        switch (ldl.Factorize(values)) {
+            case ic::MultifrontalLdl::Status::Ok:
+                break;
+            case ic::MultifrontalLdl::Status::Singular:
+                return 1;
+            case ic::MultifrontalLdl::Status::NonFinite:
+                return -1;
         }
         for (ic_index r = 0; r < nrhs; ++r) ldl.Solve(rhs + static_cast<size_t>(r) * n);
         *negatives = ldl.NegativeEigenvalues();

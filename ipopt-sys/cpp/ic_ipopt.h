@@ -130,7 +130,8 @@ const char* ic_ipopt_version(void);
  * `n_primal` on are constraint rows) with pivot threshold `pivtol`, and
  * overwrites the `nrhs` right-hand sides in `rhs` (n each) with the
  * solutions. 0 on success, with the number of negative eigenvalues in
- * `negatives`; 1 when the matrix is singular; -1 on bad input. */
+ * `negatives`; 1 when the matrix is singular; -1 on bad input (a value
+ * that is NaN or infinite among them). */
 int ic_ldl_solve(ic_index n, ic_index n_primal, ic_index nnz, const ic_index* rows, const ic_index* cols,
                  const ic_number* values, ic_number pivtol, ic_index nrhs, ic_number* rhs, ic_index* negatives);
 

@@ -406,6 +406,9 @@ void MultifrontalLdl::AnalyzeAnew(int n, int n_primal, int nnz, const int* rows,
 }
 
 MultifrontalLdl::Status MultifrontalLdl::Factorize(const double* unscaled) {
+    for (int k = 0; k < nnz_; ++k) {
+        if (!std::isfinite(unscaled[k])) return Status::NonFinite;
+    }
     // A symmetric equilibration (Ruiz's: each row's largest entry towards
     // 1) makes the threshold test compare like with like: barrier terms put
     // entries of 1e10 beside entries of 1 into one row. It changes neither

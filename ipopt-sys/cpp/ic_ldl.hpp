@@ -26,7 +26,10 @@ public:
     // constraint rows (of a KKT system); n_primal = n when there are none.
     void Analyze(int n, int n_primal, int nnz, const int* rows, const int* cols);
 
-    enum class Status { Ok, Singular };
+    // NonFinite: a value of the matrix is NaN or infinite. Such a value
+    // drops out of every pivot test (std::max ignores a NaN), so a factor
+    // made from it would vouch for nothing: it is refused before any work.
+    enum class Status { Ok, Singular, NonFinite };
 
     // Factorizes the matrix with these values, one per entry of the pattern.
     Status Factorize(const double* values);
