@@ -221,7 +221,7 @@ impl MpcConfig {
     /// program's registry) with its problem definitions.
     pub fn setup_for(&self, model: &'static ModelInfo, family: Option<Family>) -> Result<Setup, RunError> {
         let (params, plant_params) = self.checked(model)?;
-        let family = family.filter(|f| f.balance.is_some()).ok_or(LookupError::NoBalanceTask { model: model.name })?;
+        let family = family.ok_or(LookupError::NoBalanceTask { model: model.name })?;
         let task = family.balancing(model)?;
         let coords = task.coordinates(model)?;
         let rest = task.rest(&params).map_err(|e| format!("the controller's model: {e}"))?;
