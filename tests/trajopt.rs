@@ -140,6 +140,24 @@ fn swing_up_strict_converges_with_mumps_for_the_condensed_system() {
     assert!(ls.factored_rows < ls.kkt_rows && ls.factorizations > 0, "{ls:?}");
 }
 
+/// Shadow mode (issue 32): MUMPS factorizes every condensed KKT matrix of
+/// a real solve beside the multifrontal factorization, and their verdicts
+/// (the inertia, or singular) agree on all of them. The CI subset of the
+/// check: the swing-up and the roll at N = 50 (`--ipopt
+/// multifrontal_shadow=yes` runs it on any problem).
+#[test]
+fn the_multifrontal_inertia_agrees_with_mumps_on_real_solves() {
+    for (problem, friction) in [("swing-up", Friction::Cone), ("roll", Friction::Cone), ("roll", Friction::Coulomb)] {
+        let mut cfg = config(problem, Preset::Strict, 50, friction);
+        cfg.ipopt.options.insert("multifrontal_shadow".into(), ConfigValue::Text("yes".into()));
+        let (t, out) = solve(&cfg, None);
+        assert_strict_solution(&t, &out);
+        let ls = &out.linear_solver;
+        assert!(ls.shadow_factorizations > 0, "{problem}: {ls:?}");
+        assert_eq!(ls.shadow_mismatches, 0, "{problem} {friction}: {ls:?}");
+    }
+}
+
 #[test]
 fn roll_strict_effort_converges_and_is_periodic() {
     let cfg = config("roll", Preset::Strict, 50, Friction::Cone);

@@ -23,8 +23,8 @@
 //! - Threads: a handle must not be used by two threads at once; different
 //!   handles are independent and may be used from different threads (the
 //!   library has no global state but the per-thread error message; Ipopt
-//!   solves of different handles run one at a time, because MUMPS is not
-//!   thread-safe).
+//!   solves of different handles run at the same time, and give what they
+//!   give alone).
 //!
 //! Every handle belongs to one generated model (`cube2d` unless a
 //! `*_new_model` names another); its lengths (`ic_model_dims`) and its

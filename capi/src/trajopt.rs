@@ -127,7 +127,7 @@ impl TrajoptState {
     fn update(&mut self, change: RawConfig) -> Result<(), Error> {
         let raw = self.raw.clone().merged_with(change);
         let (config, model) = resolve(raw.clone())?;
-        // Ipopt judges its own settings (this takes the process's Ipopt lock,
+        // Ipopt judges its own settings (this builds an Ipopt application,
         // so only when they changed).
         if config.ipopt != self.config.ipopt {
             check_ipopt_settings(&config)?;

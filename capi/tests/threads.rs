@@ -1,8 +1,8 @@
 //! Handles are independent: two MPC handles (each with its simulator) on two
 //! threads give bit-for-bit the torques they give on one thread, alone or
 //! interleaved; errors stay with their handle; two trajectory optimizations
-//! on two threads (serialized by the runtime's Ipopt lock) give the same
-//! results as one after the other.
+//! on two threads run at the same time (their solves overlap) and give the
+//! same results as one after the other.
 //!
 //! The MPC's QP has a wall-clock limit (50 ms, cube-runtime's
 //! `MpcSettings::time_limit`); a solve starved of CPU by other processes
@@ -140,10 +140,15 @@ fn two_mpc_handles_on_two_threads_match_one_thread() {
     println!("every attempt had a fallback (a loaded machine); the torques before them agreed exactly");
 }
 
-/// A small roll (N = 20, minimum effort): times, states, inputs.
+/// A roll (minimum effort): states, inputs.
 fn roll(knots: usize) -> (Vec<f64>, Vec<f64>) {
+    solve("roll", knots)
+}
+
+/// A strict solve of `problem` at N = `knots`: states, inputs.
+fn solve(problem: &str, knots: usize) -> (Vec<f64>, Vec<f64>) {
     unsafe {
-        let t = ic_trajopt_new(CString::new("roll").unwrap().as_ptr());
+        let t = ic_trajopt_new(CString::new(problem).unwrap().as_ptr());
         assert_eq!(ic_trajopt_set_knots(t, knots), IC_OK);
         let n = ic_trajopt_knots(t);
         let mut states = vec![0.0; (n + 1) * 8];
@@ -163,4 +168,49 @@ fn two_trajopt_handles_on_two_threads_match_one_thread() {
     let threads = [20, 24].map(|n| std::thread::spawn(move || roll(n)));
     let parallel = threads.map(|t| t.join().expect("thread"));
     assert_eq!(parallel, sequential);
+}
+
+/// Two trajectory optimizations on two threads are inside Ipopt at the
+/// same time: nothing serializes whole solves (the one lock is around
+/// MUMPS, which the default factorization calls only as a fallback). A
+/// monitor samples how many threads are inside Ipopt; with a lock around
+/// the solve it could never see two, however the threads are scheduled.
+#[test]
+fn two_trajopt_solves_on_two_threads_overlap_in_time() {
+    use cube::runtime::ipopt::solves_in_ipopt;
+    use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+    let most = AtomicUsize::new(0);
+    let finished = AtomicBool::new(false);
+    std::thread::scope(|scope| {
+        scope.spawn(|| {
+            while !finished.load(Ordering::SeqCst) {
+                most.fetch_max(solves_in_ipopt(), Ordering::SeqCst);
+                std::thread::sleep(std::time::Duration::from_micros(200));
+            }
+        });
+        let solves = [100, 104].map(|n| scope.spawn(move || roll(n)));
+        for s in solves {
+            s.join().expect("solve thread");
+        }
+        finished.store(true, Ordering::SeqCst);
+    });
+    assert!(most.load(Ordering::SeqCst) >= 2, "the two solves were never inside Ipopt at the same time");
+}
+
+/// A soak of concurrent solves: four threads, each solving a different mix
+/// of swing-ups and rolls one after another through its own handles, give
+/// what the same solves give alone, to the bit.
+#[test]
+fn concurrent_trajopt_solves_soak() {
+    let plan = |t: usize| -> Vec<(&'static str, usize)> {
+        (0..3).map(|k| (if (t + k) % 2 == 0 { "swing-up" } else { "roll" }, 20 + 2 * ((t + k) % 4))).collect()
+    };
+    let alone: Vec<Vec<_>> = (0..4).map(|t| plan(t).into_iter().map(|(p, n)| solve(p, n)).collect()).collect();
+    let together: Vec<Vec<_>> = std::thread::scope(|scope| {
+        let threads: Vec<_> = (0..4)
+            .map(|t| scope.spawn(move || plan(t).into_iter().map(|(p, n)| solve(p, n)).collect::<Vec<_>>()))
+            .collect();
+        threads.into_iter().map(|h| h.join().expect("solve thread")).collect()
+    });
+    assert_eq!(together, alone);
 }

@@ -386,7 +386,7 @@ impl NlpProblem for BrokenSetup {
 }
 
 /// Delegates to `inner`, remembering when the first and last evaluation of
-/// the solve happened, to check that solves never overlap.
+/// the solve happened, to see whether solves overlap in time.
 struct Traced<P> {
     inner: P,
     span: Option<(Instant, Instant)>,
@@ -969,7 +969,7 @@ fn warm_start_of_the_wrong_length_is_an_error() {
 }
 
 #[test]
-fn concurrent_solves_are_serialized_and_reproducible() {
+fn concurrent_solves_run_in_parallel_and_are_reproducible() {
     let solo_hs071 = fingerprint(&solve_hs071(IpoptSettings::default()));
     let solo_rosenbrock = fingerprint(
         &IpoptSolver::default()
@@ -1010,12 +1010,13 @@ fn concurrent_solves_are_serialized_and_reproducible() {
         }
         spans.extend(worker_spans);
     }
-    // The global lock serialized the 40 solves: their evaluations never interleave.
+    // Nothing serializes whole solves any more: of the 40, some ran at the
+    // same time (their evaluations interleave), and each still gave what
+    // it gives alone (above).
     assert_eq!(spans.len(), 40);
     spans.sort();
-    for pair in spans.windows(2) {
-        assert!(pair[1].0 >= pair[0].1, "two solves overlapped");
-    }
+    let overlapping = spans.windows(2).filter(|pair| pair[1].0 < pair[0].1).count();
+    assert!(overlapping > 0, "the 40 solves on 4 threads never overlapped: something serializes them");
 }
 
 #[test]
@@ -1371,6 +1372,18 @@ fn the_multifrontal_ldl_solves_kkt_systems_with_their_inertia() {
     // SAFETY: as above.
     let regular = unsafe { ffi::ic_ldl_solve(2, 2, 3, rows.as_ptr(), cols.as_ptr(), [2.0, 1.0, 3.0].as_ptr(), 1e-10, 1, x.as_mut_ptr(), &mut found) };
     assert_eq!((regular, found), (0, 0), "the same matrix with finite values");
+
+    // Duplicates add up before the matrix is scaled: the identity, its
+    // first entry given as 1e12 and 1 - 1e12 (scaled apart, the sum kept
+    // 1e-4 of its digits; at 1e14 it looked singular).
+    for big in [1e12, 1e14] {
+        let (rows, cols, values) = ([1, 1, 2], [1, 1, 2], [big, 1.0 - big, 1.0]);
+        let mut x = [1.0, 1.0];
+        // SAFETY: as above.
+        let status = unsafe { ffi::ic_ldl_solve(2, 2, 3, rows.as_ptr(), cols.as_ptr(), values.as_ptr(), 1e-6, 1, x.as_mut_ptr(), &mut found) };
+        assert_eq!((status, found), (0, 0), "{big}");
+        assert!(x.iter().all(|v| (v - 1.0).abs() < 1e-12), "{big}: {x:?}");
+    }
 }
 
 #[test]
@@ -1386,4 +1399,157 @@ fn the_linear_solvers_structure_caches_leave_a_solve_unchanged() {
     assert_eq!(cold.0, ApplicationStatus::SolveSucceeded);
     assert_eq!(cold, warm);
     assert_eq!(cold, cold_again);
+}
+
+/// min |x - (1, 2, 3)|^2 s.t. x0 + x1 + x2 = 3 twice (a rank-deficient J_c)
+/// and x0 - x2 <= 10 (an inequality, so the KKT system is condensed).
+struct DuplicatedConstraint;
+
+impl NlpProblem for DuplicatedConstraint {
+    fn num_variables(&self) -> usize {
+        3
+    }
+    fn num_constraints(&self) -> usize {
+        3
+    }
+    fn bounds(&self, x_l: &mut [f64], x_u: &mut [f64], g_l: &mut [f64], g_u: &mut [f64]) {
+        x_l.fill(-1e20);
+        x_u.fill(1e20);
+        g_l.copy_from_slice(&[3.0, 3.0, -1e20]);
+        g_u.copy_from_slice(&[3.0, 3.0, 10.0]);
+    }
+    fn initial_point(&self, x: &mut [f64]) {
+        x.copy_from_slice(&[5.0, -4.0, 1.0]);
+    }
+    fn jacobian_nnz(&self) -> usize {
+        8
+    }
+    fn jacobian_structure(&self, rows: &mut [i32], cols: &mut [i32]) {
+        rows.copy_from_slice(&[0, 0, 0, 1, 1, 1, 2, 2]);
+        cols.copy_from_slice(&[0, 1, 2, 0, 1, 2, 0, 2]);
+    }
+    fn hessian_nnz(&self) -> usize {
+        3
+    }
+    fn hessian_structure(&self, rows: &mut [i32], cols: &mut [i32]) {
+        rows.copy_from_slice(&[0, 1, 2]);
+        cols.copy_from_slice(&[0, 1, 2]);
+    }
+    fn objective(&mut self, x: &[f64], _new_x: bool) -> Result<f64, EvalError> {
+        Ok((x[0] - 1.0).powi(2) + (x[1] - 2.0).powi(2) + (x[2] - 3.0).powi(2))
+    }
+    fn gradient(&mut self, x: &[f64], _new_x: bool, grad: &mut [f64]) -> Result<(), EvalError> {
+        for (i, g) in grad.iter_mut().enumerate() {
+            *g = 2.0 * (x[i] - (i as f64 + 1.0));
+        }
+        Ok(())
+    }
+    fn constraints(&mut self, x: &[f64], _new_x: bool, g: &mut [f64]) -> Result<(), EvalError> {
+        let sum = x[0] + x[1] + x[2];
+        g.copy_from_slice(&[sum, sum, x[0] - x[2]]);
+        Ok(())
+    }
+    fn jacobian_values(&mut self, _x: &[f64], _new_x: bool, values: &mut [f64]) -> Result<(), EvalError> {
+        values.copy_from_slice(&[1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, -1.0]);
+        Ok(())
+    }
+    fn hessian_values(&mut self, _x: &[f64], _new_x: bool, obj_factor: f64, _lambda: &[f64], _new_lambda: bool, values: &mut [f64]) -> Result<(), EvalError> {
+        values.fill(2.0 * obj_factor);
+        Ok(())
+    }
+}
+
+/// A rank-deficient J_c has a defined outcome (issue 32): the condensed
+/// multifrontal factorization reports the KKT matrix singular, not an
+/// inertia it does not have; Ipopt regularizes it (delta_c > 0) and
+/// converges to the solution. Before the pivot cut-off such a matrix was
+/// factorized with the zero eigenvalue counted as one sign or the other.
+#[test]
+fn a_rank_deficient_jacobian_is_reported_singular_and_ipopt_regularizes_it() {
+    let mut solver = IpoptSolver::new(IpoptSettings { print_level: 0, ..IpoptSettings::default() });
+    let r = solver.solve(&mut DuplicatedConstraint, None).unwrap();
+    assert!(r.is_success(), "{:?}", r.status);
+    for (x, want) in r.x.iter().zip([0.0, 1.0, 2.0]) {
+        assert!((x - want).abs() < 1e-7, "x = {:?}", r.x);
+    }
+    let ls = &r.linear_solver;
+    assert!(ls.singular > 0, "the singular matrices were not reported: {ls:?}");
+    assert_eq!(ls.fallbacks(), 0, "{ls:?}");
+    assert!(ls.factored_rows < ls.kkt_rows, "the system was not condensed: {ls:?}");
+}
+
+/// The factorization on its own: a KKT matrix [H J^T; J 0] whose J has a
+/// duplicated row is singular, and said so (1), whatever H; the same matrix
+/// with the duplicate perturbed by 1e-3 is regular, and factorized with the
+/// inertia of its eigenvalues. (Perturbed by 1e-6, the KKT matrix's
+/// smallest eigenvalue is about sigma_min(J)^2 = 1e-13 of its largest:
+/// singular to working precision, and reported so.)
+#[test]
+fn the_multifrontal_ldl_reports_rank_deficient_kkt_matrices_singular() {
+    use inertia_ipopt_sys as ffi;
+    let mut state = 0x9e37_79b9_7f4a_7c15u64;
+    let mut next = move || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        (state % 2_000_001) as f64 / 1e6 - 1.0
+    };
+    for trial in 0..60 {
+        let np = 4 + trial % 12;
+        let m = 2 + trial % 3;
+        let n = np + m;
+        let mut h = nalgebra::DMatrix::<f64>::zeros(np, np);
+        for i in 0..np {
+            h[(i, i)] = 4.0 * next();
+            let j = (i + 1) % np;
+            let v = next();
+            h[(i, j)] += v;
+            h[(j, i)] += v;
+        }
+        let mut jac = nalgebra::DMatrix::<f64>::zeros(m, np);
+        for c in 0..m - 1 {
+            for j in 0..np {
+                if (c + j + trial) % 3 == 0 {
+                    jac[(c, j)] = next();
+                }
+            }
+            jac[(c, (c + trial) % np)] = 1.0 + next().abs();
+        }
+        let duplicate = jac.row(0).into_owned();
+        jac.set_row(m - 1, &duplicate);
+        for perturbation in [0.0, 1e-3] {
+            let mut j2 = jac.clone();
+            j2[(m - 1, (trial + 1) % np)] += perturbation;
+            let mut dense = nalgebra::DMatrix::<f64>::zeros(n, n);
+            dense.view_mut((0, 0), (np, np)).copy_from(&h);
+            dense.view_mut((np, 0), (m, np)).copy_from(&j2);
+            dense.view_mut((0, np), (np, m)).copy_from(&j2.transpose());
+            let (mut rows, mut cols, mut values) = (vec![], vec![], vec![]);
+            for i in 0..n {
+                for k in 0..=i {
+                    // Every entry of the pattern, zeros of J included, as
+                    // Ipopt gives a Jacobian's structure.
+                    if dense[(i, k)] != 0.0 || (i >= np && k < np) || i == k {
+                        rows.push(i as i32 + 1);
+                        cols.push(k as i32 + 1);
+                        values.push(dense[(i, k)]);
+                    }
+                }
+            }
+            let mut x: Vec<f64> = (0..n).map(|i| (i as f64).cos()).collect();
+            let mut found = -1;
+            // SAFETY: the arrays have the lengths passed.
+            let status = unsafe {
+                ffi::ic_ldl_solve(n as i32, np as i32, values.len() as i32, rows.as_ptr(), cols.as_ptr(), values.as_ptr(), 1e-6, 1, x.as_mut_ptr(), &mut found)
+            };
+            if perturbation == 0.0 {
+                assert_eq!(status, 1, "trial {trial}: a rank-deficient J was not reported singular");
+            } else {
+                let eigen = dense.clone().symmetric_eigen();
+                let negatives = eigen.eigenvalues.iter().filter(|e| **e < 0.0).count();
+                assert_eq!(status, 0, "trial {trial}: a regular matrix was refused");
+                assert_eq!(found as usize, negatives, "trial {trial}: negative eigenvalues");
+            }
+        }
+    }
 }

@@ -23,9 +23,13 @@
 #include "config_ipopt_default.h"
 #endif
 
+#include <dlfcn.h>
+
 #include <chrono>
 #include <cmath>
+#include <cstdint>
 #include <cstring>
+#include <mutex>
 #include <algorithm>
 #include <memory>
 #include <vector>
@@ -107,6 +111,79 @@ private:
     ic_profile* profile_;
 };
 
+// MUMPS's analysis orders with SCOTCH for larger systems (here from about
+// n = 10,000), and SCOTCH draws on one process-wide random generator: the
+// same matrix got different orderings from one solve to the next, hence
+// different round-off and, on the degenerate complementarity problems,
+// different iterates. The generator is reset before every analysis, and
+// the analysis runs under this lock so that no other solve draws from the
+// generator between the reset and the ordering. (Ipopt 3.14 serializes
+// each MUMPS call itself, mumps_call_mutex in IpMumpsSolverInterface.cpp,
+// but not the reset with the call.) It is the only lock a solve takes: the
+// multifrontal factorization and everything else run in parallel.
+std::mutex mumps_lock;
+
+// SCOTCH_randomSeed and SCOTCH_randomReset, when the MUMPS this process
+// links was built with SCOTCH. SCOTCH_Num is 32 or 64 bits by build; a
+// small seed passed as 64 bits reads the same either way.
+struct ScotchRandom {
+    void (*seed)(int64_t) = nullptr;
+    void (*reset)() = nullptr;
+};
+
+const ScotchRandom& Scotch() {
+    static const ScotchRandom scotch = [] {
+        ScotchRandom found;
+        void* seed = dlsym(RTLD_DEFAULT, "SCOTCH_randomSeed");
+        void* reset = dlsym(RTLD_DEFAULT, "SCOTCH_randomReset");
+        if (seed != nullptr && reset != nullptr) {
+            found.seed = reinterpret_cast<void (*)(int64_t)>(seed);
+            found.reset = reinterpret_cast<void (*)()>(reset);
+        }
+        return found;
+    }();
+    return scotch;
+}
+
+// Holds mumps_lock around every call into MUMPS (its wait is counted), and
+// resets SCOTCH's generator before the call that analyzes a new structure.
+class SerializedMumps : public ForwardingSolver {
+public:
+    SerializedMumps(SmartPtr<SparseSymLinearSolverInterface> mumps, ic_profile* profile)
+        : ForwardingSolver(mumps), profile_(profile) {}
+
+    ESymSolverStatus InitializeStructure(Index dim, Index nonzeros, const Index* ia, const Index* ja) override {
+        std::unique_lock<std::mutex> lock = Lock();
+        analyzed_ = false;
+        return inner_->InitializeStructure(dim, nonzeros, ia, ja);
+    }
+
+    ESymSolverStatus MultiSolve(bool new_matrix, const Index* ia, const Index* ja, Index nrhs, Number* rhs_vals,
+                                bool check_NegEVals, Index numberOfNegEVals) override {
+        std::unique_lock<std::mutex> lock = Lock();
+        if (!analyzed_) {
+            const ScotchRandom& scotch = Scotch();
+            if (scotch.seed != nullptr) {
+                scotch.seed(1);
+                scotch.reset();
+            }
+            analyzed_ = true;
+        }
+        return inner_->MultiSolve(new_matrix, ia, ja, nrhs, rhs_vals, check_NegEVals, numberOfNegEVals);
+    }
+
+private:
+    std::unique_lock<std::mutex> Lock() {
+        auto start = std::chrono::steady_clock::now();
+        std::unique_lock<std::mutex> lock(mumps_lock);
+        profile_->mumps_wait_seconds += seconds_since(start);
+        return lock;
+    }
+
+    ic_profile* profile_;
+    bool analyzed_ = false;  // MUMPS analyzes in the first MultiSolve after InitializeStructure
+};
+
 // What CondensedSolver's Classify learns from a KKT structure: which
 // entries form which block, and the reduced pattern with its scatter maps.
 struct Classification {
@@ -129,7 +206,7 @@ struct Classification {
     std::vector<Index> red_row, red_col;
 };
 
-ic::StructureCache<Classification> classifications(4);
+ic::StructureCache<Classification> classifications(ic::kStructureCacheCapacity);
 
 // Eliminates the inequality slacks and their multipliers from Ipopt's
 // augmented system before MUMPS sees it, and recovers them after.
@@ -152,8 +229,8 @@ public:
     // solver instead of `inner` (which still takes a layout this layer does
     // not recognise).
     CondensedSolver(SmartPtr<SparseSymLinearSolverInterface> inner, ic_profile* profile, bool multifrontal,
-                    double pivot_threshold)
-        : ForwardingSolver(inner), profile_(profile), multifrontal_(multifrontal) {
+                    double pivot_threshold, bool shadow)
+        : ForwardingSolver(inner), profile_(profile), multifrontal_(multifrontal), shadow_(shadow) {
         ldl_.SetThreshold(pivot_threshold);
     }
 
@@ -180,11 +257,13 @@ public:
         passthrough_ = false;
         a_.assign(md_, 0.0);
         g_.assign(md_, 0.0);
-        e_.assign(md_, 0.0);
-        minus_inv_e_.assign(md_, 0.0);
-        t_.assign(md_, 0.0);
+        d_.assign(md_, 0.0);
+        det_.assign(md_, 0.0);
+        t_.assign(2 * static_cast<size_t>(md_), 0.0);
         reduced_rhs_.assign(static_cast<size_t>(nx_ + mc_), 0.0);
         profile_->factored_rows = nx_ + mc_;
+        mumps_has_structure_ = false;
+        factor_in_mumps_ = false;
         if (multifrontal_) {
             ldl_.Analyze(nx_ + mc_, nx_, static_cast<Index>(c_->red_row.size()), c_->red_row.data(), c_->red_col.data());
             reduced_values_.assign(c_->red_row.size(), 0.0);
@@ -201,63 +280,68 @@ public:
         if (passthrough_) {
             return inner_->MultiSolve(new_matrix, ia, ja, nrhs, rhs_vals, check_NegEVals, numberOfNegEVals);
         }
-        if (new_matrix) {
-            ESymSolverStatus status = Condense();
+        // After IncreaseQuality the caller solves again with the matrix it
+        // gave before; the better factorization needs its values again,
+        // which the caller hands over when asked to call again (as
+        // MumpsSolverInterface asks after its own IncreaseQuality).
+        if (!new_matrix && quality_raised_) {
+            quality_raised_ = false;
+            refactorize_ = true;
+            return SYMSOLVER_CALL_AGAIN;
+        }
+        if (new_matrix || refactorize_) {
+            refactorize_ = false;
+            ESymSolverStatus status = Factorize(check_NegEVals, numberOfNegEVals);
             if (status != SYMSOLVER_SUCCESS) {
                 return status;
-            }
-            if (check_NegEVals && numberOfNegEVals < eliminated_negatives_) {
-                return SYMSOLVER_WRONG_INERTIA;
-            }
-            if (multifrontal_) {
-                switch (ldl_.Factorize(reduced_values_.data())) {
-                    case ic::MultifrontalLdl::Status::Ok:
-                        break;
-                    case ic::MultifrontalLdl::Status::Singular:
-                        return SYMSOLVER_SINGULAR;
-                    case ic::MultifrontalLdl::Status::NonFinite:
-                        // Not a matrix a perturbation could mend: Ipopt
-                        // stops with an error in the step computation.
-                        return SYMSOLVER_FATAL_ERROR;
-                }
-                profile_->delayed_pivots += ldl_.DelayedPivots();
-                if (check_NegEVals && ldl_.NegativeEigenvalues() + eliminated_negatives_ != numberOfNegEVals) {
-                    return SYMSOLVER_WRONG_INERTIA;
-                }
             }
         }
         const Index nred = nx_ + mc_;
         if (static_cast<Index>(reduced_rhs_.size()) < nred * nrhs) {
             reduced_rhs_.resize(static_cast<size_t>(nred * nrhs));
-            t_.resize(static_cast<size_t>(md_ * nrhs));
+            t_.resize(2 * static_cast<size_t>(md_ * nrhs));
         }
         for (Index r = 0; r < nrhs; ++r) {
-            ReduceRhs(rhs_vals + r * dim_, reduced_rhs_.data() + r * nred, t_.data() + r * md_);
+            ReduceRhs(rhs_vals + r * dim_, reduced_rhs_.data() + r * nred, t_.data() + 2 * r * md_);
         }
-        if (multifrontal_) {
+        if (multifrontal_ && !factor_in_mumps_) {
             for (Index r = 0; r < nrhs; ++r) {
                 ldl_.Solve(reduced_rhs_.data() + r * nred);
             }
         } else {
-            ESymSolverStatus status = inner_->MultiSolve(new_matrix, c_->red_row.data(), c_->red_col.data(), nrhs,
-                                                         reduced_rhs_.data(), check_NegEVals,
-                                                         numberOfNegEVals - eliminated_negatives_);
+            // The factorization is MUMPS's (condensed_factorization mumps,
+            // or a fallback below): it was made by the Factorize above.
+            ESymSolverStatus status = inner_->MultiSolve(!multifrontal_ && new_matrix, c_->red_row.data(),
+                                                         c_->red_col.data(), nrhs, reduced_rhs_.data(),
+                                                         check_NegEVals, numberOfNegEVals - eliminated_negatives_);
             if (status != SYMSOLVER_SUCCESS) {
                 return status;
             }
         }
         for (Index r = 0; r < nrhs; ++r) {
-            Recover(reduced_rhs_.data() + r * nred, t_.data() + r * md_, rhs_vals + r * dim_);
+            Recover(reduced_rhs_.data() + r * nred, t_.data() + 2 * r * md_, rhs_vals + r * dim_);
         }
         return SYMSOLVER_SUCCESS;
     }
 
     Index NumberOfNegEVals() const override {
         if (passthrough_) return inner_->NumberOfNegEVals();
-        return (multifrontal_ ? ldl_.NegativeEigenvalues() : inner_->NumberOfNegEVals()) + eliminated_negatives_;
+        const bool mumps = !multifrontal_ || factor_in_mumps_;
+        return (mumps ? inner_->NumberOfNegEVals() : ldl_.NegativeEigenvalues()) + eliminated_negatives_;
     }
+    // Raises the multifrontal factorization's threshold; once it is at its
+    // maximum, MUMPS factorizes every later matrix of this solve, and its
+    // own pivot tolerance is raised from then on.
     bool IncreaseQuality() override {
-        return !passthrough_ && multifrontal_ ? ldl_.IncreaseQuality() : inner_->IncreaseQuality();
+        if (passthrough_ || !multifrontal_ || factor_in_mumps_) {
+            return inner_->IncreaseQuality();
+        }
+        if (!ldl_.IncreaseQuality()) {
+            if (mumps_only_) return false;
+            mumps_only_ = true;
+        }
+        quality_raised_ = true;
+        return true;
     }
     bool ProvidesInertia() const override { return true; }
     EMatrixFormat MatrixFormat() const override { return Triplet_Format; }
@@ -408,24 +492,117 @@ private:
         return total;
     }
 
+    // Condenses the matrix and factorizes what remains. The multifrontal
+    // factorization's answer is taken only when it vouches for it; MUMPS
+    // factorizes the same condensed matrix instead (counted by cause) when
+    // it found no pivot stable enough (Unstable), when it had to take a weak
+    // pivot (the root's last resort, far below its threshold), and for the
+    // rest of the solve once IncreaseQuality is exhausted.
+    ESymSolverStatus Factorize(bool check_NegEVals, Index numberOfNegEVals) {
+        ESymSolverStatus status = Condense();
+        if (status != SYMSOLVER_SUCCESS) {
+            return status;
+        }
+        if (check_NegEVals && numberOfNegEVals < eliminated_negatives_) {
+            return SYMSOLVER_WRONG_INERTIA;
+        }
+        if (!multifrontal_) {
+            return SYMSOLVER_SUCCESS;  // MUMPS factorizes in the solve that follows
+        }
+        factor_in_mumps_ = false;
+        long* cause = &profile_->fallback_quality;
+        if (!mumps_only_) {
+            switch (ldl_.Factorize(reduced_values_.data())) {
+                case ic::MultifrontalLdl::Status::Ok:
+                    profile_->delayed_pivots += ldl_.DelayedPivots();
+                    profile_->relaxed_pivots += ldl_.RelaxedPivots();
+                    cause = ldl_.WeakPivots() > 0 ? &profile_->fallback_weak : nullptr;
+                    break;
+                case ic::MultifrontalLdl::Status::Singular:
+                    // Zero to working precision: Ipopt perturbs the matrix,
+                    // as it should. (MUMPS, which does not look for null
+                    // pivots as Ipopt sets it up, takes most such matrices
+                    // with a pivot of round-off size and counts its sign:
+                    // shadow mode counts those apart.)
+                    profile_->singular += 1;
+                    if (shadow_) Shadow(true);
+                    return SYMSOLVER_SINGULAR;
+                case ic::MultifrontalLdl::Status::Unstable:
+                    cause = &profile_->fallback_unstable;
+                    break;
+                case ic::MultifrontalLdl::Status::NonFinite:
+                    // Not a matrix a perturbation could mend: Ipopt
+                    // stops with an error in the step computation.
+                    return SYMSOLVER_FATAL_ERROR;
+            }
+        }
+        if (cause == nullptr) {
+            if (shadow_) Shadow(false);
+            if (check_NegEVals && ldl_.NegativeEigenvalues() + eliminated_negatives_ != numberOfNegEVals) {
+                return SYMSOLVER_WRONG_INERTIA;
+            }
+            return SYMSOLVER_SUCCESS;
+        }
+        *cause += 1;
+        factor_in_mumps_ = true;
+        return FactorizeWithMumps(check_NegEVals, numberOfNegEVals - eliminated_negatives_);
+    }
+
+    // MUMPS factorizes the condensed matrix as it stands in reduced_values_
+    // (the structure is handed over the first time). MUMPS factorizes in a
+    // solve: it gets a zero right-hand side.
+    ESymSolverStatus FactorizeWithMumps(bool check_NegEVals, Index numberOfNegEVals) {
+        const Index nred = nx_ + mc_;
+        const Index nnz = static_cast<Index>(c_->red_row.size());
+        if (!mumps_has_structure_) {
+            ESymSolverStatus status = inner_->InitializeStructure(nred, nnz, c_->red_row.data(), c_->red_col.data());
+            if (status != SYMSOLVER_SUCCESS) {
+                return status;
+            }
+            mumps_has_structure_ = true;
+        }
+        std::memcpy(inner_->GetValuesArrayPtr(), reduced_values_.data(), sizeof(Number) * static_cast<size_t>(nnz));
+        zero_rhs_.assign(static_cast<size_t>(nred), 0.0);
+        return inner_->MultiSolve(true, c_->red_row.data(), c_->red_col.data(), 1, zero_rhs_.data(), check_NegEVals,
+                                  numberOfNegEVals);
+    }
+
+    // Shadow mode: MUMPS factorizes every matrix the multifrontal
+    // factorization accepted or found singular as well. On the accepted
+    // ones the inertias are compared; a singular verdict that MUMPS did not
+    // share is counted apart. The multifrontal factor is the one used.
+    void Shadow(bool singular) {
+        profile_->shadow_factorizations += 1;
+        ESymSolverStatus status = FactorizeWithMumps(false, 0);
+        if (singular) {
+            profile_->shadow_singular_disputed += status != SYMSOLVER_SINGULAR;
+        } else if (status != SYMSOLVER_SUCCESS || inner_->NumberOfNegEVals() != ldl_.NegativeEigenvalues()) {
+            profile_->shadow_mismatches += 1;
+        }
+    }
+
+    // Each inequality i contributes the 2x2 block B_i = [a g; g d] in
+    // (s_i, y_d,i) (a = Sigma_s + delta_s, g = -1, d = -delta_d), coupled
+    // to x through J_d's row. Its Schur complement puts J_d^T (-a / det) J_d
+    // into W, and (s, y_d) are recovered through B_i's inverse: dividing by
+    // a, as eliminating s first would, loses digits when an inactive
+    // inequality's a is tiny (relative error 1e-4 at a = 1e-10), B_i's
+    // determinant stays near -1 there.
     ESymSolverStatus Condense() {
         eliminated_negatives_ = 0;
         for (Index i = 0; i < md_; ++i) {
             Number a = Sum(c_->s_diag[i], values_);
             Number g = Sum(c_->coupling[i], values_);
             Number d = Sum(c_->d_diag[i], values_);
-            if (!(a != 0.0) || !std::isfinite(a)) {
+            Number det = a * d - g * g;
+            if (!(det != 0.0) || !std::isfinite(det)) {
                 return SYMSOLVER_SINGULAR;
             }
-            Number e = d - g * g / a;
-            if (!(e != 0.0) || !std::isfinite(e)) {
-                return SYMSOLVER_SINGULAR;
-            }
-            eliminated_negatives_ += (a < 0.0) + (e < 0.0);
+            eliminated_negatives_ += det < 0.0 ? 1 : (a < 0.0 ? 2 : 0);
             a_[i] = a;
             g_[i] = g;
-            e_[i] = e;
-            minus_inv_e_[i] = -1.0 / e;
+            d_[i] = d;
+            det_[i] = det;
         }
         Number* reduced = multifrontal_ ? reduced_values_.data() : inner_->GetValuesArrayPtr();
         std::fill(reduced, reduced + c_->red_row.size(), 0.0);
@@ -433,7 +610,7 @@ private:
             reduced[c_->kept_to[k]] += values_[c_->kept_from[k]];
         }
         for (const Classification::Product& p : c_->products) {
-            Number v = values_[p.left] * values_[p.right] * minus_inv_e_[p.row];
+            Number v = values_[p.left] * values_[p.right] * (-a_[p.row] / det_[p.row]);
             // A diagonal product counted from two duplicates of one entry is
             // the symmetric pair (a, b) and (b, a): count it twice.
             reduced[p.to] += p.twice ? 2.0 * v : v;
@@ -441,6 +618,8 @@ private:
         return SYMSOLVER_SUCCESS;
     }
 
+    // t receives, per inequality, B_i^-1 (r_s, r_d): the (s, y_d) of this
+    // right-hand side before J_d x is known.
     void ReduceRhs(const Number* full, Number* reduced, Number* t) {
         const Number* rx = full;
         const Number* rs = full + nx_;
@@ -449,28 +628,27 @@ private:
         std::memcpy(reduced, rx, sizeof(Number) * static_cast<size_t>(nx_));
         std::memcpy(reduced + nx_, rc, sizeof(Number) * static_cast<size_t>(mc_));
         for (Index i = 0; i < md_; ++i) {
-            t[i] = rd[i] - g_[i] * rs[i] / a_[i];
-            Number scale = t[i] / e_[i];
+            const Number s0 = (d_[i] * rs[i] - g_[i] * rd[i]) / det_[i];
+            const Number y0 = (a_[i] * rd[i] - g_[i] * rs[i]) / det_[i];
+            t[2 * i] = s0;
+            t[2 * i + 1] = y0;
             for (Index k = c_->jd_start[i]; k < c_->jd_start[i + 1]; ++k) {
-                reduced[c_->jd_flat[k].first] -= values_[c_->jd_flat[k].second] * scale;
+                reduced[c_->jd_flat[k].first] -= values_[c_->jd_flat[k].second] * y0;
             }
         }
     }
 
-    // t holds this right-hand side's y_d rows after s was eliminated.
+    // (s, y_d) = B_i^-1 (r_s, r_d - J_d x) = t_i - B_i^-1 (0, J_d x).
     void Recover(const Number* reduced, const Number* t, Number* full) {
         Number* s = full + nx_;
         Number* y_d = full + nx_ + md_ + mc_;
-        const Number* rs = full + nx_;
         for (Index i = 0; i < md_; ++i) {
             Number jx = 0.0;
             for (Index k = c_->jd_start[i]; k < c_->jd_start[i + 1]; ++k) {
                 jx += values_[c_->jd_flat[k].second] * reduced[c_->jd_flat[k].first];
             }
-            Number y = (t[i] - jx) / e_[i];
-            Number si = (rs[i] - g_[i] * y) / a_[i];
-            y_d[i] = y;
-            s[i] = si;
+            s[i] = t[2 * i] + g_[i] * jx / det_[i];
+            y_d[i] = t[2 * i + 1] - a_[i] * jx / det_[i];
         }
         std::memcpy(full, reduced, sizeof(Number) * static_cast<size_t>(nx_));
         std::memcpy(full + nx_ + md_, reduced + nx_, sizeof(Number) * static_cast<size_t>(mc_));
@@ -478,14 +656,20 @@ private:
 
     ic_profile* profile_;
     bool multifrontal_;
+    bool shadow_;
     ic::MultifrontalLdl ldl_;
     std::vector<Number> reduced_values_;
     Index nx_ = 0, mc_ = 0, md_ = 0, dim_ = 0, nnz_ = 0;
     bool passthrough_ = true;
     Index eliminated_negatives_ = 0;
+    bool mumps_has_structure_ = false;  // MUMPS holds the condensed structure (fallbacks, shadow mode)
+    bool factor_in_mumps_ = false;      // the current factorization is MUMPS's
+    bool mumps_only_ = false;           // IncreaseQuality is exhausted for the multifrontal one
+    bool quality_raised_ = false;       // IncreaseQuality since the last factorization
+    bool refactorize_ = false;          // the next call factorizes even without a new matrix
     std::vector<Number> values_;
     std::shared_ptr<const Classification> c_;
-    std::vector<Number> a_, g_, e_, minus_inv_e_, t_, reduced_rhs_;
+    std::vector<Number> a_, g_, d_, det_, t_, reduced_rhs_, zero_rhs_;
 };
 
 // Ipopt factorizes every iteration's KKT matrix first without a Hessian
@@ -644,6 +828,7 @@ struct ic_problem {
     bool condense = true;
     bool remember_perturbation = true;
     bool multifrontal = true;
+    bool shadow = false;
     double multifrontal_pivtol = 1e-6;
 };
 
@@ -653,25 +838,25 @@ ic_problem* ic_problem_new(void) {
     try {
         // Ipopt's registry of its few hundred options is the same for every
         // application; building it is most of what a new one costs (a
-        // continuation makes one per stage), so it is built once. Solves,
-        // and so these calls, are serialized by the caller (the Rust side's
-        // process-wide lock), which keeps the shared registry's reference
-        // count safe. It is never freed: it lives as long as the process.
-        static SmartPtr<RegisteredOptions>* registered = nullptr;
-        if (registered == nullptr) {
+        // continuation makes one per stage), so it is built once per
+        // thread. Once per thread, not per process: every application
+        // holds SmartPtrs into it, and Ipopt's reference counts are plain
+        // integers, so two threads sharing one registry would race on them
+        // with every option look-up. It lives as long as its thread.
+        thread_local SmartPtr<RegisteredOptions> registered = [] {
             SmartPtr<RegisteredOptions> made = new RegisteredOptions();
             IpoptApplication::RegisterAllIpoptOptions(made);
             made->SetRegisteringCategory("Mumps Linear Solver");
             MumpsSolverInterface::RegisterOptions(made);
-            registered = new SmartPtr<RegisteredOptions>(made);
-        }
+            return made;
+        }();
         // What IpoptApplication's default constructor sets up besides.
         SmartPtr<Journalist> journalist = new Journalist();
         SmartPtr<Journal> console = journalist->AddFileJournal("console", "stdout", J_ITERSUMMARY);
         console->SetPrintLevel(J_DBG, J_NONE);
-        SmartPtr<OptionsList> options = new OptionsList(*registered, journalist);
+        SmartPtr<OptionsList> options = new OptionsList(registered, journalist);
         ic_problem* problem = new ic_problem;
-        problem->app = new IpoptApplication(*registered, options, journalist);
+        problem->app = new IpoptApplication(registered, options, journalist);
         problem->app->Options()->SetStringValue("linear_solver", "custom");
         return problem;
     } catch (...) {
@@ -688,6 +873,7 @@ ic_bool ic_add_str_option(ic_problem* problem, const char* name, const char* val
         // This library's own options, not Ipopt's.
         bool* own = std::strcmp(name, "perturbation_memory") == 0     ? &problem->remember_perturbation
                     : std::strcmp(name, "inequality_condensing") == 0 ? &problem->condense
+                    : std::strcmp(name, "multifrontal_shadow") == 0   ? &problem->shadow
                                                                       : nullptr;
         if (std::strcmp(name, "condensed_factorization") == 0) {
             bool multifrontal = std::strcmp(value, "multifrontal") == 0;
@@ -759,9 +945,10 @@ int ic_solve(ic_problem* problem, const ic_callbacks* callbacks, ic_user_data us
         SmartPtr<NLP> nlp = new TNLPAdapter(tnlp, ConstPtr(problem->app->Jnlst()));
         SmartPtr<AlgorithmBuilder> builder;
         if (problem->mumps) {
-            SmartPtr<SparseSymLinearSolverInterface> mumps = new MumpsSolverInterface();
+            SmartPtr<SparseSymLinearSolverInterface> mumps = new SerializedMumps(new MumpsSolverInterface(), stats);
             if (problem->condense) {
-                mumps = new CondensedSolver(mumps, stats, problem->multifrontal, problem->multifrontal_pivtol);
+                mumps = new CondensedSolver(mumps, stats, problem->multifrontal, problem->multifrontal_pivtol,
+                                            problem->shadow);
             }
             SmartPtr<SparseSymLinearSolverInterface> timed = new TimedSolver(mumps, stats);
             if (problem->remember_perturbation) {
@@ -803,6 +990,8 @@ int ic_ldl_solve(ic_index n, ic_index n_primal, ic_index nnz, const ic_index* ro
                 break;
             case ic::MultifrontalLdl::Status::Singular:
                 return 1;
+            case ic::MultifrontalLdl::Status::Unstable:
+                return 2;
             case ic::MultifrontalLdl::Status::NonFinite:
                 return -1;
         }

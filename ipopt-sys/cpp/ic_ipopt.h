@@ -86,6 +86,19 @@ typedef struct {
     long factored_rows;        /* rows factorized: fewer once the inequalities are condensed */
     long skipped_attempts;     /* unperturbed first attempts answered "wrong inertia" unfactorized */
     long delayed_pivots;       /* pivots passed to a parent front (condensed_factorization multifrontal) */
+    long singular;             /* condensed matrices found singular (Ipopt then regularizes) */
+    long relaxed_pivots;       /* pivots the multifrontal factorization took at its relaxed threshold */
+    /* Condensed matrices MUMPS factorized in place of the multifrontal
+     * factorization, by cause: it found no pivot stable enough; it took a
+     * weak pivot (its last resort, far below the threshold); IncreaseQuality
+     * had exhausted it. */
+    long fallback_unstable;
+    long fallback_weak;
+    long fallback_quality;
+    long shadow_factorizations; /* multifrontal_shadow: matrices MUMPS factorized as well */
+    long shadow_mismatches;     /* ... accepted, whose inertia MUMPS counted otherwise (or found singular) */
+    long shadow_singular_disputed; /* ... found singular, which MUMPS factorized */
+    double mumps_wait_seconds;  /* waiting for the lock around MUMPS (the only one a solve takes) */
 } ic_profile;
 
 typedef struct ic_problem ic_problem;
@@ -95,7 +108,7 @@ ic_problem* ic_problem_new(void);
 void ic_problem_free(ic_problem* problem);
 
 /* 1 when Ipopt accepted the option. `linear_solver` takes `mumps` (the
- * default) or any value this Ipopt accepts. Four options are this
+ * default) or any value this Ipopt accepts. Five options are this
  * library's, not Ipopt's:
  * - `inequality_condensing`, `yes` (the default) or `no`: the inequality
  *   slacks and their multipliers are eliminated from the KKT system before
@@ -108,6 +121,10 @@ void ic_problem_free(ic_problem* problem);
  * - `multifrontal_pivtol`, a number in (0, 1), 1e-6 by default: the
  *   multifrontal factorization's pivot threshold, raised by Ipopt when a
  *   solve is not accurate enough;
+ * - `multifrontal_shadow`, `yes` or `no` (the default): MUMPS factorizes
+ *   every condensed matrix the multifrontal factorization accepted as well,
+ *   and the two inertias are compared (ic_profile's shadow_* counts): a
+ *   check for tests, at about twice the cost;
  * - `perturbation_memory`, `yes` (the default) or `no`: when an iteration's
  *   unperturbed KKT matrix had the wrong inertia, the next iteration does
  *   not factorize its own before the perturbed one (it is tried again now
@@ -130,8 +147,11 @@ const char* ic_ipopt_version(void);
  * `n_primal` on are constraint rows) with pivot threshold `pivtol`, and
  * overwrites the `nrhs` right-hand sides in `rhs` (n each) with the
  * solutions. 0 on success, with the number of negative eigenvalues in
- * `negatives`; 1 when the matrix is singular; -1 on bad input (a value
- * that is NaN or infinite among them). */
+ * `negatives`; 1 when the matrix is singular (to working precision: a
+ * rank-deficient J_c with no regularization); 2 when it found no pivot it
+ * could take stably (a matrix it cannot vouch for; the KKT solver hands such
+ * a one to MUMPS); -1 on bad input (a value that is NaN or infinite among
+ * them). */
 int ic_ldl_solve(ic_index n, ic_index n_primal, ic_index nnz, const ic_index* rows, const ic_index* cols,
                  const ic_number* values, ic_number pivtol, ic_index nrhs, ic_number* rhs, ic_index* negatives);
 

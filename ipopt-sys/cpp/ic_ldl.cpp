@@ -25,10 +25,29 @@ constexpr int kRelaxedZeros = 4;
 // MUMPS's (mumps_pivtolmax).
 constexpr double kMaxThreshold = 0.1;
 
-// A root front, and a row delayed kMaxDelays times, take any pivot above
-// this threshold.
-constexpr double kLastResortThreshold = 1e-14;
+// A row delayed kMaxDelays times, and a root front that found no pivot at
+// the threshold u, take a pivot at the relaxed threshold kRelaxedRatio u:
+// on a chain of stages a row that stays small would otherwise travel
+// through every later front, growing each. On the benchmark problems
+// nearly all such pivots have multipliers of 1e6 to 1e8 (u = 1e-6), just
+// beyond the threshold; they are counted (RelaxedPivots). A root front that
+// finds none even then takes one at kLastResortRatio u, and such a pivot is
+// counted as weak (WeakPivots): its factor is not vouched for, and the
+// caller refactorizes with another solver. Both are fractions of u, so
+// that IncreaseQuality tightens them too.
+constexpr double kRelaxedRatio = 1e-2;
+constexpr double kLastResortRatio = 1e-8;
 constexpr int kMaxDelays = 2;
+
+// No pivot is taken whose smallest singular value is below this in the
+// equilibrated matrix (every row's largest entry about 1): such a pivot is
+// zero to working precision, its sign is round-off, and counting it would
+// report an inertia the matrix does not have. A rank-deficient matrix is
+// reported Singular instead, as Ipopt expects (it then raises delta_c). A
+// few hundred times the unit round-off: well below any pivot of a
+// nonsingular KKT matrix Ipopt factorizes (those stay above 1e-11 on the
+// benchmark problems, see the README's "Factorization" section).
+constexpr double kPivotCutoff = 1e-13;
 
 // Passes of the equilibration: each brings every row's largest entry to
 // within a square root of 1.
@@ -49,12 +68,12 @@ int Popcount(uint64_t bits) {
 struct MultifrontalLdl::Analysis {
     int n, n_primal;
     std::vector<int> pattern_rows, pattern_cols;  // the key
-    std::vector<int> entry_row, entry_col, cols, rows, entry_list;
+    std::vector<int> entry_row, entry_col, repeat_of, cols, rows, entry_list;
     std::vector<Supernode> supernodes;
 };
 
 namespace {
-StructureCache<MultifrontalLdl::Analysis> analyses(4);
+StructureCache<MultifrontalLdl::Analysis> analyses(kStructureCacheCapacity);
 }  // namespace
 
 void MultifrontalLdl::ForgetAnalyses() {
@@ -72,6 +91,7 @@ void MultifrontalLdl::Analyze(int n, int n_primal, int nnz, const int* rows, con
     if (std::shared_ptr<const Analysis> a = analyses.Find(same)) {
         entry_row_ = a->entry_row;
         entry_col_ = a->entry_col;
+        repeat_of_ = a->repeat_of;
         cols_ = a->cols;
         rows_ = a->rows;
         entry_list_ = a->entry_list;
@@ -86,6 +106,7 @@ void MultifrontalLdl::Analyze(int n, int n_primal, int nnz, const int* rows, con
     made->pattern_cols.assign(cols, cols + nnz);
     made->entry_row = entry_row_;
     made->entry_col = entry_col_;
+    made->repeat_of = repeat_of_;
     made->cols = cols_;
     made->rows = rows_;
     made->entry_list = entry_list_;
@@ -382,6 +403,25 @@ void MultifrontalLdl::AnalyzeAnew(int n, int n_primal, int nnz, const int* rows,
         entry_col_[k] = j;
         entries[post_index[super_of[j]]].push_back(k);
     }
+    // Duplicates of an entry are summed before anything else sees them:
+    // scaled one by one, 1e12 and 1 - 1e12 would keep 1e-4 of their sum's
+    // digits, and the equilibration would measure 1e12 where the matrix
+    // holds 1.
+    repeat_of_.assign(static_cast<size_t>(nnz), -1);
+    {
+        std::vector<int> by_entry(static_cast<size_t>(nnz));
+        for (int k = 0; k < nnz; ++k) by_entry[k] = k;
+        std::sort(by_entry.begin(), by_entry.end(), [&](int a, int b) {
+            return std::make_pair(entry_row_[a], std::make_pair(entry_col_[a], a)) <
+                   std::make_pair(entry_row_[b], std::make_pair(entry_col_[b], b));
+        });
+        for (int t = 1; t < nnz; ++t) {
+            const int k = by_entry[t], first = by_entry[t - 1];
+            if (entry_row_[k] == entry_row_[first] && entry_col_[k] == entry_col_[first]) {
+                repeat_of_[k] = repeat_of_[first] >= 0 ? repeat_of_[first] : first;
+            }
+        }
+    }
 
     supernodes_.clear();
     cols_.clear();
@@ -409,6 +449,13 @@ MultifrontalLdl::Status MultifrontalLdl::Factorize(const double* unscaled) {
     for (int k = 0; k < nnz_; ++k) {
         if (!std::isfinite(unscaled[k])) return Status::NonFinite;
     }
+    summed_.assign(unscaled, unscaled + nnz_);
+    for (int k = 0; k < nnz_; ++k) {
+        if (repeat_of_[k] >= 0) {
+            summed_[repeat_of_[k]] += summed_[k];
+            summed_[k] = 0.0;
+        }
+    }
     // A symmetric equilibration (Ruiz's: each row's largest entry towards
     // 1) makes the threshold test compare like with like: barrier terms put
     // entries of 1e10 beside entries of 1 into one row. It changes neither
@@ -418,7 +465,7 @@ MultifrontalLdl::Status MultifrontalLdl::Factorize(const double* unscaled) {
         row_max_.assign(static_cast<size_t>(n_), 0.0);
         for (int k = 0; k < nnz_; ++k) {
             const int i = entry_row_[k], j = entry_col_[k];
-            const double v = std::fabs(unscaled[k]) * scale_[i] * scale_[j];
+            const double v = std::fabs(summed_[k]) * scale_[i] * scale_[j];
             row_max_[i] = std::max(row_max_[i], v);
             row_max_[j] = std::max(row_max_[j], v);
         }
@@ -427,11 +474,14 @@ MultifrontalLdl::Status MultifrontalLdl::Factorize(const double* unscaled) {
         }
     }
     scaled_.resize(static_cast<size_t>(nnz_));
-    for (int k = 0; k < nnz_; ++k) scaled_[k] = unscaled[k] * scale_[entry_row_[k]] * scale_[entry_col_[k]];
+    for (int k = 0; k < nnz_; ++k) scaled_[k] = summed_[k] * scale_[entry_row_[k]] * scale_[entry_col_[k]];
     const double* values = scaled_.data();
     times_delayed_.assign(static_cast<size_t>(n_), 0);
     negatives_ = 0;
     delayed_ = 0;
+    relaxed_ = 0;
+    weak_ = 0;
+    unstable_ = false;
     fronts_.clear();
     front_index_.clear();
     factor_.clear();
@@ -499,7 +549,7 @@ MultifrontalLdl::Status MultifrontalLdl::Factorize(const double* unscaled) {
         bool ok = PartialFactorize(f, front_ids_.data(), m, p, root, eliminated);
         for (int i = 0; i < m; ++i) local_[front_ids_[i]] = -1;
         if (!ok) {
-            return Status::Singular;
+            return unstable_ ? Status::Unstable : Status::Singular;
         }
         Front record;
         record.first_index = static_cast<int>(front_index_.size());
@@ -537,9 +587,11 @@ MultifrontalLdl::Status MultifrontalLdl::Factorize(const double* unscaled) {
 // front f (lower triangle, column-major), moving each to the next position.
 // A 1x1 pivot a_jj is taken when |a_jj| >= u max_i |a_ij|; else a 2x2 with
 // the fully summed row of the column's largest entry when D^-1's rows times
-// the two columns' largest entries stay below 1/u (MA57's test). Rows that
-// pass neither are left for the parent front; a root front has no parent,
-// so it lowers u to almost nothing before it gives up.
+// the two columns' largest entries stay below 1/u (MA57's test). Either
+// pivot must also be above kPivotCutoff. Rows that pass neither are left
+// for the parent front; a root front has no parent, so it lowers u to
+// kRelaxedRatio u and then kLastResortRatio u before it gives up
+// (Singular).
 namespace {
 
 // Swaps rows and columns a and b of the front (lower triangle stored), with
@@ -612,9 +664,16 @@ bool MultifrontalLdl::PartialFactorize(double* f, int* index, int m, int p, bool
     auto at = [f, m](int i, int j) -> double& {
         return i >= j ? f[i + static_cast<size_t>(j) * m] : f[j + static_cast<size_t>(i) * m];
     };
+    // The running maximum of |x| that a NaN cannot drop out of
+    // (std::max(m, NaN) is m): a NaN made by the elimination (inf - inf)
+    // makes the maximum NaN, and every test against it fails.
+    auto raise = [](double& running, double v) {
+        if (!(v <= running)) running = v;
+    };
+    const double relaxed = threshold_ * kRelaxedRatio;
+    const double last_resort = threshold_ * kLastResortRatio;
     int e = 0;
     double u = threshold_;
-    bool lowered = false;
     while (e < p) {
         bool progress = false;
         // One pass over the candidates; a row that fails stays where it is
@@ -626,7 +685,7 @@ bool MultifrontalLdl::PartialFactorize(double* f, int* index, int m, int p, bool
             for (int i = e; i < m; ++i) {
                 if (i == j) continue;
                 double v = std::fabs(at(i, j));
-                colmax = std::max(colmax, v);
+                raise(colmax, v);
                 if (i < p && v > rowmax) {
                     rowmax = v;
                     r = i;
@@ -636,8 +695,10 @@ bool MultifrontalLdl::PartialFactorize(double* f, int* index, int m, int p, bool
             // A row passed on kMaxDelays times is taken with the root's
             // threshold: on a chain of stages a row that stays small would
             // otherwise travel through every later front, growing each.
-            const double uj = times_delayed_[index[j]] >= kMaxDelays ? std::min(u, kLastResortThreshold) : u;
-            if (ajj != 0.0 && std::fabs(ajj) >= uj * colmax) {
+            const double uj = times_delayed_[index[j]] >= kMaxDelays ? std::min(u, relaxed) : u;
+            if (std::fabs(ajj) > kPivotCutoff && std::fabs(ajj) >= uj * colmax) {
+                relaxed_ += !(std::fabs(ajj) >= threshold_ * colmax);
+                weak_ += !(std::fabs(ajj) >= relaxed * colmax);
                 SymmetricSwap(f, index, m, e, j);
                 EliminateOne(f, m, e);
                 e += 1;
@@ -645,18 +706,22 @@ bool MultifrontalLdl::PartialFactorize(double* f, int* index, int m, int p, bool
             } else if (r >= 0) {
                 double a = ajj, b = at(r, j), c = at(r, r);
                 double det = a * c - b * b;
-                if (det == 0.0 || !std::isfinite(det)) continue;
+                // The block's smallest singular value is about |det| over
+                // its largest entry (b, the column's largest, or more).
+                const double largest = std::max(std::fabs(b), std::max(std::fabs(a), std::fabs(c)));
+                if (!(std::fabs(det) > kPivotCutoff * largest) || !std::isfinite(det)) continue;
                 double cmj = 0.0, cmr = 0.0;
                 for (int i = e; i < m; ++i) {
                     if (i == j || i == r) continue;
-                    cmj = std::max(cmj, std::fabs(at(i, j)));
-                    cmr = std::max(cmr, std::fabs(at(i, r)));
+                    raise(cmj, std::fabs(at(i, j)));
+                    raise(cmr, std::fabs(at(i, r)));
                 }
                 double i00 = c / det, i01 = -b / det, i11 = a / det;
-                if (u * (std::fabs(i00) * cmj + std::fabs(i01) * cmr) > 1.0 ||
-                    u * (std::fabs(i01) * cmj + std::fabs(i11) * cmr) > 1.0) {
-                    continue;
-                }
+                const double growth = std::max(std::fabs(i00) * cmj + std::fabs(i01) * cmr,
+                                               std::fabs(i01) * cmj + std::fabs(i11) * cmr);
+                if (!(u * growth <= 1.0)) continue;
+                relaxed_ += !(threshold_ * growth <= 1.0);
+                weak_ += !(relaxed * growth <= 1.0);
                 SymmetricSwap(f, index, m, e, j);
                 if (r == e) r = j;
                 SymmetricSwap(f, index, m, e + 1, r);
@@ -670,11 +735,23 @@ bool MultifrontalLdl::PartialFactorize(double* f, int* index, int m, int p, bool
         }
         if (!progress) {
             if (!root) break;
-            if (lowered) {
+            if (u == last_resort) {
+                // Zero to working precision, or pivots there but none stable
+                // enough to take: the first is the matrix's rank, the second
+                // this factorization's limit.
+                bool negligible = true;
+                for (int j = e; j < p && negligible; ++j) {
+                    for (int i = j; i < m; ++i) {
+                        if (!(std::fabs(at(i, j)) <= kPivotCutoff)) {
+                            negligible = false;
+                            break;
+                        }
+                    }
+                }
+                unstable_ = !negligible;
                 return false;
             }
-            u = kLastResortThreshold;
-            lowered = true;
+            u = u == threshold_ ? relaxed : last_resort;
         }
     }
     eliminated = e;

@@ -26,10 +26,14 @@ public:
     // constraint rows (of a KKT system); n_primal = n when there are none.
     void Analyze(int n, int n_primal, int nnz, const int* rows, const int* cols);
 
-    // NonFinite: a value of the matrix is NaN or infinite. Such a value
-    // drops out of every pivot test (std::max ignores a NaN), so a factor
-    // made from it would vouch for nothing: it is refused before any work.
-    enum class Status { Ok, Singular, NonFinite };
+    // Singular: what was left to factorize is zero to working precision
+    // (every entry below the pivot cut-off), as a rank-deficient J_c with
+    // delta_c = 0 leaves it: the matrix is singular.
+    // Unstable: pivots were left above the cut-off, but none passed even
+    // the last-resort threshold: this factorization cannot tell.
+    // NonFinite: a value of the matrix is NaN or infinite; a factor made
+    // from it would vouch for nothing, so it is refused before any work.
+    enum class Status { Ok, Singular, Unstable, NonFinite };
 
     // Factorizes the matrix with these values, one per entry of the pattern.
     Status Factorize(const double* values);
@@ -49,6 +53,17 @@ public:
 
     // Pivots delayed to a parent front in the last factorization.
     int DelayedPivots() const { return delayed_; }
+
+    // Pivots of the last factorization taken below the threshold u: at the
+    // relaxed one (a row delayed twice, or a root front that found none at
+    // u), whose multipliers stay below 100/u; and of those, the weak ones,
+    // the root's last resort, whose multipliers may reach 1e8/u: a factor
+    // with a weak pivot is not vouched for.
+    int RelaxedPivots() const { return relaxed_; }
+    int WeakPivots() const { return weak_; }
+
+    // The threshold now (SetThreshold, raised by IncreaseQuality).
+    double Threshold() const { return threshold_; }
 
     // Empties the process-wide cache of analyses (see Analyze), so the next
     // factorization of each structure orders it anew: for benchmarks that
@@ -84,6 +99,7 @@ private:
     int nnz_ = 0;
     double threshold_ = 1e-6;
     std::vector<int> entry_row_, entry_col_;  // 0-based, row >= col in elimination order
+    std::vector<int> repeat_of_;              // per entry: the first entry at the same place, or -1
     std::vector<Supernode> supernodes_;       // in postorder
     std::vector<int> cols_, rows_, entry_list_;
 
@@ -106,11 +122,14 @@ private:
     std::vector<int> pivot_size_;     // per pivot: 1 or 2 (the second of a 2x2 is 0)
     std::vector<double> dinv_;        // per pivot: 3 entries of D^-1 (a, b, c) of a 1x1 or 2x2
     std::vector<double> work_;
-    std::vector<double> scale_, scaled_, row_max_;
+    std::vector<double> summed_, scale_, scaled_, row_max_;
     std::vector<int> times_delayed_;
     std::vector<int> child_map_;  // a child contribution's rows in the current front
     int negatives_ = 0;
     int delayed_ = 0;
+    int relaxed_ = 0;
+    int weak_ = 0;
+    bool unstable_ = false;
 };
 
 }  // namespace ic

@@ -2,6 +2,11 @@
 // first, shared by every solve of the process: a continuation solves the
 // same structure in every stage and an MPC in every step, each time
 // through a new Ipopt solve, and a result found here is not computed again.
+// Solves on other threads share it, each with its own few structures (a
+// continuation's coarse and fine meshes, the restoration phase's), so it
+// holds kStructureCacheCapacity of them: two jobs of a grid that held only
+// four would evict each other's and analyze anew on every solve (measured:
+// each solve 2.5x slower with --jobs 2).
 #ifndef IC_STRUCTURE_CACHE_HPP
 #define IC_STRUCTURE_CACHE_HPP
 
@@ -12,6 +17,8 @@
 #include <vector>
 
 namespace ic {
+
+constexpr size_t kStructureCacheCapacity = 32;
 
 template <class T>
 class StructureCache {

@@ -137,6 +137,15 @@ pub struct ic_profile {
     pub factored_rows: c_long,
     pub skipped_attempts: c_long,
     pub delayed_pivots: c_long,
+    pub singular: c_long,
+    pub relaxed_pivots: c_long,
+    pub fallback_unstable: c_long,
+    pub fallback_weak: c_long,
+    pub fallback_quality: c_long,
+    pub shadow_factorizations: c_long,
+    pub shadow_mismatches: c_long,
+    pub shadow_singular_disputed: c_long,
+    pub mumps_wait_seconds: f64,
 }
 
 #[repr(C)]

@@ -44,7 +44,43 @@ pub struct Summary<'a> {
     /// The largest |u| of each input, by the model's input names.
     pub peak_inputs: BTreeMap<&'a str, f64>,
     pub residuals: &'a Residuals,
+    /// What the KKT factorizations of all stages did.
+    pub factorization: Factorization,
     pub stages: &'a [StageReport],
+}
+
+/// The linear solver's counts (its timings are in `cube bench trajopt`):
+/// how often the multifrontal factorization passed a matrix to MUMPS, and
+/// why (README, "The factorization").
+#[derive(Serialize)]
+pub struct Factorization {
+    pub factorizations: usize,
+    pub delayed_pivots: usize,
+    pub singular: usize,
+    pub relaxed_pivots: usize,
+    pub fallback_unstable: usize,
+    pub fallback_weak: usize,
+    pub fallback_quality: usize,
+    pub shadow_factorizations: usize,
+    pub shadow_mismatches: usize,
+    pub shadow_singular_disputed: usize,
+}
+
+impl From<&cube_runtime::ipopt::LinearSolverProfile> for Factorization {
+    fn from(p: &cube_runtime::ipopt::LinearSolverProfile) -> Self {
+        Factorization {
+            factorizations: p.factorizations,
+            delayed_pivots: p.delayed_pivots,
+            singular: p.singular,
+            relaxed_pivots: p.relaxed_pivots,
+            fallback_unstable: p.fallback_unstable,
+            fallback_weak: p.fallback_weak,
+            fallback_quality: p.fallback_quality,
+            shadow_factorizations: p.shadow_factorizations,
+            shadow_mismatches: p.shadow_mismatches,
+            shadow_singular_disputed: p.shadow_singular_disputed,
+        }
+    }
 }
 
 pub fn summary<'a>(cfg: &'a TrajoptConfig, model: &'static cube_runtime::ModelInfo, out: &'a SolveOutcome) -> Summary<'a> {
@@ -69,6 +105,7 @@ pub fn summary<'a>(cfg: &'a TrajoptConfig, model: &'static cube_runtime::ModelIn
         total_time: t.duration(),
         peak_inputs: model.input_names.iter().enumerate().map(|(i, n)| (*n, t.peak_input(i))).collect(),
         residuals: &out.residuals,
+        factorization: Factorization::from(&out.linear_solver),
         stages: &out.stages,
     }
 }

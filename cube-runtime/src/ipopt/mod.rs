@@ -28,9 +28,15 @@
 //!
 //! # Concurrency
 //!
-//! MUMPS, the linear solver of the Debian Ipopt build, is not thread-safe, so
-//! every solve in the process holds one global lock from problem creation to
-//! problem destruction: concurrent solves are serialized, not parallel.
+//! Solves on different threads run in parallel. Ipopt 3.14 keeps no
+//! process-wide state of its own; its option registry, which this crate
+//! builds once to save each solve the cost, is built once per thread (its
+//! reference counts are not atomic). MUMPS is not thread-safe and runs
+//! under one lock (with the reset of SCOTCH's random generator that keeps
+//! its orderings reproducible); the default linear solver, the condensed
+//! multifrontal LDL^T, calls it only as a fallback. A solve is a function
+//! of its inputs: on one thread or several, the results are the same to
+//! the bit.
 //!
 //! # Example
 //!
@@ -93,7 +99,7 @@ use std::fmt;
 
 pub use config::{ConfigValue, IpoptConfig, IpoptConfigError, StageKind};
 pub use settings::{IpoptSettings, MuStrategy, OptionValue};
-pub use solver::{forget_factorization_analyses, in_ipopt, EvalCounts, IntermediateCallback, IpoptSolver, LinearSolverProfile, SolveResult, WarmStart};
+pub use solver::{forget_factorization_analyses, in_ipopt, solves_in_ipopt, EvalCounts, IntermediateCallback, IpoptSolver, LinearSolverProfile, SolveResult, WarmStart};
 pub use status::{AlgorithmMode, ApplicationStatus, IterationInfo};
 
 /// Why a problem callback could not produce a value at the requested point.

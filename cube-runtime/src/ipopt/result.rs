@@ -126,8 +126,9 @@ pub struct SolveResult {
     pub eval_seconds: f64,
     /// `solve_seconds - eval_seconds`: Ipopt's own time.
     pub ipopt_seconds: f64,
-    /// Time spent waiting for other solves in the process (not included in
-    /// `solve_seconds`).
+    /// Time spent waiting for other solves' use of MUMPS, the one library
+    /// a solve takes a lock for (included in `solve_seconds`): solves on
+    /// different threads otherwise run at the same time.
     pub lock_wait_seconds: f64,
     /// Where Ipopt's own time went: the KKT factorizations and back-solves.
     pub linear_solver: LinearSolverProfile,
@@ -159,6 +160,32 @@ pub struct LinearSolverProfile {
     /// Pivots the multifrontal factorization (`condensed_factorization`)
     /// passed on to a parent front, summed over its factorizations.
     pub delayed_pivots: usize,
+    /// Condensed matrices it found singular to working precision (a
+    /// rank-deficient J_c with delta_c = 0): Ipopt then regularizes them.
+    pub singular: usize,
+    /// Pivots it took at its relaxed threshold, 1/100 of the pivot
+    /// threshold (a row delayed twice, or a root front that found no pivot
+    /// at the threshold).
+    pub relaxed_pivots: usize,
+    /// Condensed matrices MUMPS refactorized in place of the multifrontal
+    /// factorization, because it found no pivot stable enough, because it
+    /// took a weak pivot (its last resort, far below the threshold), or
+    /// because `IncreaseQuality` had exhausted it (from then on MUMPS
+    /// factorizes the solve's matrices).
+    pub fallback_unstable: usize,
+    pub fallback_weak: usize,
+    pub fallback_quality: usize,
+    /// With the `multifrontal_shadow` option: matrices MUMPS factorized as
+    /// well; of those the multifrontal factorization accepted, the ones
+    /// whose inertia MUMPS counted otherwise (or found singular); of those
+    /// it found singular, the ones MUMPS factorized anyway (MUMPS, as Ipopt
+    /// sets it up, does not look for null pivots, and takes a pivot of
+    /// round-off size with whatever sign it has).
+    pub shadow_factorizations: usize,
+    pub shadow_mismatches: usize,
+    pub shadow_singular_disputed: usize,
+    /// Time waiting for the lock around MUMPS.
+    pub mumps_wait_seconds: f64,
 }
 
 impl LinearSolverProfile {
@@ -173,6 +200,15 @@ impl LinearSolverProfile {
             factored_rows: usize::try_from(raw.factored_rows).unwrap_or(0),
             skipped_attempts: usize::try_from(raw.skipped_attempts).unwrap_or(0),
             delayed_pivots: usize::try_from(raw.delayed_pivots).unwrap_or(0),
+            singular: usize::try_from(raw.singular).unwrap_or(0),
+            relaxed_pivots: usize::try_from(raw.relaxed_pivots).unwrap_or(0),
+            fallback_unstable: usize::try_from(raw.fallback_unstable).unwrap_or(0),
+            fallback_weak: usize::try_from(raw.fallback_weak).unwrap_or(0),
+            fallback_quality: usize::try_from(raw.fallback_quality).unwrap_or(0),
+            shadow_factorizations: usize::try_from(raw.shadow_factorizations).unwrap_or(0),
+            shadow_mismatches: usize::try_from(raw.shadow_mismatches).unwrap_or(0),
+            shadow_singular_disputed: usize::try_from(raw.shadow_singular_disputed).unwrap_or(0),
+            mumps_wait_seconds: raw.mumps_wait_seconds,
         }
     }
 
@@ -187,6 +223,21 @@ impl LinearSolverProfile {
         self.factored_rows = self.factored_rows.max(other.factored_rows);
         self.skipped_attempts += other.skipped_attempts;
         self.delayed_pivots += other.delayed_pivots;
+        self.singular += other.singular;
+        self.relaxed_pivots += other.relaxed_pivots;
+        self.fallback_unstable += other.fallback_unstable;
+        self.fallback_weak += other.fallback_weak;
+        self.fallback_quality += other.fallback_quality;
+        self.shadow_factorizations += other.shadow_factorizations;
+        self.shadow_mismatches += other.shadow_mismatches;
+        self.shadow_singular_disputed += other.shadow_singular_disputed;
+        self.mumps_wait_seconds += other.mumps_wait_seconds;
+    }
+
+    /// Condensed matrices MUMPS refactorized in place of the multifrontal
+    /// factorization, whatever the cause.
+    pub fn fallbacks(&self) -> usize {
+        self.fallback_unstable + self.fallback_weak + self.fallback_quality
     }
 
     /// All the linear solver's time.

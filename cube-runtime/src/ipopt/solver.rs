@@ -5,8 +5,8 @@ use std::cmp::Ordering;
 use std::fmt;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::ptr;
-use std::sync::atomic::AtomicBool;
-use std::sync::{Arc, Mutex, PoisonError};
+use std::sync::atomic::{AtomicBool, AtomicUsize};
+use std::sync::Arc;
 use std::sync::OnceLock;
 use std::time::{Duration, Instant};
 
@@ -18,19 +18,25 @@ use super::status::{ApplicationStatus, IterationInfo};
 use super::{BoundKind, IpoptError, IpoptSettings, NlpProblem};
 pub use super::result::{EvalCounts, LinearSolverProfile, SolveResult, WarmStart};
 
-/// Serializes every Ipopt solve in the process: MUMPS keeps global state and
-/// is not thread-safe.
-static IPOPT_LOCK: Mutex<()> = Mutex::new(());
-
-/// Whether Ipopt is running a solve in this process right now (it holds
-/// [`IPOPT_LOCK`] while it does).
-static IN_IPOPT: AtomicBool = AtomicBool::new(false);
+/// How many threads of this process are inside Ipopt now. Solves on
+/// different threads run at the same time: what Ipopt keeps process-wide
+/// is made per thread or locked in the C++ layer (ipopt-sys/cpp/ic_ipopt.cpp:
+/// the options registry is per thread, and the one lock is around MUMPS,
+/// which the condensed multifrontal factorization calls only as a
+/// fallback).
+static IN_IPOPT: AtomicUsize = AtomicUsize::new(0);
 
 /// Whether a thread of this process is inside Ipopt now. A cancellation
 /// is seen at Ipopt's next iteration; a program that must stop sooner
 /// (inside one long factorization, which cannot be interrupted) can poll
 /// this after cancelling and give up on the solve when it stays true.
 pub fn in_ipopt() -> bool {
+    solves_in_ipopt() > 0
+}
+
+/// How many threads of this process are inside Ipopt now (solves run in
+/// parallel: this is how a test sees them overlap).
+pub fn solves_in_ipopt() -> usize {
     IN_IPOPT.load(std::sync::atomic::Ordering::SeqCst)
 }
 
@@ -51,53 +57,35 @@ struct InIpopt;
 
 impl InIpopt {
     fn enter() -> Self {
-        IN_IPOPT.store(true, std::sync::atomic::Ordering::SeqCst);
+        IN_IPOPT.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
         InIpopt
     }
 }
 
 impl Drop for InIpopt {
     fn drop(&mut self) {
-        IN_IPOPT.store(false, std::sync::atomic::Ordering::SeqCst);
+        IN_IPOPT.fetch_sub(1, std::sync::atomic::Ordering::SeqCst);
     }
 }
 
-/// Makes MUMPS's fill-reducing ordering the same on every solve.
+/// One thread for SCOTCH's orderings inside MUMPS.
 ///
 /// MUMPS's automatic ordering picks SCOTCH for larger KKT systems (here from
 /// about n = 10 000, e.g. roll with Coulomb friction at N = 100). SCOTCH 7
-/// orders with several threads and a process-wide random generator, so the
-/// same matrix got different orderings run to run and solve to solve, hence
-/// different round-off and, on the degenerate complementarity problems,
-/// different iterates and even different outcomes. One thread and a reset
-/// generator before every solve make the solve a function of its inputs.
-/// Called under [`IPOPT_LOCK`]; a build without SCOTCH skips it.
-fn deterministic_orderings() {
-    type ScotchReset = (extern "C" fn(i64), extern "C" fn());
-    static SCOTCH: OnceLock<Option<ScotchReset>> = OnceLock::new();
-    let scotch = SCOTCH.get_or_init(|| {
-        // SCOTCH reads this when it orders; a value the user set is kept.
+/// orders with several threads, and a different split of the work gave the
+/// same matrix different orderings run to run, hence different round-off and,
+/// on the degenerate complementarity problems, different iterates and even
+/// different outcomes. (Its random generator is reset before each analysis,
+/// under the lock around MUMPS, in ic_ipopt.cpp.) Set before the first
+/// solve enters Ipopt, so that no thread reads the environment while it
+/// changes; a value the user set is kept.
+fn single_threaded_orderings() {
+    static SET: OnceLock<()> = OnceLock::new();
+    SET.get_or_init(|| {
         if std::env::var_os("SCOTCH_PTHREAD_NUMBER").is_none() {
             std::env::set_var("SCOTCH_PTHREAD_NUMBER", "1");
         }
-        // SAFETY: dlsym on the global scope with NUL-terminated names; the
-        // symbols, when present, are SCOTCH's `void SCOTCH_randomSeed(SCOTCH_Num)`
-        // and `void SCOTCH_randomReset(void)`. SCOTCH_Num is 32 or 64 bits by
-        // build; a small seed passed as i64 reads the same either way.
-        unsafe {
-            let seed = libc::dlsym(libc::RTLD_DEFAULT, c"SCOTCH_randomSeed".as_ptr());
-            let reset = libc::dlsym(libc::RTLD_DEFAULT, c"SCOTCH_randomReset".as_ptr());
-            (!seed.is_null() && !reset.is_null()).then(|| {
-                let seed: extern "C" fn(i64) = std::mem::transmute(seed);
-                let reset: extern "C" fn() = std::mem::transmute(reset);
-                (seed, reset)
-            })
-        }
     });
-    if let Some((seed, reset)) = scotch {
-        seed(1);
-        reset();
-    }
 }
 
 /// The per-iteration callback: return `false` to stop the solve
@@ -107,9 +95,10 @@ pub type IntermediateCallback = Box<dyn FnMut(&IterationInfo) -> bool + Send>;
 /// An Ipopt solver: settings, an optional per-iteration callback and a
 /// cancellation token, reusable for any number of solves.
 ///
-/// Solves in one process are serialized by a global lock, because MUMPS is not
-/// thread-safe: running solvers on several threads is safe, but they take
-/// turns ([`SolveResult::lock_wait_seconds`] shows the wait).
+/// Solvers on different threads solve at the same time. Only MUMPS, which
+/// is not thread-safe and which the default linear solver calls only as a
+/// fallback, runs under a lock ([`SolveResult::lock_wait_seconds`] shows the
+/// wait).
 ///
 /// The cancellation token is checked at every iteration; once it is `true`
 /// the running solve stops with [`ApplicationStatus::UserRequestedStop`] at
@@ -246,12 +235,7 @@ impl IpoptSolver {
             last_iteration: None,
         };
 
-        let wait_start = Instant::now();
-        // A poisoned lock only means another solve panicked outside Ipopt;
-        // the lock protects no data of ours, so carry on.
-        let lock = IPOPT_LOCK.lock().unwrap_or_else(PoisonError::into_inner);
-        let lock_wait = wait_start.elapsed();
-        deterministic_orderings();
+        single_threaded_orderings();
         let solve_start = Instant::now();
         // A stop that came before the solve: Ipopt would see it only at
         // iteration 0, after its first factorization, which on a large
@@ -270,7 +254,6 @@ impl IpoptSolver {
             raw
         };
         let solve_time = solve_start.elapsed();
-        drop(lock);
         let raw = raw?;
 
         let last = session.last_iteration;
@@ -316,7 +299,7 @@ impl IpoptSolver {
             solve_seconds: solve_time.as_secs_f64(),
             eval_seconds: eval_time.as_secs_f64(),
             ipopt_seconds: (solve_time - eval_time).as_secs_f64(),
-            lock_wait_seconds: lock_wait.as_secs_f64(),
+            lock_wait_seconds: raw.profile.mumps_wait_seconds,
             linear_solver: raw.profile,
         })
     }
@@ -568,8 +551,7 @@ fn set_option(problem: *mut ffi::ic_problem, option: &COption) -> Result<(), Ipo
     }
 }
 
-/// Create, configure, run and free one Ipopt application. Must be called
-/// with `IPOPT_LOCK` held.
+/// Create, configure, run and free one Ipopt application.
 fn run_ipopt<P: NlpProblem + ?Sized>(
     session: &mut Session<'_, P>,
     options: &[COption],
