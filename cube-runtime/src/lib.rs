@@ -17,6 +17,7 @@ pub mod json;
 pub mod model;
 pub mod mpc;
 pub mod nlp;
+pub mod parallel;
 pub mod params;
 pub mod rng;
 pub mod run_folder;

@@ -152,6 +152,10 @@ enum MpcAction {
         /// The plant's contact: `exact` (the LCP simulator) or `compliant`.
         #[arg(long, default_value = "exact")]
         plant: cube_runtime::control::plants::ContactModel,
+        /// Closed loops run at once, on as many threads (the rows are the
+        /// same for any number) [default: the available cores].
+        #[arg(long, value_parser = clap::value_parser!(u64).range(1..=1024))]
+        jobs: Option<u64>,
     },
     /// Soak: a long balance with pushes every few seconds; reports QP failures and memory.
     Soak {
@@ -246,6 +250,11 @@ struct SwingArgs {
     /// +-20 % mass and friction in the plant) instead of one run.
     #[arg(long)]
     table: bool,
+    /// With `--table`: closed loops run at once, on as many threads; the
+    /// real-time factors are measured with the others running, so
+    /// `--jobs 1` gives a core to each [default: the available cores].
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=1024))]
+    jobs: Option<u64>,
 }
 
 #[derive(Args)]
@@ -418,7 +427,8 @@ struct GridArgs {
     count: u64,
     #[arg(long, default_value = "strict")]
     preset: Preset,
-    /// Where to write the per-solve CSV.
+    /// Where to write the per-solve CSV of outcomes (the same bytes for
+    /// any --jobs); their timings go beside it, to `<stem>.timings.csv`.
     #[arg(long, default_value = "out/trajopt-grid.csv")]
     out: PathBuf,
     /// Replace an existing file that this project did not write.
@@ -427,7 +437,12 @@ struct GridArgs {
     /// Any Ipopt option for every solve, NAME=VALUE (repeatable).
     #[arg(long = "ipopt", value_parser = parse_ipopt_option)]
     ipopt_options: Vec<(String, ConfigValue)>,
+    /// Solves run at once, on as many threads [default: the available cores].
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=1024))]
+    jobs: Option<u64>,
 }
+
+
 
 #[derive(Args)]
 struct BenchArgs {

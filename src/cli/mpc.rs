@@ -67,7 +67,8 @@ pub(super) fn run_mpc(given: Option<&str>, action: MpcAction) -> Result<bool, St
                 let handover = !a.no_handover;
                 if a.table {
                     let bar = progress::bar("runs", 1.0, a.common.quiet);
-                    let rows = runs::reference_free_table(&cfg, &setup, handover, &mut |d, t| progress::set(&bar, d as f64, t as f64))?;
+                    let jobs = a.jobs.map_or_else(cube_runtime::parallel::available_jobs, |j| j as usize);
+                    let rows = runs::reference_free_table(&cfg, &setup, handover, jobs, &mut |d, t| progress::set(&bar, d as f64, t as f64))?;
                     bar.finish_and_clear();
                     println!("{}", cfg.plant.describe());
                     println!("| case | balanced | near the upright s | settle s | max abs u | slip of A m | fallbacks | swing-up solve / period median | p99 | max | wheel rate at 12 s | torque at 12 s |");
@@ -228,13 +229,14 @@ pub(super) fn run_mpc(given: Option<&str>, action: MpcAction) -> Result<bool, St
             }
             Ok(r.metrics.success)
         }
-        MpcAction::Sweep { out, overwrite, plant } => {
+        MpcAction::Sweep { out, overwrite, plant, jobs } => {
             use ControllerKind::*;
             run_folder::check_owned_file(&out, overwrite).map_err(|e| e.to_string())?;
             let controllers = [Mpc, Lqr, Pd];
             let bar = progress::counter("sweep cases", 1, false);
             let plant = cube_runtime::control::plants::PlantConfig { contact: plant, ..Default::default() };
-            let rows = runs::sweep(model, &plant, &controllers, &mut |done, total| {
+            let jobs = jobs.map_or_else(cube_runtime::parallel::available_jobs, |j| j as usize);
+            let rows = runs::sweep(model, &plant, &controllers, jobs, &mut |done, total| {
                 bar.set_length(total as u64);
                 bar.set_position(done as u64);
             })?;
@@ -322,7 +324,8 @@ pub(super) fn run_mpc(given: Option<&str>, action: MpcAction) -> Result<bool, St
                 println!("|---|---|---|---|---|---|---|---|---|---|");
                 for plant in [crate::runtime::control::plants::PlantConfig::default(), crate::runtime::control::plants::PlantConfig::compliant()] {
                     let cfg = MpcConfig { plant: plant.clone(), ..cfg.clone() };
-                    let rows = runs::reference_free_table(&cfg, &cfg.setup()?, true, &mut |_, _| {})?;
+                    // One job: the solve times are the measurement.
+                    let rows = runs::reference_free_table(&cfg, &cfg.setup()?, true, 1, &mut |_, _| {})?;
                     let reports: Vec<&runs::ReferenceFreeReport> = rows.iter().filter_map(|r| r.report.as_ref()).collect();
                     let balanced = rows.iter().filter(|r| r.success).count();
                     let period = reports.first().map_or(f64::NAN, |r| r.period);

@@ -4,7 +4,10 @@ use super::*;
 
 pub(super) fn run_grid(model: &str, a: GridArgs) -> Result<bool, String> {
     use crate::trajopt::grid;
+    let timings = a.out.with_extension("timings.csv");
     run_folder::check_owned_file(&a.out, a.overwrite).map_err(|e| e.to_string())?;
+    run_folder::check_owned_file(&timings, a.overwrite).map_err(|e| e.to_string())?;
+    let jobs = a.jobs.map_or_else(cube_runtime::parallel::available_jobs, |j| j as usize);
     let base = a.continuation.base(ipopt_config(a.ipopt_options)?)?;
     let every_model = a.models.iter().any(|m| m == "all");
     let models: Vec<String> = if every_model {
@@ -34,7 +37,7 @@ pub(super) fn run_grid(model: &str, a: GridArgs) -> Result<bool, String> {
         }
     }
     let bar = progress::counter("grid solves", cases.len(), false);
-    let outcomes = grid::run_cases(&cases, &base, |case, r| {
+    let outcomes = grid::run_cases(&cases, &base, jobs, |case, r| {
         bar.suspend(|| match r {
             Ok(r) => eprintln!(
                 "{} {} {} N={} guess {}: {} ({}, {} it, {:.2} s)",
@@ -75,7 +78,8 @@ pub(super) fn run_grid(model: &str, a: GridArgs) -> Result<bool, String> {
     print!("{}", grid::summary(&results));
     writing_results();
     run_folder::write_owned_file(&a.out, grid::csv(&results).as_bytes(), a.overwrite).map_err(|e| e.to_string())?;
-    eprintln!("wrote {}", a.out.display());
+    run_folder::write_owned_file(&timings, grid::timings_csv(&results).as_bytes(), a.overwrite).map_err(|e| e.to_string())?;
+    eprintln!("wrote {} and {}", a.out.display(), timings.display());
     let ran = !results.is_empty();
     Ok(ran && results.iter().all(|r| r.success))
 }
@@ -315,6 +319,20 @@ pub(super) fn run_trajopt(model: Option<&str>, a: TrajoptArgs) -> Result<bool, S
             "  residuals: defect {:.1e}, complementarity {:.1e}, friction {:.1e}, penetration {:.1e}, bounds {:.1e}, pin {:.1e}, periodicity {:.1e}, brake {:.1e}",
             r.defect, r.complementarity, r.friction, r.penetration, r.bounds, r.pin, r.periodicity, r.brake
         );
+        let ls = &outcome.linear_solver;
+        if ls.fallbacks() > 0 || ls.shadow_factorizations > 0 {
+            println!(
+                "  factorizations: {}, refactorized by MUMPS {} (no stable pivot {}, weak pivot {}, quality exhausted {}), shadow-checked {} with {} inertia mismatches ({} found singular that MUMPS factorized)",
+                ls.factorizations,
+                ls.fallbacks(),
+                ls.fallback_unstable,
+                ls.fallback_weak,
+                ls.fallback_quality,
+                ls.shadow_factorizations,
+                ls.shadow_mismatches,
+                ls.shadow_singular_disputed
+            );
+        }
         let (model, problem) = trajopt::lookup(&cfg.model, &cfg.problem)?;
         let params = cfg.model_params(model).map_err(|e| e.to_string())?;
         if let Some(report) = problem.report(&params, &outcome.trajectory) {

@@ -89,11 +89,11 @@ pub fn tracking_with_progress(
 }
 
 /// Offsets, model mismatch, pushes and noise on `model`'s balance
-/// ([`sweep_in`]); every case for every controller.
-pub fn sweep(model: &str, plant: &PlantConfig, controllers: &[ControllerKind], progress: &mut dyn FnMut(usize, usize)) -> Result<Vec<SweepRow>, RunError> {
+/// ([`sweep_in`]); every case for every controller, on `jobs` threads.
+pub fn sweep(model: &str, plant: &PlantConfig, controllers: &[ControllerKind], jobs: usize, progress: &mut dyn FnMut(usize, usize)) -> Result<Vec<SweepRow>, RunError> {
     let base = MpcConfig { model: model.to_string(), plant: plant.clone(), ..MpcConfig::default() };
     let setup = base.setup()?;
-    sweep_in(&base, &setup, controllers, progress)
+    sweep_in(&base, &setup, controllers, jobs, progress)
 }
 
 /// Long closed-loop balance of `model` with a push every `push_every`

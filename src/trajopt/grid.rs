@@ -107,19 +107,32 @@ pub struct Case {
     pub seed: Option<u64>,
 }
 
-/// Solve every case in turn, calling `done` as each ends; results in the
-/// order of `cases`. (Solves in one process take turns on Ipopt's global
-/// lock, so threads would not run them at once: a grid is spread over
-/// processes or machines.)
-pub fn run_cases(cases: &[Case], base: &RawConfig, mut done: impl FnMut(&Case, &Result<CaseResult, String>)) -> Vec<Result<CaseResult, String>> {
-    cases
-        .iter()
-        .map(|c| {
-            let r = run_case(&c.model, &c.problem, c.preset, c.knots, c.friction, c.seed, base);
-            done(c, &r);
-            r
-        })
-        .collect()
+/// Solve every case on `jobs` threads, calling `done` as each ends (in the
+/// order they end); results in the order of `cases`. A solve is a function
+/// of its case alone, whichever thread runs it and whatever runs beside it,
+/// so the results are those of `jobs = 1` to the bit (the timings aside).
+pub fn run_cases(
+    cases: &[Case],
+    base: &RawConfig,
+    jobs: usize,
+    mut done: impl FnMut(&Case, &Result<CaseResult, String>),
+) -> Vec<Result<CaseResult, String>> {
+    // The finest meshes first: the longest solves go out while every
+    // thread is busy, and the short ones fill the gaps at the end.
+    let mut order: Vec<usize> = (0..cases.len()).collect();
+    order.sort_by_key(|&i| std::cmp::Reverse(cases[i].knots));
+    let in_order: Vec<&Case> = order.iter().map(|&i| &cases[i]).collect();
+    let ran = cube_runtime::parallel::map(
+        &in_order,
+        jobs,
+        |c| run_case(&c.model, &c.problem, c.preset, c.knots, c.friction, c.seed, base),
+        |k, r| done(in_order[k], r),
+    );
+    let mut results: Vec<Option<Result<CaseResult, String>>> = cases.iter().map(|_| None).collect();
+    for (i, r) in order.into_iter().zip(ran) {
+        results[i] = Some(r);
+    }
+    results.into_iter().map(|r| r.expect("every case ran")).collect()
 }
 
 /// The grid in one line per model, and over all: successes, median and
@@ -179,12 +192,14 @@ pub fn table(results: &[CaseResult]) -> String {
     out
 }
 
+/// The outcomes, one row per solve: a function of the cases alone (the
+/// same bytes from any number of jobs). The timings are [`timings_csv`]'s.
 pub fn csv(results: &[CaseResult]) -> String {
-    let mut out = String::from("model,problem,knots,friction,seed,success,status,iterations,coarse_iterations,retries,inserted,fallbacks,capped,solve_seconds,eval_seconds,objective,duration,max_defect,max_complementarity\n");
+    let mut out = String::from("model,problem,knots,friction,seed,success,status,iterations,coarse_iterations,retries,inserted,fallbacks,capped,objective,duration,max_defect,max_complementarity\n");
     for r in results {
         let _ = writeln!(
             out,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{:.4},{:.4},{:.6},{:.4},{:.3e},{:.3e}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{:.6},{:.4},{:.3e},{:.3e}",
             r.model,
             r.problem,
             r.knots,
@@ -198,12 +213,31 @@ pub fn csv(results: &[CaseResult]) -> String {
             r.inserted,
             r.fallbacks,
             r.capped,
-            r.solve_seconds,
-            r.eval_seconds,
             r.objective,
             r.duration,
             r.max_defect,
             r.max_complementarity
+        );
+    }
+    out
+}
+
+/// The timings of the solves of [`csv`], row for row (they vary with the
+/// machine and with what runs beside each solve).
+pub fn timings_csv(results: &[CaseResult]) -> String {
+    let mut out = String::from("model,problem,knots,friction,seed,solve_seconds,ipopt_seconds,eval_seconds\n");
+    for r in results {
+        let _ = writeln!(
+            out,
+            "{},{},{},{},{},{:.4},{:.4},{:.4}",
+            r.model,
+            r.problem,
+            r.knots,
+            r.friction,
+            r.seed.map_or("naive".to_string(), |s| s.to_string()),
+            r.solve_seconds,
+            r.ipopt_seconds,
+            r.eval_seconds
         );
     }
     out

@@ -269,15 +269,22 @@ pub fn reference_free_cases(cfg: &MpcConfig, setup: &Setup) -> Result<Vec<(Strin
     Ok(cases)
 }
 
-/// Every case of [`reference_free_cases`], run.
-pub fn reference_free_table(cfg: &MpcConfig, setup: &Setup, handover: bool, progress: &mut dyn FnMut(usize, usize)) -> Result<Vec<ReferenceFreeRow>, RunError> {
+/// Every case of [`reference_free_cases`], run on `jobs` threads. The
+/// closed loops are the same for any number, except where a step's solve
+/// met its wall-clock limit (the real-time factors are measured with the
+/// other jobs running: `jobs = 1` measures a core to itself).
+pub fn reference_free_table(cfg: &MpcConfig, setup: &Setup, handover: bool, jobs: usize, progress: &mut dyn FnMut(usize, usize)) -> Result<Vec<ReferenceFreeRow>, RunError> {
     let cases = reference_free_cases(cfg, setup)?;
-    let mut rows = vec![];
-    for (i, (case, c, start)) in cases.iter().enumerate() {
-        progress(i, cases.len());
+    let total = cases.len();
+    let mut finished = 0;
+    progress(0, total);
+    let rows = crate::parallel::map(
+        &cases,
+        jobs,
+        |(case, c, start)| -> Result<ReferenceFreeRow, RunError> {
         let s = c.setup_like(setup)?;
         let (r, rep) = reference_free_in(c, &s, start, handover, &mut |_, _| {}, None)?;
-        rows.push(ReferenceFreeRow {
+        Ok(ReferenceFreeRow {
             case: case.clone(),
             success: r.metrics.success,
             upright_time: rep.upright_time,
@@ -291,8 +298,12 @@ pub fn reference_free_table(cfg: &MpcConfig, setup: &Setup, handover: bool, prog
             final_free_rate: rep.final_free_rate,
             final_input: rep.final_input,
             report: Some(rep),
-        });
-    }
-    progress(cases.len(), cases.len());
-    Ok(rows)
+        })
+        },
+        |_, _| {
+            finished += 1;
+            progress(finished, total);
+        },
+    );
+    rows.into_iter().collect()
 }

@@ -23,8 +23,9 @@ pub struct SweepRow {
 
 /// Offsets, model mismatch (each of the task's parameters +-20 % in the
 /// plant), pushes, and noise; every case for every controller. The cases
-/// are `base` (the set-up's configuration) with their changes.
-pub fn sweep_in(base: &MpcConfig, setup: &Setup, controllers: &[ControllerKind], progress: &mut dyn FnMut(usize, usize)) -> Result<Vec<SweepRow>, RunError> {
+/// are `base` (the set-up's configuration) with their changes, run on
+/// `jobs` threads (the rows are the same for any number).
+pub fn sweep_in(base: &MpcConfig, setup: &Setup, controllers: &[ControllerKind], jobs: usize, progress: &mut dyn FnMut(usize, usize)) -> Result<Vec<SweepRow>, RunError> {
     let (info, task) = (setup.model, setup.task);
     let defaults = ParamValues::defaults(info);
     let mut cases: Vec<(String, String, MpcConfig)> = vec![];
@@ -54,25 +55,33 @@ pub fn sweep_in(base: &MpcConfig, setup: &Setup, controllers: &[ControllerKind],
         let c = MpcConfig { offset: d, torque_noise_std: 0.2, angle_noise_std: 1e-3, rate_noise_std: 1e-2, seed, ..base.clone() };
         cases.push(("noise".into(), format!("noise seed {seed} at {d:+.1}"), c));
     }
-    let total = cases.len() * controllers.len();
-    let mut rows = vec![];
-    for (category, case, cfg) in &cases {
-        for &ck in controllers {
-            let cfg = MpcConfig { controller: ck, ..cfg.clone() };
-            let r = balance_in(&cfg, &cfg.setup_like(setup)?, &mut |_, _| {}, None)?;
-            rows.push(SweepRow {
-                category: category.clone(),
-                case: case.clone(),
-                controller: ck,
+    let runs: Vec<(&String, &String, MpcConfig)> = cases
+        .iter()
+        .flat_map(|(category, case, cfg)| controllers.iter().map(move |&ck| (category, case, MpcConfig { controller: ck, ..cfg.clone() })))
+        .collect();
+    let total = runs.len();
+    let mut finished = 0;
+    let rows = crate::parallel::map(
+        &runs,
+        jobs,
+        |(category, case, cfg)| -> Result<SweepRow, RunError> {
+            let r = balance_in(cfg, &cfg.setup_like(setup)?, &mut |_, _| {}, None)?;
+            Ok(SweepRow {
+                category: (*category).clone(),
+                case: (*case).clone(),
+                controller: cfg.controller,
                 success: r.metrics.success,
                 settle_time: r.metrics.settle_time,
                 contact_slip: r.metrics.contact_slip,
                 max_abs_u: r.metrics.max_abs_u,
-            });
-            progress(rows.len(), total);
-        }
-    }
-    Ok(rows)
+            })
+        },
+        |_, _| {
+            finished += 1;
+            progress(finished, total);
+        },
+    );
+    rows.into_iter().collect()
 }
 
 /// Success rate per category and controller, as a Markdown table.
