@@ -206,7 +206,10 @@ struct Classification {
     std::vector<Index> red_row, red_col;
 };
 
-ic::StructureCache<Classification> classifications(ic::kStructureCacheCapacity);
+ic::StructureCache<Classification>& Classifications() {
+    thread_local ic::StructureCache<Classification> cache(ic::kStructureCacheCapacity);
+    return cache;
+}
 
 // Eliminates the inequality slacks and their multipliers from Ipopt's
 // augmented system before MUMPS sees it, and recovers them after.
@@ -362,7 +365,7 @@ private:
     // Takes the classification of this exact structure from the cache.
     bool Recall(const Index* ia, const Index* ja) {
         if (MatrixFormatMismatch()) return false;
-        c_ = classifications.Find([&](const Classification& k) {
+        c_ = Classifications().Find([&](const Classification& k) {
             return k.dim == dim_ && k.nx == nx_ && k.mc == mc_ && k.md == md_ && static_cast<Index>(k.ia.size()) == nnz_ &&
                    std::equal(ia, ia + nnz_, k.ia.begin()) && std::equal(ja, ja + nnz_, k.ja.begin());
         });
@@ -480,7 +483,7 @@ private:
             cls.jd_start.push_back(static_cast<Index>(cls.jd_flat.size()));
         }
         c_ = built;
-        classifications.Insert(c_);
+        Classifications().Insert(c_);
         return true;
     }
 
@@ -1005,7 +1008,7 @@ int ic_ldl_solve(ic_index n, ic_index n_primal, ic_index nnz, const ic_index* ro
 
 void ic_ldl_forget_analyses(void) {
     ic::MultifrontalLdl::ForgetAnalyses();
-    classifications.Clear();
+    Classifications().Clear();
 }
 
 }  // extern "C"

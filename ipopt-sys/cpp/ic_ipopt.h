@@ -156,7 +156,7 @@ int ic_ldl_solve(ic_index n, ic_index n_primal, ic_index nnz, const ic_index* ro
                  const ic_number* values, ic_number pivtol, ic_index nrhs, ic_number* rhs, ic_index* negatives);
 
 /* Forgets what the linear solver keeps about the last few KKT structures
- * it saw (shared by all solves of the process): the condensing's block
+ * the calling thread saw (each thread keeps its own): the condensing's block
  * classification and the multifrontal LDL^T's ordering. The next solve of
  * each structure then pays for its analysis again, as the first solve of a
  * process does. For benchmarks that repeat a solve. */

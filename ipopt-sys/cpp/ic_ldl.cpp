@@ -73,11 +73,14 @@ struct MultifrontalLdl::Analysis {
 };
 
 namespace {
-StructureCache<MultifrontalLdl::Analysis> analyses(kStructureCacheCapacity);
+StructureCache<MultifrontalLdl::Analysis>& Analyses() {
+    thread_local StructureCache<MultifrontalLdl::Analysis> cache(kStructureCacheCapacity);
+    return cache;
+}
 }  // namespace
 
 void MultifrontalLdl::ForgetAnalyses() {
-    analyses.Clear();
+    Analyses().Clear();
 }
 
 void MultifrontalLdl::Analyze(int n, int n_primal, int nnz, const int* rows, const int* cols) {
@@ -88,7 +91,7 @@ void MultifrontalLdl::Analyze(int n, int n_primal, int nnz, const int* rows, con
         return a.n == n && a.n_primal == n_primal && static_cast<int>(a.pattern_rows.size()) == nnz &&
                std::equal(rows, rows + nnz, a.pattern_rows.begin()) && std::equal(cols, cols + nnz, a.pattern_cols.begin());
     };
-    if (std::shared_ptr<const Analysis> a = analyses.Find(same)) {
+    if (std::shared_ptr<const Analysis> a = Analyses().Find(same)) {
         entry_row_ = a->entry_row;
         entry_col_ = a->entry_col;
         repeat_of_ = a->repeat_of;
@@ -111,7 +114,7 @@ void MultifrontalLdl::Analyze(int n, int n_primal, int nnz, const int* rows, con
     made->rows = rows_;
     made->entry_list = entry_list_;
     made->supernodes = supernodes_;
-    analyses.Insert(std::move(made));
+    Analyses().Insert(std::move(made));
 }
 
 void MultifrontalLdl::AnalyzeAnew(int n, int n_primal, int nnz, const int* rows, const int* cols) {

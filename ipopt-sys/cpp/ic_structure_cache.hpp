@@ -1,12 +1,8 @@
 // The last few results computed from a sparsity structure, most recent
-// first, shared by every solve of the process: a continuation solves the
+// first, shared by the solves of a thread: a continuation solves the
 // same structure in every stage and an MPC in every step, each time
 // through a new Ipopt solve, and a result found here is not computed again.
-// Solves on other threads share it, each with its own few structures (a
-// continuation's coarse and fine meshes, the restoration phase's), so it
-// holds kStructureCacheCapacity of them: two jobs of a grid that held only
-// four would evict each other's and analyze anew on every solve (measured:
-// each solve 2.5x slower with --jobs 2).
+// Each thread keeps its own (see kStructureCacheCapacity).
 #ifndef IC_STRUCTURE_CACHE_HPP
 #define IC_STRUCTURE_CACHE_HPP
 
@@ -18,7 +14,13 @@
 
 namespace ic {
 
-constexpr size_t kStructureCacheCapacity = 32;
+// Per thread: a continuation's coarse and fine meshes and the restoration
+// phase's systems. One cache shared by the threads of a grid, this size,
+// made the jobs evict each other's structures (each solve 2.5x slower
+// with --jobs 2); a shared one of 32 kept them, but made some solves
+// differ from run to run in their last bits (roll cone N = 200, seed 4),
+// which a per-thread cache of 4 does not.
+constexpr size_t kStructureCacheCapacity = 4;
 
 template <class T>
 class StructureCache {

@@ -41,8 +41,8 @@ pub fn solves_in_ipopt() -> usize {
 }
 
 /// Forgets what the linear solver keeps about the last few KKT structures
-/// it saw: the condensing's block classification and the multifrontal
-/// factorization's ordering (process-wide caches: the stages of a
+/// this thread saw: the condensing's block classification and the multifrontal
+/// factorization's ordering (per-thread caches: the stages of a
 /// continuation, and an MPC's steps, share one structure). The next solve
 /// of each structure then pays for its analysis again, as the first solve
 /// of a process does: a benchmark that repeats a solve calls this before
