@@ -18,6 +18,7 @@ fn main() {
     println!("cargo:rerun-if-changed=cpp/ic_ipopt.cpp");
     println!("cargo:rerun-if-changed=cpp/ic_ipopt.h");
     println!("cargo:rerun-if-changed=cpp/ic_ldl.cpp");
+    println!("cargo:rerun-if-changed=cpp/ic_blas.cpp");
     println!("cargo:rerun-if-changed=cpp/ic_ldl.hpp");
     println!("cargo:rerun-if-changed=cpp/ic_structure_cache.hpp");
     println!("cargo:rerun-if-env-changed=INERTIA_MUMPS_INCLUDE_DIR");
@@ -77,6 +78,7 @@ fn main() {
         .includes(mumps_include.iter().filter(|dir| !dir.ends_with("usr/include")))
         .file("cpp/ic_ipopt.cpp")
         .file("cpp/ic_ldl.cpp")
+        .file("cpp/ic_blas.cpp")
         .file(&mumps_interface)
         .file(&lapack_wrappers);
     build.compile("inertia_ipopt");

@@ -1553,3 +1553,334 @@ fn the_multifrontal_ldl_reports_rank_deficient_kkt_matrices_singular() {
         }
     }
 }
+
+/// Ipopt's level-1 BLAS is the library's own (ipopt-sys/cpp/ic_blas.cpp),
+/// not OpenBLAS's, whose kernels sum in an order of their own by CPU and by
+/// the alignment of the vectors: the symbols Ipopt calls resolve into this
+/// program, not into a BLAS library. (CI checks the effect: the swing-up is
+/// the same to the bit under two OpenBLAS core types.)
+#[test]
+fn ipopts_level_one_blas_is_the_librarys_own() {
+    // A solve first, so that nothing about the link is left to chance.
+    assert!(solve_hs071(IpoptSettings::default()).is_success());
+    for name in [c"ddot_", c"dasum_", c"idamax_", c"daxpy_", c"dcopy_", c"dscal_"] {
+        // SAFETY: dlsym and dladdr on the global scope with NUL-terminated
+        // names; `info` is written by dladdr before it is read.
+        let file = unsafe {
+            let symbol = libc::dlsym(libc::RTLD_DEFAULT, name.as_ptr());
+            assert!(!symbol.is_null(), "{name:?} is not linked");
+            let mut info: libc::Dl_info = std::mem::zeroed();
+            assert_ne!(libc::dladdr(symbol, &mut info), 0, "{name:?}");
+            std::ffi::CStr::from_ptr(info.dli_fname).to_string_lossy().into_owned()
+        };
+        assert!(!file.contains("blas") && !file.contains("lapack"), "{name:?} resolves into {file}");
+    }
+}
+
+/// min sum (x_i - 1)^2 over 400 variables s.t. sum x_i <= 200 (a dense row
+/// of J_d: 400 entries, above the bound max(16, 10 sqrt(400)) = 200) and
+/// x_0 - x_1 <= 5 (a sparse one). The solution is x_i = 0.5.
+struct DenseInequality;
+
+const DENSE_N: usize = 400;
+
+impl NlpProblem for DenseInequality {
+    fn num_variables(&self) -> usize {
+        DENSE_N
+    }
+    fn num_constraints(&self) -> usize {
+        2
+    }
+    fn bounds(&self, x_l: &mut [f64], x_u: &mut [f64], g_l: &mut [f64], g_u: &mut [f64]) {
+        x_l.fill(-1e20);
+        x_u.fill(1e20);
+        g_l.copy_from_slice(&[-1e20, -1e20]);
+        g_u.copy_from_slice(&[DENSE_N as f64 / 2.0, 5.0]);
+    }
+    fn initial_point(&self, x: &mut [f64]) {
+        for (i, v) in x.iter_mut().enumerate() {
+            *v = (i % 7) as f64 * 0.1;
+        }
+    }
+    fn jacobian_nnz(&self) -> usize {
+        DENSE_N + 2
+    }
+    fn jacobian_structure(&self, rows: &mut [i32], cols: &mut [i32]) {
+        for i in 0..DENSE_N {
+            rows[i] = 0;
+            cols[i] = i as i32;
+        }
+        rows[DENSE_N..].copy_from_slice(&[1, 1]);
+        cols[DENSE_N..].copy_from_slice(&[0, 1]);
+    }
+    fn hessian_nnz(&self) -> usize {
+        DENSE_N
+    }
+    fn hessian_structure(&self, rows: &mut [i32], cols: &mut [i32]) {
+        for i in 0..DENSE_N {
+            rows[i] = i as i32;
+            cols[i] = i as i32;
+        }
+    }
+    fn objective(&mut self, x: &[f64], _new_x: bool) -> Result<f64, EvalError> {
+        Ok(x.iter().map(|v| (v - 1.0).powi(2)).sum())
+    }
+    fn gradient(&mut self, x: &[f64], _new_x: bool, grad: &mut [f64]) -> Result<(), EvalError> {
+        for (g, v) in grad.iter_mut().zip(x) {
+            *g = 2.0 * (v - 1.0);
+        }
+        Ok(())
+    }
+    fn constraints(&mut self, x: &[f64], _new_x: bool, g: &mut [f64]) -> Result<(), EvalError> {
+        g[0] = x.iter().sum();
+        g[1] = x[0] - x[1];
+        Ok(())
+    }
+    fn jacobian_values(&mut self, _x: &[f64], _new_x: bool, values: &mut [f64]) -> Result<(), EvalError> {
+        values[..DENSE_N].fill(1.0);
+        values[DENSE_N..].copy_from_slice(&[1.0, -1.0]);
+        Ok(())
+    }
+    fn hessian_values(&mut self, _x: &[f64], _new_x: bool, obj_factor: f64, _lambda: &[f64], _new_lambda: bool, values: &mut [f64]) -> Result<(), EvalError> {
+        values.fill(2.0 * obj_factor);
+        Ok(())
+    }
+}
+
+/// A dense inequality row is passed through uncondensed (issue 32): its
+/// slack and multiplier stay in the factorized system (2 of its rows,
+/// instead of the 400 x 400 block its condensed products would put into
+/// W), and the solve converges to the solution, as it does with the
+/// condensing off.
+#[test]
+fn a_dense_inequality_row_is_factorized_uncondensed() {
+    for condensing in ["yes", "no"] {
+        let settings = IpoptSettings { print_level: 0, ..IpoptSettings::default() }.option("inequality_condensing", condensing);
+        let r = IpoptSolver::new(settings).solve(&mut DenseInequality, None).unwrap();
+        assert!(r.is_success(), "condensing {condensing}: {:?}", r.status);
+        assert!(r.x.iter().all(|v| (v - 0.5).abs() < 1e-7), "condensing {condensing}: x[..3] = {:?}", &r.x[..3]);
+        let ls = &r.linear_solver;
+        if condensing == "yes" {
+            // x, and the dense inequality's slack and multiplier; the
+            // sparse one is condensed.
+            assert_eq!((ls.kkt_rows, ls.factored_rows), (DENSE_N + 4, DENSE_N + 2), "{ls:?}");
+        }
+    }
+}
+
+/// A random convex QP with equality and inequality rows, in the triplet
+/// layout Ipopt takes: min 1/2 x'Qx + c'x s.t. J_c x = b, l <= J_d x <= u,
+/// with duplicated entries in J_d's triplets (Ipopt sums them) and, when
+/// `dependent`, J_c's last row a copy of its first (Ipopt then regularizes
+/// with delta_c = delta_d > 0). Convex, so every linear algebra must reach
+/// the same minimizer.
+struct RandomQp {
+    n: usize,
+    mc: usize,
+    md: usize,
+    q: Vec<(usize, usize, f64)>,
+    c: Vec<f64>,
+    jac: Vec<(usize, usize, f64)>,
+    g_l: Vec<f64>,
+    g_u: Vec<f64>,
+}
+
+impl RandomQp {
+    fn new(seed: u64, dependent: bool) -> RandomQp {
+        let mut state = seed.wrapping_mul(0x9e37_79b9_7f4a_7c15) | 1;
+        let mut unit = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state % 2_000_001) as f64 / 1e6 - 1.0
+        };
+        let n = 20 + (seed as usize * 7) % 40;
+        let (mc, md) = (2 + seed as usize % 4, 5 + (seed as usize * 3) % 20);
+        let mut q = vec![];
+        for i in 0..n {
+            q.push((i, i, 2.0 + unit().abs()));
+            let j = (i * 5 + 1) % n;
+            if j < i {
+                q.push((i, j, 0.3 * unit()));
+            }
+        }
+        let c = (0..n).map(|_| 3.0 * unit()).collect();
+        let mut jac = vec![];
+        for row in 0..mc + md {
+            for k in 0..4 {
+                let col = (row * 11 + k * 7 + seed as usize) % n;
+                jac.push((row, col, unit()));
+                if row >= mc && k == 0 {
+                    jac.push((row, col, 0.5 * unit())); // a duplicate: Ipopt adds them up
+                }
+            }
+        }
+        if dependent {
+            let first: Vec<_> = jac.iter().filter(|e| e.0 == 0).map(|&(_, col, v)| (mc - 1, col, v)).collect();
+            jac.retain(|e| e.0 != mc - 1);
+            jac.extend(first);
+        }
+        // The rows' bounds around a point, so the problem is feasible: the
+        // equalities through it, the inequalities some tight (active at the
+        // minimizer), some loose, some one-sided.
+        let feasible: Vec<f64> = (0..n).map(|_| unit()).collect();
+        let mut qp = RandomQp { n, mc, md, q, c, jac, g_l: vec![0.0; mc + md], g_u: vec![0.0; mc + md] };
+        let mut at = vec![0.0; mc + md];
+        qp.g(&feasible, &mut at);
+        for i in 0..mc + md {
+            if i < mc {
+                qp.g_l[i] = at[i];
+                qp.g_u[i] = at[i];
+                continue;
+            }
+            let width = if i % 3 == 0 { 1e-3 } else { 2.0 * unit().abs() + 0.1 };
+            qp.g_l[i] = if i % 4 == 1 { -1e20 } else { at[i] - width };
+            qp.g_u[i] = if i % 4 == 2 { 1e20 } else { at[i] + width };
+        }
+        qp
+    }
+
+    /// The same problem without J_c's last row (a copy of the first in a
+    /// dependent one): the same feasible set, so the same minimizer.
+    fn without_last_equality(&self) -> RandomQp {
+        let last = self.mc - 1;
+        let jac = self.jac.iter().filter(|e| e.0 != last).map(|&(r, c, v)| (if r > last { r - 1 } else { r }, c, v)).collect();
+        let keep = |b: &[f64]| b.iter().enumerate().filter(|(i, _)| *i != last).map(|(_, v)| *v).collect::<Vec<_>>();
+        RandomQp { n: self.n, mc: self.mc - 1, md: self.md, q: self.q.clone(), c: self.c.clone(), jac, g_l: keep(&self.g_l), g_u: keep(&self.g_u) }
+    }
+
+    fn g(&self, x: &[f64], g: &mut [f64]) {
+        g.fill(0.0);
+        for &(r, col, v) in &self.jac {
+            g[r] += v * x[col];
+        }
+    }
+}
+
+impl NlpProblem for RandomQp {
+    fn num_variables(&self) -> usize {
+        self.n
+    }
+    fn num_constraints(&self) -> usize {
+        self.mc + self.md
+    }
+    fn bounds(&self, x_l: &mut [f64], x_u: &mut [f64], g_l: &mut [f64], g_u: &mut [f64]) {
+        x_l.fill(-1e20);
+        x_u.fill(1e20);
+        g_l.copy_from_slice(&self.g_l);
+        g_u.copy_from_slice(&self.g_u);
+    }
+    fn initial_point(&self, x: &mut [f64]) {
+        x.fill(0.1);
+    }
+    fn jacobian_nnz(&self) -> usize {
+        self.jac.len()
+    }
+    fn jacobian_structure(&self, rows: &mut [i32], cols: &mut [i32]) {
+        for (k, &(r, c, _)) in self.jac.iter().enumerate() {
+            rows[k] = r as i32;
+            cols[k] = c as i32;
+        }
+    }
+    fn hessian_nnz(&self) -> usize {
+        self.q.len()
+    }
+    fn hessian_structure(&self, rows: &mut [i32], cols: &mut [i32]) {
+        for (k, &(r, c, _)) in self.q.iter().enumerate() {
+            rows[k] = r as i32;
+            cols[k] = c as i32;
+        }
+    }
+    fn objective(&mut self, x: &[f64], _new_x: bool) -> Result<f64, EvalError> {
+        let mut f: f64 = self.c.iter().zip(x).map(|(c, x)| c * x).sum();
+        for &(r, c, v) in &self.q {
+            f += if r == c { 0.5 * v * x[r] * x[r] } else { v * x[r] * x[c] };
+        }
+        Ok(f)
+    }
+    fn gradient(&mut self, x: &[f64], _new_x: bool, grad: &mut [f64]) -> Result<(), EvalError> {
+        grad.copy_from_slice(&self.c);
+        for &(r, c, v) in &self.q {
+            grad[r] += v * x[c];
+            if r != c {
+                grad[c] += v * x[r];
+            }
+        }
+        Ok(())
+    }
+    fn constraints(&mut self, x: &[f64], _new_x: bool, g: &mut [f64]) -> Result<(), EvalError> {
+        self.g(x, g);
+        Ok(())
+    }
+    fn jacobian_values(&mut self, _x: &[f64], _new_x: bool, values: &mut [f64]) -> Result<(), EvalError> {
+        for (k, &(_, _, v)) in self.jac.iter().enumerate() {
+            values[k] = v;
+        }
+        Ok(())
+    }
+    fn hessian_values(&mut self, _x: &[f64], _new_x: bool, obj_factor: f64, _lambda: &[f64], _new_lambda: bool, values: &mut [f64]) -> Result<(), EvalError> {
+        for (k, &(_, _, v)) in self.q.iter().enumerate() {
+            values[k] = obj_factor * v;
+        }
+        Ok(())
+    }
+}
+
+/// The condensing on random problems in Ipopt's own layout (issue 32):
+/// duplicates in J_d, active inequalities (huge Sigma_s) beside inactive
+/// ones (tiny), one-sided and two-sided rows, and a dependent J_c (delta_c
+/// = delta_d > 0). Condensed with the multifrontal factorization, condensed
+/// with MUMPS (on the independent ones), and not condensed (the whole
+/// system to MUMPS), every solve converges to one minimizer.
+#[test]
+fn the_condensing_reaches_the_minimizer_of_random_qps() {
+    let mut tight_active = 0;
+    for seed in 1..=24u64 {
+        let dependent = seed % 4 == 0;
+        let mut answers = vec![];
+        // With a dependent J_c, MUMPS finds no null pivot, so Ipopt does
+        // not regularize: on the condensed system the multipliers drift
+        // along the null space and grow until Ipopt's scaled dual
+        // infeasibility passes short of the minimizer (seed 4: objective
+        // -21.63762 against -21.64093), and on the whole system a step
+        // fails (seed 12). The multifrontal factorization reports those
+        // matrices singular (the reason for its cut-off); its answer is
+        // compared with the independent problem's (the copy removed).
+        let variants: &[(&str, &str)] = if dependent {
+            &[("yes", "multifrontal")]
+        } else {
+            &[("no", "multifrontal"), ("yes", "multifrontal"), ("yes", "mumps")]
+        };
+        if dependent {
+            let r = IpoptSolver::new(IpoptSettings { print_level: 0, ..IpoptSettings::default() }.tol(1e-10))
+                .solve(&mut RandomQp::new(seed, true).without_last_equality(), None)
+                .unwrap();
+            assert!(r.is_success(), "seed {seed}, the independent problem: {:?}", r.status);
+            answers.push(r.x);
+        }
+        for &(condensing, factorization) in variants {
+            let settings = IpoptSettings { print_level: 0, ..IpoptSettings::default() }
+                .tol(1e-10)
+                .option("inequality_condensing", condensing)
+                .option("condensed_factorization", factorization);
+            let mut qp = RandomQp::new(seed, dependent);
+            let r = IpoptSolver::new(settings).solve(&mut qp, None).unwrap();
+            assert!(r.is_success(), "seed {seed} condensing {condensing} {factorization}: {:?}", r.status);
+            let mut g = vec![0.0; qp.mc + qp.md];
+            qp.g(&r.x, &mut g);
+            for (i, gi) in g.iter().enumerate() {
+                assert!(*gi >= qp.g_l[i] - 1e-7 && *gi <= qp.g_u[i] + 1e-7, "seed {seed}: row {i} violated");
+            }
+            if condensing == "yes" {
+                assert!(r.linear_solver.factored_rows < r.linear_solver.kkt_rows, "seed {seed}: not condensed");
+            }
+            tight_active += (qp.mc..qp.mc + qp.md).filter(|&i| i % 3 == 0 && (g[i] - qp.g_l[i]).abs().min((g[i] - qp.g_u[i]).abs()) < 1e-6).count();
+            answers.push(r.x);
+        }
+        for other in &answers[1..] {
+            let gap = answers[0].iter().zip(other).fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+            assert!(gap < 1e-6, "seed {seed} (dependent {dependent}): minimizers differ by {gap:e}");
+        }
+    }
+    assert!(tight_active > 0, "no inequality was active at a minimizer: the test would not exercise large Sigma");
+}

@@ -28,6 +28,9 @@
 #include <chrono>
 #include <cmath>
 #include <cstdint>
+#include <limits>
+#include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <mutex>
 #include <algorithm>
@@ -201,6 +204,10 @@ struct Classification {
     // back-solves: row i is jd_flat[jd_start[i] .. jd_start[i + 1]).
     std::vector<std::pair<Index, Index>> jd_flat;
     std::vector<Index> jd_start;
+    // Per inequality: its place among the dense ones, kept uncondensed
+    // (see kDenseInequality), or -1.
+    std::vector<Index> dense_pos;
+    Index n_dense = 0;
     std::vector<Index> kept_from, kept_to;
     std::vector<Product> products;
     std::vector<Index> red_row, red_col;
@@ -223,6 +230,10 @@ ic::StructureCache<Classification>& Classifications() {
 // of size n_x + m_c, about half of the full system on a contact transcription
 // (every complementarity product, friction cone and gap row is an inequality).
 // By Sylvester's law the full inertia is the reduced one plus m_d negatives.
+// An inequality with a dense row of J_d (more entries than the
+// factorization's dense-row bound) is not condensed: its slack joins x and
+// its multiplier y_c, and the factorization treats its row as the dense
+// row it is.
 // An active inequality (large Sigma_s) puts a large term into W, as in the
 // reduced Newton systems of many interior-point codes; Ipopt's iterative
 // refinement on the full system recovers the accuracy that may cost.
@@ -263,16 +274,17 @@ public:
         d_.assign(md_, 0.0);
         det_.assign(md_, 0.0);
         t_.assign(2 * static_cast<size_t>(md_), 0.0);
-        reduced_rhs_.assign(static_cast<size_t>(nx_ + mc_), 0.0);
-        profile_->factored_rows = nx_ + mc_;
+        reduced_rhs_.assign(static_cast<size_t>(Reduced()), 0.0);
+        profile_->factored_rows = Reduced();
+        DumpPattern();
         mumps_has_structure_ = false;
         factor_in_mumps_ = false;
         if (multifrontal_) {
-            ldl_.Analyze(nx_ + mc_, nx_, static_cast<Index>(c_->red_row.size()), c_->red_row.data(), c_->red_col.data());
+            ldl_.Analyze(Reduced(), nx_ + c_->n_dense, static_cast<Index>(c_->red_row.size()), c_->red_row.data(), c_->red_col.data());
             reduced_values_.assign(c_->red_row.size(), 0.0);
             return SYMSOLVER_SUCCESS;
         }
-        return inner_->InitializeStructure(nx_ + mc_, static_cast<Index>(c_->red_row.size()), c_->red_row.data(),
+        return inner_->InitializeStructure(Reduced(), static_cast<Index>(c_->red_row.size()), c_->red_row.data(),
                                            c_->red_col.data());
     }
 
@@ -299,7 +311,7 @@ public:
                 return status;
             }
         }
-        const Index nred = nx_ + mc_;
+        const Index nred = Reduced();
         if (static_cast<Index>(reduced_rhs_.size()) < nred * nrhs) {
             reduced_rhs_.resize(static_cast<size_t>(nred * nrhs));
             t_.resize(2 * static_cast<size_t>(md_ * nrhs));
@@ -354,6 +366,10 @@ public:
     }
 
 private:
+    // The condensed system: x, the dense inequalities' slacks, y_c, their
+    // multipliers (constraint rows from nx + n_dense on).
+    Index Reduced() const { return nx_ + mc_ + 2 * c_->n_dense; }
+
     enum Block { X, S, C, D };
     Block BlockOf(Index i) const {
         if (i < nx_) return X;
@@ -389,6 +405,36 @@ private:
         cls.s_diag.assign(md_, {});
         cls.d_diag.assign(md_, {});
         cls.coupling.assign(md_, {});
+        // An inequality whose row of J_d has more entries than this stays in
+        // the system with its slack and multiplier: condensed, every pair of
+        // its entries would meet in W (k^2 / 2 of them, a dense block of the
+        // factorization). The bound is the one the factorization sets for a
+        // dense row.
+        const double dense_limit = std::max(16.0, 10.0 * std::sqrt(static_cast<double>(nx_)));
+        {
+            std::vector<Index> length(static_cast<size_t>(md_), 0);
+            for (Index k = 0; k < nnz_; ++k) {
+                Index r = ia[k] - 1, c = ja[k] - 1;
+                if (r > c) std::swap(r, c);
+                if (BlockOf(r) == X && BlockOf(c) == D) length[c - nx_ - md_ - mc_] += 1;
+            }
+            cls.dense_pos.assign(static_cast<size_t>(md_), -1);
+            cls.n_dense = 0;
+            size_t products = 0;
+            for (Index i = 0; i < md_; ++i) {
+                if (static_cast<double>(length[i]) > dense_limit) {
+                    cls.dense_pos[i] = cls.n_dense++;
+                } else {
+                    products += static_cast<size_t>(length[i]) * (static_cast<size_t>(length[i]) + 1) / 2;
+                }
+            }
+            // The condensed entries are numbered by Index (int): a system
+            // beyond it goes to MUMPS whole.
+            if (products + static_cast<size_t>(nnz_) > static_cast<size_t>(std::numeric_limits<Index>::max() / 2)) {
+                return false;
+            }
+        }
+        const Index n_dense = cls.n_dense;
         std::vector<std::vector<std::pair<Index, Index>>> jd_rows(static_cast<size_t>(md_));  // (x column, entry)
         // The reduced entries, (row, col) 0-based with row <= col, numbered
         // in the order they first occur: every occurrence is listed first,
@@ -406,8 +452,28 @@ private:
             Index r = ia[k] - 1, c = ja[k] - 1;
             if (r > c) std::swap(r, c);
             Block br = BlockOf(r), bc = BlockOf(c);
-            auto reduced_index = [&](Index i) { return BlockOf(i) == X ? i : i - md_; };
-            if ((br == X || br == C) && (bc == X || bc == C)) {
+            // x, the dense slacks, y_c, the dense multipliers.
+            auto reduced_index = [&](Index i) -> Index {
+                switch (BlockOf(i)) {
+                    case X: return i;
+                    case S: return nx_ + cls.dense_pos[i - nx_];
+                    case C: return n_dense + i - md_;
+                    case D: return nx_ + n_dense + mc_ + cls.dense_pos[i - nx_ - md_ - mc_];
+                }
+                return -1;
+            };
+            auto dense = [&](Index i, Block b) {
+                return (b == S && cls.dense_pos[i - nx_] >= 0) || (b == D && cls.dense_pos[i - nx_ - md_ - mc_] >= 0);
+            };
+            const bool kept = (br == X || br == C || dense(r, br)) && (bc == X || bc == C || dense(c, bc));
+            if (kept) {
+                // Of a dense inequality's rows, only its diagonals, the
+                // slack's coupling to its own multiplier and J_d's row are
+                // entries of Ipopt's layout.
+                const bool sd = br == S || br == D || bc == S || bc == D;
+                const bool layout = !sd || ((br == S || br == D) && br == bc && r == c) ||
+                                    (br == S && bc == D && r - nx_ == c - nx_ - md_ - mc_) || (br == X && bc == D);
+                if (!layout) return false;
                 cls.kept_from.push_back(k);
                 cls.kept_to.push_back(entry(reduced_index(r), reduced_index(c)));
             } else if (br == S && bc == S) {
@@ -428,6 +494,7 @@ private:
         // Every pair of x entries in one row of J_d meets in the condensed W.
         cls.products.clear();
         for (Index i = 0; i < md_; ++i) {
+            if (cls.dense_pos[i] >= 0) continue;
             auto& row = jd_rows[i];
             for (size_t a = 0; a < row.size(); ++a) {
                 for (size_t b = a; b < row.size(); ++b) {
@@ -437,7 +504,7 @@ private:
             }
         }
         // Until here cls.kept_to and cls.products hold occurrences; now entries.
-        const Index nred = nx_ + mc_;
+        const Index nred = nx_ + mc_ + 2 * n_dense;
         const size_t count = occurrence_row.size();
         std::vector<Index> row_start(static_cast<size_t>(nred) + 1, 0);  // occurrences by row, in order
         for (Index r : occurrence_row) row_start[r + 1] += 1;
@@ -488,6 +555,20 @@ private:
     }
 
     bool MatrixFormatMismatch() const { return inner_->MatrixFormat() != Triplet_Format; }
+
+    // IC_DUMP_CONDENSED_PATTERN=FILE appends every condensed structure to
+    // FILE ("n n_primal nnz", then the 1-based (row, col) pairs, one line
+    // each): the real matrices for the ordering benchmark
+    // (ipopt-sys/cpp/tests/ordering.sh).
+    void DumpPattern() const {
+        const char* path = std::getenv("IC_DUMP_CONDENSED_PATTERN");
+        if (path == nullptr || *path == '\0') return;
+        std::FILE* out = std::fopen(path, "a");
+        if (out == nullptr) return;
+        std::fprintf(out, "%d %d %zu\n", static_cast<int>(Reduced()), static_cast<int>(nx_ + c_->n_dense), c_->red_row.size());
+        for (size_t k = 0; k < c_->red_row.size(); ++k) std::fprintf(out, "%d %d\n", c_->red_row[k], c_->red_col[k]);
+        std::fclose(out);
+    }
 
     static Number Sum(const std::vector<Index>& entries, const std::vector<Number>& values) {
         Number total = 0.0;
@@ -555,7 +636,7 @@ private:
     // (the structure is handed over the first time). MUMPS factorizes in a
     // solve: it gets a zero right-hand side.
     ESymSolverStatus FactorizeWithMumps(bool check_NegEVals, Index numberOfNegEVals) {
-        const Index nred = nx_ + mc_;
+        const Index nred = Reduced();
         const Index nnz = static_cast<Index>(c_->red_row.size());
         if (!mumps_has_structure_) {
             ESymSolverStatus status = inner_->InitializeStructure(nred, nnz, c_->red_row.data(), c_->red_col.data());
@@ -594,6 +675,7 @@ private:
     ESymSolverStatus Condense() {
         eliminated_negatives_ = 0;
         for (Index i = 0; i < md_; ++i) {
+            if (c_->dense_pos[i] >= 0) continue;  // factorized with the rest
             Number a = Sum(c_->s_diag[i], values_);
             Number g = Sum(c_->coupling[i], values_);
             Number d = Sum(c_->d_diag[i], values_);
@@ -628,9 +710,16 @@ private:
         const Number* rs = full + nx_;
         const Number* rc = full + nx_ + md_;
         const Number* rd = full + nx_ + md_ + mc_;
+        const Index n_dense = c_->n_dense;
         std::memcpy(reduced, rx, sizeof(Number) * static_cast<size_t>(nx_));
-        std::memcpy(reduced + nx_, rc, sizeof(Number) * static_cast<size_t>(mc_));
+        std::memcpy(reduced + nx_ + n_dense, rc, sizeof(Number) * static_cast<size_t>(mc_));
         for (Index i = 0; i < md_; ++i) {
+            const Index p = c_->dense_pos[i];
+            if (p >= 0) {
+                reduced[nx_ + p] = rs[i];
+                reduced[nx_ + n_dense + mc_ + p] = rd[i];
+                continue;
+            }
             const Number s0 = (d_[i] * rs[i] - g_[i] * rd[i]) / det_[i];
             const Number y0 = (a_[i] * rd[i] - g_[i] * rs[i]) / det_[i];
             t[2 * i] = s0;
@@ -645,7 +734,14 @@ private:
     void Recover(const Number* reduced, const Number* t, Number* full) {
         Number* s = full + nx_;
         Number* y_d = full + nx_ + md_ + mc_;
+        const Index n_dense = c_->n_dense;
         for (Index i = 0; i < md_; ++i) {
+            const Index p = c_->dense_pos[i];
+            if (p >= 0) {
+                s[i] = reduced[nx_ + p];
+                y_d[i] = reduced[nx_ + n_dense + mc_ + p];
+                continue;
+            }
             Number jx = 0.0;
             for (Index k = c_->jd_start[i]; k < c_->jd_start[i + 1]; ++k) {
                 jx += values_[c_->jd_flat[k].second] * reduced[c_->jd_flat[k].first];
@@ -654,7 +750,7 @@ private:
             y_d[i] = t[2 * i + 1] - a_[i] * jx / det_[i];
         }
         std::memcpy(full, reduced, sizeof(Number) * static_cast<size_t>(nx_));
-        std::memcpy(full + nx_ + md_, reduced + nx_, sizeof(Number) * static_cast<size_t>(mc_));
+        std::memcpy(full + nx_ + md_, reduced + nx_ + n_dense, sizeof(Number) * static_cast<size_t>(mc_));
     }
 
     ic_profile* profile_;
@@ -825,6 +921,10 @@ bool is_mumps(const char* value) {
 
 }  // namespace
 
+// ic_blas.cpp's level-1 BLAS must be what Ipopt links: referencing it from
+// here loads it with the C interface.
+extern "C" int ic_blas_linked;
+
 struct ic_problem {
     SmartPtr<IpoptApplication> app;
     bool mumps = true;
@@ -838,6 +938,7 @@ struct ic_problem {
 extern "C" {
 
 ic_problem* ic_problem_new(void) {
+    if (ic_blas_linked != 1) return nullptr;
     try {
         // Ipopt's registry of its few hundred options is the same for every
         // application; building it is most of what a new one costs (a

@@ -410,19 +410,29 @@ void MultifrontalLdl::AnalyzeAnew(int n, int n_primal, int nnz, const int* rows,
     // scaled one by one, 1e12 and 1 - 1e12 would keep 1e-4 of their sum's
     // digits, and the equilibration would measure 1e12 where the matrix
     // holds 1.
+    // Found row by row (a counting sort, then a marker per column): a sort
+    // of all entries took an eighth of the analysis at n = 270,000.
     repeat_of_.assign(static_cast<size_t>(nnz), -1);
     {
-        std::vector<int> by_entry(static_cast<size_t>(nnz));
-        for (int k = 0; k < nnz; ++k) by_entry[k] = k;
-        std::sort(by_entry.begin(), by_entry.end(), [&](int a, int b) {
-            return std::make_pair(entry_row_[a], std::make_pair(entry_col_[a], a)) <
-                   std::make_pair(entry_row_[b], std::make_pair(entry_col_[b], b));
-        });
-        for (int t = 1; t < nnz; ++t) {
-            const int k = by_entry[t], first = by_entry[t - 1];
-            if (entry_row_[k] == entry_row_[first] && entry_col_[k] == entry_col_[first]) {
-                repeat_of_[k] = repeat_of_[first] >= 0 ? repeat_of_[first] : first;
+        std::vector<int> start(static_cast<size_t>(n) + 1, 0), by_row(static_cast<size_t>(nnz));
+        for (int k = 0; k < nnz; ++k) start[entry_row_[k] + 1] += 1;
+        for (int i = 0; i < n; ++i) start[i + 1] += start[i];
+        {
+            std::vector<int> next(start.begin(), start.end() - 1);
+            for (int k = 0; k < nnz; ++k) by_row[next[entry_row_[k]]++] = k;  // ascending k within a row
+        }
+        std::vector<int> first_in_row(static_cast<size_t>(n), -1);
+        for (int i = 0; i < n; ++i) {
+            for (int t = start[i]; t < start[i + 1]; ++t) {
+                const int k = by_row[t];
+                int& first = first_in_row[entry_col_[k]];
+                if (first >= 0) {
+                    repeat_of_[k] = first;
+                } else {
+                    first = k;
+                }
             }
+            for (int t = start[i]; t < start[i + 1]; ++t) first_in_row[entry_col_[by_row[t]]] = -1;
         }
     }
 

@@ -17,9 +17,7 @@ namespace ic {
 // Per thread: a continuation's coarse and fine meshes and the restoration
 // phase's systems. One cache shared by the threads of a grid, this size,
 // made the jobs evict each other's structures (each solve 2.5x slower
-// with --jobs 2); a shared one of 32 kept them, but made some solves
-// differ from run to run in their last bits (roll cone N = 200, seed 4),
-// which a per-thread cache of 4 does not.
+// with --jobs 2); per thread, no job waits for another's lock either.
 constexpr size_t kStructureCacheCapacity = 4;
 
 template <class T>
