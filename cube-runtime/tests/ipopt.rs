@@ -386,7 +386,7 @@ impl NlpProblem for BrokenSetup {
 }
 
 /// Delegates to `inner`, remembering when the first and last evaluation of
-/// the solve happened, to see whether solves overlap in time.
+/// the solve happened (that a solve on a thread reaches its evaluations).
 struct Traced<P> {
     inner: P,
     span: Option<(Instant, Instant)>,
@@ -969,7 +969,7 @@ fn warm_start_of_the_wrong_length_is_an_error() {
 }
 
 #[test]
-fn concurrent_solves_run_in_parallel_and_are_reproducible() {
+fn concurrent_solves_are_reproducible() {
     let solo_hs071 = fingerprint(&solve_hs071(IpoptSettings::default()));
     let solo_rosenbrock = fingerprint(
         &IpoptSolver::default()
@@ -1010,13 +1010,45 @@ fn concurrent_solves_run_in_parallel_and_are_reproducible() {
         }
         spans.extend(worker_spans);
     }
-    // Nothing serializes whole solves any more: of the 40, some ran at the
-    // same time (their evaluations interleave), and each still gave what
-    // it gives alone (above).
     assert_eq!(spans.len(), 40);
-    spans.sort();
-    let overlapping = spans.windows(2).filter(|pair| pair[1].0 < pair[0].1).count();
-    assert!(overlapping > 0, "the 40 solves on 4 threads never overlapped: something serializes them");
+}
+
+/// Nothing serializes whole solves: two solves on two threads are inside
+/// Ipopt at once. Each waits in its first iteration's callback until the
+/// other has entered its own; with a lock around solves the second could
+/// never enter, and the wait would time out. (Whether short solves overlap
+/// by chance depends on the scheduler of a loaded machine; this does not.)
+#[test]
+fn two_solves_are_inside_ipopt_at_the_same_time() {
+    let inside = Arc::new(std::sync::atomic::AtomicUsize::new(0));
+    let workers: Vec<_> = (0..2)
+        .map(|_| {
+            let inside = Arc::clone(&inside);
+            thread::spawn(move || {
+                let mut entered = false;
+                let mut met = false;
+                let mut solver = IpoptSolver::default().with_intermediate_callback(move |_: &cube_runtime::ipopt::IterationInfo| {
+                    if !entered {
+                        entered = true;
+                        inside.fetch_add(1, Ordering::SeqCst);
+                        let start = Instant::now();
+                        while inside.load(Ordering::SeqCst) < 2 && start.elapsed() < Duration::from_secs(20) {
+                            thread::sleep(Duration::from_millis(1));
+                        }
+                        met = inside.load(Ordering::SeqCst) >= 2;
+                        return met;
+                    }
+                    met
+                });
+                let r = solver.solve(&mut Hs071::default(), None).unwrap();
+                r.status
+            })
+        })
+        .collect();
+    for worker in workers {
+        let status = worker.join().expect("worker thread survived");
+        assert_eq!(status, ApplicationStatus::SolveSucceeded, "a solve waited in vain for the other: solves are serialized");
+    }
 }
 
 #[test]

@@ -7,11 +7,13 @@
 // tail), so the same solve took different paths on different CPUs (issue
 // 29), and on one CPU its last bits depended on what the thread had solved
 // before (issue 32: one case of the 120-solve grid differed between
-// --jobs 1 and 2). These loops sum left to right, with separate
-// multiplies and adds (the crate compiles for the x86-64 baseline, without
-// FMA and without fast math): a solve's vector arithmetic is then the same
-// on every machine and in every thread. They cost nothing that shows: the
-// vectors are a few thousand entries, and the factorization dominates.
+// --jobs 1 and 2). These loops fix their order of operations by position
+// alone, with separate multiplies and adds (the crate compiles for the
+// x86-64 baseline, without FMA and without fast math): a solve's vector
+// arithmetic is then the same on every machine and in every thread. The
+// sums keep four partial sums (entries i mod 4), added as (s0 + s1) +
+// (s2 + s3), then the tail: the same result wherever the vector lies, at
+// the speed of independent additions rather than one chain.
 //
 // Fortran's conventions: arguments by reference, 1-based idamax, and a
 // negative increment walks the vector from its far end.
@@ -32,16 +34,42 @@ extern "C" {
 int ic_blas_linked = 1;
 
 double ddot_(const int* n, const double* x, const int* incx, const double* y, const int* incy) {
+    if (*n <= 0) return 0.0;
+    if (*incx == 1 && *incy == 1) {
+        double s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0;
+        const int blocks = *n / 4 * 4;
+        for (int i = 0; i < blocks; i += 4) {
+            s0 += x[i] * y[i];
+            s1 += x[i + 1] * y[i + 1];
+            s2 += x[i + 2] * y[i + 2];
+            s3 += x[i + 3] * y[i + 3];
+        }
+        double sum = (s0 + s1) + (s2 + s3);
+        for (int i = blocks; i < *n; ++i) sum += x[i] * y[i];
+        return sum;
+    }
     double sum = 0.0;
-    if (*n <= 0) return sum;
     long ix = Start(*n, *incx), iy = Start(*n, *incy);
     for (int i = 0; i < *n; ++i, ix += *incx, iy += *incy) sum += x[ix] * y[iy];
     return sum;
 }
 
 double dasum_(const int* n, const double* x, const int* incx) {
+    if (*n <= 0 || *incx <= 0) return 0.0;
+    if (*incx == 1) {
+        double s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0;
+        const int blocks = *n / 4 * 4;
+        for (int i = 0; i < blocks; i += 4) {
+            s0 += std::fabs(x[i]);
+            s1 += std::fabs(x[i + 1]);
+            s2 += std::fabs(x[i + 2]);
+            s3 += std::fabs(x[i + 3]);
+        }
+        double sum = (s0 + s1) + (s2 + s3);
+        for (int i = blocks; i < *n; ++i) sum += std::fabs(x[i]);
+        return sum;
+    }
     double sum = 0.0;
-    if (*n <= 0 || *incx <= 0) return sum;
     long ix = 0;
     for (int i = 0; i < *n; ++i, ix += *incx) sum += std::fabs(x[ix]);
     return sum;
