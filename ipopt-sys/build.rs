@@ -1,7 +1,8 @@
 //! Compiles the C interface (cpp/ic_ipopt.cpp), its multifrontal LDL^T
 //! (cpp/ic_ldl.cpp) and Ipopt's MUMPS interface
 //! against the Ipopt 3.14 that `ipopt-src` builds, and links Debian's
-//! sequential MUMPS (`libmumps-seq-dev`).
+//! sequential MUMPS (`libmumps-seq-dev`) and SuiteSparse's AMD
+//! (`libsuitesparse-dev`), which orders the multifrontal factorization.
 //!
 //! Everything a dependent crate needs to link is printed here, so a crate
 //! that depends on inertia-cube builds with a plain `cargo build`: no
@@ -14,6 +15,10 @@ use std::path::{Path, PathBuf};
 /// and the sequential library's stand-in `mpi.h` under `mumps_seq/`.
 const MUMPS_INCLUDE_DIRS: &[&str] = &["/usr/include/mumps_seq", "/usr/include"];
 
+/// Where distributions put SuiteSparse's `amd.h` (Debian, Fedora and
+/// Homebrew under `suitesparse/`, some builds from source at the top).
+const AMD_INCLUDE_DIRS: &[&str] = &["/usr/include/suitesparse", "/usr/local/include/suitesparse", "/usr/include"];
+
 fn main() {
     println!("cargo:rerun-if-changed=cpp/ic_ipopt.cpp");
     println!("cargo:rerun-if-changed=cpp/ic_ipopt.h");
@@ -23,6 +28,8 @@ fn main() {
     println!("cargo:rerun-if-changed=cpp/ic_structure_cache.hpp");
     println!("cargo:rerun-if-env-changed=INERTIA_MUMPS_INCLUDE_DIR");
     println!("cargo:rerun-if-env-changed=INERTIA_MUMPS_LIB_DIR");
+    println!("cargo:rerun-if-env-changed=INERTIA_AMD_INCLUDE_DIR");
+    println!("cargo:rerun-if-env-changed=INERTIA_AMD_LIB_DIR");
 
     // ipopt-src (links = "Ipopt") passes on the folders of Ipopt's sources.
     let ipopt_dirs: Vec<PathBuf> = env::var_os("DEP_IPOPT_INCLUDE")
@@ -53,6 +60,18 @@ fn main() {
         );
     }
 
+    let amd_include: Vec<PathBuf> = match env::var_os("INERTIA_AMD_INCLUDE_DIR") {
+        Some(dir) => vec![PathBuf::from(dir)],
+        None => AMD_INCLUDE_DIRS.iter().map(PathBuf::from).collect(),
+    };
+    let amd_dir = amd_include.iter().find(|dir| dir.join("amd.h").exists()).unwrap_or_else(|| {
+        panic!(
+            "SuiteSparse's header amd.h is not in {:?}: install Debian's libsuitesparse-dev \
+             (apt-get install libsuitesparse-dev), or set INERTIA_AMD_INCLUDE_DIR",
+            amd_include
+        )
+    });
+
     let out_dir = PathBuf::from(env::var("OUT_DIR").unwrap());
     // Ipopt's headers include "config.h" when HAVE_CONFIG_H is set, as
     // ipopt-src builds them; an empty one suffices, the macros come below.
@@ -76,6 +95,7 @@ fn main() {
         // The compiler searches /usr/include anyway; naming it would
         // reorder the system headers.
         .includes(mumps_include.iter().filter(|dir| !dir.ends_with("usr/include")))
+        .includes(Some(amd_dir).filter(|dir| !dir.ends_with("usr/include")))
         .file("cpp/ic_ipopt.cpp")
         .file("cpp/ic_ldl.cpp")
         .file("cpp/ic_blas.cpp")
@@ -86,9 +106,12 @@ fn main() {
     if let Some(dir) = env::var_os("INERTIA_MUMPS_LIB_DIR") {
         println!("cargo:rustc-link-search=native={}", Path::new(&dir).display());
     }
+    if let Some(dir) = env::var_os("INERTIA_AMD_LIB_DIR") {
+        println!("cargo:rustc-link-search=native={}", Path::new(&dir).display());
+    }
     // MUMPS's shared libraries carry their own METIS and SCOTCH; Debian
     // ships LAPACK's and BLAS's unversioned names only in the -dev packages.
-    let mut libs: Vec<Lib> = ["dmumps_seq", "mumps_common_seq", "pord_seq", "mpiseq_seq"]
+    let mut libs: Vec<Lib> = ["dmumps_seq", "mumps_common_seq", "pord_seq", "mpiseq_seq", "amd"]
         .iter()
         .map(|name| Lib::Named(name.to_string()))
         .collect();

@@ -1916,3 +1916,54 @@ fn the_condensing_reaches_the_minimizer_of_random_qps() {
     }
     assert!(tight_active > 0, "no inequality was active at a minimizer: the test would not exercise large Sigma");
 }
+
+/// Several right-hand sides in one call (issue 32): Ipopt's limited-memory
+/// Hessian solves its low-rank update's columns together, and the
+/// condensing reduces and recovers each. On random QPs, condensed
+/// (multifrontal) and not condensed, every solution of every call is
+/// checked against the full KKT system (`linear_solve_check`): a wrong
+/// solution of the second column would only slow Ipopt down, not stop it.
+/// Both reach the same minimizer, and the condensed solves did take
+/// several right-hand sides at once.
+#[test]
+fn several_right_hand_sides_at_once_solve_the_full_system() {
+    let mut batched = 0;
+    let mut worst = 0.0f64;
+    for seed in 1..=12u64 {
+        if seed % 4 == 0 {
+            continue; // the dependent J_c: see the test above
+        }
+        let mut answers = vec![];
+        for condensing in ["yes", "no"] {
+            let settings = IpoptSettings { print_level: 0, ..IpoptSettings::default() }
+                .tol(1e-9)
+                .max_iter(500)
+                .option("hessian_approximation", "limited-memory")
+                .option("inequality_condensing", condensing)
+                .option("condensed_factorization", "multifrontal")
+                .option("linear_solve_check", "yes");
+            let mut qp = RandomQp::new(seed, false);
+            let r = IpoptSolver::new(settings).solve(&mut qp, None).unwrap();
+            assert!(r.is_success(), "seed {seed} condensing {condensing}: {:?}", r.status);
+            let mut g = vec![0.0; qp.mc + qp.md];
+            qp.g(&r.x, &mut g);
+            for (i, gi) in g.iter().enumerate() {
+                assert!(*gi >= qp.g_l[i] - 1e-7 && *gi <= qp.g_u[i] + 1e-7, "seed {seed}: row {i} violated");
+            }
+            let ls = &r.linear_solver;
+            // (A call that reports wrong inertia returns no solution to check.)
+            assert!(ls.checked_right_hand_sides > 0, "seed {seed}: no solution checked");
+            assert!(ls.worst_backward_error < 1e-9, "seed {seed} condensing {condensing}: backward error {:e}", ls.worst_backward_error);
+            if condensing == "yes" {
+                assert!(ls.factored_rows < ls.kkt_rows, "seed {seed}: not condensed");
+                batched += usize::from(ls.right_hand_sides > ls.factorizations + ls.backsolves);
+                worst = worst.max(ls.worst_backward_error);
+            }
+            answers.push(r.x);
+        }
+        let gap = answers[0].iter().zip(&answers[1]).fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+        assert!(gap < 1e-5, "seed {seed}: minimizers differ by {gap:e}");
+    }
+    assert!(batched > 0, "no condensed solve took several right-hand sides at once: the test exercises nothing");
+    eprintln!("condensed, several right-hand sides: worst backward error {worst:.1e}");
+}

@@ -79,11 +79,16 @@ protected:
 
 // Forwards every call to MUMPS and counts and times the ones that
 // factorize: the benchmark's profile (factorizations per iteration, time
-// per factorization and per back-solve) comes from here.
+// per factorization and per back-solve) comes from here. With `check`
+// (the option linear_solve_check), it also measures every solution's
+// normwise backward error ||K x - b|| / (||K|| ||x|| + ||b||) (infinity
+// norms) on the full system Ipopt gave, whatever the layers below did
+// with it: a diagnostic, at the cost of a matrix-vector product per
+// right-hand side.
 class TimedSolver : public ForwardingSolver {
 public:
-    TimedSolver(SmartPtr<SparseSymLinearSolverInterface> inner, ic_profile* profile)
-        : ForwardingSolver(inner), profile_(profile) {}
+    TimedSolver(SmartPtr<SparseSymLinearSolverInterface> inner, ic_profile* profile, bool check)
+        : ForwardingSolver(inner), profile_(profile), check_(check) {}
 
     ESymSolverStatus InitializeStructure(Index dim, Index nonzeros, const Index* ia, const Index* ja) override {
         auto start = std::chrono::steady_clock::now();
@@ -91,15 +96,30 @@ public:
         ESymSolverStatus status = inner_->InitializeStructure(dim, nonzeros, ia, ja);
         profile_->symbolic_seconds += seconds_since(start);
         profile_->kkt_rows = dim;
+        dim_ = dim;
+        nnz_ = nonzeros;
+        if (check_) {
+            values_.assign(static_cast<size_t>(nonzeros), 0.0);
+            rhs_.assign(static_cast<size_t>(dim), 0.0);
+            row_norm_.assign(static_cast<size_t>(dim), 0.0);
+            residual_.assign(static_cast<size_t>(dim), 0.0);
+        }
         return status;
     }
 
     ESymSolverStatus MultiSolve(bool new_matrix, const Index* ia, const Index* ja, Index nrhs, Number* rhs_vals,
                                 bool check_NegEVals, Index numberOfNegEVals) override {
+        if (check_) {
+            const Number* values = inner_->GetValuesArrayPtr();
+            values_.assign(values, values + nnz_);
+            // Grows once, at the first call with more right-hand sides than before.
+            rhs_.assign(rhs_vals, rhs_vals + static_cast<size_t>(dim_) * static_cast<size_t>(nrhs));
+        }
         auto start = std::chrono::steady_clock::now();
         ESymSolverStatus status =
             inner_->MultiSolve(new_matrix, ia, ja, nrhs, rhs_vals, check_NegEVals, numberOfNegEVals);
         double elapsed = seconds_since(start);
+        profile_->right_hand_sides += nrhs;
         if (new_matrix) {
             profile_->factorizations += 1;
             profile_->factorization_seconds += elapsed;
@@ -107,11 +127,46 @@ public:
             profile_->backsolves += 1;
             profile_->backsolve_seconds += elapsed;
         }
+        if (check_ && status == SYMSOLVER_SUCCESS) {
+            for (Index r = 0; r < nrhs; ++r) Check(ia, ja, rhs_.data() + r * dim_, rhs_vals + r * dim_);
+        }
         return status;
     }
 
 private:
+    // One triangle of K in Ipopt's triplets (1-based), as the solver has it.
+    void Check(const Index* ia, const Index* ja, const Number* b, const Number* x) {
+        std::fill(row_norm_.begin(), row_norm_.end(), 0.0);
+        for (Index i = 0; i < dim_; ++i) residual_[i] = -b[i];
+        for (Index k = 0; k < nnz_; ++k) {
+            const Index i = ia[k] - 1, j = ja[k] - 1;
+            const Number v = values_[k];
+            residual_[i] += v * x[j];
+            row_norm_[i] += std::fabs(v);
+            if (i != j) {
+                residual_[j] += v * x[i];
+                row_norm_[j] += std::fabs(v);
+            }
+        }
+        Number r = 0.0, k_norm = 0.0, x_norm = 0.0, b_norm = 0.0;
+        for (Index i = 0; i < dim_; ++i) {
+            r = std::max(r, std::fabs(residual_[i]));
+            k_norm = std::max(k_norm, row_norm_[i]);
+            x_norm = std::max(x_norm, std::fabs(x[i]));
+            b_norm = std::max(b_norm, std::fabs(b[i]));
+        }
+        const Number scale = k_norm * x_norm + b_norm;
+        // A NaN residual compares false: counted as the worst there is.
+        const Number error = scale > 0.0 ? r / scale : (r == 0.0 ? 0.0 : INFINITY);
+        profile_->checked_right_hand_sides += 1;
+        if (!(error <= profile_->worst_backward_error)) profile_->worst_backward_error = std::isnan(error) ? INFINITY : error;
+    }
+
     ic_profile* profile_;
+    bool check_;
+    Index dim_ = 0;
+    Index nnz_ = 0;
+    std::vector<Number> values_, rhs_, row_norm_, residual_;
 };
 
 // MUMPS's analysis orders with SCOTCH for larger systems (here from about
@@ -932,6 +987,7 @@ struct ic_problem {
     bool remember_perturbation = true;
     bool multifrontal = true;
     bool shadow = false;
+    bool check_solves = false;
     double multifrontal_pivtol = 1e-6;
 };
 
@@ -978,6 +1034,7 @@ ic_bool ic_add_str_option(ic_problem* problem, const char* name, const char* val
         bool* own = std::strcmp(name, "perturbation_memory") == 0     ? &problem->remember_perturbation
                     : std::strcmp(name, "inequality_condensing") == 0 ? &problem->condense
                     : std::strcmp(name, "multifrontal_shadow") == 0   ? &problem->shadow
+                    : std::strcmp(name, "linear_solve_check") == 0    ? &problem->check_solves
                                                                       : nullptr;
         if (std::strcmp(name, "condensed_factorization") == 0) {
             bool multifrontal = std::strcmp(value, "multifrontal") == 0;
@@ -1054,7 +1111,7 @@ int ic_solve(ic_problem* problem, const ic_callbacks* callbacks, ic_user_data us
                 mumps = new CondensedSolver(mumps, stats, problem->multifrontal, problem->multifrontal_pivtol,
                                             problem->shadow);
             }
-            SmartPtr<SparseSymLinearSolverInterface> timed = new TimedSolver(mumps, stats);
+            SmartPtr<SparseSymLinearSolverInterface> timed = new TimedSolver(mumps, stats, problem->check_solves);
             if (problem->remember_perturbation) {
                 timed = new PerturbationMemory(timed, stats);
             }

@@ -99,6 +99,12 @@ typedef struct {
     long shadow_mismatches;     /* ... accepted, whose inertia MUMPS counted otherwise (or found singular) */
     long shadow_singular_disputed; /* ... found singular, which MUMPS factorized */
     double mumps_wait_seconds;  /* waiting for the lock around MUMPS (the only one a solve takes) */
+    long right_hand_sides;      /* solved, over all calls: more than the calls when Ipopt hands over several
+                                 * at once (the low-rank update of its limited-memory Hessian) */
+    /* With the option linear_solve_check yes: the solutions checked against the full system, and the worst
+     * normwise backward error ||K x - b|| / (||K|| ||x|| + ||b||) among them (infinity norms) */
+    long checked_right_hand_sides;
+    double worst_backward_error;
 } ic_profile;
 
 typedef struct ic_problem ic_problem;

@@ -6,8 +6,10 @@
 #include <cstdint>
 #include <iterator>
 #include <memory>
-#include <functional>
+#include <new>
 #include <utility>
+
+#include "amd.h"
 
 namespace ic {
 
@@ -52,15 +54,6 @@ constexpr double kPivotCutoff = 1e-13;
 // Passes of the equilibration: each brings every row's largest entry to
 // within a square root of 1.
 constexpr int kScalingPasses = 3;
-
-int Popcount(uint64_t bits) {
-    int count = 0;
-    while (bits != 0) {
-        bits &= bits - 1;
-        ++count;
-    }
-    return count;
-}
 
 }  // namespace
 
@@ -213,14 +206,10 @@ void MultifrontalLdl::AnalyzeAnew(int n, int n_primal, int nnz, const int* rows,
         }
     }
     const int num_nodes = static_cast<int>(members.size());
-    std::vector<int> weight(static_cast<size_t>(num_nodes));
     std::vector<std::vector<int>> nadj(static_cast<size_t>(num_nodes));
-    std::vector<uint64_t> nmask(static_cast<size_t>(num_nodes), 0);
     for (int a = 0; a < num_nodes; ++a) {
-        weight[a] = members[a].second >= 0 ? 2 : 1;
         for (int v : {members[a].first, members[a].second}) {
             if (v < 0) continue;
-            nmask[a] |= mask[v];
             for (int u : adj[v]) {
                 if (node_of[u] != a) nadj[a].push_back(node_of[u]);
             }
@@ -229,87 +218,32 @@ void MultifrontalLdl::AnalyzeAnew(int n, int n_primal, int nnz, const int* rows,
         nadj[a].erase(std::unique(nadj[a].begin(), nadj[a].end()), nadj[a].end());
     }
 
-    // Minimum degree (in rows) over the nodes, on the explicit elimination
-    // graph: the fronts are a few dozen rows, so the cliques stay small.
-    // Ties go to the lower index, so the order is deterministic.
+    // The order: SuiteSparse's AMD on the graph of the nodes, each node's
+    // members together (the primal variable first), the dense rows last.
+    // AMD is deterministic (ties by index), and is 10-20x faster than the
+    // explicit minimum degree it replaced, at 4-9 % less fill (the
+    // README's ordering comparison).
     std::vector<int> order;
     order.reserve(static_cast<size_t>(n));
-    std::vector<int> degree(static_cast<size_t>(num_nodes), 0);
-    auto degree_of = [&](int a) {
-        int d = Popcount(nmask[a]);
-        for (int b : nadj[a]) d += weight[b];
-        return d;
-    };
-    // A heap of (degree, node) with stale entries left in and skipped when
-    // they surface: it yields the same node as an ordered set of the current
-    // degrees would, for less bookkeeping.
-    std::vector<std::pair<int, int>> queue;
-    queue.reserve(static_cast<size_t>(num_nodes) * 4);
-    std::vector<char> eliminated(static_cast<size_t>(num_nodes), 0);
-    const auto later = std::greater<std::pair<int, int>>();
-    for (int a = 0; a < num_nodes; ++a) {
-        degree[a] = degree_of(a);
-        queue.push_back({degree[a], a});
-    }
-    std::make_heap(queue.begin(), queue.end(), later);
-    std::vector<std::vector<int>> below(static_cast<size_t>(n));  // L's rows of each column (sparse part)
-    std::vector<uint64_t> below_dense(static_cast<size_t>(n), 0);
-    std::vector<int> merged, clique_rows;
-    while (!queue.empty()) {
-        std::pop_heap(queue.begin(), queue.end(), later);
-        const std::pair<int, int> top = queue.back();
-        queue.pop_back();
-        const int a = top.second;
-        if (eliminated[a] || top.first != degree[a]) continue;
-        eliminated[a] = 1;
-        const auto& clique = nadj[a];
-        clique_rows.clear();
-        for (int b : clique) {
-            clique_rows.push_back(members[b].first);
-            if (members[b].second >= 0) clique_rows.push_back(members[b].second);
+    {
+        std::vector<int> node_ptr(static_cast<size_t>(num_nodes) + 1, 0), node_idx;
+        for (int a = 0; a < num_nodes; ++a) node_ptr[a + 1] = node_ptr[a] + static_cast<int>(nadj[a].size());
+        node_idx.reserve(static_cast<size_t>(node_ptr[num_nodes]) + 1);
+        for (const auto& list : nadj) node_idx.insert(node_idx.end(), list.begin(), list.end());
+        node_idx.push_back(0);  // AMD takes a null pointer, which an empty vector may give, as invalid
+        std::vector<int> node_order(static_cast<size_t>(num_nodes));
+        double control[AMD_CONTROL], info[AMD_INFO];
+        amd_defaults(control);
+        const int status = num_nodes == 0 ? AMD_OK
+                                          : amd_order(num_nodes, node_ptr.data(), node_idx.data(), node_order.data(),
+                                                      control, info);
+        // The lists are sorted and without duplicates or diagonal, and the
+        // pointers not null, so anything but Ok is a failure to allocate.
+        if (status != AMD_OK) throw std::bad_alloc();
+        for (int a : node_order) {
+            order.push_back(members[a].first);
+            if (members[a].second >= 0) order.push_back(members[a].second);
         }
-        int first = members[a].first, second = members[a].second;
-        order.push_back(first);
-        below[first] = clique_rows;
-        below_dense[first] = nmask[a];
-        if (second >= 0) {
-            order.push_back(second);
-            below[first].push_back(second);
-            below[second] = clique_rows;
-            below_dense[second] = nmask[a];
-        }
-        for (int b : clique) {
-            // b's neighbours become the union of its own and the clique's,
-            // without a and b (both lists are sorted), its degree counted
-            // on the way.
-            auto& list = nadj[b];
-            nmask[b] |= nmask[a];
-            int updated = Popcount(nmask[b]);
-            merged.clear();
-            size_t i = 0, j = 0;
-            while (i < list.size() || j < clique.size()) {
-                int w;
-                if (j == clique.size() || (i < list.size() && list[i] < clique[j])) {
-                    w = list[i++];
-                } else if (i == list.size() || clique[j] < list[i]) {
-                    w = clique[j++];
-                } else {
-                    w = list[i++];
-                    ++j;
-                }
-                if (w != a && w != b) {
-                    merged.push_back(w);
-                    updated += weight[w];
-                }
-            }
-            list.swap(merged);
-            if (updated != degree[b]) {
-                degree[b] = updated;
-                queue.push_back({updated, b});
-                std::push_heap(queue.begin(), queue.end(), later);
-            }
-        }
-        nadj[a].clear();
     }
     const int sparse_count = static_cast<int>(order.size());
     for (int v : dense) order.push_back(v);
@@ -317,18 +251,47 @@ void MultifrontalLdl::AnalyzeAnew(int n, int n_primal, int nnz, const int* rows,
     for (int t = 0; t < n; ++t) position[order[t]] = t;
 
     // Each column's rows of L in full (the dense rows after the sparse ones)
-    // and its parent in the elimination tree.
+    // and its parent in the elimination tree: a column's rows are its own
+    // later neighbours and its children's rows but itself, the children
+    // being done first.
     std::vector<std::vector<int>> col_rows(static_cast<size_t>(n));
+    std::vector<uint64_t> below_dense(static_cast<size_t>(n), 0);
     std::vector<int> parent(static_cast<size_t>(n), -1);
-    for (int t = 0; t < sparse_count; ++t) {
-        int v = order[t];
-        auto& list = col_rows[v];
-        list = below[v];
-        std::sort(list.begin(), list.end(), [&](int a, int b) { return position[a] < position[b]; });
-        for (size_t b = 0; b < dense.size(); ++b) {
-            if (below_dense[v] >> b & 1) list.push_back(dense[b]);
+    {
+        std::vector<int> first_child(static_cast<size_t>(n), -1), next_sibling(static_cast<size_t>(n), -1);
+        std::vector<int> seen(static_cast<size_t>(n), -1);
+        for (int t = 0; t < sparse_count; ++t) {
+            const int v = order[t];
+            auto& list = col_rows[v];
+            seen[v] = t;
+            below_dense[v] = mask[v];
+            for (int u : adj[v]) {
+                if (position[u] > t && seen[u] != t) {
+                    seen[u] = t;
+                    list.push_back(u);
+                }
+            }
+            for (int c = first_child[v]; c >= 0; c = next_sibling[c]) {
+                below_dense[v] |= below_dense[c];
+                for (int u : col_rows[c]) {
+                    if (seen[u] != t && dense_bit[u] < 0) {
+                        seen[u] = t;
+                        list.push_back(u);
+                    }
+                }
+            }
+            std::sort(list.begin(), list.end(), [&](int a, int b) { return position[a] < position[b]; });
+            for (size_t b = 0; b < dense.size(); ++b) {
+                if (below_dense[v] >> b & 1) list.push_back(dense[b]);
+            }
+            if (!list.empty()) {
+                parent[v] = list.front();
+                if (dense_bit[parent[v]] < 0) {
+                    next_sibling[v] = first_child[parent[v]];
+                    first_child[parent[v]] = v;
+                }
+            }
         }
-        if (!list.empty()) parent[v] = list.front();
     }
     for (size_t b = 0; b + 1 < dense.size(); ++b) {
         // The dense rows make one front: a chain, each the parent of the last.

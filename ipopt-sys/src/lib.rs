@@ -146,6 +146,9 @@ pub struct ic_profile {
     pub shadow_mismatches: c_long,
     pub shadow_singular_disputed: c_long,
     pub mumps_wait_seconds: f64,
+    pub right_hand_sides: c_long,
+    pub checked_right_hand_sides: c_long,
+    pub worst_backward_error: f64,
 }
 
 #[repr(C)]

@@ -333,6 +333,12 @@ pub(super) fn run_trajopt(model: Option<&str>, a: TrajoptArgs) -> Result<bool, S
                 ls.shadow_singular_disputed
             );
         }
+        if ls.checked_right_hand_sides > 0 {
+            println!(
+                "  linear solves checked against the full KKT system: {}, worst backward error {:.1e}",
+                ls.checked_right_hand_sides, ls.worst_backward_error
+            );
+        }
         let (model, problem) = trajopt::lookup(&cfg.model, &cfg.problem)?;
         let params = cfg.model_params(model).map_err(|e| e.to_string())?;
         if let Some(report) = problem.report(&params, &outcome.trajectory) {

@@ -64,6 +64,11 @@ pub struct Factorization {
     pub shadow_factorizations: usize,
     pub shadow_mismatches: usize,
     pub shadow_singular_disputed: usize,
+    /// With `linear_solve_check=yes`: the solutions checked against the
+    /// full KKT system, and their worst normwise backward error.
+    pub checked_right_hand_sides: usize,
+    #[serde(serialize_with = "cube_runtime::json::number")]
+    pub worst_backward_error: f64,
 }
 
 impl From<&cube_runtime::ipopt::LinearSolverProfile> for Factorization {
@@ -79,6 +84,8 @@ impl From<&cube_runtime::ipopt::LinearSolverProfile> for Factorization {
             shadow_factorizations: p.shadow_factorizations,
             shadow_mismatches: p.shadow_mismatches,
             shadow_singular_disputed: p.shadow_singular_disputed,
+            checked_right_hand_sides: p.checked_right_hand_sides,
+            worst_backward_error: p.worst_backward_error,
         }
     }
 }

@@ -186,6 +186,16 @@ pub struct LinearSolverProfile {
     pub shadow_singular_disputed: usize,
     /// Time waiting for the lock around MUMPS.
     pub mumps_wait_seconds: f64,
+    /// Right-hand sides solved over all calls: more than
+    /// `factorizations + backsolves` when Ipopt hands over several at once
+    /// (the low-rank update of its limited-memory Hessian).
+    pub right_hand_sides: usize,
+    /// With the option `linear_solve_check yes`: the solutions checked
+    /// against the full KKT system Ipopt gave, and the worst normwise
+    /// backward error ||K x - b|| / (||K|| ||x|| + ||b||) among them
+    /// (infinity norms; infinite for a non-finite solution).
+    pub checked_right_hand_sides: usize,
+    pub worst_backward_error: f64,
 }
 
 impl LinearSolverProfile {
@@ -209,6 +219,9 @@ impl LinearSolverProfile {
             shadow_mismatches: usize::try_from(raw.shadow_mismatches).unwrap_or(0),
             shadow_singular_disputed: usize::try_from(raw.shadow_singular_disputed).unwrap_or(0),
             mumps_wait_seconds: raw.mumps_wait_seconds,
+            right_hand_sides: usize::try_from(raw.right_hand_sides).unwrap_or(0),
+            checked_right_hand_sides: usize::try_from(raw.checked_right_hand_sides).unwrap_or(0),
+            worst_backward_error: raw.worst_backward_error,
         }
     }
 
@@ -232,6 +245,9 @@ impl LinearSolverProfile {
         self.shadow_mismatches += other.shadow_mismatches;
         self.shadow_singular_disputed += other.shadow_singular_disputed;
         self.mumps_wait_seconds += other.mumps_wait_seconds;
+        self.right_hand_sides += other.right_hand_sides;
+        self.checked_right_hand_sides += other.checked_right_hand_sides;
+        self.worst_backward_error = self.worst_backward_error.max(other.worst_backward_error);
     }
 
     /// Condensed matrices MUMPS refactorized in place of the multifrontal

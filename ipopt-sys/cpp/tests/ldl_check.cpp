@@ -591,15 +591,23 @@ double DenseLimit(int n) { return std::max(16.0, 10.0 * std::sqrt(static_cast<do
 // A chain of `blocks` dense blocks of size `bs`, each coupled densely to the
 // next, every row strongly diagonally dominant (so it passes any threshold
 // up to 1, before and after the eliminations around it) except one row s:
-// diagonal `eps`, an entry of 1 with a row w of the last block, and a
-// structural zero with a row of the first. The minimum-degree order
-// eliminates s first, alone; its front has no partner for a 2x2 pivot, nor
-// does the first block's (s's entry there is zero), so s is passed on,
-// front after front, until w is fully summed, or, with eps != 0, until the
-// solver's relaxed threshold for a row delayed twice takes it.
+// diagonal `eps`, structural zeros with a row of the first block and of the
+// last, and an entry of 1 with a row w coupled weakly to every row. w is a
+// dense row by the solver's rule, so it is eliminated last, in the root
+// front, whatever the order of the rest; s is not (its degree is 3). So s
+// has no partner for a 2x2 pivot in its own front nor in the chain's
+// fronts it is passed through on its way to the root (its entries there
+// are zero): it is passed on at least twice, until w is fully summed, or,
+// with eps != 0, until the solver's relaxed threshold for a row delayed
+// twice takes it. ChainBlocks draws sizes for which w is dense.
 Builder DelayChain(Rng& rng, int blocks, int bs, double eps) {
-    Builder b(1 + blocks * bs, 1 + blocks * bs);
-    const int s = 0;
+    const int n = 2 + blocks * bs;
+    if (!(n - 1 > DenseLimit(n))) {
+        std::fprintf(stderr, "DelayChain: %d blocks of %d leave w sparse\n", blocks, bs);
+        std::abort();
+    }
+    Builder b(n, n);
+    const int s = 0, w = n - 1;
     auto v = [&](int block, int i) { return 1 + block * bs + i; };
     for (int k = 0; k < blocks; ++k) {
         for (int i = 0; i < bs; ++i) {
@@ -608,13 +616,20 @@ Builder DelayChain(Rng& rng, int blocks, int bs, double eps) {
             if (k + 1 < blocks) {
                 for (int j = 0; j < bs; ++j) b.Add(v(k, i), v(k + 1, j), rng.Range(-0.3, 0.3));
             }
+            b.Add(w, v(k, i), rng.Range(-0.01, 0.01));
         }
     }
+    b.Add(w, w, rng.Signed(10.0, 12.0));
     b.Add(s, s, eps);
     b.Add(s, v(0, rng.Int(0, bs - 1)), 0.0);
-    b.Add(s, v(blocks - 1, rng.Int(0, bs - 1)), rng.Sign());
+    b.Add(s, v(blocks - 1, rng.Int(0, bs - 1)), 0.0);
+    b.Add(s, w, rng.Sign());
     return b;
 }
+
+// Sizes of a DelayChain: at least 110 rows, so w's n - 1 entries are above
+// the dense limit 10 sqrt(n).
+std::pair<int, int> ChainBlocks(Rng& rng) { return {rng.Int(10, 14), rng.Int(11, 13)}; }
 
 // A general sparse symmetric matrix (no constraint rows) whose diagonal is
 // mostly zero or tiny beside O(1) off-diagonals: 1x1 pivots fail the
@@ -745,11 +760,12 @@ void DelayedGroup(Group& g) {
     Rng rng(31337u);
     Tally tally;
     // The chains: only s can be delayed, so two delayed pivots mean s was
-    // passed on twice. With eps = 0 it travels to w's front; a nonzero eps
+    // passed on twice. With eps = 0 it travels to w's (the root) front; a nonzero eps
     // may be taken before, at the relaxed threshold for a row delayed twice.
     int chain_delays = 0;
     for (int c = 0; c < 24; ++c) {
-        const int blocks = rng.Int(4, 9), bs = rng.Int(3, 6);
+        const auto size = ChainBlocks(rng);
+        const int blocks = size.first, bs = size.second;
         const double eps = c % 3 == 0 ? 0.0 : rng.SignedLog(-12, -7);
         Spectrum s;
         const Matrix a = Separated(rng, [&](Rng& r) { return DelayChain(r, blocks, bs, eps).Emit(&r); }, s, tally.rejected);
@@ -833,7 +849,7 @@ void IncreaseQualityGroup(Group& g) {
     {
         g.Case();
         Spectrum s;
-        const Matrix a = Separated(rng, [&](Rng& r) { return DelayChain(r, 6, 4, 1e-3).Emit(&r); }, s, tally.rejected);
+        const Matrix a = Separated(rng, [&](Rng& r) { return DelayChain(r, 10, 11, 1e-3).Emit(&r); }, s, tally.rejected);
         ldl.Analyze(a.n, a.n_primal, a.Nnz(), a.rows.data(), a.cols.data());
         std::string why = Check(ldl, 0.1, a, s, rng, tally);
         const int at_max = ldl.DelayedPivots();
@@ -853,7 +869,8 @@ void IncreaseQualityGroup(Group& g) {
         Spectrum s;
         Matrix a;
         if (c % 2 == 0) {
-            const int blocks = rng.Int(4, 8), bs = rng.Int(3, 5);
+            const auto size = ChainBlocks(rng);
+            const int blocks = size.first, bs = size.second;
             const double eps = c % 3 == 0 ? 0.0 : rng.SignedLog(-12, -4);
             a = Separated(rng, [&](Rng& r) { return DelayChain(r, blocks, bs, eps).Emit(&r); }, s, tally.rejected);
         } else {

@@ -40,7 +40,7 @@ markers=(
     "// Dense rows would make every front|dense rows"
     "// Each constraint row is paired|pairing"
     "// Nodes: a pair|pair graph"
-    "// Minimum degree (in rows)|minimum degree"
+    "// The order: SuiteSparse|AMD order"
     "// Each column's rows of L in full|column rows, etree"
     "// Supernodes: a column joins|supernodes"
     "// Postorder, so children|postorder"
@@ -89,7 +89,7 @@ else
     echo "== ic_ldl.cpp's phase markers not found: no phase times" >&2
 fi
 
-flags=(-std=c++17 -O2 -Wall -Wextra -I.. "-DIC_LDL_SOURCE=\"$source_file\"")
+flags=(-std=c++17 -O2 -Wall -Wextra -I.. -I/usr/include/suitesparse "-DIC_LDL_SOURCE=\"$source_file\"")
 libs=(-lamd)
 cat >"$out/metis_probe.cpp" <<'EOF'
 #include <metis.h>

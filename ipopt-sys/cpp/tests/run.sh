@@ -2,8 +2,9 @@
 # Builds ldl_check.cpp with ic_ldl.cpp twice, optimized and under the
 # address and undefined-behaviour sanitizers, and runs both: the first is
 # what ships, the second catches what a wrong index or an overflow does
-# only sometimes. Needs g++ and a LAPACK (liblapack.so.3, which
-# libopenblas0-serial provides); no Ipopt, MUMPS or cargo.
+# only sometimes. Needs g++, a LAPACK (liblapack.so.3, which
+# libopenblas0-serial provides) and SuiteSparse's AMD (libsuitesparse-dev);
+# no Ipopt, MUMPS or cargo.
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")"
 
@@ -12,8 +13,8 @@ trap 'rm -rf "$out"' EXIT
 
 # liblapack.so.3 by its full name: the unversioned liblapack.so comes only
 # with a -dev package, and the runtime library is all the check needs.
-libs=(-l:liblapack.so.3)
-flags=(-std=c++17 -Wall -Wextra)
+libs=(-l:liblapack.so.3 -lamd)
+flags=(-std=c++17 -Wall -Wextra -I/usr/include/suitesparse)
 sources=(ldl_check.cpp ../ic_ldl.cpp)
 
 status=0
