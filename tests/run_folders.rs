@@ -129,10 +129,11 @@ fn an_interrupted_rerun_keeps_the_successful_run() {
     let o = run(&["trajopt", "swing-up", "--knots", "30", "--out", path(&out)]);
     assert!(o.status.success(), "{}", stderr(&o));
     let good_csv = fs::read(out.join("trajectory.csv")).unwrap();
-    // A long solve (on N directly: the coarse mesh would finish it first),
-    // interrupted by SIGINT once it runs.
+    // A long solve (on N directly: the coarse mesh, or the refinement from
+    // coarser meshes, would finish it first), interrupted by SIGINT once it
+    // runs.
     let mut child = cube()
-        .args(["trajopt", "swing-up", "--knots", "600", "--coarse-knots", "0", "--out", path(&out)])
+        .args(["trajopt", "swing-up", "--knots", "600", "--coarse-knots", "0", "--strategy", "mesh_base_knots=0", "--out", path(&out)])
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()
@@ -265,7 +266,7 @@ fn ctrl_c_inside_a_long_factorization_exits_within_two_seconds_and_keeps_the_old
     let mut child = Command::new("stdbuf")
         .arg("-oL")
         .arg(env!("CARGO_BIN_EXE_cube"))
-        .args(["trajopt", "roll", "--knots", "100000", "--verbose", "--out", path(&out)])
+        .args(["trajopt", "roll", "--knots", "100000", "--strategy", "mesh_base_knots=0", "--verbose", "--out", path(&out)])
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()

@@ -349,3 +349,118 @@ fn solves_are_deterministic_where_mumps_orders_with_scotch() {
         assert_eq!(first.trajectory, second.trajectory, "{factorization}");
     }
 }
+
+fn with_mesh_refinement(mut cfg: TrajoptConfig, base: u64, factor: u64) -> TrajoptConfig {
+    cfg.strategy.mesh_base_knots = base;
+    cfg.strategy.mesh_factor = factor;
+    cfg
+}
+
+/// Mesh refinement (issue 36): the roll, which has an objective, solved on
+/// 40 intervals, then refined to 80 from that solution. The answer on 80 is
+/// strict by the recomputed residuals, and the coarse mesh did converge
+/// (so the stages on 80 started from it, unless the fallback ran).
+#[test]
+fn mesh_refinement_solves_the_roll_from_a_coarser_mesh() {
+    let cfg = with_mesh_refinement(config("roll", Preset::Strict, 80, Friction::Cone), 40, 2);
+    let mut t = trajopt::build(&cfg).unwrap();
+    let out = trajopt::solve(&mut t, None, None);
+    assert_strict_solution(&t, &out);
+    assert_eq!(out.trajectory.knots(), 80);
+    assert!(out.stages.iter().any(|s| s.knots == 40 && s.converged), "no coarse stage converged: {:?}", out.stages);
+    let periodic_gap = (out.trajectory.states[80][2] - out.trajectory.states[0][2] - std::f64::consts::FRAC_PI_2).abs();
+    assert!(periodic_gap < 1e-6, "the roll turns by a quarter: {periodic_gap:e}");
+}
+
+/// The multipliers a refinement interpolates (issue 36), the costates and
+/// the bounds' (the contact rows' start at zero, see `refine_from`), are
+/// the finer mesh's to first order: at the interpolated point the gradient
+/// of the Lagrangian, grad f + J^T lambda - z_L + z_U over the free
+/// variables, is a fraction of what it is with every multiplier zero, and
+/// smaller than with the costates scaled by the step.
+#[test]
+fn refined_multipliers_nearly_make_the_lagrangian_stationary() {
+    let coarse_cfg = config("roll", Preset::Strict, 40, Friction::Cone);
+    let mut coarse = trajopt::build(&coarse_cfg).unwrap();
+    let out = trajopt::solve(&mut coarse, None, None);
+    assert!(out.success, "{:?}", out.stages);
+    let point = out.point.clone().expect("a converged point");
+    let mut fine = trajopt::build(&config("roll", Preset::Strict, 80, Friction::Cone)).unwrap();
+    let start = fine.refine_from(&coarse, &point);
+    let (g, zl, zu) = (start.mult_g.clone().unwrap(), start.mult_x_l.clone().unwrap(), start.mult_x_u.clone().unwrap());
+    let ratio = 40.0 / 80.0;
+    let nlp = &mut fine.nlp;
+    let (n, m) = (nlp.num_variables(), nlp.num_constraints());
+    let (mut xl, mut xu, mut gl, mut gu) = (vec![0.0; n], vec![0.0; n], vec![0.0; m], vec![0.0; m]);
+    nlp.bounds(&mut xl, &mut xu, &mut gl, &mut gu);
+    let x = start.x.clone();
+    let mut grad = vec![0.0; n];
+    nlp.gradient(&x, true, &mut grad).unwrap();
+    let nnz = nlp.jacobian_nnz();
+    let (mut rows, mut cols, mut vals) = (vec![0i32; nnz], vec![0i32; nnz], vec![0.0; nnz]);
+    nlp.jacobian_structure(&mut rows, &mut cols);
+    nlp.jacobian_values(&x, false, &mut vals).unwrap();
+    let stationarity = |lambda: &[f64], z_l: &[f64], z_u: &[f64]| -> f64 {
+        let mut r = grad.clone();
+        for k in 0..nnz {
+            r[cols[k] as usize] += vals[k] * lambda[rows[k] as usize];
+        }
+        (0..n).filter(|&i| xl[i] != xu[i]).map(|i| (r[i] - z_l[i] + z_u[i]).powi(2)).sum::<f64>().sqrt()
+    };
+    let refined = stationarity(&g, &zl, &zu);
+    let zero = stationarity(&vec![0.0; m], &vec![0.0; n], &vec![0.0; n]);
+    // The costates scaled with the step as the bounds' multipliers are:
+    // wrong, they are the objective's change per unit of state.
+    let step_scaled = stationarity(&g.iter().map(|v| v * ratio).collect::<Vec<_>>(), &zl, &zu);
+    eprintln!("Lagrangian gradient at the refined point: {refined:.3e} (multipliers zero: {zero:.3e}, costates scaled by the step: {step_scaled:.3e})");
+    assert!(refined < 0.5 * zero, "refined {refined:e} against {zero:e} with no multipliers");
+    assert!(refined < step_scaled, "refined {refined:e} against {step_scaled:e} with the costates scaled by the step");
+}
+
+/// `cube trajopt-bench --scaling` (issue 36): one row per N, in increasing
+/// N, each with its iterations, time, peak memory and objective; with mesh
+/// refinement the finer mesh's iterations on N are fewer than its total.
+#[test]
+fn the_scaling_bench_reports_every_mesh() {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_cube"))
+        .args(["trajopt-bench", "--scaling", "--problems", "roll", "--knots", "40,20", "--frictions", "cone"])
+        .args(["--strategy", "mesh_base_knots=20", "--strategy", "mesh_factor=2"])
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&out.stderr));
+    let rows: Vec<Vec<&str>> = stdout.lines().filter(|l| l.starts_with("| roll")).map(|l| l.split('|').map(str::trim).collect()).collect();
+    assert_eq!(rows.len(), 2, "{stdout}");
+    // | problem | friction | N | success | iterations | on N | s | ms/it | peak MB | objective |
+    assert_eq!((rows[0][3], rows[1][3]), ("20", "40"), "in increasing N: {stdout}");
+    for r in &rows {
+        assert_eq!(r[4], "true", "{stdout}");
+        let peak: f64 = r[9].parse().unwrap_or_else(|_| panic!("peak memory {:?}", r[9]));
+        assert!(peak > 1.0, "{stdout}");
+        assert!(r[10].parse::<f64>().unwrap() > 0.0, "the roll's effort: {stdout}");
+    }
+    let (all, on_n): (usize, usize) = (rows[1][5].parse().unwrap(), rows[1][6].parse().unwrap());
+    assert!(on_n < all, "N = 40 is refined from N = 20: {stdout}");
+}
+
+/// A stop during a coarse mesh's solve ends the refinement there: no finer
+/// mesh is started, and the outcome is the coarse iterate on N, stopped.
+#[test]
+fn a_stop_on_the_coarse_mesh_ends_the_refinement() {
+    use std::sync::atomic::{AtomicBool, Ordering};
+    use std::sync::Arc;
+    let cfg = with_mesh_refinement(config("roll", Preset::Strict, 80, Friction::Cone), 40, 2);
+    let mut t = trajopt::build(&cfg).unwrap();
+    let cancel = Arc::new(AtomicBool::new(false));
+    let flag = cancel.clone();
+    let progress: trajopt::ProgressFn = Arc::new(move |p: &trajopt::Progress| {
+        if p.knots == 40 && p.iteration >= 3 {
+            flag.store(true, Ordering::SeqCst);
+        }
+    });
+    let out = trajopt::solve(&mut t, Some(cancel), Some(progress));
+    assert!(!out.success);
+    assert_eq!(out.status.to_string(), "User_Requested_Stop", "{:?}", out.stages);
+    assert_eq!(out.trajectory.knots(), 80);
+    assert!(out.stages.iter().all(|s| s.knots == 40), "a finer mesh started: {:?}", out.stages);
+}

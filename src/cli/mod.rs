@@ -365,7 +365,8 @@ struct ContinuationArgs {
     /// A setting of the solve strategy, NAME=VALUE (repeatable): retry=true|false,
     /// max_inserted_stages=N, refinement_mu_oracle=probing|quality-function|loqo,
     /// refinement_max_iter=N (0: none), refinement_fallback=true|false,
-    /// shorter_guess_fallback=true|false.
+    /// shorter_guess_fallback=true|false, mesh_base_knots=N (0: no mesh
+    /// refinement), mesh_factor=2..16, mesh_stages=N, mesh_multipliers=true|false.
     #[arg(long = "strategy", value_parser = parse_strategy_setting)]
     strategy: Vec<(String, String)>,
 }
@@ -451,12 +452,19 @@ struct BenchArgs {
     /// Comma-separated, e.g. `swing-up,roll` [default: every problem of the model].
     #[arg(long, value_delimiter = ',')]
     problems: Vec<String>,
-    /// Comma-separated numbers of intervals, e.g. `50,100,200,400`.
-    #[arg(long, value_delimiter = ',', default_values_t = [50usize, 100, 200, 400])]
+    /// Comma-separated numbers of intervals [default: 50,100,200,400; with
+    /// --scaling 100,400,800,1600].
+    #[arg(long, value_delimiter = ',')]
     knots: Vec<usize>,
-    /// Comma-separated, e.g. `cone,coulomb`.
-    #[arg(long, value_delimiter = ',', default_values = ["cone"])]
+    /// Comma-separated, e.g. `cone,coulomb` [default: cone; with --scaling
+    /// cone,coulomb].
+    #[arg(long, value_delimiter = ',')]
     frictions: Vec<Friction>,
+    /// The scaling table instead of the profile: iterations (all, and on
+    /// N), solve time, time per iteration on N, peak memory and objective
+    /// against N, one solve per case (the paths are deterministic).
+    #[arg(long)]
+    scaling: bool,
     /// Also solve each problem with the CasADi-Python reference (bench/casadi_reference.py)
     /// and print the ratios.
     #[arg(long)]

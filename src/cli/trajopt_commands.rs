@@ -96,10 +96,22 @@ fn problems_or_all(model: &str, asked: Vec<String>) -> Result<Vec<String>, Strin
     Ok(asked)
 }
 
-pub(super) fn run_bench(model: &str, a: BenchArgs) -> Result<bool, String> {
+pub(super) fn run_bench(model: &str, mut a: BenchArgs) -> Result<bool, String> {
     use crate::trajopt::{grid, reference};
+    if a.knots.is_empty() {
+        a.knots = if a.scaling { vec![100, 400, 800, 1600] } else { vec![50, 100, 200, 400] };
+    }
+    if a.frictions.is_empty() {
+        a.frictions = if a.scaling { vec![Friction::Cone, Friction::Coulomb] } else { vec![Friction::Cone] };
+    }
     let base = a.continuation.base(ipopt_config(a.ipopt_options)?)?;
     let problems = problems_or_all(model, a.problems)?;
+    if a.scaling {
+        if a.reference {
+            return Err("--scaling and --reference: the scaling table has no reference columns; give one".into());
+        }
+        return run_scaling(model, &problems, &a.frictions, &a.knots, &base);
+    }
     // Where the time goes, per solve (all stages of the continuation): the
     // linear solver's calls are counted and timed around it (the analysis:
     // every stage's structure set-up, ordering included), Ipopt's own
@@ -196,6 +208,56 @@ pub(super) fn run_bench(model: &str, a: BenchArgs) -> Result<bool, String> {
     }
     // A benchmark in which every solve failed measured nothing.
     Ok(any_success)
+}
+
+/// `cube trajopt-bench --scaling`: each case solved once, in increasing N,
+/// with its own peak memory (the process's peak reset before each solve).
+fn run_scaling(model: &str, problems: &[String], frictions: &[Friction], knots: &[usize], base: &RawConfig) -> Result<bool, String> {
+    use crate::trajopt::grid;
+    println!("| problem | friction | N | success | iterations | iterations on N | solve s | ms / iteration on N | peak MB | objective |");
+    println!("|---|---|---:|---|---:|---:|---:|---:|---:|---:|");
+    let mut any_success = false;
+    let mut knots = knots.to_vec();
+    knots.sort_unstable();
+    for p in problems {
+        for &friction in frictions {
+            for &n in &knots {
+                forget_factorization_analyses();
+                let peak_known = reset_peak_memory();
+                let r = grid::run_case(model, p, Preset::Strict, n, friction, None, base)?;
+                any_success |= r.success;
+                let peak = peak_memory_bytes().filter(|_| peak_known).map_or("-".into(), |b| format!("{:.0}", b as f64 / 1e6));
+                let (seconds_on_n, iterations_on_n) = (r.solve_seconds - r.coarse_seconds, r.iterations - r.coarse_iterations);
+                let per = if iterations_on_n > 0 { format!("{:.1}", 1e3 * seconds_on_n / iterations_on_n as f64) } else { "-".into() };
+                println!(
+                    "| {p} | {friction} | {n} | {} | {} | {} | {:.2} | {per} | {peak} | {:.4} |",
+                    r.success, r.iterations, iterations_on_n, r.solve_seconds, r.objective
+                );
+            }
+        }
+    }
+    Ok(any_success)
+}
+
+/// Lets the kernel's peak resident size (VmHWM) start again from the
+/// current size (Linux: `5` into /proc/self/clear_refs), after handing the
+/// allocator's free memory back (the last, larger solve's would otherwise
+/// count); false where it cannot.
+fn reset_peak_memory() -> bool {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    // SAFETY: malloc_trim only returns free pages of glibc's heap to the kernel.
+    unsafe {
+        libc::malloc_trim(0);
+    }
+    std::fs::write("/proc/self/clear_refs", "5").is_ok()
+}
+
+/// The process's peak resident size since the last reset (Linux).
+fn peak_memory_bytes() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024)
 }
 
 /// The runs, fastest first.

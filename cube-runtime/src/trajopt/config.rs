@@ -256,6 +256,23 @@ pub struct Strategy {
     /// file), solve again from that guess over a shorter duration, a
     /// quarter of the way from `t_min` to `t_guess`.
     pub shorter_guess_fallback: bool,
+    /// Mesh refinement: a problem with more intervals than this (0: never)
+    /// is first solved whole on `max(mesh_base_knots, N / mesh_factor)`
+    /// intervals (refined the same way in turn), and that solution, its
+    /// multipliers too, interpolated to N and finished there, warm-started,
+    /// by the schedule's last `mesh_stages` relaxations. Measured at N =
+    /// 400 and 1600 on the swing-up, roll, hop and jump-up (README, "Mesh
+    /// refinement"): the fine meshes' solves from 4-55x faster; 200 keeps
+    /// the convergence grid (N <= 200) as it was.
+    pub mesh_base_knots: u64,
+    /// The ratio between one mesh and the next finer one.
+    pub mesh_factor: u64,
+    /// The relaxations solved on each finer mesh: the schedule's last
+    /// `mesh_stages` (1: the final one alone).
+    pub mesh_stages: u64,
+    /// The finer mesh starts from the coarse multipliers too (else from its
+    /// primal point alone, Ipopt estimating the multipliers).
+    pub mesh_multipliers: bool,
 }
 
 impl Default for Strategy {
@@ -267,6 +284,10 @@ impl Default for Strategy {
             refinement_max_iter: 500,
             refinement_fallback: true,
             shorter_guess_fallback: true,
+            mesh_base_knots: 200,
+            mesh_factor: 2,
+            mesh_stages: 2,
+            mesh_multipliers: true,
         }
     }
 }
@@ -288,10 +309,24 @@ impl Strategy {
             "refinement_max_iter" => self.refinement_max_iter = count(value, 1_000_000)?,
             "refinement_fallback" => self.refinement_fallback = flag(value)?,
             "shorter_guess_fallback" => self.shorter_guess_fallback = flag(value)?,
+            "mesh_base_knots" => self.mesh_base_knots = count(value, MAX_KNOTS as u64)?,
+            "mesh_stages" => {
+                self.mesh_stages = match value.parse::<u64>() {
+                    Ok(s) if (1..=MAX_STAGES as u64).contains(&s) => s,
+                    _ => return Err(err(&field, format!("{value:?} is outside the allowed range [1, {MAX_STAGES}]"))),
+                }
+            }
+            "mesh_multipliers" => self.mesh_multipliers = flag(value)?,
+            "mesh_factor" => {
+                self.mesh_factor = match value.parse::<u64>() {
+                    Ok(f) if (2..=16).contains(&f) => f,
+                    _ => return Err(err(&field, format!("{value:?} is outside the allowed range [2, 16]"))),
+                }
+            }
             _ => {
                 return Err(err(
                     "strategy",
-                    format!("unknown setting {name:?}; the strategy has retry, max_inserted_stages, refinement_mu_oracle, refinement_max_iter, refinement_fallback, shorter_guess_fallback"),
+                    format!("unknown setting {name:?}; the strategy has retry, max_inserted_stages, refinement_mu_oracle, refinement_max_iter, refinement_fallback, shorter_guess_fallback, mesh_base_knots, mesh_factor, mesh_stages, mesh_multipliers"),
                 ))
             }
         }
@@ -304,6 +339,15 @@ impl Strategy {
         }
         if self.refinement_max_iter > 1_000_000 {
             return Err(err("strategy.refinement_max_iter", format!("{} is outside the allowed range [0, 1000000]", self.refinement_max_iter)));
+        }
+        if self.mesh_base_knots > MAX_KNOTS as u64 {
+            return Err(err("strategy.mesh_base_knots", format!("{} is outside the allowed range [0, {MAX_KNOTS}]", self.mesh_base_knots)));
+        }
+        if !(1..=MAX_STAGES as u64).contains(&self.mesh_stages) {
+            return Err(err("strategy.mesh_stages", format!("{} is outside the allowed range [1, {MAX_STAGES}]", self.mesh_stages)));
+        }
+        if !(2..=16).contains(&self.mesh_factor) {
+            return Err(err("strategy.mesh_factor", format!("{} is outside the allowed range [2, 16]", self.mesh_factor)));
         }
         Ok(())
     }

@@ -85,6 +85,9 @@ pub struct SolveOutcome {
     pub linear_solver: LinearSolverProfile,
     /// How a problem without objective was stopped.
     pub stopping_rule: &'static str,
+    /// The returned stage's primal-dual point, Ipopt's (inside the bounds),
+    /// for a refinement to start from; `None` when no stage converged.
+    pub point: Option<WarmStart>,
 }
 
 pub const ACCEPT_TOL: f64 = 1e-6;
@@ -142,11 +145,54 @@ impl SolveOutcome {
 /// mesh: the core of [`super::solve`], which adds the coarse mesh and the
 /// fallbacks around it.
 pub fn run(t: &mut Transcription, cancel: Option<Arc<AtomicBool>>, progress: Option<ProgressFn>) -> SolveOutcome {
+    let schedule = t.config.eps_schedule();
+    run_schedule(t, &schedule, None, cancel, progress)
+}
+
+/// A solve stopped before it began on this mesh (its cancel token was set
+/// during a coarser mesh's): the outcome at the transcription's guess.
+pub fn stopped_before_start(t: &mut Transcription) -> SolveOutcome {
+    let trajectory = t.trajectory(t.nlp.guess());
+    let residuals = Residuals::compute(t, &trajectory).unwrap_or_else(|_| Residuals::not_computed());
+    SolveOutcome {
+        success: false,
+        residuals,
+        status: ApplicationStatus::UserRequestedStop,
+        eps: f64::NAN,
+        from_earlier_stage: false,
+        objective: objective_value(&t.config, &trajectory),
+        trajectory,
+        stages: vec![],
+        iterations: 0,
+        solve_seconds: 0.0,
+        ipopt_seconds: 0.0,
+        eval_seconds: 0.0,
+        linear_solver: LinearSolverProfile::default(),
+        stopping_rule: "stopped",
+        point: None,
+    }
+}
+
+/// The last `stages` relaxations of the schedule (at least the final one),
+/// warm-started from `start` (a coarser mesh's solution, interpolated:
+/// [`Transcription::refine_from`]).
+pub fn run_last(t: &mut Transcription, stages: usize, start: WarmStart, cancel: Option<Arc<AtomicBool>>, progress: Option<ProgressFn>) -> SolveOutcome {
+    let schedule = t.config.eps_schedule();
+    let from = schedule.len().saturating_sub(stages.max(1));
+    run_schedule(t, &schedule[from..], Some(start), cancel, progress)
+}
+
+fn run_schedule(
+    t: &mut Transcription,
+    schedule: &[f64],
+    start: Option<WarmStart>,
+    cancel: Option<Arc<AtomicBool>>,
+    progress: Option<ProgressFn>,
+) -> SolveOutcome {
     let cfg = t.config.clone();
-    let schedule = cfg.eps_schedule();
     let feasibility = cfg.objective == Objective::None && cfg.feasibility_stop == FeasibilityStop::Primal;
     let viol_tol = cfg.ipopt.constraint_tolerance();
-    let mut warm: Option<WarmStart> = None;
+    let mut warm: Option<WarmStart> = start;
     let mut stages = vec![];
     let started = Instant::now();
     let (mut ipopt_s, mut eval_s, mut iters) = (0.0, 0.0, 0);
@@ -301,14 +347,17 @@ pub fn run(t: &mut Transcription, cancel: Option<Arc<AtomicBool>>, progress: Opt
             eval_seconds: 0.0,
             linear_solver,
             stopping_rule: "not started",
+            point: None,
         };
     };
     // Converged through the final relaxation: nothing left of the schedule.
     let finished = last_ok && pending.is_empty();
-    let (status, eps, x, x_unprojected, from_earlier_stage) = match converged {
-        Some(c) if !finished && !cancelled && c.eps <= cfg.eps_accept * (1.0 + 1e-9) => (c.status, c.eps, c.warm.x, c.x_unprojected, true),
-        _ => (result.status, last_eps, result.x, result.x_unprojected, false),
+    let (status, eps, point, x_unprojected, from_earlier_stage) = match converged {
+        Some(c) if !finished && !cancelled && c.eps <= cfg.eps_accept * (1.0 + 1e-9) => (c.status, c.eps, c.warm, c.x_unprojected, true),
+        _ => (result.status, last_eps, result.warm_start(), result.x_unprojected.clone(), false),
     };
+    let x = point.x.clone();
+    let point = (from_earlier_stage || last_ok).then_some(point);
     let mut trajectory = t.trajectory(&x);
     let mut residuals = Residuals::compute(t, &trajectory).unwrap_or_else(|_| Residuals::not_computed());
     // The point inside the bounds is the answer when it passes. Moving a
@@ -350,6 +399,7 @@ pub fn run(t: &mut Transcription, cancel: Option<Arc<AtomicBool>>, progress: Opt
         } else {
             "ipopt convergence with 1e-6 effort regularization"
         },
+        point,
     }
 }
 

@@ -17,6 +17,7 @@ pub mod problem;
 pub mod residuals;
 pub mod strategy;
 
+use crate::ipopt::WarmStart;
 use crate::model::ModelInfo;
 use crate::nlp::{Arg, BuildError, ConstraintRows, Nlp, NlpBuilder, VarBlock};
 use crate::params::ParamValues;
@@ -115,10 +116,19 @@ pub struct Transcription {
     pub nlp: Nlp,
     /// Rows bounded above by eps (complementarity products).
     complementarity_rows: Vec<usize>,
+    /// The rows of each interval, in the same order for every interval
+    /// (the dynamics' defect first): what mesh refinement maps the
+    /// multipliers by.
+    interval_rows: Vec<Vec<usize>>,
+    periodic_rows: Vec<usize>,
     /// The next solve starts on the configured coarse mesh: true from the
     /// build when `coarse_knots` is set, false once
     /// [`set_guess`](Self::set_guess) gives a guess of its own.
     coarse_start: bool,
+    /// The guess is still the one it was built with (no
+    /// [`set_guess`](Self::set_guess) since): what mesh refinement may
+    /// replace by a coarser mesh's solution.
+    fresh: bool,
     /// Stages to fail on purpose (tests of the retry, the inserted
     /// relaxations and the fallbacks); none in normal use.
     pub stage_faults: Option<StageFaults>,
@@ -212,19 +222,24 @@ impl Transcription {
         // A brake only opposes its joint's rate; released brakes (fixed at
         // 0) leave the NLP exactly as for a model without them.
         let braking = model.brakes.iter().any(|br| spec.input_bounds[br.input] != (0.0, 0.0));
+        let mut interval_rows = Vec::with_capacity(n);
+        let some_rows = |rows: &ConstraintRows, out: &mut Vec<usize>| out.extend(rows.rows.iter().flatten());
         for k in 0..n {
+            let mut rows_k = vec![];
             let sv = Arg::from(layout.s[k]);
             let sn = Arg::from(layout.s[k + 1]);
             let dt = config.defect_tol;
-            b.add_constraint(
+            let rows = b.add_constraint(
                 defect,
                 vec![sv, layout.u[k].into(), layout.lam[k].into(), Arg::Vars(vec![h]), sn, Arg::Const(p.clone())],
                 &vec![-dt; nx],
                 &vec![dt; nx],
             )?;
+            some_rows(&rows, &mut rows_k);
             if braking {
                 let nb = model.brakes.len();
-                b.add_constraint("brake_power", vec![layout.s[k + 1].into(), layout.u[k].into(), Arg::Const(p.clone())], &vec![-inf; nb], &vec![0.0; nb])?;
+                let rows = b.add_constraint("brake_power", vec![layout.s[k + 1].into(), layout.u[k].into(), Arg::Const(p.clone())], &vec![-inf; nb], &vec![0.0; nb])?;
+                some_rows(&rows, &mut rows_k);
             }
             let mut lo = vec![-config.pen_max; nc];
             lo.extend(vec![-inf; nc]);
@@ -232,9 +247,11 @@ impl Transcription {
             hi.extend(vec![eps; nc]);
             let rows = b.add_constraint("contact_normal", vec![Arg::Vars(layout.q(k + 1)), layout.lam[k].into(), Arg::Const(p.clone())], &lo, &hi)?;
             push_rows(&rows, nc..2 * nc, &mut complementarity_rows);
+            some_rows(&rows, &mut rows_k);
             match config.friction {
                 Friction::Cone => {
-                    b.add_constraint("friction_cone", vec![layout.lam[k].into(), Arg::Const(p.clone())], &vec![0.0; 2 * nc], &vec![inf; 2 * nc])?;
+                    let rows = b.add_constraint("friction_cone", vec![layout.lam[k].into(), Arg::Const(p.clone())], &vec![0.0; 2 * nc], &vec![inf; 2 * nc])?;
+                    some_rows(&rows, &mut rows_k);
                 }
                 Friction::Coulomb => {
                     let mut lo = vec![0.0; 4 * nc];
@@ -256,8 +273,10 @@ impl Transcription {
                         &hi,
                     )?;
                     push_rows(&rows, 4 * nc..7 * nc, &mut complementarity_rows);
+                    some_rows(&rows, &mut rows_k);
                 }
             }
+            interval_rows.push(rows_k);
         }
         // Pinned contacts, both coordinates, where they are at the pin's first knot.
         for pin in &spec.pins {
@@ -271,8 +290,9 @@ impl Transcription {
                 b.add_constraint("contact_pin", vec![Arg::Vars(layout.q(k)), Arg::Vars(layout.q(pin.from)), Arg::Const(p.clone())], &lo, &hi)?;
             }
         }
+        let mut periodic_rows = vec![];
         for &i in &spec.periodic {
-            b.add_linear_constraint(vec![(layout.s[n].index(i), 1.0), (layout.s[0].index(i), -1.0)], 0.0, 0.0)?;
+            periodic_rows.push(b.add_linear_constraint(vec![(layout.s[n].index(i), 1.0), (layout.s[0].index(i), -1.0)], 0.0, 0.0)?);
         }
 
         // Objective.
@@ -303,9 +323,23 @@ impl Transcription {
         }
 
         let nlp = b.build()?;
-        let mut t = Transcription { config: config.clone(), params: params.clone(), spec, layout, nlp, complementarity_rows, coarse_start: false, stage_faults: None, problem: None };
+        let mut t = Transcription {
+            config: config.clone(),
+            params: params.clone(),
+            spec,
+            layout,
+            nlp,
+            complementarity_rows,
+            interval_rows,
+            periodic_rows,
+            coarse_start: false,
+            fresh: false,
+            stage_faults: None,
+            problem: None,
+        };
         t.set_guess(guess);
         t.coarse_start = config.coarse_knots > 0;
+        t.fresh = true;
         Ok(t)
     }
 
@@ -339,6 +373,24 @@ impl Transcription {
         }
         self.nlp.set_guess(&x);
         self.coarse_start = false;
+        self.fresh = false;
+    }
+
+    /// The rows of each interval, the dynamics' defect (the state's
+    /// dimension) first, in one order for every interval.
+    pub fn interval_rows(&self) -> &[Vec<usize>] {
+        &self.interval_rows
+    }
+
+    /// Whether the guess is still the one the transcription was built with.
+    pub fn starts_fresh(&self) -> bool {
+        self.fresh
+    }
+
+    /// Start the next solve on the configured coarse mesh again (after
+    /// [`set_guess`](Self::set_guess) put the built guess back).
+    pub(crate) fn restore_coarse_start(&mut self) {
+        self.coarse_start = self.config.coarse_knots > 0;
     }
 
     /// Whether the next solve starts on the coarse mesh of `coarse_knots`
@@ -367,6 +419,99 @@ impl Transcription {
         let mut x = self.nlp.guess().to_vec();
         self.layout.write(traj, &mut x);
         x
+    }
+
+    /// Start the next solve from a coarser transcription's primal-dual
+    /// point (mesh refinement): the trajectory resampled to this mesh
+    /// ([`Trajectory::resample`]: states linear between knots, the
+    /// intervals' inputs, forces and slacks constant over each coarse
+    /// interval), and the multipliers taken from the coarse interval (or
+    /// knot) each fine one lies in. A multiplier measures the objective's
+    /// change per unit of its row; the defect rows' are the costate and do
+    /// not depend on the step, while every bound of an interval or a knot
+    /// enters the Lagrangian with one step's weight, so its multiplier
+    /// scales with h; the step's own bound multiplier sums over all
+    /// intervals and scales with 1/h. The contact rows' multipliers start
+    /// at zero: at a strict relaxation the gap's and the product's are
+    /// large and cancel each other (complementarity constraints have no
+    /// unique multipliers), and interpolated they no longer cancel (on the
+    /// roll, 40 to 80 intervals, they made the Lagrangian's gradient 10x
+    /// larger than the costates alone; `tests/trajopt.rs`). Returns the
+    /// point (primal only when `point` has no multipliers).
+    pub fn refine_from(&mut self, coarse: &Transcription, point: &WarmStart) -> WarmStart {
+        let (nf, nc) = (self.layout.knots, coarse.layout.knots);
+        self.set_guess(&coarse.trajectory(&point.x).resample(nf));
+        let x = self.nlp.guess().to_vec();
+        let (Some(cg), Some(cl), Some(cu)) = (&point.mult_g, &point.mult_x_l, &point.mult_x_u) else {
+            return WarmStart::primal(x);
+        };
+        let ratio = nc as f64 / nf as f64; // h on this mesh over h on the coarse one
+        let at = |k: usize| {
+            let t = k as f64 * ratio;
+            let i = (t.floor() as usize).min(nc.saturating_sub(1));
+            (i, t - i as f64)
+        };
+        // An interval's multipliers, linear in time between the coarse
+        // intervals' midpoints (constant before the first and after the
+        // last): the defect multipliers' differences between neighbouring
+        // intervals then balance the other rows' multipliers at every fine
+        // knot as they did at the coarse ones, scaled by the step.
+        let between = |k: usize| {
+            let t = ((k as f64 + 0.5) * ratio - 0.5).clamp(0.0, (nc - 1) as f64);
+            let i = (t.floor() as usize).min(nc.saturating_sub(2));
+            (i, (i + 1).min(nc - 1), t - i as f64)
+        };
+        let nx = self.params.model().dims.nx;
+        let mut g = vec![0.0; crate::ipopt::NlpProblem::num_constraints(&self.nlp)];
+        for (k, rows) in self.interval_rows.iter().enumerate() {
+            let (i, next, w) = between(k);
+            let (a, b) = (&coarse.interval_rows[i], &coarse.interval_rows[next]);
+            if a.len() == rows.len() && b.len() == rows.len() {
+                for (j, &row) in rows.iter().enumerate().take(nx) {
+                    g[row] = cg[a[j]] + w * (cg[b[j]] - cg[a[j]]);
+                }
+            }
+        }
+        if self.periodic_rows.len() == coarse.periodic_rows.len() {
+            for (&row, &from) in self.periodic_rows.iter().zip(&coarse.periodic_rows) {
+                g[row] = cg[from];
+            }
+        }
+        let n = x.len();
+        let (mut zl, mut zu) = (vec![0.0; n], vec![0.0; n]);
+        let (fine, rough) = (&self.layout, &coarse.layout);
+        // Ipopt reports a fixed variable's multiplier as whatever balances
+        // its gradient (the start and end states'): no bound's, so none
+        // that a free variable near it could take over.
+        let (lo, hi) = coarse.nlp.variable_bounds();
+        let bound = |z: &[f64], i: usize| if lo[i] == hi[i] { 0.0 } else { z[i] };
+        let mut copy = |to: std::ops::Range<usize>, from: std::ops::Range<usize>, next: Option<(std::ops::Range<usize>, f64)>, scale: f64| {
+            for (j, (t, f)) in to.zip(from).enumerate() {
+                let (mut l, mut u) = (bound(cl, f), bound(cu, f));
+                if let Some((other, w)) = &next {
+                    let o = other.start + j;
+                    l += w * (bound(cl, o) - l);
+                    u += w * (bound(cu, o) - u);
+                }
+                zl[t] = l * scale;
+                zu[t] = u * scale;
+            }
+        };
+        for k in 0..=nf {
+            let (i, f) = at(k);
+            let next = (i < nc).then(|| (rough.s[i + 1].range(), f));
+            copy(fine.s[k].range(), rough.s[i].range(), next, ratio);
+        }
+        for k in 0..nf {
+            let (i, next, w) = between(k);
+            copy(fine.u[k].range(), rough.u[i].range(), Some((rough.u[next].range(), w)), ratio);
+            copy(fine.lam[k].range(), rough.lam[i].range(), Some((rough.lam[next].range(), w)), ratio);
+            if let (Some(to), Some(from), Some(other)) = (fine.slack.get(k), rough.slack.get(i), rough.slack.get(next)) {
+                copy(to.range(), from.range(), Some((other.range(), w)), ratio);
+            }
+        }
+        copy(fine.h..fine.h + 1, rough.h..rough.h + 1, None, 1.0 / ratio);
+        WarmStart { x, mult_g: Some(g), mult_x_l: Some(zl), mult_x_u: Some(zu) }
     }
 
     /// The worst violation of the NLP's constraint rows at a trajectory.

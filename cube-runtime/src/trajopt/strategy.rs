@@ -13,7 +13,7 @@ use super::config::TrajoptConfig;
 use super::continuation::{self, ProgressFn, SolveOutcome};
 use super::{perturb, Problem, ProblemSpec, Transcription};
 use crate::ipopt::config::DEFAULT_MAX_ITER;
-use crate::ipopt::ConfigValue;
+use crate::ipopt::{ConfigValue, WarmStart};
 use crate::params::ParamValues;
 use crate::trajectory::Trajectory;
 
@@ -38,6 +38,67 @@ use crate::trajectory::Trajectory;
 /// contact-implicit MPC's horizon) has no coarse mesh or guess of its own
 /// to go back to: it runs the continuation alone.
 pub fn solve(t: &mut Transcription, cancel: Option<Arc<AtomicBool>>, progress: Option<ProgressFn>) -> SolveOutcome {
+    if let Some(refined) = solve_by_mesh_refinement(t, cancel.clone(), progress.clone()) {
+        return refined;
+    }
+    solve_on_this_mesh(t, cancel, progress)
+}
+
+/// Mesh refinement ([`Strategy::mesh_base_knots`](super::Strategy)): the
+/// problem solved whole on a coarser mesh (by [`solve`], so refined in turn),
+/// then its primal-dual solution interpolated to N
+/// ([`Transcription::refine_from`]) and finished in one warm-started stage
+/// at the final relaxation. `None` when the strategy does not refine this
+/// transcription (too few intervals, no problem to build the coarse mesh
+/// from, a guess of its own already given), or when the coarse mesh found
+/// no solution; the outcome of the stage on N otherwise, with the coarse
+/// solve's stages first. When that stage fails, the solve on N alone
+/// follows (its stages after those), as without refinement.
+fn solve_by_mesh_refinement(t: &mut Transcription, cancel: Option<Arc<AtomicBool>>, progress: Option<ProgressFn>) -> Option<SolveOutcome> {
+    let strategy = &t.config.strategy;
+    let (base, factor) = (strategy.mesh_base_knots as usize, strategy.mesh_factor as usize);
+    let (stages, strategy_multipliers) = (strategy.mesh_stages as usize, strategy.mesh_multipliers);
+    let knots = t.config.knots;
+    if base == 0 || knots <= base || !t.starts_fresh() {
+        return None;
+    }
+    let problem = t.problem?;
+    let mut cfg = t.config.clone();
+    cfg.knots = base.max(knots / factor);
+    cfg.coarse_knots = super::config::default_coarse_knots(cfg.knots, cfg.objective, cfg.guess.is_some());
+    let mut coarse = Transcription::for_problem(problem, &t.params, &cfg).ok()?;
+    coarse.stage_faults = t.stage_faults.clone();
+    let coarse_outcome = solve(&mut coarse, cancel.clone(), progress.clone());
+    if cancel.as_ref().is_some_and(|c| c.load(Ordering::SeqCst)) {
+        // Stopped on the coarse mesh: its last iterate, on N, is the answer.
+        t.set_guess(&coarse_outcome.trajectory.resample(knots));
+        let mut stopped = continuation::stopped_before_start(t);
+        stopped.include_earlier(coarse_outcome);
+        return Some(stopped);
+    }
+    let point = coarse_outcome.point.as_ref().filter(|_| coarse_outcome.success)?;
+    let own_guess = t.guess();
+    let mut start = t.refine_from(&coarse, point);
+    if !strategy_multipliers {
+        start = WarmStart::primal(start.x);
+    }
+    let mut outcome = continuation::run_last(t, stages, start, cancel.clone(), progress.clone());
+    let stopped = cancel.as_ref().is_some_and(|c| c.load(Ordering::SeqCst));
+    if !outcome.success && !stopped {
+        t.set_guess(&own_guess);
+        t.restore_coarse_start();
+        let mut again = solve_on_this_mesh(t, cancel, progress);
+        again.include_earlier(outcome);
+        outcome = again;
+    }
+    outcome.include_earlier(coarse_outcome);
+    Some(outcome)
+}
+
+/// The strategy on the transcription's own mesh: the coarse first
+/// relaxation when its settings ask for one, the continuation on N, the
+/// fallbacks.
+fn solve_on_this_mesh(t: &mut Transcription, cancel: Option<Arc<AtomicBool>>, progress: Option<ProgressFn>) -> SolveOutcome {
     if !t.starts_coarse() {
         return solve_from_guess(t, cancel, progress);
     }
