@@ -167,10 +167,19 @@ fn a_refinement_that_converges_nowhere_falls_back_to_the_guess_on_n() {
     assert_eq!(starts.load(Ordering::SeqCst), 2, "the refinement, then the fallback: {:?}", out.stages);
     assert!(out.stages.iter().filter(|s| s.knots == 100).take(2).all(is_injected), "{:?}", out.stages);
 
-    // Without the fallback the failure is the answer.
+    // Without that fallback, the mesh fallback (issue 36) solves through
+    // N / 2 = 50 intervals and refines to 100.
     starts.store(0, Ordering::SeqCst);
     let mut c = cfg.clone();
     c.strategy.refinement_fallback = false;
+    let (t, out) = solve_with_faults(&c, fail_first_run.clone());
+    assert_strict(&t, &out);
+    let refined = out.stages.iter().position(|s| s.knots == 50).expect("a solve on 50 intervals");
+    assert!(out.stages[refined..].iter().any(|s| s.knots == 100 && s.converged), "{:?}", out.stages);
+
+    // Without either, the failure is the answer.
+    starts.store(0, Ordering::SeqCst);
+    c.strategy.mesh_fallback = false;
     let (_, out) = solve_with_faults(&c, fail_first_run);
     assert!(!out.success, "{:?}", out.stages);
     assert_eq!(starts.load(Ordering::SeqCst), 1);

@@ -366,7 +366,8 @@ struct ContinuationArgs {
     /// max_inserted_stages=N, refinement_mu_oracle=probing|quality-function|loqo,
     /// refinement_max_iter=N (0: none), refinement_fallback=true|false,
     /// shorter_guess_fallback=true|false, mesh_base_knots=N (0: no mesh
-    /// refinement), mesh_factor=2..16, mesh_stages=N, mesh_multipliers=true|false.
+    /// refinement), mesh_factor=2..16, mesh_stages=N, mesh_multipliers=true|false,
+    /// mesh_fallback=true|false.
     #[arg(long = "strategy", value_parser = parse_strategy_setting)]
     strategy: Vec<(String, String)>,
 }

@@ -273,6 +273,11 @@ pub struct Strategy {
     /// The finer mesh starts from the coarse multipliers too (else from its
     /// primal point alone, Ipopt estimating the multipliers).
     pub mesh_multipliers: bool,
+    /// When nothing converges on N (a mesh the refinement did not start
+    /// from a coarser one), solve once more through N / `mesh_factor`
+    /// (at least 12 intervals), refined to N. It runs only after a
+    /// failure, so it changes no solve that succeeds.
+    pub mesh_fallback: bool,
 }
 
 impl Default for Strategy {
@@ -288,6 +293,7 @@ impl Default for Strategy {
             mesh_factor: 2,
             mesh_stages: 2,
             mesh_multipliers: true,
+            mesh_fallback: true,
         }
     }
 }
@@ -317,6 +323,7 @@ impl Strategy {
                 }
             }
             "mesh_multipliers" => self.mesh_multipliers = flag(value)?,
+            "mesh_fallback" => self.mesh_fallback = flag(value)?,
             "mesh_factor" => {
                 self.mesh_factor = match value.parse::<u64>() {
                     Ok(f) if (2..=16).contains(&f) => f,
@@ -326,7 +333,7 @@ impl Strategy {
             _ => {
                 return Err(err(
                     "strategy",
-                    format!("unknown setting {name:?}; the strategy has retry, max_inserted_stages, refinement_mu_oracle, refinement_max_iter, refinement_fallback, shorter_guess_fallback, mesh_base_knots, mesh_factor, mesh_stages, mesh_multipliers"),
+                    format!("unknown setting {name:?}; the strategy has retry, max_inserted_stages, refinement_mu_oracle, refinement_max_iter, refinement_fallback, shorter_guess_fallback, mesh_base_knots, mesh_factor, mesh_stages, mesh_multipliers, mesh_fallback"),
                 ))
             }
         }

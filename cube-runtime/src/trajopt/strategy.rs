@@ -38,33 +38,54 @@ use crate::trajectory::Trajectory;
 /// contact-implicit MPC's horizon) has no coarse mesh or guess of its own
 /// to go back to: it runs the continuation alone.
 pub fn solve(t: &mut Transcription, cancel: Option<Arc<AtomicBool>>, progress: Option<ProgressFn>) -> SolveOutcome {
-    if let Some(refined) = solve_by_mesh_refinement(t, cancel.clone(), progress.clone()) {
-        return refined;
+    let strategy = t.config.strategy.clone();
+    let (base, factor) = (strategy.mesh_base_knots as usize, strategy.mesh_factor as usize);
+    let knots = t.config.knots;
+    let fresh = t.starts_fresh() && t.problem.is_some();
+    let refines = base > 0 && knots > base && fresh;
+    if refines {
+        if let Some(refined) = solve_by_mesh_refinement(t, base.max(knots / factor), true, cancel.clone(), progress.clone()) {
+            return refined;
+        }
     }
-    solve_on_this_mesh(t, cancel, progress)
+    let outcome = solve_on_this_mesh(t, cancel.clone(), progress.clone());
+    let stopped = cancel.as_ref().is_some_and(|c| c.load(Ordering::SeqCst));
+    let coarser = knots / factor;
+    if outcome.success || stopped || refines || !fresh || !strategy.mesh_fallback || coarser < super::config::MIN_COARSE_KNOTS {
+        return outcome;
+    }
+    // Nothing converged on N: once more through a coarser mesh.
+    match solve_by_mesh_refinement(t, coarser, false, cancel, progress) {
+        Some(mut refined) => {
+            refined.include_earlier(outcome);
+            refined
+        }
+        None => outcome,
+    }
 }
 
 /// Mesh refinement ([`Strategy::mesh_base_knots`](super::Strategy)): the
-/// problem solved whole on a coarser mesh (by [`solve`], so refined in turn),
-/// then its primal-dual solution interpolated to N
-/// ([`Transcription::refine_from`]) and finished in one warm-started stage
-/// at the final relaxation. `None` when the strategy does not refine this
-/// transcription (too few intervals, no problem to build the coarse mesh
-/// from, a guess of its own already given), or when the coarse mesh found
-/// no solution; the outcome of the stage on N otherwise, with the coarse
-/// solve's stages first. When that stage fails, the solve on N alone
-/// follows (its stages after those), as without refinement.
-fn solve_by_mesh_refinement(t: &mut Transcription, cancel: Option<Arc<AtomicBool>>, progress: Option<ProgressFn>) -> Option<SolveOutcome> {
+/// problem solved whole on `coarse_knots` intervals (by [`solve`], so
+/// refined in turn), then its primal-dual solution interpolated to N
+/// ([`Transcription::refine_from`]) and finished by the schedule's last
+/// `mesh_stages` relaxations, warm-started. `None` when there is no problem
+/// to build the coarse mesh from, or the coarse mesh found no solution; the
+/// outcome on N otherwise, with the coarse solve's stages first. When the
+/// stages on N fail and `then_this_mesh`, the solve on N alone follows (its
+/// stages after those), as without refinement.
+fn solve_by_mesh_refinement(
+    t: &mut Transcription,
+    coarse_knots: usize,
+    then_this_mesh: bool,
+    cancel: Option<Arc<AtomicBool>>,
+    progress: Option<ProgressFn>,
+) -> Option<SolveOutcome> {
     let strategy = &t.config.strategy;
-    let (base, factor) = (strategy.mesh_base_knots as usize, strategy.mesh_factor as usize);
     let (stages, strategy_multipliers) = (strategy.mesh_stages as usize, strategy.mesh_multipliers);
     let knots = t.config.knots;
-    if base == 0 || knots <= base || !t.starts_fresh() {
-        return None;
-    }
     let problem = t.problem?;
     let mut cfg = t.config.clone();
-    cfg.knots = base.max(knots / factor);
+    cfg.knots = coarse_knots;
     cfg.coarse_knots = super::config::default_coarse_knots(cfg.knots, cfg.objective, cfg.guess.is_some());
     let mut coarse = Transcription::for_problem(problem, &t.params, &cfg).ok()?;
     coarse.stage_faults = t.stage_faults.clone();
@@ -84,7 +105,7 @@ fn solve_by_mesh_refinement(t: &mut Transcription, cancel: Option<Arc<AtomicBool
     }
     let mut outcome = continuation::run_last(t, stages, start, cancel.clone(), progress.clone());
     let stopped = cancel.as_ref().is_some_and(|c| c.load(Ordering::SeqCst));
-    if !outcome.success && !stopped {
+    if !outcome.success && !stopped && then_this_mesh {
         t.set_guess(&own_guess);
         t.restore_coarse_start();
         let mut again = solve_on_this_mesh(t, cancel, progress);
