@@ -1774,6 +1774,16 @@ impl RandomQp {
 
     /// The same problem without J_c's last row (a copy of the first in a
     /// dependent one): the same feasible set, so the same minimizer.
+    /// The constraint rows at `x`, each asserted within its bounds (to 1e-7).
+    fn rows_within_bounds(&self, x: &[f64], seed: u64) -> Vec<f64> {
+        let mut g = vec![0.0; self.mc + self.md];
+        self.g(x, &mut g);
+        for (i, gi) in g.iter().enumerate() {
+            assert!(*gi >= self.g_l[i] - 1e-7 && *gi <= self.g_u[i] + 1e-7, "seed {seed}: row {i} violated");
+        }
+        g
+    }
+
     fn without_last_equality(&self) -> RandomQp {
         let last = self.mc - 1;
         let jac = self.jac.iter().filter(|e| e.0 != last).map(|&(r, c, v)| (if r > last { r - 1 } else { r }, c, v)).collect();
@@ -1898,11 +1908,7 @@ fn the_condensing_reaches_the_minimizer_of_random_qps() {
             let mut qp = RandomQp::new(seed, dependent);
             let r = IpoptSolver::new(settings).solve(&mut qp, None).unwrap();
             assert!(r.is_success(), "seed {seed} condensing {condensing} {factorization}: {:?}", r.status);
-            let mut g = vec![0.0; qp.mc + qp.md];
-            qp.g(&r.x, &mut g);
-            for (i, gi) in g.iter().enumerate() {
-                assert!(*gi >= qp.g_l[i] - 1e-7 && *gi <= qp.g_u[i] + 1e-7, "seed {seed}: row {i} violated");
-            }
+            let g = qp.rows_within_bounds(&r.x, seed);
             if condensing == "yes" {
                 assert!(r.linear_solver.factored_rows < r.linear_solver.kkt_rows, "seed {seed}: not condensed");
             }
@@ -1945,11 +1951,7 @@ fn several_right_hand_sides_at_once_solve_the_full_system() {
             let mut qp = RandomQp::new(seed, false);
             let r = IpoptSolver::new(settings).solve(&mut qp, None).unwrap();
             assert!(r.is_success(), "seed {seed} condensing {condensing}: {:?}", r.status);
-            let mut g = vec![0.0; qp.mc + qp.md];
-            qp.g(&r.x, &mut g);
-            for (i, gi) in g.iter().enumerate() {
-                assert!(*gi >= qp.g_l[i] - 1e-7 && *gi <= qp.g_u[i] + 1e-7, "seed {seed}: row {i} violated");
-            }
+            qp.rows_within_bounds(&r.x, seed);
             let ls = &r.linear_solver;
             // (A call that reports wrong inertia returns no solution to check.)
             assert!(ls.checked_right_hand_sides > 0, "seed {seed}: no solution checked");

@@ -148,15 +148,19 @@ private:
                 row_norm_[j] += std::fabs(v);
             }
         }
+        // A NaN must reach the norms: std::max(m, NaN) would drop it.
+        auto grow = [](Number& m, Number v) {
+            if (!(v <= m)) m = v;
+        };
         Number r = 0.0, k_norm = 0.0, x_norm = 0.0, b_norm = 0.0;
         for (Index i = 0; i < dim_; ++i) {
-            r = std::max(r, std::fabs(residual_[i]));
-            k_norm = std::max(k_norm, row_norm_[i]);
-            x_norm = std::max(x_norm, std::fabs(x[i]));
-            b_norm = std::max(b_norm, std::fabs(b[i]));
+            grow(r, std::fabs(residual_[i]));
+            grow(k_norm, row_norm_[i]);
+            grow(x_norm, std::fabs(x[i]));
+            grow(b_norm, std::fabs(b[i]));
         }
         const Number scale = k_norm * x_norm + b_norm;
-        // A NaN residual compares false: counted as the worst there is.
+        // A NaN anywhere makes the error NaN: counted as the worst there is.
         const Number error = scale > 0.0 ? r / scale : (r == 0.0 ? 0.0 : INFINITY);
         profile_->checked_right_hand_sides += 1;
         if (!(error <= profile_->worst_backward_error)) profile_->worst_backward_error = std::isnan(error) ? INFINITY : error;
